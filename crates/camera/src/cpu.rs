@@ -1,0 +1,300 @@
+//! The CPU z-buffer rasteriser: pure Rust, single-threaded per frame, deterministic.
+
+use crate::{
+    CameraPose, FAR_PLANE, Frame, Intrinsics, NEAR_PLANE, RenderError, Renderer, Scene, shade,
+    sky_color,
+};
+use glam::{Vec2, Vec3};
+
+const SKY: u32 = u32::MAX;
+const GROUND: u32 = u32::MAX - 1;
+
+/// Scanline-free edge-function rasteriser with a z-buffer of planar depth. Depth is interpolated as
+/// `1/depth` (affine in screen space), so it is exact for planar triangles up to f32 rounding. Triangles
+/// are clipped against the near plane; the ground plane is intersected per pixel. Colour is shaded once
+/// per visible pixel (deferred), only when asked for.
+#[derive(Debug, Default)]
+pub struct CpuRenderer {
+    ids: Vec<u32>,
+    cam: Vec<Vec3>,
+    /// Per-pixel camera-frame rays (forward component 1), cached for one intrinsics.
+    rays: Vec<Vec3>,
+    rays_for: Option<Intrinsics>,
+}
+
+impl CpuRenderer {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+struct Target<'a> {
+    w: usize,
+    h: usize,
+    depth: &'a mut [f32],
+    ids: &'a mut [u32],
+}
+
+/// Screen-space vertex: pixel coordinates and inverse planar depth.
+#[derive(Clone, Copy)]
+struct SV {
+    x: f32,
+    y: f32,
+    iz: f32,
+}
+
+impl Renderer for CpuRenderer {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn render(
+        &mut self,
+        scene: &Scene,
+        k: &Intrinsics,
+        pose: &CameraPose,
+        want_rgb: bool,
+        out: &mut Frame,
+    ) -> Result<(), RenderError> {
+        let (w, h) = (k.width, k.height);
+        if w == 0 || h == 0 {
+            return Err(RenderError {
+                renderer: "cpu",
+                message: "image size must be non-zero".into(),
+            });
+        }
+        out.width = w;
+        out.height = h;
+        out.depth.resize(w * h, f32::INFINITY);
+        self.ids.resize(w * h, SKY);
+        if self.rays_for != Some(*k) {
+            self.rays.clear();
+            for row in 0..h {
+                for col in 0..w {
+                    self.rays.push(k.ray(col as f32 + 0.5, row as f32 + 0.5));
+                }
+            }
+            self.rays_for = Some(*k);
+        }
+        let rot = pose.rotation;
+        let inv = rot.inverse();
+        let pos = pose.position;
+
+        // Ground plane z = 0: planar depth t where pos.z + t * (R ray).z = 0.
+        let down = Vec3::new(rot.x_axis_z(), rot.y_axis_z(), rot.z_axis_z());
+        for (i, r) in self.rays.iter().enumerate() {
+            let dz = down.dot(*r);
+            let t = if pos.z > 0.0 && dz < 0.0 {
+                -pos.z / dz
+            } else {
+                f32::INFINITY
+            };
+            if t < FAR_PLANE {
+                out.depth[i] = t;
+                self.ids[i] = GROUND;
+            } else {
+                out.depth[i] = f32::INFINITY;
+                self.ids[i] = SKY;
+            }
+        }
+
+        // Frustum side planes (camera frame), inward normals, through the origin.
+        let tl = k.cx / k.fx;
+        let tr = (w as f32 - k.cx) / k.fx;
+        let tt = k.cy / k.fy;
+        let tb = (h as f32 - k.cy) / k.fy;
+        let planes = [
+            Vec3::new(tl, -1.0, 0.0).normalize(), // left edge (y <= tl x)
+            Vec3::new(tr, 1.0, 0.0).normalize(),  // right edge (-y <= tr x)
+            Vec3::new(tt, 0.0, -1.0).normalize(), // top edge
+            Vec3::new(tb, 0.0, 1.0).normalize(),  // bottom edge
+        ];
+
+        let mut target = Target {
+            w,
+            h,
+            depth: &mut out.depth,
+            ids: &mut self.ids,
+        };
+        for obj in &scene.objects {
+            let c = inv * (obj.center - pos);
+            let r = obj.radius;
+            if c.x + r < NEAR_PLANE || c.x - r > FAR_PLANE {
+                continue;
+            }
+            if planes.iter().any(|n| n.dot(c) < -r) {
+                continue;
+            }
+            let v0 = obj.first_vertex as usize;
+            let vn = obj.vertex_count as usize;
+            self.cam.clear();
+            self.cam
+                .extend(scene.positions[v0..v0 + vn].iter().map(|p| inv * (*p - pos)));
+            let t0 = obj.first_triangle as usize;
+            for ti in t0..t0 + obj.triangle_count as usize {
+                let tri = scene.triangles[ti];
+                if !obj.two_sided {
+                    let a = scene.positions[tri[0] as usize];
+                    if scene.normals[ti].dot(a - pos) >= 0.0 {
+                        continue;
+                    }
+                }
+                let p = [
+                    self.cam[tri[0] as usize - v0],
+                    self.cam[tri[1] as usize - v0],
+                    self.cam[tri[2] as usize - v0],
+                ];
+                draw_clipped(&mut target, k, p, ti as u32);
+            }
+        }
+
+        out.has_rgb = want_rgb;
+        if want_rgb {
+            out.rgb.resize(w * h * 3, 0);
+            let atm = &scene.atmosphere;
+            for i in 0..w * h {
+                let ray = rot * self.rays[i];
+                let id = self.ids[i];
+                let c = if id == SKY {
+                    sky_color(atm, ray)
+                } else {
+                    let d = out.depth[i];
+                    let p = pos + ray * d;
+                    let dist = ray.length() * d;
+                    if id == GROUND {
+                        shade(atm, &scene.ground, p, Vec3::Z, dist)
+                    } else {
+                        let mut n = scene.normals[id as usize];
+                        if n.dot(ray) > 0.0 {
+                            n = -n;
+                        }
+                        let m = &scene.materials[scene.triangle_material[id as usize] as usize];
+                        shade(atm, m, p, n, dist)
+                    }
+                };
+                out.rgb[i * 3..i * 3 + 3].copy_from_slice(&c);
+            }
+        }
+        Ok(())
+    }
+}
+
+trait QuatZ {
+    fn x_axis_z(&self) -> f32;
+    fn y_axis_z(&self) -> f32;
+    fn z_axis_z(&self) -> f32;
+}
+
+impl QuatZ for glam::Quat {
+    // World z component of each rotated camera axis: (R e_i).z.
+    fn x_axis_z(&self) -> f32 {
+        (*self * Vec3::X).z
+    }
+    fn y_axis_z(&self) -> f32 {
+        (*self * Vec3::Y).z
+    }
+    fn z_axis_z(&self) -> f32 {
+        (*self * Vec3::Z).z
+    }
+}
+
+/// Clip a camera-frame triangle against the near plane and rasterise the pieces.
+fn draw_clipped(t: &mut Target, k: &Intrinsics, p: [Vec3; 3], id: u32) {
+    let inside = [
+        p[0].x >= NEAR_PLANE,
+        p[1].x >= NEAR_PLANE,
+        p[2].x >= NEAR_PLANE,
+    ];
+    let n_in = inside.iter().filter(|b| **b).count();
+    if n_in == 0 {
+        return;
+    }
+    let proj = |q: Vec3| SV {
+        x: k.cx - k.fx * q.y / q.x,
+        y: k.cy - k.fy * q.z / q.x,
+        iz: 1.0 / q.x,
+    };
+    if n_in == 3 {
+        raster(t, [proj(p[0]), proj(p[1]), proj(p[2])], id);
+        return;
+    }
+    // Sutherland-Hodgman against x = NEAR_PLANE.
+    let mut poly: [Vec3; 4] = [Vec3::ZERO; 4];
+    let mut n = 0;
+    for i in 0..3 {
+        let a = p[i];
+        let b = p[(i + 1) % 3];
+        let (ia, ib) = (inside[i], inside[(i + 1) % 3]);
+        if ia {
+            poly[n] = a;
+            n += 1;
+        }
+        if ia != ib {
+            let s = (NEAR_PLANE - a.x) / (b.x - a.x);
+            poly[n] = a + (b - a) * s;
+            poly[n].x = NEAR_PLANE;
+            n += 1;
+        }
+    }
+    let sv: Vec<SV> = poly[..n].iter().map(|q| proj(*q)).collect();
+    for i in 1..n - 1 {
+        raster(t, [sv[0], sv[i], sv[i + 1]], id);
+    }
+}
+
+fn edge(a: Vec2, b: Vec2, p: Vec2) -> f32 {
+    (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)
+}
+
+fn raster(t: &mut Target, v: [SV; 3], id: u32) {
+    let a = Vec2::new(v[0].x, v[0].y);
+    let b = Vec2::new(v[1].x, v[1].y);
+    let c = Vec2::new(v[2].x, v[2].y);
+    let area = edge(a, b, c);
+    if area == 0.0 || !area.is_finite() {
+        return;
+    }
+    let minx = a.x.min(b.x).min(c.x);
+    let maxx = a.x.max(b.x).max(c.x);
+    let miny = a.y.min(b.y).min(c.y);
+    let maxy = a.y.max(b.y).max(c.y);
+    // Pixel centres inside the box: col + 0.5 in [minx, maxx].
+    let c0 = ((minx - 0.5).ceil().max(0.0)) as usize;
+    let c1 = ((maxx - 0.5).floor().min(t.w as f32 - 1.0)) as isize;
+    let r0 = ((miny - 0.5).ceil().max(0.0)) as usize;
+    let r1 = ((maxy - 0.5).floor().min(t.h as f32 - 1.0)) as isize;
+    if c1 < c0 as isize || r1 < r0 as isize {
+        return;
+    }
+    let (c1, r1) = (c1 as usize, r1 as usize);
+    let inv_area = 1.0 / area;
+    // Edge functions are affine: e(p) = e(p0) + dx * (x - x0) + dy * (y - y0).
+    let e_dx = [b.y - c.y, c.y - a.y, a.y - b.y];
+    let e_dy = [c.x - b.x, a.x - c.x, b.x - a.x];
+    let p0 = Vec2::new(c0 as f32 + 0.5, r0 as f32 + 0.5);
+    let mut row_e = [edge(b, c, p0), edge(c, a, p0), edge(a, b, p0)];
+    for row in r0..=r1 {
+        let mut e = row_e;
+        let base = row * t.w;
+        for col in c0..=c1 {
+            let w0 = e[0] * inv_area;
+            let w1 = e[1] * inv_area;
+            let w2 = e[2] * inv_area;
+            if w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0 {
+                let iz = w0 * v[0].iz + w1 * v[1].iz + w2 * v[2].iz;
+                let d = 1.0 / iz;
+                let i = base + col;
+                if d < t.depth[i] && d >= NEAR_PLANE * 0.999 {
+                    t.depth[i] = d;
+                    t.ids[i] = id;
+                }
+            }
+            e[0] += e_dx[0];
+            e[1] += e_dx[1];
+            e[2] += e_dx[2];
+        }
+        row_e[0] += e_dy[0];
+        row_e[1] += e_dy[1];
+        row_e[2] += e_dy[2];
+    }
+}

@@ -1,0 +1,121 @@
+//! The shading model every renderer reproduces. Only 32-bit integer and f32 arithmetic, so that a GPU
+//! shader can follow it step by step.
+
+use glam::Vec3;
+use simrun_world::{Atmosphere, Material, Pattern};
+
+/// Integer hash of a lattice cell, in `[0, 1)`. Wrapping u32 arithmetic only.
+pub fn hash3(x: i32, y: i32, z: i32) -> f32 {
+    let mut h = (x as u32)
+        .wrapping_mul(0x8da6_b343)
+        .wrapping_add((y as u32).wrapping_mul(0xd816_3841))
+        .wrapping_add((z as u32).wrapping_mul(0xcb1a_b31f));
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    (h >> 8) as f32 / 16_777_216.0
+}
+
+fn cell(p: Vec3, size: f32) -> (i32, i32, i32) {
+    let q = p / size;
+    (q.x.floor() as i32, q.y.floor() as i32, q.z.floor() as i32)
+}
+
+/// Brightness factor (and whether the point is a marking) of a pattern at world point `p` with normal `n`.
+/// Returns `(factor, marking)`: marking points are painted near-white.
+pub fn pattern_factor(pattern: &Pattern, p: Vec3, n: Vec3) -> (f32, bool) {
+    match *pattern {
+        Pattern::Plain => (1.0, false),
+        Pattern::Noise { scale, amount } => {
+            let (x, y, z) = cell(p, scale);
+            (1.0 + amount * (2.0 * hash3(x, y, z) - 1.0), false)
+        }
+        Pattern::Checker { size, amount } => {
+            let (x, y, z) = cell(p, size);
+            let odd = (x + y + z).rem_euclid(2) == 1;
+            (if odd { 1.0 + amount } else { 1.0 - amount }, false)
+        }
+        Pattern::Windows { spacing, floor } => {
+            if n.z.abs() > 0.5 {
+                let (x, y, z) = cell(p, 1.0);
+                return (0.85 + 0.1 * hash3(x, y, z), false);
+            }
+            // Coordinate along the face.
+            let s = p.x * -n.y + p.y * n.x;
+            let fs = s / spacing - (s / spacing).floor();
+            let fz = p.z / floor - (p.z / floor).floor();
+            if fs > 0.2 && fs < 0.8 && fz > 0.3 && fz < 0.85 {
+                let lit = hash3((s / spacing).floor() as i32, (p.z / floor).floor() as i32, 7);
+                (0.3 + 0.35 * lit, false)
+            } else {
+                (1.0, false)
+            }
+        }
+        Pattern::Stripes { period, width } => {
+            let fx = p.x / period - (p.x / period).floor();
+            let fy = p.y / period - (p.y / period).floor();
+            let w = width / period;
+            (1.0, fx < w || fy < w)
+        }
+    }
+}
+
+/// Sky colour along a world-space viewing direction.
+pub fn sky_color(atm: &Atmosphere, dir: Vec3) -> [u8; 3] {
+    let d = dir.normalize();
+    let t = d.z.clamp(0.0, 1.0).sqrt();
+    let mut out = [0u8; 3];
+    for (i, o) in out.iter_mut().enumerate() {
+        let h = atm.sky_horizon[i] as f32;
+        let z = atm.sky_zenith[i] as f32;
+        *o = (h + (z - h) * t + 0.5) as u8;
+    }
+    out
+}
+
+/// Colour of a surface point: material pattern, Lambert shading from the sun plus ambient, exponential
+/// fog towards the horizon colour at `distance` (Euclidean, m).
+pub fn shade(atm: &Atmosphere, m: &Material, p: Vec3, n: Vec3, distance: f32) -> [u8; 3] {
+    let sun = Vec3::from_array(atm.sun_direction).normalize();
+    let light = 0.45 + 0.55 * n.dot(sun).max(0.0);
+    let (factor, marking) = pattern_factor(&m.pattern, p, n);
+    let fog = if atm.fog_distance > 0.0 {
+        1.0 - (-distance / atm.fog_distance).exp()
+    } else {
+        0.0
+    };
+    let mut out = [0u8; 3];
+    for i in 0..3 {
+        let base = if marking { 235.0 } else { m.color[i] as f32 };
+        let c = (base * factor * light).min(255.0);
+        let h = atm.sky_horizon[i] as f32;
+        out[i] = (c + (h - c) * fog + 0.5).clamp(0.0, 255.0) as u8;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hash_is_in_unit_interval_and_varies() {
+        let mut seen = std::collections::HashSet::new();
+        for x in -50..50 {
+            let h = hash3(x, 3, -7);
+            assert!((0.0..1.0).contains(&h));
+            seen.insert((h * 1000.0) as i32);
+        }
+        assert!(seen.len() > 60);
+    }
+
+    #[test]
+    fn fog_fades_to_horizon() {
+        let atm = Atmosphere::default();
+        let m = Material::plain([10, 10, 10]);
+        let far = shade(&atm, &m, Vec3::ZERO, Vec3::Z, 1e6);
+        assert_eq!(far, atm.sky_horizon);
+        let near = shade(&atm, &m, Vec3::ZERO, Vec3::Z, 0.0);
+        assert!(near[0] < 20);
+    }
+}
