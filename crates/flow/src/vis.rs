@@ -1,0 +1,239 @@
+//! PNG input and flow visualisation: the Middlebury colour wheel (hue =
+//! direction, saturation = length) and the grey magnitude map that the paper
+//! shows as "simplified depth".
+
+use std::io::BufWriter;
+use std::path::Path;
+
+use crate::error::FlowError;
+use crate::field::FlowField;
+use crate::image::{GrayImage, rgb_to_gray_u8};
+
+/// Reads a PNG as a grey image on the 0..=255 scale. Colour images are
+/// converted with OpenCV's weights (see [`rgb_to_gray_u8`]), alpha is
+/// ignored, 16-bit samples are scaled to 0..=255 (kept fractional), palette
+/// and low-bit-depth images are expanded.
+pub fn read_png_gray(path: impl AsRef<Path>) -> Result<GrayImage, FlowError> {
+    let path = path.as_ref();
+    let file = std::fs::File::open(path).map_err(|source| FlowError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dec_err = |source| FlowError::PngDecode {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+    dec.set_transformations(png::Transformations::EXPAND);
+    let mut reader = dec.read_info().map_err(dec_err)?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| FlowError::Format {
+            path: path.to_path_buf(),
+            msg: "image too large".into(),
+        })?;
+    let mut buf = vec![0u8; size];
+    let info = reader.next_frame(&mut buf).map_err(dec_err)?;
+    let (w, h) = (info.width as usize, info.height as usize);
+    let channels = match info.color_type {
+        png::ColorType::Grayscale => 1,
+        png::ColorType::GrayscaleAlpha => 2,
+        png::ColorType::Rgb => 3,
+        png::ColorType::Rgba => 4,
+        png::ColorType::Indexed => {
+            return Err(FlowError::Format {
+                path: path.to_path_buf(),
+                msg: "unexpanded palette image".into(),
+            });
+        }
+    };
+    let sixteen = info.bit_depth == png::BitDepth::Sixteen;
+    let bps = if sixteen { 2 } else { 1 };
+    let mut data = Vec::with_capacity(w * h);
+    for row in buf.chunks_exact(info.line_size).take(h) {
+        for px in row.chunks_exact(channels * bps).take(w) {
+            let s = |c: usize| -> f32 {
+                if sixteen {
+                    f32::from(u16::from_be_bytes([px[2 * c], px[2 * c + 1]])) / 257.0
+                } else {
+                    f32::from(px[c])
+                }
+            };
+            let v = if channels >= 3 {
+                if sixteen {
+                    0.299 * s(0) + 0.587 * s(1) + 0.114 * s(2)
+                } else {
+                    f32::from(rgb_to_gray_u8(px[0], px[1], px[2]))
+                }
+            } else {
+                s(0)
+            };
+            data.push(v);
+        }
+    }
+    GrayImage::from_f32(w, h, data)
+}
+
+fn write_png(
+    path: &Path,
+    w: usize,
+    h: usize,
+    color: png::ColorType,
+    data: &[u8],
+) -> Result<(), FlowError> {
+    let file = std::fs::File::create(path).map_err(|source| FlowError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let enc_err = |source| FlowError::PngEncode {
+        path: path.to_path_buf(),
+        source,
+    };
+    let (w32, h32) = match (u32::try_from(w), u32::try_from(h)) {
+        (Ok(a), Ok(b)) if a > 0 && b > 0 => (a, b),
+        _ => {
+            return Err(FlowError::Empty {
+                width: w,
+                height: h,
+            });
+        }
+    };
+    let mut enc = png::Encoder::new(BufWriter::new(file), w32, h32);
+    enc.set_color(color);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(enc_err)?;
+    writer.write_image_data(data).map_err(enc_err)?;
+    writer.finish().map_err(enc_err)
+}
+
+/// Writes 8-bit grey samples (`w * h`, row-major) as PNG.
+pub fn write_png_gray(
+    path: impl AsRef<Path>,
+    w: usize,
+    h: usize,
+    data: &[u8],
+) -> Result<(), FlowError> {
+    crate::error::check_len(data.len(), w, h, 1)?;
+    write_png(path.as_ref(), w, h, png::ColorType::Grayscale, data)
+}
+
+/// Writes 8-bit RGB samples (`3 * w * h`, row-major) as PNG.
+pub fn write_png_rgb(
+    path: impl AsRef<Path>,
+    w: usize,
+    h: usize,
+    data: &[u8],
+) -> Result<(), FlowError> {
+    crate::error::check_len(data.len(), w, h, 3)?;
+    write_png(path.as_ref(), w, h, png::ColorType::Rgb, data)
+}
+
+/// Writes a grey image, clamping samples to 0..=255 and rounding.
+pub fn write_gray_image_png(path: impl AsRef<Path>, img: &GrayImage) -> Result<(), FlowError> {
+    let data: Vec<u8> = img
+        .data
+        .iter()
+        .map(|&v| v.round().clamp(0.0, 255.0) as u8)
+        .collect();
+    write_png_gray(path, img.width, img.height, &data)
+}
+
+const RY: usize = 15;
+const YG: usize = 6;
+const GC: usize = 4;
+const CB: usize = 11;
+const BM: usize = 13;
+const MR: usize = 6;
+const NCOLS: usize = RY + YG + GC + CB + BM + MR;
+
+fn colour_wheel() -> [[f32; 3]; NCOLS] {
+    let mut wheel = [[0.0f32; 3]; NCOLS];
+    let mut k = 0;
+    let mut seg = |len: usize, f: &dyn Fn(f32) -> [f32; 3]| {
+        for i in 0..len {
+            wheel[k] = f((255 * i / len) as f32);
+            k += 1;
+        }
+    };
+    seg(RY, &|t| [255.0, t, 0.0]);
+    seg(YG, &|t| [255.0 - t, 255.0, 0.0]);
+    seg(GC, &|t| [0.0, 255.0, t]);
+    seg(CB, &|t| [0.0, 255.0 - t, 255.0]);
+    seg(BM, &|t| [t, 0.0, 255.0]);
+    seg(MR, &|t| [255.0, 0.0, 255.0 - t]);
+    wheel
+}
+
+/// Middlebury colour coding of `flow` as interleaved RGB, `3 * w * h`
+/// bytes. Vectors are divided by `max_radius` (default: the field's largest
+/// finite magnitude); lengths beyond 1 are darkened; NaN is black.
+pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
+    let wheel = colour_wheel();
+    let maxr = max_radius.unwrap_or_else(|| flow.max_magnitude());
+    let inv = if maxr > 0.0 { 1.0 / maxr } else { 0.0 };
+    let mut out = Vec::with_capacity(flow.data.len() / 2 * 3);
+    for p in flow.data.chunks_exact(2) {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            out.extend_from_slice(&[0, 0, 0]);
+            continue;
+        }
+        let (fx, fy) = (p[0] * inv, p[1] * inv);
+        let rad = fx.hypot(fy);
+        let a = (-fy).atan2(-fx) / std::f32::consts::PI;
+        let fk = (a + 1.0) / 2.0 * (NCOLS - 1) as f32;
+        let k0 = (fk.floor() as usize).min(NCOLS - 1);
+        let k1 = (k0 + 1) % NCOLS;
+        let f = fk - k0 as f32;
+        for (&w0, &w1) in wheel[k0].iter().zip(&wheel[k1]) {
+            let c0 = w0 / 255.0;
+            let c1 = w1 / 255.0;
+            let mut c = (1.0 - f) * c0 + f * c1;
+            if rad <= 1.0 {
+                c = 1.0 - rad * (1.0 - c);
+            } else {
+                c *= 0.75;
+            }
+            out.push((255.0 * c).clamp(0.0, 255.0) as u8);
+        }
+    }
+    out
+}
+
+/// Writes the colour-wheel visualisation of `flow` as PNG.
+pub fn write_flow_png(
+    path: impl AsRef<Path>,
+    flow: &FlowField,
+    max_radius: Option<f32>,
+) -> Result<(), FlowError> {
+    let rgb = flow_to_rgb(flow, max_radius);
+    write_png_rgb(path, flow.width, flow.height, &rgb)
+}
+
+/// The magnitude map as 8-bit grey: `255 * |flow| / max` (default `max`: the
+/// largest finite magnitude), clamped; NaN is 0. Bright = moving fast, i.e.
+/// near, under camera translation ("simplified depth").
+pub fn magnitude_to_gray(flow: &FlowField, max: Option<f32>) -> Vec<u8> {
+    let maxr = max.unwrap_or_else(|| flow.max_magnitude());
+    let inv = if maxr > 0.0 { 255.0 / maxr } else { 0.0 };
+    flow.data
+        .chunks_exact(2)
+        .map(|p| {
+            let m = p[0].hypot(p[1]);
+            if m.is_finite() {
+                (m * inv).round().clamp(0.0, 255.0) as u8
+            } else {
+                0
+            }
+        })
+        .collect()
+}
+
+/// Writes the magnitude map of `flow` as a grey PNG.
+pub fn write_magnitude_png(
+    path: impl AsRef<Path>,
+    flow: &FlowField,
+    max: Option<f32>,
+) -> Result<(), FlowError> {
+    let g = magnitude_to_gray(flow, max);
+    write_png_gray(path, flow.width, flow.height, &g)
+}
