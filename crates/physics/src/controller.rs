@@ -43,7 +43,7 @@ impl Default for ControllerGains {
     fn default() -> Self {
         ControllerGains {
             vel_p: Vec3::new(2.5, 2.5, 4.0),
-            vel_i: Vec3::new(0.6, 0.6, 2.0),
+            vel_i: Vec3::new(0.8, 0.8, 2.0),
             max_speed: 10.0,
             max_vertical_speed: 4.0,
             max_tilt: 35f32.to_radians(),
@@ -130,7 +130,11 @@ impl Controller {
         // Velocity loop (world frame) -> desired acceleration, with drag feed-forward.
         let v_cmd = self.limit(cmd.velocity);
         let err = v_cmd - velocity;
-        self.vel_integral = (self.vel_integral + err * dt).clamp(Vec3::splat(-3.0), Vec3::splat(3.0));
+        // Conditional integration (anti-windup): only near the set point, where drag and model errors
+        // are what is left to remove.
+        let near = err.abs().cmplt(Vec3::splat(0.5));
+        let step = Vec3::select(near, err * dt, Vec3::ZERO);
+        self.vel_integral = (self.vel_integral + step).clamp(Vec3::splat(-2.0), Vec3::splat(2.0));
         let drag = velocity * (self.linear_drag + self.quadratic_drag * velocity.length());
         let mut acc = g.vel_p * err + g.vel_i * self.vel_integral + drag / self.mass;
         // Tilt limit: horizontal acceleration at most g tan(max_tilt) for the current vertical demand.

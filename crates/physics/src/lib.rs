@@ -246,9 +246,17 @@ impl FlightSim {
         self.dt
     }
 
-    /// Set the command the controller tracks from the next step on.
-    pub fn set_command(&mut self, cmd: Command) {
+    /// Set the command the controller tracks from the next step on. A non-finite command is refused.
+    pub fn set_command(&mut self, cmd: Command) -> Result<(), PhysicsError> {
+        if !(cmd.velocity.is_finite() && cmd.yaw.is_finite()) {
+            return Err(PhysicsError::NonFinite {
+                what: "command",
+                time: self.time,
+                state: format!("{cmd:?}"),
+            });
+        }
         self.command = cmd;
+        Ok(())
     }
 
     /// Give the drone a velocity directly (tests and scenario starts).
@@ -291,6 +299,13 @@ impl FlightSim {
     /// Advance one physics step with the given motor control signals in `[0, 1]` (the controller is
     /// bypassed). Returns the first contact during the step.
     pub fn step_with_signals(&mut self, u: [f32; 4]) -> Result<Option<Contact>, PhysicsError> {
+        if !u.iter().all(|x| x.is_finite()) {
+            return Err(PhysicsError::NonFinite {
+                what: "motor signal",
+                time: self.time,
+                state: format!("{u:?}"),
+            });
+        }
         let p = &self.params;
         // First-order motor lag, exact for a constant input over the step.
         let alpha = 1.0 - (-self.dt / p.motor_time_constant).exp();
