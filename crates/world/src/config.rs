@@ -263,8 +263,19 @@ impl WorldConfig {
         Self::parse(&text, path, dir)
     }
 
-    /// Parse world-file text; `path` is only used in error messages, `dir` resolves mesh paths.
+    /// Parse world-file text; `path` is only used in error messages, `dir` resolves mesh paths on disk.
     pub fn parse(text: &str, path: &Path, dir: PathBuf) -> Result<Self, ConfigError> {
+        Self::parse_with(text, path, dir, &|file, scale, y_up| load_obj(file, scale, y_up))
+    }
+
+    /// Parse world-file text, loading meshes through `mesh` (called with the mesh path joined to `dir`,
+    /// the scale and the y-up flag): lets a binary serve embedded meshes.
+    pub fn parse_with(
+        text: &str,
+        path: &Path,
+        dir: PathBuf,
+        mesh: &dyn Fn(&Path, f32, bool) -> Result<TriMesh, crate::MeshError>,
+    ) -> Result<Self, ConfigError> {
         let mut cfg: WorldConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_owned(),
             message: e.to_string(),
@@ -277,7 +288,7 @@ impl WorldConfig {
         for p in &cfg.place {
             let mesh = match &p.shape {
                 PlaceShape::Mesh { file, scale, y_up } => {
-                    Some(Arc::new(load_obj(&cfg.dir.join(file), *scale, *y_up)?))
+                    Some(Arc::new(mesh(&cfg.dir.join(file), *scale, *y_up)?))
                 }
                 _ => None,
             };

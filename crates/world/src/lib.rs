@@ -23,7 +23,7 @@ pub use config::{
     Placement, Style, WorldConfig,
 };
 pub use generate::generate;
-pub use mesh::{MeshError, TriMesh, load_obj};
+pub use mesh::{MeshError, TriMesh, load_obj, parse_obj};
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};

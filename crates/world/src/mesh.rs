@@ -54,16 +54,40 @@ impl TriMesh {
 /// Load every model of an OBJ file into one mesh, triangulated, scaled by `scale`. OBJ files are usually
 /// `y` up; with `y_up` the mesh is rotated so that its `y` axis becomes our `z`.
 pub fn load_obj(path: &Path, scale: f32, y_up: bool) -> Result<TriMesh, MeshError> {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    let (models, _materials) = tobj::load_obj(path, &opts).map_err(|source| MeshError::Load {
+    let (models, _materials) = tobj::load_obj(path, &OPTS).map_err(|source| MeshError::Load {
         path: path.to_owned(),
         source,
     })?;
+    build(models, path, scale, y_up)
+}
+
+/// Parse OBJ text held in memory (e.g. embedded in the binary); `path` names it in errors. Material
+/// libraries are ignored.
+pub fn parse_obj(bytes: &[u8], path: &Path, scale: f32, y_up: bool) -> Result<TriMesh, MeshError> {
+    let mut reader = std::io::BufReader::new(bytes);
+    let (models, _) = tobj::load_obj_buf(&mut reader, &OPTS, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|source| MeshError::Load {
+        path: path.to_owned(),
+        source,
+    })?;
+    build(models, path, scale, y_up)
+}
+
+const OPTS: tobj::LoadOptions = tobj::LoadOptions {
+    triangulate: true,
+    single_index: true,
+    ignore_points: true,
+    ignore_lines: true,
+};
+
+fn build(
+    models: Vec<tobj::Model>,
+    path: &Path,
+    scale: f32,
+    y_up: bool,
+) -> Result<TriMesh, MeshError> {
     let mut mesh = TriMesh {
         vertices: Vec::new(),
         triangles: Vec::new(),
@@ -125,6 +149,16 @@ mod tests {
         let m = load_obj(&p, 2.0, false).unwrap();
         assert_eq!(m.triangles.len(), 2);
         assert_eq!(m.vertices[2], [2.0, 2.0, 0.0]);
+    }
+
+    #[test]
+    fn parses_from_memory_like_from_a_file() {
+        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let p = write("tri.obj", text);
+        let a = load_obj(&p, 1.0, true).unwrap();
+        let b = parse_obj(text.as_bytes(), &p, 1.0, true).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.vertices[2], [0.0, 0.0, 1.0], "y up becomes z up");
     }
 
     #[test]
