@@ -14,8 +14,8 @@
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
-use simrun_camera::Frame;
 use serde::{Deserialize, Serialize};
+use simrun_camera::Frame;
 
 /// A depth method, run once per control tick.
 pub trait DepthMethod: Send {
@@ -31,11 +31,13 @@ pub trait DepthMethod: Send {
 }
 
 /// A method failed or cannot be built.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum MethodError {
     #[error("unknown method `{0}`; known methods: {known}", known = KNOWN.join(", "))]
     Unknown(String),
-    #[error("method `{0}` is not available yet: it needs trained weights (see the learned-methods issue)")]
+    #[error(
+        "method `{0}` is not available yet: it needs trained weights (see the learned-methods issue)"
+    )]
     NotBuilt(String),
     #[error("method `{method}`: {message}")]
     Failed { method: String, message: String },
@@ -138,7 +140,10 @@ mod tests {
         let mut out = Vec::new();
         by_name("depth10").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
-        by_name("depth10-noreturn").unwrap().estimate(&f, &mut out).unwrap();
+        by_name("depth10-noreturn")
+            .unwrap()
+            .estimate(&f, &mut out)
+            .unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 0.0, 0.0]);
         by_name("depth255").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 42.0, 255.0]);

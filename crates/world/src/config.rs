@@ -4,9 +4,9 @@
 //! silently ignored setting. Keys left out take the defaults documented on each field.
 
 use crate::{Atmosphere, Kind, Material, Pattern, TriMesh, load_obj};
-use std::sync::Arc;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Which generator builds the world.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -184,10 +184,20 @@ impl Default for NeighborhoodParams {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "lowercase", tag = "type")]
 pub enum PlaceShape {
-    Box { size: [f32; 3] },
-    Cylinder { radius: f32, height: f32 },
-    Sphere { radius: f32 },
-    Cone { radius: f32, height: f32 },
+    Box {
+        size: [f32; 3],
+    },
+    Cylinder {
+        radius: f32,
+        height: f32,
+    },
+    Sphere {
+        radius: f32,
+    },
+    Cone {
+        radius: f32,
+        height: f32,
+    },
     /// OBJ file, relative to the world file's directory.
     Mesh {
         file: PathBuf,
@@ -265,7 +275,9 @@ impl WorldConfig {
 
     /// Parse world-file text; `path` is only used in error messages, `dir` resolves mesh paths on disk.
     pub fn parse(text: &str, path: &Path, dir: PathBuf) -> Result<Self, ConfigError> {
-        Self::parse_with(text, path, dir, &|file, scale, y_up| load_obj(file, scale, y_up))
+        Self::parse_with(text, path, dir, &|file, scale, y_up| {
+            load_obj(file, scale, y_up)
+        })
     }
 
     /// Parse world-file text, loading meshes through `mesh` (called with the mesh path joined to `dir`,
@@ -314,7 +326,11 @@ impl WorldConfig {
             (Style::Blocks, self.blocks.is_some(), "blocks"),
             (Style::City, self.city.is_some(), "city"),
             (Style::Coastline, self.coastline.is_some(), "coastline"),
-            (Style::Neighborhood, self.neighborhood.is_some(), "neighborhood"),
+            (
+                Style::Neighborhood,
+                self.neighborhood.is_some(),
+                "neighborhood",
+            ),
         ];
         for (style, is_there, table) in present {
             if is_there && style != self.style {

@@ -258,8 +258,14 @@ fn blocks(b: &mut Builder, cfg: &WorldConfig) {
         },
     };
     for (at, size) in [
-        (Vec2::new(0.0, h), Vec3::new(2.0 * h + 2.0, 1.0, p.wall_height)),
-        (Vec2::new(0.0, -h), Vec3::new(2.0 * h + 2.0, 1.0, p.wall_height)),
+        (
+            Vec2::new(0.0, h),
+            Vec3::new(2.0 * h + 2.0, 1.0, p.wall_height),
+        ),
+        (
+            Vec2::new(0.0, -h),
+            Vec3::new(2.0 * h + 2.0, 1.0, p.wall_height),
+        ),
         (Vec2::new(h, 0.0), Vec3::new(1.0, 2.0 * h, p.wall_height)),
         (Vec2::new(-h, 0.0), Vec3::new(1.0, 2.0 * h, p.wall_height)),
     ] {
@@ -294,7 +300,11 @@ fn blocks(b: &mut Builder, cfg: &WorldConfig) {
         let at = b.point(s);
         let yaw = b.yaw();
         let m = paint(b);
-        let base = if b.chance(0.2) { b.range([0.0, 4.0]) } else { 0.0 };
+        let base = if b.chance(0.2) {
+            b.range([0.0, 4.0])
+        } else {
+            0.0
+        };
         b.block(at, Vec3::splat(s), base, yaw, Kind::Block, m);
     }
     for _ in 0..p.towers {
@@ -309,9 +319,19 @@ fn blocks(b: &mut Builder, cfg: &WorldConfig) {
     for _ in 0..p.spheres {
         let r = b.range(p.sphere_radius);
         let at = b.point(r);
-        let z = r + if b.chance(0.3) { b.range([0.0, 5.0]) } else { 0.0 };
+        let z = r + if b.chance(0.3) {
+            b.range([0.0, 5.0])
+        } else {
+            0.0
+        };
         let m = paint(b);
-        b.push(Shape::Sphere { radius: r }, at.extend(z), 0.0, Kind::Block, m);
+        b.push(
+            Shape::Sphere { radius: r },
+            at.extend(z),
+            0.0,
+            Kind::Block,
+            m,
+        );
     }
     for _ in 0..p.cones {
         let r = b.range(p.cone_radius);
@@ -591,9 +611,23 @@ fn lot(b: &mut Builder, p: &crate::NeighborhoodParams, c: Vec2, size: Vec2, stre
         };
         // Fence along the lot's back and one side.
         let back = c + Vec2::new(-face * size.x * 0.5, 0.0);
-        b.block(back, Vec3::new(0.08, size.y, 1.3), 0.0, 0.0, Kind::Fence, fence);
+        b.block(
+            back,
+            Vec3::new(0.08, size.y, 1.3),
+            0.0,
+            0.0,
+            Kind::Fence,
+            fence,
+        );
         let side = c + Vec2::new(0.0, size.y * 0.5);
-        b.block(side, Vec3::new(size.x, 0.08, 1.3), 0.0, 0.0, Kind::Fence, fence);
+        b.block(
+            side,
+            Vec3::new(size.x, 0.08, 1.3),
+            0.0,
+            0.0,
+            Kind::Fence,
+            fence,
+        );
     }
 }
 
@@ -633,7 +667,13 @@ fn place(b: &mut Builder, cfg: &WorldConfig) {
         match p.position {
             Some(xy) => {
                 let yaw = p.yaw_deg.to_radians();
-                b.push(shape, Vec2::from_array(xy).extend(lift), yaw, p.kind, p.material);
+                b.push(
+                    shape,
+                    Vec2::from_array(xy).extend(lift),
+                    yaw,
+                    p.kind,
+                    p.material,
+                );
             }
             None => {
                 for _ in 0..p.count {

@@ -118,12 +118,22 @@ impl Material {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
     /// Axis-aligned box in the local frame.
-    Cuboid { half_extents: Vec3 },
+    Cuboid {
+        half_extents: Vec3,
+    },
     /// Cylinder along local `z`.
-    Cylinder { radius: f32, half_height: f32 },
-    Sphere { radius: f32 },
+    Cylinder {
+        radius: f32,
+        half_height: f32,
+    },
+    Sphere {
+        radius: f32,
+    },
     /// Cone along local `z`, apex up.
-    Cone { radius: f32, half_height: f32 },
+    Cone {
+        radius: f32,
+        half_height: f32,
+    },
     /// Triangle mesh (local coordinates, already scaled).
     Mesh(Arc<TriMesh>),
 }
@@ -245,7 +255,12 @@ impl World {
         }
         for o in &self.obstacles {
             eat(format!("{:?}", o.kind).as_bytes());
-            for f in o.position.to_array().iter().chain(o.rotation.to_array().iter()) {
+            for f in o
+                .position
+                .to_array()
+                .iter()
+                .chain(o.rotation.to_array().iter())
+            {
                 eat(&f.to_bits().to_le_bytes());
             }
             match &o.shape {
@@ -263,13 +278,18 @@ impl World {
         h
     }
 
-    /// Distance from `p` to the nearest obstacle's bounding box, ground included (a cheap clearance bound
-    /// used when choosing start and goal points; exact clearance comes from the physics crate).
+    /// Distance from `p` to the nearest obstacle's bounding box, the ground plane excluded (a cheap
+    /// clearance bound used when choosing start and goal points; exact clearance comes from the physics
+    /// crate). Flat obstacles lying on the ground (roads, sidewalks, water, under 0.5 m tall) count only
+    /// when `p` is within 0.5 m above them.
     pub fn aabb_clearance(&self, p: Vec3) -> f32 {
-        let mut best = p.z;
+        let mut best = f32::INFINITY;
         for o in &self.obstacles {
             let (lo, hi) = o.aabb();
             let d = (lo - p).max(p - hi).max(Vec3::ZERO).length();
+            if hi.z < 0.5 && p.z - hi.z > 0.5 {
+                continue;
+            }
             best = best.min(d);
         }
         best

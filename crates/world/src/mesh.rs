@@ -47,7 +47,10 @@ impl TriMesh {
 
     /// Lowest local `z` of the mesh.
     pub fn min_z(&self) -> f32 {
-        self.vertices.iter().map(|v| v[2]).fold(f32::INFINITY, f32::min)
+        self.vertices
+            .iter()
+            .map(|v| v[2])
+            .fold(f32::INFINITY, f32::min)
     }
 }
 
@@ -65,13 +68,13 @@ pub fn load_obj(path: &Path, scale: f32, y_up: bool) -> Result<TriMesh, MeshErro
 /// libraries are ignored.
 pub fn parse_obj(bytes: &[u8], path: &Path, scale: f32, y_up: bool) -> Result<TriMesh, MeshError> {
     let mut reader = std::io::BufReader::new(bytes);
-    let (models, _) = tobj::load_obj_buf(&mut reader, &OPTS, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|source| MeshError::Load {
-        path: path.to_owned(),
-        source,
-    })?;
+    let (models, _) =
+        tobj::load_obj_buf(&mut reader, &OPTS, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
+            |source| MeshError::Load {
+                path: path.to_owned(),
+                source,
+            },
+        )?;
     build(models, path, scale, y_up)
 }
 
@@ -145,7 +148,10 @@ mod tests {
 
     #[test]
     fn loads_a_quad_as_two_triangles() {
-        let p = write("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+        let p = write(
+            "quad.obj",
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
+        );
         let m = load_obj(&p, 2.0, false).unwrap();
         assert_eq!(m.triangles.len(), 2);
         assert_eq!(m.vertices[2], [2.0, 2.0, 0.0]);

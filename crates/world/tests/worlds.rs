@@ -19,7 +19,11 @@ fn same_seed_same_world_byte_for_byte() {
         assert_eq!(a, b, "{m}");
         assert_eq!(a.digest(), b.digest());
         let other = generate(&c, 43);
-        assert_ne!(a.digest(), other.digest(), "{m}: seeds 42 and 43 gave the same world");
+        assert_ne!(
+            a.digest(),
+            other.digest(),
+            "{m}: seeds 42 and 43 gave the same world"
+        );
     }
 }
 
@@ -28,9 +32,10 @@ fn worlds_contain_their_obstacle_kinds_and_thin_obstacles() {
     for m in MAPS {
         let w = generate(&config(m), 7);
         let has = |k: Kind| w.obstacles.iter().any(|o| o.kind == k);
-        let thin = w.obstacles.iter().any(|o| {
-            matches!(o.shape, Shape::Cylinder { radius, .. } if radius <= 0.15)
-        });
+        let thin = w
+            .obstacles
+            .iter()
+            .any(|o| matches!(o.shape, Shape::Cylinder { radius, .. } if radius <= 0.15));
         assert!(thin, "{m}: no thin poles or trunks");
         for o in &w.obstacles {
             assert!(o.position.is_finite(), "{m}: non-finite obstacle");
@@ -38,11 +43,19 @@ fn worlds_contain_their_obstacle_kinds_and_thin_obstacles() {
         match m {
             "blocks" => assert!(has(Kind::Block) && has(Kind::Wall)),
             "city" => assert!(
-                has(Kind::Building) && has(Kind::Lamp) && has(Kind::Pole) && has(Kind::Car) && has(Kind::Tree)
+                has(Kind::Building)
+                    && has(Kind::Lamp)
+                    && has(Kind::Pole)
+                    && has(Kind::Car)
+                    && has(Kind::Tree)
             ),
             "coastline" => assert!(has(Kind::Water) && has(Kind::Rock) && has(Kind::Trunk)),
             "neighborhood" => assert!(
-                has(Kind::House) && has(Kind::Roof) && has(Kind::Fence) && has(Kind::Tree) && has(Kind::Pole)
+                has(Kind::House)
+                    && has(Kind::Roof)
+                    && has(Kind::Fence)
+                    && has(Kind::Tree)
+                    && has(Kind::Pole)
             ),
             _ => unreachable!(),
         }

@@ -1,0 +1,333 @@
+//! One closed-loop flight: render -> depth method -> planner -> velocity command -> physics.
+
+use crate::suite::Route;
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
+use simrun_methods::DepthMethod;
+use simrun_physics::{Command, ControllerGains, FlightSim, QuadParams};
+use simrun_planner::{Decision, Planner, PlannerConfig};
+use simrun_world::World;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+/// Simulator settings shared by every flight of a run (recorded in results).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub physics_hz: f32,
+    pub control_hz: f32,
+    /// Sim time from a frame to its command taking effect (s).
+    pub latency: f32,
+    /// The drone keeps within this many metres above and below its assigned altitude.
+    pub altitude_band: f32,
+    pub camera_width: usize,
+    pub camera_height: usize,
+    pub camera_hfov_deg: f32,
+    pub planner: PlannerConfig,
+    pub renderer: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            physics_hz: 200.0,
+            control_hz: 10.0,
+            latency: 0.0,
+            altitude_band: 3.0,
+            camera_width: 256,
+            camera_height: 256,
+            camera_hfov_deg: 90.0,
+            planner: PlannerConfig::default(),
+            renderer: "cpu".into(),
+        }
+    }
+}
+
+/// How a flight ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Reached,
+    Collision,
+    Timeout,
+}
+
+/// The first contact of a collision flight.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollisionInfo {
+    pub time: f64,
+    pub position: [f32; 3],
+    pub speed: f32,
+    pub kind: String,
+}
+
+/// Everything recorded about one flight. Deterministic: no wall-clock values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlightRecord {
+    pub index: usize,
+    pub world_seed: u64,
+    pub start: [f32; 3],
+    pub goal: [f32; 3],
+    pub altitude: f32,
+    pub distance: f32,
+    pub outcome: Outcome,
+    /// Flight time (s).
+    pub time: f64,
+    pub path_length: f32,
+    /// Smallest distance of the drone's collider to any obstacle or the ground, sampled every control
+    /// tick and searched up to 20 m.
+    pub min_clearance: f32,
+    pub decisions: usize,
+    /// Decisions that deviated from "straight to the goal".
+    pub avoidance_decisions: usize,
+    pub collision: Option<CollisionInfo>,
+}
+
+/// Wall-clock cost of a flight, by stage (not part of the deterministic record).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub render_s: f64,
+    pub method_s: f64,
+    pub planner_s: f64,
+    pub physics_s: f64,
+    pub other_s: f64,
+    pub ticks: u64,
+    pub physics_steps: u64,
+}
+
+impl Timing {
+    pub fn add(&mut self, o: &Timing) {
+        self.render_s += o.render_s;
+        self.method_s += o.method_s;
+        self.planner_s += o.planner_s;
+        self.physics_s += o.physics_s;
+        self.other_s += o.other_s;
+        self.ticks += o.ticks;
+        self.physics_steps += o.physics_steps;
+    }
+}
+
+/// A flight could not be flown (not an outcome: a fault).
+#[derive(Debug, thiserror::Error)]
+pub enum FlightError {
+    #[error(transparent)]
+    Physics(#[from] simrun_physics::PhysicsError),
+    #[error(transparent)]
+    Render(#[from] simrun_camera::RenderError),
+    #[error(transparent)]
+    Method(#[from] simrun_methods::MethodError),
+    #[error("invalid settings: {0}")]
+    Settings(String),
+}
+
+/// Per-thread tools a flight uses; reused across flights.
+pub struct Tools {
+    pub renderer: Box<dyn Renderer>,
+    pub method: Box<dyn DepthMethod>,
+    pub planner: Planner,
+    frame: Frame,
+    estimate: Vec<f32>,
+}
+
+impl Tools {
+    pub fn new(
+        renderer: Box<dyn Renderer>,
+        method: Box<dyn DepthMethod>,
+        planner: PlannerConfig,
+    ) -> Self {
+        Tools {
+            renderer,
+            method,
+            planner: Planner::new(planner),
+            frame: Frame::default(),
+            estimate: Vec::new(),
+        }
+    }
+}
+
+/// Optional per-tick observer (recording, pictures): sees the frame, the estimate and the decision.
+pub trait Observer {
+    fn tick(
+        &mut self,
+        time: f64,
+        pose: &CameraPose,
+        frame: &Frame,
+        estimate: &[f32],
+        decision: &Decision,
+    );
+}
+
+/// Fly `route` in `world` (with its tessellated `scene`) until it reaches the goal, collides or times out.
+pub fn fly(
+    world: &World,
+    scene: &Scene,
+    route: &Route,
+    settings: &Settings,
+    cruise_speed: f32,
+    reach_radius: f32,
+    tools: &mut Tools,
+    mut observer: Option<&mut dyn Observer>,
+) -> Result<(FlightRecord, Timing), FlightError> {
+    let per_tick = settings.physics_hz / settings.control_hz;
+    if (per_tick - per_tick.round()).abs() > 1e-4 || per_tick < 1.0 {
+        return Err(FlightError::Settings(format!(
+            "physics rate {} Hz must be a whole multiple of the control rate {} Hz",
+            settings.physics_hz, settings.control_hz
+        )));
+    }
+    if !(settings.latency.is_finite() && settings.latency >= 0.0) {
+        return Err(FlightError::Settings(format!(
+            "latency must be >= 0, got {} s",
+            settings.latency
+        )));
+    }
+    let per_tick = per_tick.round() as usize;
+    let k = Intrinsics::from_hfov(
+        settings.camera_width,
+        settings.camera_height,
+        settings.camera_hfov_deg,
+    );
+    let start = Vec3::from_array(route.start);
+    let goal = Vec3::from_array(route.goal);
+    let to_goal = (goal - start).truncate();
+    let yaw0 = to_goal.y.atan2(to_goal.x);
+    let mut sim = FlightSim::new(
+        world,
+        start,
+        yaw0,
+        QuadParams::default(),
+        ControllerGains::default(),
+        settings.physics_hz,
+    )?;
+    let mut timing = Timing::default();
+    let mut pending: VecDeque<(f64, Command)> = VecDeque::new();
+    let lo = (route.altitude - settings.altitude_band).max(1.0);
+    let hi = route.altitude + settings.altitude_band;
+    let nose = Vec3::new(0.15, 0.0, 0.0);
+    let mut rec = FlightRecord {
+        index: route.index,
+        world_seed: route.world_seed,
+        start: route.start,
+        goal: route.goal,
+        altitude: route.altitude,
+        distance: route.distance,
+        outcome: Outcome::Timeout,
+        time: 0.0,
+        path_length: 0.0,
+        min_clearance: f32::INFINITY,
+        decisions: 0,
+        avoidance_decisions: 0,
+        collision: None,
+    };
+    let mut last = start;
+    'flight: loop {
+        let s = sim.state();
+        let t_other = Instant::now();
+        rec.path_length += s.position.distance(last);
+        last = s.position;
+        rec.min_clearance = rec.min_clearance.min(sim.clearance(20.0));
+        if (goal - s.position).truncate().length() < reach_radius {
+            rec.outcome = Outcome::Reached;
+            break;
+        }
+        if s.time >= route.timeout as f64 {
+            rec.outcome = Outcome::Timeout;
+            break;
+        }
+        timing.other_s += t_other.elapsed().as_secs_f64();
+
+        // Sense.
+        let pose = CameraPose {
+            position: s.position + s.rotation * nose,
+            rotation: s.rotation,
+        };
+        let t0 = Instant::now();
+        let method = &mut tools.method;
+        tools
+            .renderer
+            .render(scene, &k, &pose, method.needs_rgb(), &mut tools.frame)?;
+        let t1 = Instant::now();
+        method.estimate(&tools.frame, &mut tools.estimate)?;
+        let t2 = Instant::now();
+        let d = tools.planner.decide(&tools.estimate, k.width, k.height);
+        let t3 = Instant::now();
+        timing.render_s += (t1 - t0).as_secs_f64();
+        timing.method_s += (t2 - t1).as_secs_f64();
+        timing.planner_s += (t3 - t2).as_secs_f64();
+        timing.ticks += 1;
+        if let Some(o) = observer.as_deref_mut() {
+            o.tick(s.time, &pose, &tools.frame, &tools.estimate, &d);
+        }
+        rec.decisions += 1;
+        if !d.centre {
+            rec.avoidance_decisions += 1;
+        }
+
+        // Decide the command.
+        let horiz = (goal - s.position).truncate();
+        let yaw_goal = horiz.y.atan2(horiz.x);
+        let cmd = if d.hover {
+            // Perez: no safe section; hover and turn to look for one.
+            Command {
+                velocity: Vec3::ZERO,
+                yaw: s.yaw() + 0.5,
+            }
+        } else {
+            let mut v = if d.centre {
+                let dir = horiz.normalize_or(Vec2::X);
+                (dir * cruise_speed).extend(0.5 * (route.altitude - s.position.z))
+            } else {
+                let dir = (pose.rotation * k.ray(d.u, d.v)).normalize();
+                dir * cruise_speed
+            };
+            // Altitude band: never climb above `hi` or sink below `lo`.
+            v.z =
+                v.z.min(hi - s.position.z)
+                    .max(lo - s.position.z)
+                    .clamp(-2.0, 2.0);
+            Command {
+                velocity: v,
+                yaw: yaw_goal,
+            }
+        };
+        pending.push_back((s.time + settings.latency as f64, cmd));
+
+        // Act: one control period of physics.
+        let t4 = Instant::now();
+        for _ in 0..per_tick {
+            let now = sim.state().time;
+            while let Some(&(when, c)) = pending.front() {
+                if when <= now + 1e-9 {
+                    sim.set_command(c)?;
+                    pending.pop_front();
+                } else {
+                    break;
+                }
+            }
+            let contact = sim.step()?;
+            timing.physics_steps += 1;
+            if let Some(c) = contact {
+                rec.outcome = Outcome::Collision;
+                rec.collision = Some(CollisionInfo {
+                    time: c.time,
+                    position: c.position.to_array(),
+                    speed: c.speed,
+                    kind: c.kind.name().into(),
+                });
+                rec.path_length += c.position.distance(last);
+                rec.time = c.time;
+                rec.min_clearance = 0.0;
+                timing.physics_s += t4.elapsed().as_secs_f64();
+                break 'flight;
+            }
+        }
+        timing.physics_s += t4.elapsed().as_secs_f64();
+    }
+    if rec.outcome != Outcome::Collision {
+        rec.time = sim.state().time;
+    }
+    if rec.min_clearance.is_infinite() {
+        rec.min_clearance = 20.0;
+    }
+    Ok((rec, timing))
+}

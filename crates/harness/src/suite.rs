@@ -1,0 +1,287 @@
+//! Flight suites (`scenarios/*.toml`) and the pure function from `(suite seed, map, flight index)` to a
+//! flight: world instance, start, goal and altitude.
+
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+use simrun_world::World;
+use std::path::Path;
+
+/// A suite of flights. Unknown keys are errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suite {
+    pub name: String,
+    /// Suite seed: with the map name and the flight index it fixes every flight.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Flights per map.
+    pub flights: usize,
+    /// Maps the suite flies by default (`--map all`).
+    #[serde(default = "all_maps")]
+    pub maps: Vec<String>,
+    /// Range of straight-line start-goal distances (m).
+    #[serde(default = "default_distance")]
+    pub distance: [f32; 2],
+    /// Cruise speed (m/s).
+    #[serde(default = "default_cruise")]
+    pub cruise_speed: f32,
+    /// A flight times out after this many times its straight-line time at cruise speed.
+    #[serde(default = "default_timeout")]
+    pub timeout_factor: f32,
+    /// A flight has reached its goal within this horizontal distance (m).
+    #[serde(default = "default_reach")]
+    pub reach_radius: f32,
+    /// Minimum clearance (bounding boxes, m) of start and goal points from obstacles.
+    #[serde(default = "default_clearance")]
+    pub start_clearance: f32,
+    /// Explicit routes; when present, flight `i` flies `routes[i % len]` in world instance `i`.
+    #[serde(default)]
+    pub routes: Vec<RouteSpec>,
+}
+
+fn default_seed() -> u64 {
+    2023
+}
+fn all_maps() -> Vec<String> {
+    MAPS.iter().map(|s| s.to_string()).collect()
+}
+fn default_distance() -> [f32; 2] {
+    [40.0, 150.0]
+}
+fn default_cruise() -> f32 {
+    5.0
+}
+fn default_timeout() -> f32 {
+    3.0
+}
+fn default_reach() -> f32 {
+    2.0
+}
+fn default_clearance() -> f32 {
+    3.0
+}
+
+/// The four maps, in the paper's order.
+pub const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+
+/// A route fixed by a scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RouteSpec {
+    pub start: [f32; 3],
+    pub goal: [f32; 3],
+}
+
+/// Everything that defines one flight, before any method flies it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Route {
+    pub index: usize,
+    pub world_seed: u64,
+    pub start: [f32; 3],
+    pub goal: [f32; 3],
+    /// Assigned altitude (m): start and goal height.
+    pub altitude: f32,
+    /// Straight-line distance (m).
+    pub distance: f32,
+    /// Time limit (s).
+    pub timeout: f32,
+}
+
+/// A problem with a suite file.
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    #[error("{path}: cannot read suite file: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: malformed suite file: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+    #[error(
+        "map `{map}`, flight {index}: no free start/goal pair found after {tries} tries (world too dense for the suite's distances?)"
+    )]
+    NoRoute {
+        map: String,
+        index: usize,
+        tries: usize,
+    },
+}
+
+impl Suite {
+    /// The paper's setup: 400 flights per map, random direction, 40-150 m.
+    pub fn paper() -> Self {
+        Suite {
+            name: "paper".into(),
+            seed: default_seed(),
+            flights: 400,
+            maps: all_maps(),
+            distance: default_distance(),
+            cruise_speed: default_cruise(),
+            timeout_factor: default_timeout(),
+            reach_radius: default_reach(),
+            start_clearance: default_clearance(),
+            routes: vec![],
+        }
+    }
+
+    pub fn load(path: &Path) -> Result<Self, SuiteError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SuiteError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, path: &str) -> Result<Self, SuiteError> {
+        let s: Suite = toml::from_str(text).map_err(|e| SuiteError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        s.validate().map_err(|message| SuiteError::Invalid {
+            path: path.into(),
+            message,
+        })?;
+        Ok(s)
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        let [lo, hi] = self.distance;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
+            return Err(format!(
+                "distance must be [min, max] with 0 < min <= max, got [{lo}, {hi}]"
+            ));
+        }
+        for (k, v) in [
+            ("cruise_speed", self.cruise_speed),
+            ("timeout_factor", self.timeout_factor),
+            ("reach_radius", self.reach_radius),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{k} must be positive, got {v}"));
+            }
+        }
+        if self.cruise_speed > 10.0 {
+            return Err(format!(
+                "cruise_speed {} exceeds the controller's 10 m/s limit",
+                self.cruise_speed
+            ));
+        }
+        for m in &self.maps {
+            if !MAPS.contains(&m.as_str()) {
+                return Err(format!("unknown map `{m}` (known: {})", MAPS.join(", ")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// SplitMix64 step: a well-mixed 64-bit function.
+pub fn splitmix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+fn fnv(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+/// Seed of stream `stream` of flight `index` of `map` in a suite with `seed`.
+pub fn flight_seed(seed: u64, map: &str, index: usize, stream: &str) -> u64 {
+    splitmix64(splitmix64(splitmix64(seed ^ fnv(map)) ^ index as u64) ^ fnv(stream))
+}
+
+/// Deterministic uniform numbers from a 64-bit state (SplitMix64): avoids depending on a crate's
+/// sampling algorithm for what defines a flight.
+struct Draw(u64);
+
+impl Draw {
+    fn unit(&mut self) -> f32 {
+        self.0 = splitmix64(self.0);
+        (self.0 >> 40) as f32 / (1u64 << 24) as f32
+    }
+    fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+/// The world seed of flight `index` (each flight gets its own world instance).
+pub fn world_seed(suite: &Suite, map: &str, index: usize) -> u64 {
+    flight_seed(suite.seed, map, index, "world")
+}
+
+/// Start, goal and altitude of flight `index` in `world` (generated with [`world_seed`]).
+pub fn route(suite: &Suite, map: &str, index: usize, world: &World) -> Result<Route, SuiteError> {
+    let mut d = Draw(flight_seed(suite.seed, map, index, "route"));
+    let alt = d.range(world.min_altitude, world.max_altitude);
+    let finish = |start: Vec3, goal: Vec3| {
+        let distance = start.distance(goal);
+        Route {
+            index,
+            world_seed: world.seed,
+            start: start.to_array(),
+            goal: goal.to_array(),
+            altitude: alt,
+            distance,
+            timeout: suite.timeout_factor * distance / suite.cruise_speed,
+        }
+    };
+    if !suite.routes.is_empty() {
+        let r = &suite.routes[index % suite.routes.len()];
+        return Ok(finish(Vec3::from_array(r.start), Vec3::from_array(r.goal)));
+    }
+    let h = world.half_extent - 5.0;
+    let clear = suite.start_clearance;
+    const TRIES: usize = 10_000;
+    for _ in 0..TRIES {
+        let s = Vec2::new(d.range(-h, h), d.range(-h, h)).extend(alt);
+        let dir = d.range(0.0, std::f32::consts::TAU);
+        let dist = d.range(suite.distance[0], suite.distance[1]);
+        let g = s + Vec3::new(dir.cos(), dir.sin(), 0.0) * dist;
+        if g.x.abs() > h || g.y.abs() > h {
+            continue;
+        }
+        if world.aabb_clearance(s) < clear || world.aabb_clearance(g) < clear {
+            continue;
+        }
+        return Ok(finish(s, g));
+    }
+    Err(SuiteError::NoRoute {
+        map: map.into(),
+        index,
+        tries: TRIES,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_differ_by_map_index_and_stream() {
+        let a = flight_seed(1, "city", 0, "world");
+        assert_ne!(a, flight_seed(1, "city", 1, "world"));
+        assert_ne!(a, flight_seed(1, "blocks", 0, "world"));
+        assert_ne!(a, flight_seed(1, "city", 0, "route"));
+        assert_ne!(a, flight_seed(2, "city", 0, "world"));
+        assert_eq!(a, flight_seed(1, "city", 0, "world"));
+    }
+
+    #[test]
+    fn suite_files_are_strict() {
+        let ok = "name = \"x\"\nflights = 3\n";
+        let s = Suite::parse(ok, "x.toml").unwrap();
+        assert_eq!(s.distance, [40.0, 150.0]);
+        let e = Suite::parse("name = \"x\"\nflights = 3\nflihgts = 4\n", "x.toml").unwrap_err();
+        assert!(e.to_string().contains("x.toml"), "{e}");
+        let e =
+            Suite::parse("name = \"x\"\nflights = 3\nmaps = [\"mars\"]\n", "x.toml").unwrap_err();
+        assert!(e.to_string().contains("mars"), "{e}");
+    }
+}
