@@ -164,6 +164,10 @@ struct Buffers {
     level_img: Vec<f32>,
     /// Polynomial coefficients of both frames, 5 planes each.
     r: [Vec<f32>; 2],
+    /// Second frame's coefficients interleaved per pixel (for gathers).
+    r1i: Vec<f32>,
+    /// Gather scratch, 5 rows.
+    gbuf: Vec<f32>,
     /// Normal-equation terms, 5 planes.
     m: Vec<f32>,
     /// Flow of the current and the previous level, planar u then v.
@@ -327,6 +331,8 @@ fn run(
         r.resize(5 * full, 0.0);
     }
     b.m.resize(5 * full, 0.0);
+    b.r1i.resize(5 * full, 0.0);
+    b.gbuf.resize(5 * cols, 0.0);
     b.flow.resize(2 * full, 0.0);
     b.flow_prev.resize(2 * full, 0.0);
 
@@ -381,6 +387,16 @@ fn run(
             b.r[i] = r;
         }
 
+        // The second frame's coefficients, interleaved for the gathers.
+        {
+            let r1 = &b.r[1][..5 * n];
+            for (i, d) in b.r1i[..5 * n].chunks_exact_mut(5).enumerate() {
+                for (c, v) in d.iter_mut().enumerate() {
+                    *v = r1[c * n + i];
+                }
+            }
+        }
+
         // Border confidence ramps.
         border_ramp(w, &mut b.border_x);
         border_ramp(h, &mut b.border_y);
@@ -390,11 +406,11 @@ fn run(
             w,
             h,
             r0: &b.r[0][..5 * n],
-            r1: &b.r[1][..5 * n],
+            r1i: &b.r1i[..5 * n],
             bx: &b.border_x,
             by: &b.border_y,
         };
-        lv.update_matrices(fu, fv, &mut b.m[..5 * n], 0, h);
+        lv.update_matrices(fu, fv, &mut b.m[..5 * n], 0, h, &mut b.gbuf);
         if p.gaussian {
             window_kernel(p.winsize, &mut b.wkernel);
         }
@@ -408,6 +424,7 @@ fn run(
                     &b.wkernel,
                     &mut b.vsum32,
                     &mut b.hsum64,
+                    &mut b.gbuf,
                     update,
                 );
             } else {
@@ -418,6 +435,7 @@ fn run(
                     p.winsize,
                     &mut b.vsum64,
                     &mut b.hsum64,
+                    &mut b.gbuf,
                     update,
                 );
             }
@@ -611,6 +629,7 @@ fn resize_area_flow(
 /// Blur full-resolution image `i` with `b.kernel` (reflect-101 borders) and
 /// resample it bilinearly to `w x h` into `b.level_img`. Only the rows and
 /// columns the resampling reads are blurred.
+#[inline(never)]
 fn pyramid_image(b: &mut Buffers, i: usize, cols: usize, rows: usize, w: usize, h: usize) {
     let src = &b.src[i];
     let half = b.kernel.len() / 2;
@@ -762,6 +781,7 @@ impl PolyConsts {
 
 /// Polynomial expansion of `img` into 5 planes of `r`:
 /// `[r_y, r_x, r_yy, r_xx, r_xy]` (the constant term is not needed).
+#[inline(never)]
 fn poly_exp(
     img: &[f32],
     w: usize,
@@ -879,7 +899,7 @@ struct Level<'a> {
     w: usize,
     h: usize,
     r0: &'a [f32],
-    r1: &'a [f32],
+    r1i: &'a [f32],
     bx: &'a [f32],
     by: &'a [f32],
 }
@@ -887,36 +907,57 @@ struct Level<'a> {
 impl Level<'_> {
     /// Normal-equation terms `[G11, G12, G22, h1, h2]` for rows `y0..y1`
     /// from the current flow (OpenCV's `FarnebackUpdateMatrices`).
-    fn update_matrices(&self, fu: &[f32], fv: &[f32], m: &mut [f32], y0: usize, y1: usize) {
+    /// `gbuf` is scratch of at least `5 * w` values.
+    #[allow(clippy::too_many_arguments)]
+    fn update_matrices(
+        &self,
+        fu: &[f32],
+        fv: &[f32],
+        m: &mut [f32],
+        y0: usize,
+        y1: usize,
+        gbuf: &mut [f32],
+    ) {
         let (w, h) = (self.w, self.h);
         let n = w * h;
         let r0 = self.r0;
-        let r1 = self.r1;
-        let (r1y, r1x, r1yy, r1xx, r1xy) = (
-            &r1[..n],
-            &r1[n..2 * n],
-            &r1[2 * n..3 * n],
-            &r1[3 * n..4 * n],
-            &r1[4 * n..],
+        let r1i = self.r1i;
+        let (r0y, r0x, r0yy, r0xx, r0xy) = (
+            &r0[..n],
+            &r0[n..2 * n],
+            &r0[2 * n..3 * n],
+            &r0[3 * n..4 * n],
+            &r0[4 * n..5 * n],
         );
+        let (g0, rest) = gbuf[..5 * w].split_at_mut(w);
+        let (g1, rest) = rest.split_at_mut(w);
+        let (g2, rest) = rest.split_at_mut(w);
+        let (g3, g4) = rest.split_at_mut(w);
         let (m0, rest) = m.split_at_mut(n);
         let (m1, rest) = rest.split_at_mut(n);
         let (m2, rest) = rest.split_at_mut(n);
         let (m3, m4) = rest.split_at_mut(n);
         let wl = (w - 1) as u32;
         let hl = (h - 1) as u32;
+        let bx = &self.bx[..w];
         for y in y0..y1 {
-            let by = self.by[y];
             let o = y * w;
+            let (u, v) = (&fu[o..o + w], &fv[o..o + w]);
+            let (a0, a1, a2, a3, a4) = (
+                &r0y[o..o + w],
+                &r0x[o..o + w],
+                &r0yy[o..o + w],
+                &r0xx[o..o + w],
+                &r0xy[o..o + w],
+            );
+            // Gather: the second frame's coefficients at the displaced
+            // position, bilinearly; outside, stand-ins that reproduce
+            // OpenCV's one-frame formula below.
             for x in 0..w {
-                let i = o + x;
-                let dx = fu[i];
-                let dy = fv[i];
-                let fx = x as f32 + dx;
-                let fy = y as f32 + dy;
+                let fx = x as f32 + u[x];
+                let fy = y as f32 + v[x];
                 let x1 = floor_i32(fx);
                 let y1 = floor_i32(fy);
-                let (mut r2, mut r3, mut r4, mut r5, mut r6);
                 if (x1 as u32) < wl && (y1 as u32) < hl {
                     let ax = fx - x1 as f32;
                     let ay = fy - y1 as f32;
@@ -924,46 +965,54 @@ impl Level<'_> {
                     let a01 = ax * (1.0 - ay);
                     let a10 = (1.0 - ax) * ay;
                     let a11 = ax * ay;
-                    let j = y1 as usize * w + x1 as usize;
-                    let bil = |p: &[f32]| {
-                        a00 * p[j] + a01 * p[j + 1] + a10 * p[j + w] + a11 * p[j + w + 1]
-                    };
-                    r2 = bil(r1y);
-                    r3 = bil(r1x);
-                    r4 = bil(r1yy);
-                    r5 = bil(r1xx);
-                    r6 = bil(r1xy);
-                    r4 = (r0[2 * n + i] + r4) * 0.5;
-                    r5 = (r0[3 * n + i] + r5) * 0.5;
-                    r6 = (r0[4 * n + i] + r6) * 0.25;
+                    let j = 5 * (y1 as usize * w + x1 as usize);
+                    let p: &[f32; 10] = r1i[j..j + 10].try_into().expect("10 values");
+                    let q: &[f32; 10] = r1i[j + 5 * w..j + 5 * w + 10]
+                        .try_into()
+                        .expect("10 values");
+                    let bil = |c: usize| a00 * p[c] + a01 * p[c + 5] + a10 * q[c] + a11 * q[c + 5];
+                    g0[x] = bil(0);
+                    g1[x] = bil(1);
+                    g2[x] = bil(2);
+                    g3[x] = bil(3);
+                    g4[x] = bil(4);
                 } else {
-                    r2 = 0.0;
-                    r3 = 0.0;
-                    r4 = r0[2 * n + i];
-                    r5 = r0[3 * n + i];
-                    r6 = r0[4 * n + i] * 0.5;
+                    // (a + a) * 0.5 == a and (a + a) * 0.25 == a * 0.5 exactly.
+                    g0[x] = 0.0;
+                    g1[x] = 0.0;
+                    g2[x] = a2[x];
+                    g3[x] = a3[x];
+                    g4[x] = a4[x];
                 }
-                r2 = (r0[i] - r2) * 0.5;
-                r3 = (r0[n + i] - r3) * 0.5;
-                r2 += r4 * dy + r6 * dx;
-                r3 += r6 * dy + r5 * dx;
-                let s = self.bx[x] * by;
-                r2 *= s;
-                r3 *= s;
-                r4 *= s;
-                r5 *= s;
-                r6 *= s;
-                m0[i] = r4 * r4 + r6 * r6;
-                m1[i] = (r4 + r5) * r6;
-                m2[i] = r5 * r5 + r6 * r6;
-                m3[i] = r4 * r2 + r6 * r3;
-                m4[i] = r6 * r2 + r5 * r3;
+            }
+            let by = self.by[y];
+            let (o0, o1, o2, o3, o4) = (
+                &mut m0[o..o + w],
+                &mut m1[o..o + w],
+                &mut m2[o..o + w],
+                &mut m3[o..o + w],
+                &mut m4[o..o + w],
+            );
+            for x in 0..w {
+                let (dx, dy) = (u[x], v[x]);
+                let r4 = (a2[x] + g2[x]) * 0.5;
+                let r5 = (a3[x] + g3[x]) * 0.5;
+                let r6 = (a4[x] + g4[x]) * 0.25;
+                let r2 = (a0[x] - g0[x]) * 0.5 + (r4 * dy + r6 * dx);
+                let r3 = (a1[x] - g1[x]) * 0.5 + (r6 * dy + r5 * dx);
+                let s = bx[x] * by;
+                let (r2, r3, r4, r5, r6) = (r2 * s, r3 * s, r4 * s, r5 * s, r6 * s);
+                o0[x] = r4 * r4 + r6 * r6;
+                o1[x] = (r4 + r5) * r6;
+                o2[x] = r5 * r5 + r6 * r6;
+                o3[x] = r4 * r2 + r6 * r3;
+                o4[x] = r6 * r2 + r5 * r3;
             }
         }
     }
 
     /// Solves one row of flow from the averaged terms.
-    #[inline]
+    #[inline(never)]
     fn solve_row(&self, hs: [&[f64]; 5], scale: f64, fu: &mut [f32], fv: &mut [f32]) {
         let [a, b, c, d, e] = hs;
         for x in 0..self.w {
@@ -983,6 +1032,7 @@ impl Level<'_> {
     /// One iteration with the box window (OpenCV's
     /// `FarnebackUpdateFlow_Blur`); running sums in f64.
     #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
     fn flow_box(
         &self,
         fu: &mut [f32],
@@ -991,6 +1041,7 @@ impl Level<'_> {
         winsize: usize,
         vsum: &mut Vec<f64>,
         hsum: &mut Vec<f64>,
+        gbuf: &mut [f32],
         update: bool,
     ) {
         let (w, h) = (self.w, self.h);
@@ -1064,12 +1115,12 @@ impl Level<'_> {
             // Row y-r-1 has been subtracted for the last time: refresh it.
             if update && y > r {
                 let ry = y - r - 1;
-                self.update_matrices(fu, fv, m, ry, ry + 1);
+                self.update_matrices(fu, fv, m, ry, ry + 1, gbuf);
             }
         }
         if update {
             let from = h.saturating_sub(r + 1);
-            self.update_matrices(fu, fv, m, from, h);
+            self.update_matrices(fu, fv, m, from, h, gbuf);
         }
     }
 
@@ -1084,6 +1135,7 @@ impl Level<'_> {
         kernel: &[f32],
         vsum: &mut Vec<f32>,
         hsum: &mut Vec<f64>,
+        gbuf: &mut [f32],
         update: bool,
     ) {
         let (w, h) = (self.w, self.h);
@@ -1125,12 +1177,12 @@ impl Level<'_> {
             self.solve_row(hs, 1.0, &mut fu[o..o + w], &mut fv[o..o + w]);
             if update && y > r {
                 let ry = y - r - 1;
-                self.update_matrices(fu, fv, m, ry, ry + 1);
+                self.update_matrices(fu, fv, m, ry, ry + 1, gbuf);
             }
         }
         if update {
             let from = h.saturating_sub(r + 1);
-            self.update_matrices(fu, fv, m, from, h);
+            self.update_matrices(fu, fv, m, from, h, gbuf);
         }
     }
 }
