@@ -555,6 +555,7 @@ fn linear_taps(src_len: usize, dst_len: usize, taps: &mut Vec<Tap>) {
 
 /// Bilinear resize of one plane, multiplied by `mul`.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn resize_linear(
     src: &[f32],
     sw: usize,
@@ -629,7 +630,7 @@ fn resize_area_flow(
 /// Blur full-resolution image `i` with `b.kernel` (reflect-101 borders) and
 /// resample it bilinearly to `w x h` into `b.level_img`. Only the rows and
 /// columns the resampling reads are blurred.
-#[inline(never)]
+#[inline(always)]
 fn pyramid_image(b: &mut Buffers, i: usize, cols: usize, rows: usize, w: usize, h: usize) {
     let src = &b.src[i];
     let half = b.kernel.len() / 2;
@@ -781,7 +782,7 @@ impl PolyConsts {
 
 /// Polynomial expansion of `img` into 5 planes of `r`:
 /// `[r_y, r_x, r_yy, r_xx, r_xy]` (the constant term is not needed).
-#[inline(never)]
+#[inline(always)]
 fn poly_exp(
     img: &[f32],
     w: usize,
@@ -909,6 +910,7 @@ impl Level<'_> {
     /// from the current flow (OpenCV's `FarnebackUpdateMatrices`).
     /// `gbuf` is scratch of at least `5 * w` values.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn update_matrices(
         &self,
         fu: &[f32],
@@ -1012,7 +1014,7 @@ impl Level<'_> {
     }
 
     /// Solves one row of flow from the averaged terms.
-    #[inline(never)]
+    #[inline(always)]
     fn solve_row(&self, hs: [&[f64]; 5], scale: f64, fu: &mut [f32], fv: &mut [f32]) {
         let [a, b, c, d, e] = hs;
         for x in 0..self.w {
@@ -1032,7 +1034,7 @@ impl Level<'_> {
     /// One iteration with the box window (OpenCV's
     /// `FarnebackUpdateFlow_Blur`); running sums in f64.
     #[allow(clippy::too_many_arguments)]
-    #[inline(never)]
+    #[inline(always)]
     fn flow_box(
         &self,
         fu: &mut [f32],
@@ -1127,6 +1129,7 @@ impl Level<'_> {
     /// One iteration with the Gaussian window (OpenCV's
     /// `FarnebackUpdateFlow_GaussianBlur`).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn flow_gaussian(
         &self,
         fu: &mut [f32],
@@ -1189,6 +1192,7 @@ impl Level<'_> {
 
 /// Horizontal Gaussian of one padded row `vs` (padding `r` each side) into
 /// `out` (f64).
+#[inline(always)]
 fn horizontal_gauss(vs: &[f32], r: usize, w: usize, kernel: &[f32], out: &mut [f64]) {
     // f32 accumulation in chunks so the compiler can vectorise.
     const CH: usize = 64;
