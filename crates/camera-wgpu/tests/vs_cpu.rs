@@ -5,24 +5,24 @@
 
 use glam::{Quat, Vec3};
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, Renderer, Scene};
-use simrun_camera_wgpu::{WgpuOptions, WgpuRenderer};
 use simrun_world::{Atmosphere, Kind, Material, Obstacle, Pattern, Shape, TriMesh, World};
 use std::sync::Arc;
+
+mod common;
+
+use common::{RGB_CLOSE, compare, renderer};
 
 // Tolerances, per pose and image size (documented in the crate docs and README). Measured on lavapipe
 // (Mesa 22.3.6, llvmpipe, Vulkan), worst pose: classification 99.989 %, depth 99.84 %, RGB mean 0.51,
 // within 8 levels 98.58 % (a roof on the z = 8 lattice plane of the roof pattern; see the README).
 /// Fraction of pixels on which sky/hit classification must agree.
 const MIN_CLASS_AGREE: f64 = 0.998;
-/// Relative depth difference counted as agreement.
-const DEPTH_REL: f32 = 1e-4;
-/// Fraction of pixels hit in both frames whose depth must agree to `DEPTH_REL`.
+/// Fraction of pixels hit in both frames whose depth must agree to `DEPTH_REL` (1e-4).
 const MIN_DEPTH_AGREE: f64 = 0.995;
 /// Mean absolute RGB difference (levels, over all channels).
 const MAX_RGB_MEAN: f64 = 1.0;
 /// Fraction of pixels whose every channel must be within `RGB_CLOSE` levels.
 const MIN_RGB_CLOSE: f64 = 0.98;
-const RGB_CLOSE: u8 = 8;
 
 fn obstacle(shape: Shape, position: Vec3, rotation: Quat, material: Material) -> Obstacle {
     Obstacle {
@@ -160,76 +160,6 @@ fn poses() -> Vec<(&'static str, CameraPose)> {
         ("low", p(Vec3::new(-5.0, -1.0, 0.4), -0.1, 0.05, -0.2)),
         ("back", p(Vec3::new(35.0, -3.0, 3.0), 3.0, 0.0, 0.0)),
     ]
-}
-
-struct Stats {
-    class_agree: f64,
-    depth_agree: f64,
-    max_rel: f32,
-    rgb_mean: f64,
-    rgb_close: f64,
-    rgb_max: u8,
-}
-
-fn compare(a: &Frame, b: &Frame) -> Stats {
-    let n = a.width * a.height;
-    let (mut class_ok, mut both, mut depth_ok) = (0usize, 0usize, 0usize);
-    let mut max_rel = 0f32;
-    for i in 0..n {
-        let (x, y) = (a.depth[i], b.depth[i]);
-        if x.is_finite() == y.is_finite() {
-            class_ok += 1;
-        }
-        if x.is_finite() && y.is_finite() {
-            both += 1;
-            let rel = (x - y).abs() / x.abs().max(1e-6);
-            if rel < DEPTH_REL {
-                depth_ok += 1;
-            }
-            max_rel = max_rel.max(rel);
-        }
-    }
-    let (mut sum, mut close, mut rgb_max) = (0u64, 0usize, 0u8);
-    for i in 0..n {
-        let mut px_max = 0u8;
-        for c in 0..3 {
-            let d = a.rgb[3 * i + c].abs_diff(b.rgb[3 * i + c]);
-            sum += d as u64;
-            px_max = px_max.max(d);
-        }
-        if px_max <= RGB_CLOSE {
-            close += 1;
-        }
-        rgb_max = rgb_max.max(px_max);
-    }
-    Stats {
-        class_agree: class_ok as f64 / n as f64,
-        depth_agree: if both == 0 {
-            1.0
-        } else {
-            depth_ok as f64 / both as f64
-        },
-        max_rel,
-        rgb_mean: sum as f64 / (3 * n) as f64,
-        rgb_close: close as f64 / n as f64,
-        rgb_max,
-    }
-}
-
-fn renderer() -> Option<WgpuRenderer> {
-    match WgpuRenderer::new(WgpuOptions::allow_software()) {
-        Ok(r) => {
-            eprintln!("wgpu adapter: {}", r.adapter_info());
-            Some(r)
-        }
-        Err(e) => {
-            if std::env::var("SIMRUN_REQUIRE_WGPU").is_ok_and(|v| v == "1") {
-                panic!("SIMRUN_REQUIRE_WGPU=1 but no wgpu adapter: {e}");
-            }
-            eprintln!("skipped: no wgpu adapter ({e})");
-            None
-        }
-    }
 }
 
 #[test]
