@@ -13,13 +13,34 @@ const GROUND: u32 = u32::MAX - 1;
 /// `1/depth` (affine in screen space), so it is exact for planar triangles up to f32 rounding. Triangles
 /// are clipped against the near plane; the ground plane is intersected per pixel. Colour is shaded once
 /// per visible pixel (deferred), only when asked for.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct CpuRenderer {
+    /// Skip objects whose bounding sphere lies behind everything drawn so far (conservative: the
+    /// depth image is the same either way). On by default.
+    pub occlusion_culling: bool,
     ids: Vec<u32>,
     cam: Vec<Vec3>,
+    /// Visible objects of this frame: (nearest possible depth, object index).
+    order: Vec<(f32, u32)>,
+    /// Largest depth in each 16x16 tile, for occlusion culling.
+    tile_max: Vec<f32>,
     /// Per-pixel camera-frame rays (forward component 1), cached for one intrinsics.
     rays: Vec<Vec3>,
     rays_for: Option<Intrinsics>,
+}
+
+impl Default for CpuRenderer {
+    fn default() -> Self {
+        CpuRenderer {
+            occlusion_culling: true,
+            ids: Vec::new(),
+            cam: Vec::new(),
+            order: Vec::new(),
+            tile_max: Vec::new(),
+            rays: Vec::new(),
+            rays_for: None,
+        }
+    }
 }
 
 impl CpuRenderer {
@@ -110,13 +131,9 @@ impl Renderer for CpuRenderer {
             Vec3::new(tb, 0.0, 1.0).normalize(),  // bottom edge
         ];
 
-        let mut target = Target {
-            w,
-            h,
-            depth: &mut out.depth,
-            ids: &mut self.ids,
-        };
-        for obj in &scene.objects {
+        // Frustum culling, then front-to-back order for occlusion culling.
+        self.order.clear();
+        for (i, obj) in scene.objects.iter().enumerate() {
             let c = inv * (obj.center - pos);
             let r = obj.radius;
             if c.x + r < NEAR_PLANE || c.x - r > FAR_PLANE {
@@ -125,11 +142,73 @@ impl Renderer for CpuRenderer {
             if planes.iter().any(|n| n.dot(c) < -r) {
                 continue;
             }
+            self.order.push((c.x - r, i as u32));
+        }
+        self.order
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+        self.tile_max.clear();
+        self.tile_max.resize(tw * th, 0.0);
+        for ty in 0..th {
+            for tx in 0..tw {
+                self.tile_max[ty * tw + tx] = tile_max(&out.depth, w, h, tx, ty);
+            }
+        }
+
+        let mut target = Target {
+            w,
+            h,
+            depth: &mut out.depth,
+            ids: &mut self.ids,
+        };
+        for &(dmin, oi) in &self.order {
+            let obj = &scene.objects[oi as usize];
+            let c = inv * (obj.center - pos);
+            let r = obj.radius;
+            // Screen tiles the bounding sphere can cover (only when wholly in front of the camera).
+            let tiles = if dmin > NEAR_PLANE && self.occlusion_culling {
+                let (xl, xh) = (dmin, c.x + r);
+                let ys = [
+                    (c.y - r) / xl,
+                    (c.y - r) / xh,
+                    (c.y + r) / xl,
+                    (c.y + r) / xh,
+                ];
+                let zs = [
+                    (c.z - r) / xl,
+                    (c.z - r) / xh,
+                    (c.z + r) / xl,
+                    (c.z + r) / xh,
+                ];
+                let (ymin, ymax) = min_max(&ys);
+                let (zmin, zmax) = min_max(&zs);
+                let u0 = k.cx - k.fx * ymax;
+                let u1 = k.cx - k.fx * ymin;
+                let v0 = k.cy - k.fy * zmax;
+                let v1 = k.cy - k.fy * zmin;
+                let tx0 = (u0.max(0.0) as usize / TILE).min(tw - 1);
+                let tx1 = (u1.clamp(0.0, w as f32 - 1.0) as usize / TILE).min(tw - 1);
+                let ty0 = (v0.max(0.0) as usize / TILE).min(th - 1);
+                let ty1 = (v1.clamp(0.0, h as f32 - 1.0) as usize / TILE).min(th - 1);
+                Some((tx0, tx1, ty0, ty1))
+            } else {
+                None
+            };
+            if let Some((tx0, tx1, ty0, ty1)) = tiles {
+                let hidden =
+                    (ty0..=ty1).all(|ty| (tx0..=tx1).all(|tx| self.tile_max[ty * tw + tx] < dmin));
+                if hidden {
+                    continue;
+                }
+            }
             let v0 = obj.first_vertex as usize;
             let vn = obj.vertex_count as usize;
             self.cam.clear();
-            self.cam
-                .extend(scene.positions[v0..v0 + vn].iter().map(|p| inv * (*p - pos)));
+            self.cam.extend(
+                scene.positions[v0..v0 + vn]
+                    .iter()
+                    .map(|p| inv * (*p - pos)),
+            );
             let t0 = obj.first_triangle as usize;
             for ti in t0..t0 + obj.triangle_count as usize {
                 let tri = scene.triangles[ti];
@@ -145,6 +224,13 @@ impl Renderer for CpuRenderer {
                     self.cam[tri[2] as usize - v0],
                 ];
                 draw_clipped(&mut target, k, p, ti as u32);
+            }
+            // Refresh the occlusion tiles this object may have changed.
+            let (tx0, tx1, ty0, ty1) = tiles.unwrap_or((0, tw - 1, 0, th - 1));
+            for ty in ty0..=ty1 {
+                for tx in tx0..=tx1 {
+                    self.tile_max[ty * tw + tx] = tile_max(target.depth, w, h, tx, ty);
+                }
             }
         }
 
@@ -177,6 +263,26 @@ impl Renderer for CpuRenderer {
         }
         Ok(())
     }
+}
+
+/// Side of the square occlusion tiles (px).
+const TILE: usize = 16;
+
+fn tile_max(depth: &[f32], w: usize, h: usize, tx: usize, ty: usize) -> f32 {
+    let mut m: f32 = 0.0;
+    for y in ty * TILE..((ty + 1) * TILE).min(h) {
+        for d in &depth[y * w + tx * TILE..y * w + ((tx + 1) * TILE).min(w)] {
+            m = m.max(*d);
+        }
+    }
+    m
+}
+
+fn min_max(v: &[f32; 4]) -> (f32, f32) {
+    v.iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| {
+            (a.min(*x), b.max(*x))
+        })
 }
 
 trait QuatZ {

@@ -56,10 +56,7 @@ impl Scene {
             let mut tris = Vec::new();
             let two_sided = tessellate(&o.shape, &mut local, &mut tris);
             let base = s.positions.len() as u32;
-            let world_pts: Vec<Vec3> = local
-                .iter()
-                .map(|p| o.rotation * *p + o.position)
-                .collect();
+            let world_pts: Vec<Vec3> = local.iter().map(|p| o.rotation * *p + o.position).collect();
             let center = o.position;
             let radius = world_pts
                 .iter()
@@ -171,7 +168,8 @@ fn tessellate(shape: &Shape, v: &mut Vec<Vec3>, t: &mut Vec<[u32; 3]>) -> bool {
             let (stacks, slices) = if *radius < 1.0 { (6, 10) } else { (8, 14) };
             v.push(Vec3::new(0.0, 0.0, -radius));
             for i in 1..stacks {
-                let phi = -std::f32::consts::FRAC_PI_2 + std::f32::consts::PI * i as f32 / stacks as f32;
+                let phi =
+                    -std::f32::consts::FRAC_PI_2 + std::f32::consts::PI * i as f32 / stacks as f32;
                 for j in 0..slices {
                     let th = std::f32::consts::TAU * j as f32 / slices as f32;
                     v.push(Vec3::new(

@@ -45,7 +45,11 @@ pub fn pattern_factor(pattern: &Pattern, p: Vec3, n: Vec3) -> (f32, bool) {
             let fs = s / spacing - (s / spacing).floor();
             let fz = p.z / floor - (p.z / floor).floor();
             if fs > 0.2 && fs < 0.8 && fz > 0.3 && fz < 0.85 {
-                let lit = hash3((s / spacing).floor() as i32, (p.z / floor).floor() as i32, 7);
+                let lit = hash3(
+                    (s / spacing).floor() as i32,
+                    (p.z / floor).floor() as i32,
+                    7,
+                );
                 (0.3 + 0.35 * lit, false)
             } else {
                 (1.0, false)
@@ -85,11 +89,11 @@ pub fn shade(atm: &Atmosphere, m: &Material, p: Vec3, n: Vec3, distance: f32) ->
         0.0
     };
     let mut out = [0u8; 3];
-    for i in 0..3 {
+    for (i, o) in out.iter_mut().enumerate() {
         let base = if marking { 235.0 } else { m.color[i] as f32 };
         let c = (base * factor * light).min(255.0);
         let h = atm.sky_horizon[i] as f32;
-        out[i] = (c + (h - c) * fog + 0.5).clamp(0.0, 255.0) as u8;
+        *o = (c + (h - c) * fog + 0.5).clamp(0.0, 255.0) as u8;
     }
     out
 }

@@ -102,7 +102,11 @@ fn cpu_depth_matches_parry_ray_casts() {
                 let ray = Ray::new(pos, dir);
                 // Parameter t along `dir` (forward component 1) is the planar depth.
                 let t_mesh = mesh.cast_local_ray(&ray, 1e4, true);
-                let t_ground = if dir.z < 0.0 { Some(-pos.z / dir.z) } else { None };
+                let t_ground = if dir.z < 0.0 {
+                    Some(-pos.z / dir.z)
+                } else {
+                    None
+                };
                 let t = match (t_mesh, t_ground) {
                     (Some(a), Some(b)) => Some(a.min(b)),
                     (a, b) => a.or(b),
@@ -165,13 +169,17 @@ fn a_wall_ahead_reads_its_distance_and_sky_is_infinite() {
     let k = Intrinsics::default_drone();
     let mut f = Frame::default();
     let pose = CameraPose::level(Vec3::new(0.0, 0.0, 60.0), 0.0);
-    CpuRenderer::new().render(&scene, &k, &pose, false, &mut f).unwrap();
+    CpuRenderer::new()
+        .render(&scene, &k, &pose, false, &mut f)
+        .unwrap();
     // Planar depth of a fronto-parallel wall is the same at every pixel.
     for d in &f.depth {
         assert!((d - 10.0).abs() < 1e-4, "{d}");
     }
     let pose = CameraPose::level(Vec3::new(0.0, 0.0, 60.0), std::f32::consts::PI);
-    CpuRenderer::new().render(&scene, &k, &pose, false, &mut f).unwrap();
+    CpuRenderer::new()
+        .render(&scene, &k, &pose, false, &mut f)
+        .unwrap();
     assert!(f.depth[0].is_infinite());
     // Below the horizon the ground: planar depth h / tan(angle below axis).
     let row = 200;
@@ -179,4 +187,32 @@ fn a_wall_ahead_reads_its_distance_and_sky_is_infinite() {
     let expect = 60.0 / ((v - k.cy) / k.fy);
     let got = f.depth[row * k.width + 128];
     assert!((got - expect).abs() < 1e-3 * expect, "{got} vs {expect}");
+}
+
+#[test]
+fn occlusion_culling_does_not_change_the_depth_image() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../worlds/city.toml"
+    ))
+    .unwrap();
+    let cfg =
+        simrun_world::WorldConfig::parse(&text, std::path::Path::new("city.toml"), "worlds".into())
+            .unwrap();
+    let world = simrun_world::generate(&cfg, 5);
+    let scene = Scene::from_world(&world);
+    let k = Intrinsics::default_drone();
+    let mut on = CpuRenderer::new();
+    let mut off = CpuRenderer::new();
+    off.occlusion_culling = false;
+    let (mut a, mut b) = (Frame::default(), Frame::default());
+    for i in 0..12 {
+        let pose = CameraPose::level(
+            Vec3::new(-60.0 + 10.0 * i as f32, 3.0 * i as f32 - 10.0, 6.0),
+            0.5 * i as f32,
+        );
+        on.render(&scene, &k, &pose, false, &mut a).unwrap();
+        off.render(&scene, &k, &pose, false, &mut b).unwrap();
+        assert_eq!(a.depth, b.depth, "pose {i}");
+    }
 }

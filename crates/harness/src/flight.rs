@@ -1,6 +1,6 @@
 //! One closed-loop flight: render -> depth method -> planner -> velocity command -> physics.
 
-use crate::suite::Route;
+use crate::suite::{Route, Suite};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
@@ -18,7 +18,8 @@ pub struct Settings {
     pub control_hz: f32,
     /// Sim time from a frame to its command taking effect (s).
     pub latency: f32,
-    /// The drone keeps within this many metres above and below its assigned altitude.
+    /// Flight ceiling: the drone never climbs more than this many metres above its assigned altitude
+    /// (a geofence). There is no floor: the ground is an obstacle the planner must avoid.
     pub altitude_band: f32,
     pub camera_width: usize,
     pub camera_height: usize,
@@ -163,8 +164,7 @@ pub fn fly(
     scene: &Scene,
     route: &Route,
     settings: &Settings,
-    cruise_speed: f32,
-    reach_radius: f32,
+    suite: &Suite,
     tools: &mut Tools,
     mut observer: Option<&mut dyn Observer>,
 ) -> Result<(FlightRecord, Timing), FlightError> {
@@ -182,6 +182,7 @@ pub fn fly(
         )));
     }
     let per_tick = per_tick.round() as usize;
+    let (cruise_speed, reach_radius) = (suite.cruise_speed, suite.reach_radius);
     let k = Intrinsics::from_hfov(
         settings.camera_width,
         settings.camera_height,
@@ -201,8 +202,7 @@ pub fn fly(
     )?;
     let mut timing = Timing::default();
     let mut pending: VecDeque<(f64, Command)> = VecDeque::new();
-    let lo = (route.altitude - settings.altitude_band).max(1.0);
-    let hi = route.altitude + settings.altitude_band;
+    let ceiling = route.altitude + settings.altitude_band;
     let nose = Vec3::new(0.15, 0.0, 0.0);
     let mut rec = FlightRecord {
         index: route.index,
@@ -280,11 +280,8 @@ pub fn fly(
                 let dir = (pose.rotation * k.ray(d.u, d.v)).normalize();
                 dir * cruise_speed
             };
-            // Altitude band: never climb above `hi` or sink below `lo`.
-            v.z =
-                v.z.min(hi - s.position.z)
-                    .max(lo - s.position.z)
-                    .clamp(-2.0, 2.0);
+            // Geofence: never climb above the ceiling.
+            v.z = v.z.min(ceiling - s.position.z).clamp(-2.0, 2.0);
             Command {
                 velocity: v,
                 yaw: yaw_goal,

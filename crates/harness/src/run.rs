@@ -166,22 +166,13 @@ pub fn run_map(
                     let scene = Scene::from_world(&world);
                     let r = route(suite, map, i, &world)?;
                     let setup = ts.elapsed().as_secs_f64();
-                    let (rec, timing) = fly(
-                        &world,
-                        &scene,
-                        &r,
-                        settings,
-                        suite.cruise_speed,
-                        suite.reach_radius,
-                        tools,
-                        None,
-                    )
-                    .map_err(|source| RunError::Flight {
-                        map: map.into(),
-                        index: i,
-                        world_seed: ws,
-                        source,
-                    })?;
+                    let (rec, timing) = fly(&world, &scene, &r, settings, suite, tools, None)
+                        .map_err(|source| RunError::Flight {
+                            map: map.into(),
+                            index: i,
+                            world_seed: ws,
+                            source,
+                        })?;
                     {
                         let mut p = perf.lock().unwrap();
                         p.0.add(&timing);

@@ -114,7 +114,10 @@ impl Controller {
         } else {
             h
         };
-        h.extend(v.z.clamp(-self.gains.max_vertical_speed, self.gains.max_vertical_speed))
+        h.extend(v.z.clamp(
+            -self.gains.max_vertical_speed,
+            self.gains.max_vertical_speed,
+        ))
     }
 
     /// One control step of `dt` seconds: returns the motor control signals in `[0, 1]`.

@@ -128,7 +128,9 @@ impl FlightSim {
             )));
         }
         if !start.is_finite() {
-            return Err(PhysicsError::Invalid(format!("start {start} is not finite")));
+            return Err(PhysicsError::Invalid(format!(
+                "start {start} is not finite"
+            )));
         }
         let dt = 1.0 / physics_hz;
         let mut colliders = ColliderSet::new();
@@ -286,13 +288,9 @@ impl FlightSim {
     /// during the step.
     pub fn step(&mut self) -> Result<Option<Contact>, PhysicsError> {
         let s = self.state();
-        let u = self.controller.update(
-            &self.command,
-            s.rotation,
-            s.velocity,
-            s.body_rates,
-            self.dt,
-        );
+        let u =
+            self.controller
+                .update(&self.command, s.rotation, s.velocity, s.body_rates, self.dt);
         self.step_with_signals(u)
     }
 
@@ -317,11 +315,11 @@ impl FlightSim {
         let rotors = controller::rotor_positions(p.arm_length);
         let mut thrust = 0.0;
         let mut torque_b = Vec3::ZERO;
-        for i in 0..4 {
-            let t = self.motors[i] * t_max;
+        for ((m, r), (_, spin)) in self.motors.iter().zip(rotors).zip(controller::ROTORS) {
+            let t = m * t_max;
             thrust += t;
-            torque_b += rotors[i].cross(Vec3::new(0.0, 0.0, t));
-            torque_b.z -= controller::ROTORS[i].1 * k * t;
+            torque_b += r.cross(Vec3::new(0.0, 0.0, t));
+            torque_b.z -= spin * k * t;
         }
         let prev = *self.bodies[self.drone].position();
         {

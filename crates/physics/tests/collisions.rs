@@ -34,7 +34,13 @@ fn pole(radius: f32) -> Obstacle {
 
 /// Fly from 4 m away at `speed` towards a point `offset` m to the side of the origin; returns the
 /// contact kind, if any, within 1.5 s.
-fn approach(w: &World, rng: &mut ChaCha8Rng, offset: f32, hz: f32, controlled: bool) -> Option<Kind> {
+fn approach(
+    w: &World,
+    rng: &mut ChaCha8Rng,
+    offset: f32,
+    hz: f32,
+    controlled: bool,
+) -> Option<Kind> {
     let theta = rng.random_range(0.0..std::f32::consts::TAU);
     approach_at(w, rng, theta, offset, hz, controlled)
 }
@@ -83,7 +89,10 @@ fn thin_pole_at_top_speed_never_missed() {
             misses += 1;
         }
     }
-    assert_eq!(misses, 0, "{misses} of 1000 approaches at a 5 cm pole missed");
+    assert_eq!(
+        misses, 0,
+        "{misses} of 1000 approaches at a 5 cm pole missed"
+    );
 }
 
 #[test]
@@ -102,7 +111,11 @@ fn wall_at_top_speed_never_missed() {
     for _ in 0..1000 {
         // The wall's normal is world x; approach within 60 degrees of it, from either side.
         let w2 = world(vec![wall.clone()]);
-        let back = if rng.random_range(0..2) == 0 { 0.0 } else { std::f32::consts::PI };
+        let back = if rng.random_range(0..2) == 0 {
+            0.0
+        } else {
+            std::f32::consts::PI
+        };
         let theta = back + rng.random_range(-1.05..1.05);
         let offset = rng.random_range(-2.0..2.0);
         let kind = approach_at(&w2, &mut rng, theta, offset, 200.0, true);
@@ -118,8 +131,17 @@ fn near_misses_are_not_collisions() {
     let w = world(vec![pole(0.025)]);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for _ in 0..200 {
-        let offset = rng.random_range(0.5..1.5) * if rng.random_range(0..2) == 0 { -1.0 } else { 1.0 };
-        assert_eq!(approach(&w, &mut rng, offset, 200.0, true), None, "offset {offset}");
+        let offset = rng.random_range(0.5..1.5)
+            * if rng.random_range(0..2) == 0 {
+                -1.0
+            } else {
+                1.0
+            };
+        assert_eq!(
+            approach(&w, &mut rng, offset, 200.0, true),
+            None,
+            "offset {offset}"
+        );
     }
 }
 
@@ -150,6 +172,10 @@ fn swept_test_catches_a_wire_far_thinner_than_a_step() {
         let c = hit.expect("wire missed");
         assert_eq!(c.kind, Kind::Pole);
         // Contact where the collider's front face meets the wire (x = -0.25 - 0.005).
-        assert!((c.position.x + 0.255).abs() < 0.02, "contact at {}", c.position);
+        assert!(
+            (c.position.x + 0.255).abs() < 0.02,
+            "contact at {}",
+            c.position
+        );
     }
 }

@@ -18,7 +18,15 @@ fn empty_world() -> World {
 }
 
 fn sim(p: QuadParams, start: Vec3) -> FlightSim {
-    FlightSim::new(&empty_world(), start, 0.0, p, ControllerGains::default(), 400.0).unwrap()
+    FlightSim::new(
+        &empty_world(),
+        start,
+        0.0,
+        p,
+        ControllerGains::default(),
+        400.0,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -26,7 +34,11 @@ fn airsim_rotor_constants() {
     let p = QuadParams::default();
     // C_T rho n^2 D^4 with n = 6396.667 / 60 rev/s.
     assert!((p.max_thrust() - 4.179).abs() < 0.01, "{}", p.max_thrust());
-    assert!((p.max_torque() - 0.0555).abs() < 0.001, "{}", p.max_torque());
+    assert!(
+        (p.max_torque() - 0.0555).abs() < 0.001,
+        "{}",
+        p.max_torque()
+    );
 }
 
 #[test]
@@ -45,9 +57,16 @@ fn hover_thrust_equals_weight_within_one_percent() {
         }
     }
     let mean = sum / n as f32;
-    assert!((mean - mg).abs() < 0.01 * mg, "mean thrust {mean} vs m g {mg}");
+    assert!(
+        (mean - mg).abs() < 0.01 * mg,
+        "mean thrust {mean} vs m g {mg}"
+    );
     let st = s.state();
-    assert!((st.position - Vec3::new(0.0, 0.0, 10.0)).length() < 0.05, "{:?}", st.position);
+    assert!(
+        (st.position - Vec3::new(0.0, 0.0, 10.0)).length() < 0.05,
+        "{:?}",
+        st.position
+    );
 }
 
 #[test]
@@ -69,8 +88,15 @@ fn free_fall_without_drag_matches_half_g_t_squared() {
     assert!((t - 2.0).abs() < 1e-6);
     let drop = 50.0 - st.position.z;
     let expect = 0.5 * g * t * t;
-    assert!((drop - expect).abs() < 0.01 * expect, "fell {drop} m, expected {expect}");
-    assert!((st.velocity.z + g * t).abs() < 0.005 * g * t, "{:?}", st.velocity);
+    assert!(
+        (drop - expect).abs() < 0.01 * expect,
+        "fell {drop} m, expected {expect}"
+    );
+    assert!(
+        (st.velocity.z + g * t).abs() < 0.005 * g * t,
+        "{:?}",
+        st.velocity
+    );
 }
 
 #[test]
@@ -91,7 +117,11 @@ fn free_fall_hits_the_ground_at_the_analytic_time() {
     };
     let expect = (2.0 * (20.0 - hz) / g).sqrt() as f64;
     assert_eq!(contact.kind, simrun_world::Kind::Ground);
-    assert!((contact.time - expect).abs() < 0.01, "{} vs {expect}", contact.time);
+    assert!(
+        (contact.time - expect).abs() < 0.01,
+        "{} vs {expect}",
+        contact.time
+    );
 }
 
 #[test]

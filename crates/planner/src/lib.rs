@@ -126,7 +126,8 @@ impl Planner {
             for x in 0..width {
                 let p = image[y * width + x];
                 row_sum += if p.is_finite() { f(p) } else { f(0.0) };
-                self.integral[(y + 1) * stride + x + 1] = self.integral[y * stride + x + 1] + row_sum;
+                self.integral[(y + 1) * stride + x + 1] =
+                    self.integral[y * stride + x + 1] + row_sum;
             }
         }
     }
@@ -147,7 +148,12 @@ impl Planner {
         match cfg.rule {
             Rule::MaxSum => self.integrate(image, width, height, |p| p as f64),
             Rule::Threat { threshold, .. } => {
-                self.integrate(image, width, height, |p| if p < threshold { 1.0 } else { 0.0 })
+                self.integrate(
+                    image,
+                    width,
+                    height,
+                    |p| if p < threshold { 1.0 } else { 0.0 },
+                )
             }
         }
         let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
@@ -266,7 +272,10 @@ mod tests {
         let d = Planner::new(PlannerConfig::default()).decide(&img, W, H);
         assert!(!d.centre, "{d:?}");
         let r = PlannerConfig::default().section(d.row, d.col, W, H);
-        assert!(r.x1 <= 118 || r.x0 >= 124, "chosen section still contains the pole: {r:?}");
+        assert!(
+            r.x1 <= 118 || r.x0 >= 124,
+            "chosen section still contains the pole: {r:?}"
+        );
     }
 
     #[test]

@@ -67,7 +67,7 @@ struct RunArgs {
     /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
     #[arg(long, default_value = "city")]
     map: String,
-    /// Depth method: depth10, depth10-noreturn, depth255 (learned methods come later).
+    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255 (learned methods come later).
     #[arg(long, default_value = "depth255")]
     method: String,
     /// Flights per map (default: the suite's; 400 for the paper suite).

@@ -25,11 +25,7 @@ pub fn load(map: &str, dir: Option<&Path>) -> Result<WorldConfig> {
     if let Some(dir) = dir {
         let path = dir.join(format!("{map}.toml"));
         if !path.exists() {
-            bail!(
-                "unknown map `{map}`: no {} in {}",
-                format!("{map}.toml"),
-                dir.display()
-            );
+            bail!("unknown map `{map}`: no {map}.toml in {}", dir.display());
         }
         return Ok(WorldConfig::load(&path)?);
     }
