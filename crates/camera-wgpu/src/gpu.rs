@@ -641,6 +641,12 @@ impl WgpuRenderer {
                 "image size {width}x{height} exceeds the adapter's limit {max}"
             )));
         }
+        let bytes = 4 * width as u64 * height as u64;
+        if bytes > self.device.limits().max_storage_buffer_binding_size {
+            return Err(err(format!(
+                "image size {width}x{height} exceeds the adapter's storage buffer limit"
+            )));
+        }
         let size = wgpu::Extent3d {
             width,
             height,
@@ -668,7 +674,6 @@ impl WgpuRenderer {
             DEPTH_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
-        let bytes = 4 * width as u64 * height as u64;
         let buffer = |label, size, usage| {
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),

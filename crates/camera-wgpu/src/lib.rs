@@ -35,23 +35,32 @@
 //! the same size.
 //!
 //! ## Tolerance against the CPU renderer
-//! Measured by `tests/vs_cpu.rs` on lavapipe (Mesa llvmpipe, Vulkan) over a scene of boxes, cylinder,
-//! sphere, cone, a near-plane-clipped box, a 5 cm pole, ground and sky, at five poses (level, pitched,
-//! rolled, looking down, low): see the crate's README for the measured numbers. The test asserts, per
-//! pose:
-//! - sky/hit classification agrees on >= 99.5 % of pixels;
-//! - among pixels that both call a hit, planar depth agrees to a relative difference < 1e-4 on
-//!   >= 99 % of them;
-//! - RGB: mean absolute difference <= 1.0 level per channel and >= 99 % of pixels within 8 levels on
-//!   every channel.
+//! Measured on lavapipe (Mesa 22.3.6 llvmpipe, Vulkan and GL backends alike) by `tests/vs_cpu.rs` (a
+//! scene of boxes, cylinder, sphere, cone, a near-plane-clipped box, a 5 cm pole, a two-sided mesh,
+//! ground and sky; six poses with pitch and roll; 256x256 and 320x200). Asserted per pose, with the
+//! worst measured value in brackets:
+//! - sky/hit classification agrees on >= 99.8 % of pixels (99.989 %);
+//! - planar depth within 1e-4 relative on >= 99.5 % of the pixels both call a hit (99.84 %);
+//! - RGB mean absolute difference <= 1.0 level (0.54), >= 98 % of pixels with every channel within 8
+//!   levels (98.56 %).
+//!
+//! `tests/worlds.rs` checks depth on the project's worlds against parry3d ray casts through every pixel
+//! centre: within 1e-4 relative on >= 99.9 % of pixels (measured >= 99.987 %; the CPU renderer reaches
+//! only 95.8 % there, see the README).
 //!
 //! Differences come from pixels whose centre lies on a triangle edge (hardware top-left fill rule vs. the
-//! CPU's inclusive edge test), f32 rounding (fused multiply-add, matrix vs. quaternion rotation) and
-//! the GPU's `exp` in fog.
+//! CPU's inclusive edge test), f32 rounding (fused multiply-add, matrix vs. quaternion rotation, GPU
+//! `exp` and division), surfaces lying on a lattice plane of their pattern, and two CPU-side issues
+//! described in the README (checker/noise ground speckle, depth precision of large near-clipped
+//! triangles).
 //!
 //! ## Known differences
-//! Triangles beyond [`FAR_PLANE`] are clipped here (sky); the CPU renderer clips only the ground there
-//! and culls only whole objects beyond it.
+//! Triangles beyond [`FAR_PLANE`] are clipped here (sky); the CPU renderer clips only the ground there.
+//! The ground is shaded at `z = 0` exactly.
+//!
+//! ## CI
+//! Tests need a wgpu adapter; Mesa's lavapipe (Debian `mesa-vulkan-drivers`) is enough. Without one
+//! they print `skipped: no wgpu adapter` and pass, unless `SIMRUN_REQUIRE_WGPU=1`.
 
 mod gpu;
 

@@ -295,3 +295,22 @@ fn checker_ground() {
         assert!(s.depth_agree >= MIN_DEPTH_AGREE, "{name}");
     }
 }
+
+/// `hardware_adapter_available` (the `--renderer auto` test) agrees with what `WgpuRenderer::new` with
+/// default options (hardware only) can open. Needs no adapter.
+#[test]
+fn auto_selection_is_consistent() {
+    let hw = simrun_camera_wgpu::hardware_adapter_available();
+    let r = simrun_camera_wgpu::WgpuRenderer::new(simrun_camera_wgpu::WgpuOptions::default());
+    eprintln!(
+        "hardware adapter: {hw}; adapters: {:?}",
+        simrun_camera_wgpu::list_adapters()
+            .iter()
+            .map(|a| a.to_string())
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(hw, r.is_ok(), "{:?}", r.err());
+    if let Ok(r) = r {
+        assert!(!r.is_software());
+    }
+}

@@ -4,6 +4,7 @@
 
 use simrun_camera::Frame;
 use simrun_camera_wgpu::{WgpuOptions, WgpuRenderer};
+use std::io::Write;
 
 /// Relative depth difference counted as agreement.
 pub const DEPTH_REL: f32 = 1e-4;
@@ -15,14 +16,15 @@ pub const RGB_CLOSE: u8 = 8;
 pub fn renderer() -> Option<WgpuRenderer> {
     match WgpuRenderer::new(WgpuOptions::allow_software()) {
         Ok(r) => {
-            eprintln!("wgpu adapter: {}", r.adapter_info());
+            // Straight to stderr, past the test harness's output capture, so that CI logs show it.
+            let _ = writeln!(std::io::stderr(), "wgpu adapter: {}", r.adapter_info());
             Some(r)
         }
         Err(e) => {
             if std::env::var("SIMRUN_REQUIRE_WGPU").is_ok_and(|v| v == "1") {
                 panic!("SIMRUN_REQUIRE_WGPU=1 but no wgpu adapter: {e}");
             }
-            eprintln!("skipped: no wgpu adapter ({e})");
+            let _ = writeln!(std::io::stderr(), "skipped: no wgpu adapter ({e})");
             None
         }
     }
