@@ -593,6 +593,12 @@ impl WgpuRenderer {
                 "scene of {n} triangles exceeds the adapter's storage buffer limit ({max} bytes)"
             )));
         }
+        let vbytes = std::mem::size_of_val(vertices.as_slice()) as u64;
+        if vbytes > self.device.limits().max_buffer_size {
+            return Err(err(format!(
+                "scene of {n} triangles exceeds the adapter's buffer size limit ({vbytes} bytes of vertices)"
+            )));
+        }
         let vertex_buf = (!vertices.is_empty()).then(|| {
             self.device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
