@@ -13,6 +13,8 @@ use std::time::Instant;
 
 const W: usize = 256;
 const H: usize = 256;
+/// Distinct frames cycled through (more than a zstd window apart, so compression is not flattered).
+const NF: usize = 32;
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -22,11 +24,42 @@ fn main() {
         .unwrap_or_else(std::env::temp_dir);
     let ticks: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(300);
     std::fs::create_dir_all(&dir).expect("output directory");
-    let world = synthetic::world();
-    // Pre-build the inputs so only the recorder is timed.
-    let frames: Vec<_> = (0..8).map(|i| synthetic::frame(W, H, i, true)).collect();
+    // Realistic images: 8 frames of the city map rendered by the CPU renderer along a street-level
+    // line (falls back to synthetic gradients when the world files are not found).
+    let city = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../worlds/city.toml");
+    let (world, frames, render_ms) = match simrun_world::WorldConfig::load(&city) {
+        Ok(cfg) => {
+            let world = simrun_world::generate(&cfg, 1);
+            let scene = simrun_camera::Scene::from_world(&world);
+            let k = simrun_camera::Intrinsics::from_hfov(W, H, 90.0);
+            let mut r = simrun_camera::CpuRenderer::new();
+            let t0 = Instant::now();
+            let frames: Vec<_> = (0..NF)
+                .map(|i| {
+                    let mut f = simrun_camera::Frame::default();
+                    let pose = simrun_camera::CameraPose::level(
+                        glam::Vec3::new(-60.0 + 3.0 * i as f32, 3.0 + 0.25 * i as f32, 6.0),
+                        0.1 * i as f32,
+                    );
+                    simrun_camera::Renderer::render(&mut r, &scene, &k, &pose, true, &mut f)
+                        .expect("render");
+                    f
+                })
+                .collect();
+            let ms = t0.elapsed().as_secs_f64() * 1e3 / NF as f64;
+            (world, frames, Some(ms))
+        }
+        Err(e) => {
+            eprintln!("{e}; using synthetic frames");
+            let frames = (0..NF).map(|i| synthetic::frame(W, H, i, true)).collect();
+            (synthetic::world(), frames, None)
+        }
+    };
+    if let Some(ms) = render_ms {
+        println!("city frames: CPU render {ms:.2} ms per 256x256 RGB + depth frame (for scale)");
+    }
     let estimates: Vec<_> = frames.iter().map(synthetic::estimate).collect();
-    let flows: Vec<_> = (0..8).map(|i| synthetic::flow(W, H, i)).collect();
+    let flows: Vec<_> = (0..NF).map(|i| synthetic::flow(W, H, i)).collect();
     let modes: [(&str, RecordOptions, bool); 6] = [
         (
             "zstd-1 background (default)",
@@ -70,10 +103,37 @@ fn main() {
             false,
         ),
     ];
+    // Warm up (allocator, page cache, zstd tables) with a short unmeasured recording.
+    {
+        let path = dir.join("bench_warmup.mcap");
+        let mut rec = FlightRecorder::create(
+            &path,
+            &world,
+            synthetic::START,
+            synthetic::GOAL,
+            serde_json::Value::Null,
+        )
+        .expect("create");
+        for i in 0..30 {
+            let s = synthetic::state(i);
+            let (d, sec) = synthetic::decision(W, H, i);
+            rec.tick(
+                &s,
+                &synthetic::pose(&s),
+                &frames[i % NF],
+                &estimates[i % NF],
+                &d,
+                sec,
+                None,
+            )
+            .expect("tick");
+        }
+        rec.finish(&synthetic::outcome(30)).expect("finish");
+    }
     println!("{ticks} ticks of {W}x{H} RGB + depth + estimate (2 cores shared with other work)");
     println!(
         "{:<38} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9}",
-        "mode", "mean ms", "p50 ms", "p95 ms", "finish ms", "MB", "KB/tick"
+        "mode", "min ms", "p50 ms", "p95 ms", "finish ms", "MB", "KB/tick"
     );
     for (k, (name, options, with_flow)) in modes.into_iter().enumerate() {
         let path = dir.join(format!("bench_{k}.mcap"));
@@ -90,15 +150,15 @@ fn main() {
         let wall = Instant::now();
         for i in 0..ticks {
             let s = synthetic::state(i);
-            let f = &frames[i % 8];
+            let f = &frames[i % NF];
             let (d, sec) = synthetic::decision(W, H, i);
-            let flow = with_flow.then(|| flows[i % 8].as_slice());
+            let flow = with_flow.then(|| flows[i % NF].as_slice());
             let t0 = Instant::now();
             rec.tick(
                 &s,
                 &synthetic::pose(&s),
                 f,
-                &estimates[i % 8],
+                &estimates[i % NF],
                 &d,
                 sec,
                 flow,
@@ -118,7 +178,6 @@ fn main() {
         let finish_ms = t0.elapsed().as_secs_f64() * 1e3;
         let _ = wall;
         times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        let mean = times.iter().sum::<f64>() / times.len() as f64;
         let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
         let bytes = std::fs::metadata(&path).unwrap().len() as f64;
         let summary = inspect(&path).expect("inspect");
@@ -134,7 +193,7 @@ fn main() {
         println!(
             "{:<38} {:>9.3} {:>9.3} {:>9.3} {:>10.1} {:>10.1} {:>9.1}",
             name,
-            mean,
+            times[0],
             p(0.5),
             p(0.95),
             finish_ms,
@@ -165,6 +224,20 @@ fn main() {
         t0.elapsed().as_secs_f64() * 1e3 / reps as f64,
         size as f64 / reps as f64 / 1e3
     );
+    let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+    let t0 = Instant::now();
+    for i in 0..reps {
+        a.clear();
+        a.extend_from_slice(&frames[i % NF].rgb);
+        b.clear();
+        b.extend_from_slice(&frames[i % NF].depth);
+        c.clear();
+        c.extend_from_slice(&estimates[i % NF]);
+    }
+    println!(
+        "copying one tick's inputs (what a background tick must do): {:.3} ms",
+        t0.elapsed().as_secs_f64() * 1e3 / reps as f64
+    );
     let t0 = Instant::now();
     for _ in 0..reps {
         simrun_record::depth_to_rgb(&frames[0].depth, &mut colour);
@@ -172,5 +245,40 @@ fn main() {
     println!(
         "depth colour map: {:.3} ms per image",
         t0.elapsed().as_secs_f64() * 1e3 / reps as f64
+    );
+    // Pictures of the same frames and world, to look at.
+    let sheet: Vec<_> = (0..4)
+        .map(|i| {
+            let f = &frames[i * NF / 4];
+            let (d, sec) = synthetic::decision(W, H, i);
+            simrun_record::SheetTick::capture(
+                i as f64,
+                f,
+                &estimates[i * NF / 4],
+                Some(&flows[i]),
+                sec,
+                format!("r{} c{}", d.row, d.col),
+            )
+        })
+        .collect();
+    let t0 = Instant::now();
+    simrun_record::contact_sheet(&dir.join("sheet.png"), &sheet).expect("contact sheet");
+    let sheet_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let path: Vec<[f32; 2]> = (0..NF)
+        .map(|i| [-60.0 + 3.0 * i as f32, 3.0 + 0.25 * i as f32])
+        .collect();
+    let flight = simrun_record::MapPath {
+        start: path[0],
+        goal: [40.0, 20.0],
+        collision: Some(path[NF - 1]),
+        points: path,
+    };
+    let t0 = Instant::now();
+    simrun_record::top_down_map(&dir.join("map.png"), &world, &[flight]).expect("map");
+    println!(
+        "contact sheet (4 rows) {sheet_ms:.1} ms, top-down map ({} obstacles) {:.1} ms, in {}",
+        world.obstacles.len(),
+        t0.elapsed().as_secs_f64() * 1e3,
+        dir.display()
     );
 }

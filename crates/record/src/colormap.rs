@@ -25,7 +25,8 @@ pub const DEPTH_SCALE_MAX: f32 = 255.0;
 const MANTISSA_BITS: u32 = 9;
 const TABLE_LEN: usize = 8 << MANTISSA_BITS;
 
-/// Lookup table indexed by the top bits of the float `1 + depth` in `[1, 256)`: one RGB per entry.
+/// Lookup table indexed by the top bits of the float `1 + depth` in `[1, 256)`: one RGB per entry,
+/// then black (sky, invalid) at `TABLE_LEN`.
 fn depth_table() -> &'static [[u8; 3]] {
     static TABLE: OnceLock<Vec<[u8; 3]>> = OnceLock::new();
     TABLE.get_or_init(|| {
@@ -36,6 +37,7 @@ fn depth_table() -> &'static [[u8; 3]] {
                 let t = f32::from_bits(bits).log2() / (DEPTH_SCALE_MAX + 1.0).log2();
                 turbo(1.0 - t)
             })
+            .chain(std::iter::once([0, 0, 0]))
             .collect()
     })
 }
@@ -45,15 +47,24 @@ fn depth_table() -> &'static [[u8; 3]] {
 /// Works for metres and for the learned methods' relative 0-255 depth alike. `out` is resized to
 /// `3 * depth.len()`.
 pub fn depth_to_rgb(depth: &[f32], out: &mut Vec<u8>) {
-    let table = depth_table();
     out.clear();
     out.resize(depth.len() * 3, 0);
+    depth_to_rgb_into(depth, out);
+}
+
+/// [`depth_to_rgb`] into a slice of exactly `3 * depth.len()` bytes.
+pub(crate) fn depth_to_rgb_into(depth: &[f32], out: &mut [u8]) {
+    debug_assert_eq!(out.len(), 3 * depth.len());
+    let table = depth_table();
+    let index = |d: f32| -> usize {
+        // Non-finite and negative values take the black entry at TABLE_LEN (branch-free).
+        let ok = d.is_finite() & (d >= 0.0);
+        let bits = (1.0 + if ok { d } else { 0.0 }).to_bits();
+        let i = (((bits - 0x3f80_0000) >> (23 - MANTISSA_BITS)) as usize).min(TABLE_LEN - 1);
+        if ok { i } else { TABLE_LEN }
+    };
     for (px, &d) in out.chunks_exact_mut(3).zip(depth) {
-        if d.is_finite() && d >= 0.0 {
-            let bits = (1.0 + d).to_bits();
-            let i = ((bits - 0x3f80_0000) >> (23 - MANTISSA_BITS)) as usize;
-            px.copy_from_slice(&table[i.min(TABLE_LEN - 1)]);
-        }
+        px.copy_from_slice(&table[index(d)]);
     }
 }
 

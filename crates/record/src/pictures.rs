@@ -298,7 +298,7 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
     let to_px = |x: f32, y: f32| -> (i32, i32) {
         (
             ((x + ext) * scale).round() as i32,
-            (MAP_TOP as f32 + (ext - y) * scale).round() as i32,
+            ((ext - y) * scale).round() as i32,
         )
     };
     let (w, h) = top_down_map_size();
@@ -307,6 +307,10 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
     let draw_err = |e: DrawingAreaErrorKind<_>| RecordError::draw(path, e);
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        // The map itself, clipped to its square; title, legend and scale bar go on `root`.
+        let map = root
+            .clone()
+            .shrink((0, MAP_TOP as u32), (MAP_SIDE as u32, MAP_SIDE as u32));
         let lighten = |c: [u8; 3], f: f32| {
             RGBColor(
                 (c[0] as f32 + (255.0 - c[0] as f32) * f) as u8,
@@ -314,8 +318,8 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
                 (c[2] as f32 + (255.0 - c[2] as f32) * f) as u8,
             )
         };
-        root.draw(&Rectangle::new(
-            [(0, MAP_TOP as i32), (w as i32, (MAP_TOP + MAP_SIDE) as i32)],
+        map.draw(&Rectangle::new(
+            [(0, 0), (MAP_SIDE as i32, MAP_SIDE as i32)],
             lighten(kind_colour(Kind::Ground), 0.6).filled(),
         ))
         .map_err(draw_err)?;
@@ -359,12 +363,12 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
                         .into_iter()
                         .map(|(x, y)| to_px(x, y))
                         .collect();
-                    root.draw(&Polygon::new(px.clone(), fill.filled()))
+                    map.draw(&Polygon::new(px.clone(), fill.filled()))
                         .map_err(draw_err)?;
                     if tall {
                         let mut closed = px;
                         closed.push(closed[0]);
-                        root.draw(&PathElement::new(closed, edge.stroke_width(1)))
+                        map.draw(&PathElement::new(closed, edge.stroke_width(1)))
                             .map_err(draw_err)?;
                     }
                 }
@@ -373,10 +377,10 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
                 | Shape::Sphere { radius } => {
                     let r = ((radius * scale).round() as i32).max(1);
                     let (x, y) = to_px(o.position.x, o.position.y);
-                    root.draw(&Circle::new((x, y), r, fill.filled()))
+                    map.draw(&Circle::new((x, y), r, fill.filled()))
                         .map_err(draw_err)?;
                     if tall && r > 2 {
-                        root.draw(&Circle::new((x, y), r, edge.stroke_width(1)))
+                        map.draw(&Circle::new((x, y), r, edge.stroke_width(1)))
                             .map_err(draw_err)?;
                     }
                 }
@@ -391,7 +395,7 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
                             })
                             .collect();
                         if px.len() == 3 {
-                            root.draw(&Polygon::new(px, fill.filled()))
+                            map.draw(&Polygon::new(px, fill.filled()))
                                 .map_err(draw_err)?;
                         }
                     }
@@ -401,28 +405,28 @@ pub fn top_down_map(path: &Path, world: &World, flights: &[MapPath]) -> Result<(
         // Flight region outline.
         let he = world.half_extent;
         let (a, b) = (to_px(-he, he), to_px(he, -he));
-        root.draw(&Rectangle::new([a, b], BLACK.mix(0.6).stroke_width(1)))
+        map.draw(&Rectangle::new([a, b], BLACK.mix(0.6).stroke_width(1)))
             .map_err(draw_err)?;
         // Paths, starts, goals, collisions.
         for (k, f) in flights.iter().enumerate() {
             let colour = PALETTE[k % PALETTE.len()];
             let pts: Vec<(i32, i32)> = f.points.iter().map(|p| to_px(p[0], p[1])).collect();
             if pts.len() >= 2 {
-                root.draw(&PathElement::new(pts, colour.stroke_width(2)))
+                map.draw(&PathElement::new(pts, colour.stroke_width(2)))
                     .map_err(draw_err)?;
             }
             let s = to_px(f.start[0], f.start[1]);
-            root.draw(&Circle::new(s, 5, RGBColor(20, 170, 40).filled()))
+            map.draw(&Circle::new(s, 5, RGBColor(20, 170, 40).filled()))
                 .map_err(draw_err)?;
-            root.draw(&Circle::new(s, 5, BLACK.stroke_width(1)))
+            map.draw(&Circle::new(s, 5, BLACK.stroke_width(1)))
                 .map_err(draw_err)?;
             let g = to_px(f.goal[0], f.goal[1]);
-            root.draw(&Circle::new(g, 7, RGBColor(20, 80, 230).stroke_width(3)))
+            map.draw(&Circle::new(g, 7, RGBColor(20, 80, 230).stroke_width(3)))
                 .map_err(draw_err)?;
             if let Some(c) = f.collision {
                 let (x, y) = to_px(c[0], c[1]);
                 for (dx, dy) in [(7, 7), (7, -7)] {
-                    root.draw(&PathElement::new(
+                    map.draw(&PathElement::new(
                         vec![(x - dx, y - dy), (x + dx, y + dy)],
                         RGBColor(230, 20, 20).stroke_width(3),
                     ))

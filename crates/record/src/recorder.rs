@@ -1,7 +1,7 @@
 //! [`FlightRecorder`]: one MCAP file per flight, Foxglove well-known schemas in protobuf encoding.
 
 use crate::RecordError;
-use crate::colormap::depth_to_rgb;
+use crate::colormap::depth_to_rgb_into;
 use crate::schemas;
 use foxglove::Encode;
 use foxglove::messages::{
@@ -129,6 +129,9 @@ enum Job {
 
 type Pool = Arc<Mutex<Vec<Box<TickData>>>>;
 
+/// Ticks the background writer may lag behind before `tick` waits (about 0.7 MB each at 256x256).
+const QUEUE: usize = 16;
+
 enum Mode {
     Direct(Box<Sink>),
     Background {
@@ -242,7 +245,7 @@ impl FlightRecorder {
         let mut sink = Sink::create(path, options)?;
         sink.write_static(world, start, goal, &meta)?;
         let mode = if background {
-            let (tx, rx) = sync_channel::<Job>(4);
+            let (tx, rx) = sync_channel::<Job>(QUEUE);
             let pool: Pool = Arc::new(Mutex::new(Vec::new()));
             let pool2 = pool.clone();
             let handle = std::thread::Builder::new()
@@ -455,7 +458,7 @@ fn worker(mut sink: Sink, rx: Receiver<Job>, pool: Pool) -> Result<(), RecordErr
             Job::Tick(d) => {
                 sink.write_tick(&d)?;
                 if let Ok(mut p) = pool.lock()
-                    && p.len() < 8
+                    && p.len() < QUEUE + 2
                 {
                     p.push(d);
                 }
@@ -481,7 +484,6 @@ struct Sink {
     last_path_tick: usize,
     calibrated: bool,
     scratch: Box<TickData>,
-    colour: Vec<u8>,
 }
 
 impl Sink {
@@ -515,7 +517,6 @@ impl Sink {
             last_path_tick: 0,
             calibrated: false,
             scratch: Box::default(),
-            colour: Vec::new(),
         })
     }
 
@@ -586,6 +587,49 @@ impl Sink {
         self.buf.clear();
         msg.encode(&mut self.buf)
             .map_err(|e| write_err(&self.path, e))?;
+        self.emit(id, t_ns)
+    }
+
+    /// Write a `foxglove.RawImage` in frame `camera` whose `bytes_per_pixel * w * h` data bytes
+    /// `fill` writes in place: the header fields are encoded by prost, the data field (tag 6) appended
+    /// by hand (protobuf fields may come in any order).
+    #[allow(clippy::too_many_arguments)]
+    fn put_image(
+        &mut self,
+        topic: &'static str,
+        t_ns: u64,
+        w: u32,
+        h: u32,
+        encoding: &str,
+        bytes_per_pixel: u32,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<(), RecordError> {
+        let id = match self.channels.get(topic) {
+            Some(&id) => id,
+            None => {
+                let schema =
+                    RawImage::get_schema().ok_or_else(|| write_err(&self.path, "no schema"))?;
+                let enc = RawImage::get_message_encoding();
+                self.channel(topic, &schema.name, &schema.encoding, &schema.data, &enc)?
+            }
+        };
+        let header = RawImage {
+            timestamp: stamp(t_ns),
+            frame_id: "camera".into(),
+            width: w,
+            height: h,
+            encoding: encoding.into(),
+            step: bytes_per_pixel * w,
+            data: Default::default(),
+        };
+        let len = (bytes_per_pixel * w * h) as usize;
+        self.buf.clear();
+        prost::Message::encode(&header, &mut self.buf).map_err(|e| write_err(&self.path, e))?;
+        prost::encoding::encode_key(6, prost::encoding::WireType::LengthDelimited, &mut self.buf);
+        prost::encoding::encode_varint(len as u64, &mut self.buf);
+        let at = self.buf.len();
+        self.buf.resize(at + len, 0);
+        fill(&mut self.buf[at..]);
         self.emit(id, t_ns)
     }
 
@@ -685,37 +729,33 @@ impl Sink {
             self.put(topics::CALIBRATION, t, &calib)?;
         }
 
-        // Images.
-        let image = |encoding: &str, step: u32, data: prost::bytes::Bytes| RawImage {
-            timestamp: ts,
-            frame_id: "camera".into(),
-            width: w,
-            height: h,
-            encoding: encoding.into(),
-            step,
-            data,
+        // Images: the pixel data goes straight into the message buffer (no intermediate copies).
+        let raw = |v: &[f32], out: &mut [u8]| {
+            for (o, x) in out.chunks_exact_mut(4).zip(v) {
+                o.copy_from_slice(&x.to_le_bytes());
+            }
         };
         if d.has_rgb {
-            let img = image("rgb8", 3 * w, prost::bytes::Bytes::copy_from_slice(&d.rgb));
-            self.put(topics::RGB, t, &img)?;
+            self.put_image(topics::RGB, t, w, h, "rgb8", 3, |o| {
+                o.copy_from_slice(&d.rgb)
+            })?;
         }
-        let mut colour = std::mem::take(&mut self.colour);
-        depth_to_rgb(&d.depth, &mut colour);
-        let img = image("rgb8", 3 * w, prost::bytes::Bytes::copy_from_slice(&colour));
-        self.put(topics::DEPTH, t, &img)?;
-        depth_to_rgb(&d.estimate, &mut colour);
-        let img = image("rgb8", 3 * w, prost::bytes::Bytes::copy_from_slice(&colour));
-        self.put(topics::ESTIMATE, t, &img)?;
-        self.colour = colour;
+        self.put_image(topics::DEPTH, t, w, h, "rgb8", 3, |o| {
+            depth_to_rgb_into(&d.depth, o)
+        })?;
+        self.put_image(topics::ESTIMATE, t, w, h, "rgb8", 3, |o| {
+            depth_to_rgb_into(&d.estimate, o)
+        })?;
         if self.options.raw_depth {
-            let img = image("32FC1", 4 * w, f32_bytes(&d.depth));
-            self.put(topics::DEPTH_RAW, t, &img)?;
-            let img = image("32FC1", 4 * w, f32_bytes(&d.estimate));
-            self.put(topics::ESTIMATE_RAW, t, &img)?;
+            self.put_image(topics::DEPTH_RAW, t, w, h, "32FC1", 4, |o| raw(&d.depth, o))?;
+            self.put_image(topics::ESTIMATE_RAW, t, w, h, "32FC1", 4, |o| {
+                raw(&d.estimate, o)
+            })?;
         }
         if d.has_flow {
-            let img = image("rgb8", 3 * w, prost::bytes::Bytes::copy_from_slice(&d.flow));
-            self.put(topics::FLOW, t, &img)?;
+            self.put_image(topics::FLOW, t, w, h, "rgb8", 3, |o| {
+                o.copy_from_slice(&d.flow)
+            })?;
         }
 
         // The chosen section on the image.
@@ -933,14 +973,6 @@ fn write_err(path: &Path, e: impl std::fmt::Display) -> RecordError {
         path: path.to_owned(),
         message: e.to_string(),
     }
-}
-
-fn f32_bytes(v: &[f32]) -> prost::bytes::Bytes {
-    let mut out = Vec::with_capacity(v.len() * 4);
-    for x in v {
-        out.extend_from_slice(&x.to_le_bytes());
-    }
-    out.into()
 }
 
 /// A sphere with a text label above it.
