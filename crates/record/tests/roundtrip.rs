@@ -315,6 +315,25 @@ fn truncated_and_corrupt_files_are_errors_naming_the_file() {
     assert!(err.to_string().contains("missing.mcap"));
 }
 
+/// Pixels of a PNG (RGB8) with its width.
+fn png_rgb(path: &Path) -> (Vec<u8>, usize) {
+    let d = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut r = d.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    (buf, info.width as usize)
+}
+
+/// Dark pixels in rows `y0..y1`: text drawn with the embedded font (no system fonts involved).
+fn dark_pixels(path: &Path, y0: usize, y1: usize) -> usize {
+    let (buf, w) = png_rgb(path);
+    buf[y0 * w * 3..y1 * w * 3]
+        .chunks_exact(3)
+        .filter(|p| p.iter().all(|&c| c < 90))
+        .count()
+}
+
 fn png_size(path: &Path) -> (u32, u32) {
     let d = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
     let r = d.read_info().unwrap();
@@ -344,6 +363,8 @@ fn contact_sheet_has_one_row_per_tick() {
     contact_sheet(&path, &ticks).unwrap();
     let (w, h) = contact_sheet_size(W, H, 3);
     assert_eq!(png_size(&path), (w as u32, h as u32));
+    // The column titles were drawn (white header band, black text).
+    assert!(dark_pixels(&path, 0, 20) > 50);
     assert!(contact_sheet(&path, &[]).is_err());
     let mut odd = ticks[0].clone();
     odd.estimate.pop();
@@ -394,5 +415,11 @@ fn top_down_map_and_rate_plot_render() {
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains("<svg") && text.contains("depth_anything") && text.contains("coastline"));
     assert_eq!(png_size(&png), (1000, 560));
+    // The caption is text: only the embedded font can have drawn it.
+    assert!(
+        dark_pixels(&png, 0, 40) > 200,
+        "no caption text in the PNG plot"
+    );
+    assert!(dark_pixels(&path, 0, 30) > 100, "no title text on the map");
     assert!(rate_plot(&svg, &png, &[]).is_err());
 }
