@@ -234,3 +234,223 @@ fn a_world_directory_with_an_obj_mesh_flies() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("arch.obj"), "{}", stderr(&o));
 }
+
+fn journal_lines(p: &Path) -> usize {
+    std::fs::read_to_string(p)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+}
+
+#[test]
+fn killed_run_resumes_to_identical_results() {
+    let full = tmp("uninterrupted.json");
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "24",
+        "--threads",
+        "1",
+        "--out",
+        full.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !full.with_extension("jsonl").exists(),
+        "journal removed after a finished run"
+    );
+
+    let out = tmp("killed.json");
+    let journal = out.with_extension("jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args([
+            "--map",
+            "coastline",
+            "--flights",
+            "24",
+            "--threads",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while journal_lines(&journal) < 6 && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let kept = journal_lines(&journal);
+    assert!((6..25).contains(&kept), "journal has {kept} lines");
+    // A torn last line, as if killed mid-write.
+    let mut text = std::fs::read_to_string(&journal).unwrap();
+    text.push_str("{\"map\":\"coastline\",\"flight\":{\"ind");
+    std::fs::write(&journal, text).unwrap();
+
+    // Without --resume the journal is in the way.
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "24",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    // A different run may not resume it.
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "25",
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("different run"), "{}", stderr(&o));
+
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "24",
+        "--threads",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        json(&full)["runs"][0]["flights"],
+        json(&out)["runs"][0]["flights"]
+    );
+    assert!(!journal.exists());
+}
+
+#[test]
+fn foreign_journal_is_a_clear_error() {
+    let out = tmp("foreign.json");
+    std::fs::write(out.with_extension("jsonl"), "hello\nworld\n").unwrap();
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--flights",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("foreign.jsonl"), "{}", stderr(&o));
+}
+
+#[test]
+fn rerun_reproduces_a_result_file() {
+    let out = tmp("rerun.json");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--flights",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = simrun(&["rerun", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("all 4 flights identical"));
+    // Tamper with one outcome: rerun must notice.
+    let mut v = json(&out);
+    let f = &mut v["runs"][0]["flights"][0];
+    f["time"] = serde_json::json!(f["time"].as_f64().unwrap() + 1.0);
+    std::fs::write(&out, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = simrun(&["rerun", out.to_str().unwrap(), "-q"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("1 of 4 flights differ"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn gate_passes_unchanged_and_fails_a_worse_planner() {
+    let suite = tmp("gate_suite.toml");
+    std::fs::write(
+        &suite,
+        "name = \"gatetest\"\nseed = 5\nflights = 16\nmaps = [\"city\", \"blocks\"]\n",
+    )
+    .unwrap();
+    let base = tmp("baseline");
+    let common = [
+        "gate",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--methods",
+        "depth255",
+        "--baseline",
+        base.to_str().unwrap(),
+        "-q",
+    ];
+    let with = |extra: &[&str]| {
+        let mut a: Vec<&str> = common.to_vec();
+        a.extend_from_slice(extra);
+        simrun(&a)
+    };
+    let o = with(&["--update"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(base.join("gatetest_depth255.json").exists());
+
+    let o = with(&[]);
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("gate passed"));
+
+    // Worse planner, changes declared intended: McNemar alone must fail it.
+    let o = with(&["--test-worsen-planner", "1", "--accept-changes"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success(), "{out}");
+    assert!(out.contains("collides more than its baseline"), "{out}");
+}
+
+#[test]
+fn wgpu_renderer_flies_when_an_adapter_exists() {
+    let out = tmp("wgpu.json");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--flights",
+        "3",
+        "--renderer",
+        "wgpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    if !o.status.success() && stderr(&o).contains("no wgpu adapter") {
+        assert!(
+            std::env::var("SIMRUN_REQUIRE_WGPU").as_deref() != Ok("1"),
+            "SIMRUN_REQUIRE_WGPU=1 but: {}",
+            stderr(&o)
+        );
+        eprintln!("skipped: no wgpu adapter");
+        return;
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&out);
+    assert_eq!(v["settings"]["renderer"], "wgpu");
+    assert_eq!(v["runs"][0]["flights"].as_array().unwrap().len(), 3);
+}

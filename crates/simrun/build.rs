@@ -17,7 +17,48 @@ fn main() {
         .unwrap_or(false);
     let rev = if dirty { format!("{rev}-dirty") } else { rev };
     println!("cargo:rustc-env=SIMRUN_GIT_REVISION={rev}");
+    println!("cargo:rustc-env=SIMRUN_SIM_FINGERPRINT={}", fingerprint());
     for p in ["../../.git/HEAD", "../../.git/index"] {
         println!("cargo:rerun-if-changed={p}");
+    }
+}
+
+/// FNV-1a over the sources and data that define the simulated flights (worlds, scenarios, physics),
+/// so that result files can tell whether outcomes must be identical to a baseline's.
+fn fingerprint() -> String {
+    let root = std::path::Path::new("../..");
+    let mut files = Vec::new();
+    for dir in ["crates/world/src", "crates/physics/src", "worlds"] {
+        collect(&root.join(dir), &mut files);
+    }
+    files.push(root.join("crates/harness/src/suite.rs"));
+    files.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for f in &files {
+        println!("cargo:rerun-if-changed={}", f.display());
+        let rel = f
+            .strip_prefix(root)
+            .unwrap_or(f)
+            .to_string_lossy()
+            .replace('\\', "/");
+        for b in rel.bytes().chain(std::fs::read(f).unwrap_or_default()) {
+            h = (h ^ b as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+fn collect(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    println!("cargo:rerun-if-changed={}", dir.display());
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            collect(&p, out);
+        } else {
+            out.push(p);
+        }
     }
 }

@@ -170,7 +170,9 @@ fn sky_color(dir: vec3<f32>) -> vec3<u32> {
 // simrun_camera::shade.
 fn shade(m: Material, p: vec3<f32>, n: vec3<f32>, distance: f32) -> vec3<u32> {
     let light = 0.45 + 0.55 * max(dot(n, cam.sun_fog.xyz), 0.0);
-    let pf = pattern_factor(m, p, n);
+    // Patterns are sampled 1 mm inside the surface, so that a face lying on a cell boundary (a roof at
+    // z = 8 with 1 m cells) does not take its cell from rounding. Same as shade.rs.
+    let pf = pattern_factor(m, p - n * 1e-3, n);
     var fog = 0.0;
     if cam.sun_fog.w > 0.0 {
         fog = 1.0 - exp(-distance / cam.sun_fog.w);

@@ -234,6 +234,23 @@ impl Renderer for CpuRenderer {
             }
         }
 
+        // Exact depth of each visible triangle pixel from its plane: the interpolated 1/depth loses
+        // precision on large triangles clipped by the near plane.
+        for i in 0..w * h {
+            let id = self.ids[i];
+            if id >= GROUND {
+                continue;
+            }
+            let n = scene.normals[id as usize];
+            let a = scene.positions[scene.triangles[id as usize][0] as usize];
+            let denom = n.dot(rot * self.rays[i]);
+            let t = n.dot(a - pos) / denom;
+            let d = out.depth[i];
+            if t.is_finite() && t > 0.0 && (t - d).abs() <= 0.01 * d {
+                out.depth[i] = t;
+            }
+        }
+
         out.has_rgb = want_rgb;
         if want_rgb {
             out.rgb.resize(w * h * 3, 0);
@@ -248,6 +265,8 @@ impl Renderer for CpuRenderer {
                     let p = pos + ray * d;
                     let dist = ray.length() * d;
                     if id == GROUND {
+                        // On the plane exactly: the pattern's cells must not flicker with rounding.
+                        let p = Vec3::new(p.x, p.y, 0.0);
                         shade(atm, &scene.ground, p, Vec3::Z, dist)
                     } else {
                         let mut n = scene.normals[id as usize];
@@ -390,7 +409,7 @@ fn raster(t: &mut Target, v: [SV; 3], id: u32) {
                 let iz = w0 * v[0].iz + w1 * v[1].iz + w2 * v[2].iz;
                 let d = 1.0 / iz;
                 let i = base + col;
-                if d < t.depth[i] && d >= NEAR_PLANE * 0.999 {
+                if d < t.depth[i] && (NEAR_PLANE * 0.999..=FAR_PLANE).contains(&d) {
                     t.depth[i] = d;
                     t.ids[i] = id;
                 }

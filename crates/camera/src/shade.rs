@@ -82,7 +82,9 @@ pub fn sky_color(atm: &Atmosphere, dir: Vec3) -> [u8; 3] {
 pub fn shade(atm: &Atmosphere, m: &Material, p: Vec3, n: Vec3, distance: f32) -> [u8; 3] {
     let sun = Vec3::from_array(atm.sun_direction).normalize();
     let light = 0.45 + 0.55 * n.dot(sun).max(0.0);
-    let (factor, marking) = pattern_factor(&m.pattern, p, n);
+    // Sample the pattern 1 mm inside the surface: a face lying exactly on a cell boundary (a roof at
+    // z = 8 with 1 m cells) must not take its cell from rounding.
+    let (factor, marking) = pattern_factor(&m.pattern, p - n * 1e-3, n);
     let fog = if atm.fog_distance > 0.0 {
         1.0 - (-distance / atm.fog_distance).exp()
     } else {

@@ -120,7 +120,7 @@ fn cpu_depth_matches_parry_ray_casts() {
                         }
                     }
                     Some(t) => {
-                        if (d - t).abs() > 1e-3 * t.max(1.0) {
+                        if (d - t).abs() > 1e-4 * t.max(1.0) {
                             bad += 1;
                         }
                     }

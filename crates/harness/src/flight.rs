@@ -5,7 +5,7 @@ use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
 use simrun_methods::DepthMethod;
-use simrun_physics::{Command, ControllerGains, FlightSim, QuadParams};
+use simrun_physics::{Command, ControllerGains, DroneState, FlightSim, QuadParams};
 use simrun_planner::{Decision, Planner, PlannerConfig};
 use simrun_world::World;
 use std::collections::VecDeque;
@@ -26,6 +26,14 @@ pub struct Settings {
     pub camera_hfov_deg: f32,
     pub planner: PlannerConfig,
     pub renderer: String,
+    /// Test-only knob that makes the planner worse: every k-th decision is replaced by "straight to the
+    /// goal" (0 = off). Exists so that tests can show the regression gate catches a worse planner.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub test_worsen_planner: u32,
+}
+
+fn is_zero(k: &u32) -> bool {
+    *k == 0
 }
 
 impl Default for Settings {
@@ -40,6 +48,7 @@ impl Default for Settings {
             camera_hfov_deg: 90.0,
             planner: PlannerConfig::default(),
             renderer: "cpu".into(),
+            test_worsen_planner: 0,
         }
     }
 }
@@ -146,16 +155,18 @@ impl Tools {
     }
 }
 
-/// Optional per-tick observer (recording, pictures): sees the frame, the estimate and the decision.
+/// Optional per-tick observer (recording, pictures): sees the drone, the frame, the estimate and the
+/// decision of every control tick, then the flight's record.
 pub trait Observer {
     fn tick(
         &mut self,
-        time: f64,
+        state: &DroneState,
         pose: &CameraPose,
         frame: &Frame,
         estimate: &[f32],
         decision: &Decision,
     );
+    fn finish(&mut self, record: &FlightRecord);
 }
 
 /// Fly `route` in `world` (with its tessellated `scene`) until it reaches the goal, collides or times out.
@@ -249,14 +260,19 @@ pub fn fly(
         let t1 = Instant::now();
         method.estimate(&tools.frame, &mut tools.estimate)?;
         let t2 = Instant::now();
-        let d = tools.planner.decide(&tools.estimate, k.width, k.height);
+        let mut d = tools.planner.decide(&tools.estimate, k.width, k.height);
+        let w = settings.test_worsen_planner as usize;
+        if w > 0 && rec.decisions.is_multiple_of(w) {
+            d.centre = true;
+            d.hover = false;
+        }
         let t3 = Instant::now();
         timing.render_s += (t1 - t0).as_secs_f64();
         timing.method_s += (t2 - t1).as_secs_f64();
         timing.planner_s += (t3 - t2).as_secs_f64();
         timing.ticks += 1;
         if let Some(o) = observer.as_deref_mut() {
-            o.tick(s.time, &pose, &tools.frame, &tools.estimate, &d);
+            o.tick(&s, &pose, &tools.frame, &tools.estimate, &d);
         }
         rec.decisions += 1;
         if !d.centre {

@@ -16,8 +16,8 @@ pub mod run;
 pub mod stats;
 pub mod suite;
 
-pub use flight::{FlightRecord, Outcome, Settings};
-pub use run::{MapRun, ResultFile, RunError, Summary, run_map, summary_table};
+pub use flight::{FlightRecord, Observer, Outcome, Settings};
+pub use run::{Hooks, MapRun, ResultFile, RunError, Runner, Summary, summary_table};
 pub use suite::{MAPS, Route, Suite};
 
 use serde::{Deserialize, Serialize};

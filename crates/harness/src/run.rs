@@ -1,13 +1,14 @@
 //! Runs of many flights in parallel, their summaries and their result files.
 
-use crate::flight::{FlightError, FlightRecord, Outcome, Settings, Timing, Tools, fly};
+use crate::flight::{FlightError, FlightRecord, Observer, Outcome, Settings, Timing, Tools, fly};
 use crate::stats::wilson;
-use crate::suite::{Suite, SuiteError, route, world_seed};
+use crate::suite::{Route, Suite, SuiteError, route, world_seed};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use simrun_camera::{Renderer, Scene};
+use simrun_camera::{RenderError, Renderer, Scene};
 use simrun_methods::{DepthMethod, MethodError};
-use simrun_world::{WorldConfig, generate};
+use simrun_world::{World, WorldConfig, generate};
+use std::collections::BTreeMap;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -103,6 +104,10 @@ pub struct ResultFile {
     pub suite: Suite,
     pub method: String,
     pub settings: Settings,
+    /// Digest of what defines the flights: the world, scenario and physics code and data the binary was
+    /// built from, plus the suite. Equal fingerprints and settings mean outcomes must be identical.
+    #[serde(default)]
+    pub fingerprint: String,
     pub runs: Vec<MapRun>,
 }
 
@@ -121,109 +126,175 @@ pub enum RunError {
     Suite(#[from] SuiteError),
     #[error(transparent)]
     Method(#[from] MethodError),
+    #[error("{0}")]
+    Setup(String),
     #[error("cannot build a thread pool: {0}")]
     Threads(String),
 }
 
-/// Progress reports: `(flights done, flights total)`.
-pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+/// Makes the observer of a flight, or `None` not to observe it.
+pub type ObserverFactory = dyn Fn(&World, &Route) -> Option<Box<dyn Observer>> + Sync;
 
-/// Fly flights `0..suite.flights` of one map in parallel on `threads` threads. The result does not
-/// depend on `threads` or on the order flights finish: each flight is a pure function of its index.
-#[allow(clippy::too_many_arguments)]
-pub fn run_map(
-    map: &str,
-    config: &WorldConfig,
-    suite: &Suite,
-    settings: &Settings,
-    threads: usize,
-    make_method: &(dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Sync),
-    make_renderer: &(dyn Fn() -> Box<dyn Renderer> + Sync),
-    progress: Progress,
-) -> Result<MapRun, (RunError, Vec<FlightRecord>)> {
-    let method_name = make_method()
-        .map_err(|e| (e.into(), vec![]))?
-        .name()
-        .to_string();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| (RunError::Threads(e.to_string()), vec![]))?;
-    let done = AtomicUsize::new(0);
-    let perf = Mutex::new((Timing::default(), 0.0f64));
-    let t0 = Instant::now();
-    let n = suite.flights;
-    let results: Vec<Result<FlightRecord, RunError>> = pool.install(|| {
-        (0..n)
-            .into_par_iter()
-            .map_init(
-                || make_method().map(|m| Tools::new(make_renderer(), m, settings.planner)),
-                |tools, i| {
-                    let tools = tools.as_mut().map_err(|e| RunError::Method(e.clone()))?;
-                    let ts = Instant::now();
-                    let ws = world_seed(suite, map, i);
-                    let world = generate(config, ws);
-                    let scene = Scene::from_world(&world);
-                    let r = route(suite, map, i, &world)?;
-                    let setup = ts.elapsed().as_secs_f64();
-                    let (rec, timing) = fly(&world, &scene, &r, settings, suite, tools, None)
+/// What a caller may plug into a run.
+pub struct Hooks<'a> {
+    /// Progress reports: `(flights done, flights total)`.
+    pub progress: &'a (dyn Fn(usize, usize) + Sync),
+    /// Called once per newly flown flight as it finishes (completion order), e.g. to append it to a
+    /// journal so that a killed run loses only the flights in flight.
+    pub on_flight: &'a (dyn Fn(&FlightRecord) + Sync),
+    /// Flights already flown by an interrupted run (`--resume`): taken as they are, not flown again.
+    pub done: &'a BTreeMap<usize, FlightRecord>,
+    /// Observer for a flight (recording, pictures), or `None` not to observe it.
+    pub observer: &'a ObserverFactory,
+}
+
+fn no_progress(_: usize, _: usize) {}
+fn no_flight(_: &FlightRecord) {}
+fn no_observer(_: &World, _: &Route) -> Option<Box<dyn Observer>> {
+    None
+}
+static NOTHING_DONE: BTreeMap<usize, FlightRecord> = BTreeMap::new();
+
+impl Hooks<'static> {
+    /// No progress, no journal, nothing resumed, nothing observed.
+    pub fn none() -> Self {
+        Hooks {
+            progress: &no_progress,
+            on_flight: &no_flight,
+            done: &NOTHING_DONE,
+            observer: &no_observer,
+        }
+    }
+}
+
+/// Everything a run needs besides the map.
+pub struct Runner<'a> {
+    pub suite: &'a Suite,
+    pub settings: &'a Settings,
+    pub threads: usize,
+    pub make_method: &'a (dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Sync),
+    pub make_renderer: &'a (dyn Fn() -> Result<Box<dyn Renderer>, RenderError> + Sync),
+    pub hooks: Hooks<'a>,
+}
+
+impl Runner<'_> {
+    /// Fly flights `0..suite.flights` of one map in parallel on `threads` threads. The result does not
+    /// depend on `threads`, on the order flights finish or on how often the run was resumed: each flight
+    /// is a pure function of its index. On a failure the flights finished so far come with the error.
+    pub fn run_map(
+        &self,
+        map: &str,
+        config: &WorldConfig,
+    ) -> Result<MapRun, (RunError, Vec<FlightRecord>)> {
+        let (suite, settings, hooks) = (self.suite, self.settings, &self.hooks);
+        let method_name = (self.make_method)()
+            .map_err(|e| (e.into(), vec![]))?
+            .name()
+            .to_string();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(self.threads.max(1))
+            .build()
+            .map_err(|e| (RunError::Threads(e.to_string()), vec![]))?;
+        let n = suite.flights;
+        let done = AtomicUsize::new(hooks.done.range(..n).count());
+        let perf = Mutex::new((Timing::default(), 0.0f64, 0.0f64));
+        let t0 = Instant::now();
+        let results: Vec<Result<FlightRecord, RunError>> = pool.install(|| {
+            (0..n)
+                .into_par_iter()
+                .map_init(
+                    || {
+                        let method = (self.make_method)().map_err(|e| e.to_string())?;
+                        let renderer = (self.make_renderer)()
+                            .map_err(|e| format!("cannot start the renderer: {e}"))?;
+                        Ok::<_, String>(Tools::new(renderer, method, settings.planner))
+                    },
+                    |tools, i| {
+                        if let Some(f) = hooks.done.get(&i) {
+                            return Ok(f.clone());
+                        }
+                        let tools = tools.as_mut().map_err(|e| RunError::Setup(e.clone()))?;
+                        let ts = Instant::now();
+                        let ws = world_seed(suite, map, i);
+                        let world = generate(config, ws);
+                        let scene = Scene::from_world(&world);
+                        let r = route(suite, map, i, &world)?;
+                        let setup = ts.elapsed().as_secs_f64();
+                        let mut observer = (hooks.observer)(&world, &r);
+                        let (rec, timing) = fly(
+                            &world,
+                            &scene,
+                            &r,
+                            settings,
+                            suite,
+                            tools,
+                            observer.as_mut().map(|o| &mut **o as &mut dyn Observer),
+                        )
                         .map_err(|source| RunError::Flight {
                             map: map.into(),
                             index: i,
                             world_seed: ws,
                             source,
                         })?;
-                    {
-                        let mut p = perf.lock().unwrap();
-                        p.0.add(&timing);
-                        p.1 += setup;
+                        if let Some(o) = observer.as_mut() {
+                            o.finish(&rec);
+                        }
+                        (hooks.on_flight)(&rec);
+                        {
+                            let mut p = perf.lock().unwrap();
+                            p.0.add(&timing);
+                            p.1 += setup;
+                            p.2 += rec.time;
+                        }
+                        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                        (hooks.progress)(k, n);
+                        Ok(rec)
+                    },
+                )
+                .collect()
+        });
+        let threads = self.threads;
+        let wall = t0.elapsed().as_secs_f64();
+        let mut flights = Vec::with_capacity(n);
+        let mut first_err = None;
+        for r in results {
+            match r {
+                Ok(f) => flights.push(f),
+                Err(e) => {
+                    if first_err.is_none() {
+                        first_err = Some(e);
                     }
-                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    progress(k, n);
-                    Ok(rec)
-                },
-            )
-            .collect()
-    });
-    let wall = t0.elapsed().as_secs_f64();
-    let mut flights = Vec::with_capacity(n);
-    let mut first_err = None;
-    for r in results {
-        match r {
-            Ok(f) => flights.push(f),
-            Err(e) => {
-                if first_err.is_none() {
-                    first_err = Some(e);
                 }
             }
         }
+        if let Some(e) = first_err {
+            return Err((e, flights));
+        }
+        let summary = Summary::of(&flights);
+        let (stages, setup, flown_time) = perf.into_inner().unwrap();
+        let flown = flights.len() - hooks.done.range(..n).count();
+        let ticks = stages.ticks.max(1) as f64;
+        let perf = Perf {
+            wall_s: wall,
+            threads: threads.max(1),
+            real_time_factor: flown_time / wall.max(1e-9),
+            stages,
+            render_ms_per_tick: stages.render_s * 1e3 / ticks,
+            method_ms_per_tick: stages.method_s * 1e3 / ticks,
+            planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
+            physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
+            physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
+            world_setup_ms_per_flight: setup * 1e3 / flown.max(1) as f64,
+        };
+        Ok(MapRun {
+            map: map.into(),
+            method: method_name,
+            world_file: format!("{:016x}", config_digest(config)),
+            flights,
+            summary,
+            perf,
+        })
     }
-    if let Some(e) = first_err {
-        return Err((e, flights));
-    }
-    let summary = Summary::of(&flights);
-    let (stages, setup) = perf.into_inner().unwrap();
-    let ticks = stages.ticks.max(1) as f64;
-    let perf = Perf {
-        wall_s: wall,
-        threads: threads.max(1),
-        real_time_factor: summary.simulated_time / wall.max(1e-9),
-        stages,
-        render_ms_per_tick: stages.render_s * 1e3 / ticks,
-        method_ms_per_tick: stages.method_s * 1e3 / ticks,
-        planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
-        physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
-        physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
-        world_setup_ms_per_flight: setup * 1e3 / n.max(1) as f64,
-    };
-    Ok(MapRun {
-        map: map.into(),
-        method: method_name,
-        world_file: format!("{:016x}", config_digest(config)),
-        flights,
-        summary,
-        perf,
-    })
 }
 
 /// Digest of a world config: the world generated from seed 0 stands for the file's content.

@@ -138,16 +138,13 @@ mod tests {
     }
 
     #[test]
-    fn depth10_clamps_and_noreturn_zeroes() {
+    fn depth10_has_no_return_beyond_range_and_the_clamp_variant_clamps() {
         let f = frame(vec![1.0, 9.5, 10.0, 42.0, f32::INFINITY]);
         let mut out = Vec::new();
         by_name("depth10").unwrap().estimate(&f, &mut out).unwrap();
-        assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
-        by_name("depth10-noreturn")
-            .unwrap()
-            .estimate(&f, &mut out)
-            .unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 0.0, 0.0]);
+        by_name("depth10-clamp").unwrap().estimate(&f, &mut out).unwrap();
+        assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
         by_name("depth255").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 42.0, 255.0]);
     }

@@ -6,12 +6,14 @@
 //! output and writing result files; the experiment itself lives in `simrun-harness`.
 
 mod flow_cmd;
+mod gate;
+mod journal;
 mod worlds;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use simrun_camera::{CpuRenderer, Renderer};
-use simrun_harness::{MapRun, ResultFile, Settings, Suite, compare, run_map, summary_table};
+use simrun_harness::{Hooks, MapRun, ResultFile, Runner, Settings, Suite, compare, summary_table};
 use simrun_planner::Rule;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -43,6 +45,20 @@ enum Cmd {
         /// Result file of the second method.
         b: PathBuf,
     },
+    /// Fly a result file's suite again and check every flight comes out identical.
+    Rerun {
+        /// A result file written by simrun.
+        result: PathBuf,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Directory of world files instead of the embedded ones.
+        #[arg(long)]
+        worlds: Option<PathBuf>,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Regression gate: rerun a suite and fail if a method collides more than its committed baseline.
+    Gate(gate::GateArgs),
     /// Dense Farnebäck optical flow between two PNG images.
     Flow(flow_cmd::FlowArgs),
 }
@@ -103,6 +119,9 @@ struct RunArgs {
     /// Physics rate (Hz), at least 200.
     #[arg(long, default_value_t = 200.0)]
     physics_hz: f32,
+    /// Continue an interrupted run from its journal (`<out>.jsonl`).
+    #[arg(long)]
+    resume: bool,
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
@@ -115,6 +134,13 @@ fn main() {
         Some(Cmd::Run(a)) => run(a, false),
         Some(Cmd::Bench(a)) => run(a, true),
         Some(Cmd::Compare { a, b }) => compare_files(&a, &b),
+        Some(Cmd::Rerun {
+            result,
+            threads,
+            worlds,
+            quiet,
+        }) => rerun(&result, threads, worlds.as_deref(), quiet),
+        Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Flow(a)) => flow_cmd::run(a),
     };
     if let Err(e) = result {
@@ -153,11 +179,24 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
         },
     };
     let renderer = match a.renderer {
-        RendererKind::Cpu | RendererKind::Auto => "cpu",
-        RendererKind::Wgpu => {
-            bail!("--renderer wgpu: the wgpu renderer is not built into this binary yet")
+        RendererKind::Cpu => "cpu",
+        RendererKind::Wgpu => "wgpu",
+        RendererKind::Auto => {
+            if simrun_camera_wgpu::hardware_adapter_available() {
+                "wgpu"
+            } else {
+                "cpu"
+            }
         }
     };
+    if renderer == "wgpu" && !a.quiet {
+        match simrun_camera_wgpu::list_adapters().first() {
+            Some(ad) => eprintln!("renderer: wgpu on {ad}"),
+            None => bail!(
+                "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+            ),
+        }
+    }
     Ok(Settings {
         physics_hz: a.physics_hz,
         latency: a.latency_ms / 1000.0,
@@ -170,81 +209,200 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
     })
 }
 
-fn run(a: RunArgs, bench: bool) -> Result<()> {
-    let mut suite = load_suite(&a.suite)?;
-    if let Some(n) = a.flights {
-        suite.flights = n;
+/// What to fly: everything a result file records about how it was produced.
+struct Plan {
+    suite: Suite,
+    settings: Settings,
+    method: String,
+    maps: Vec<(String, simrun_world::WorldConfig)>,
+    threads: usize,
+    quiet: bool,
+}
+
+impl Plan {
+    fn from_args(a: &RunArgs) -> Result<Plan> {
+        let mut suite = load_suite(&a.suite)?;
+        if let Some(n) = a.flights {
+            suite.flights = n;
+        }
+        if let Some(s) = a.seed {
+            suite.seed = s;
+        }
+        let settings = settings_of(a)?;
+        let maps: Vec<String> = if a.map == "all" {
+            suite.maps.clone()
+        } else {
+            vec![a.map.clone()]
+        };
+        Plan::new(
+            suite,
+            settings,
+            &a.method,
+            &maps,
+            a.worlds.as_deref(),
+            a.threads,
+            a.quiet,
+        )
     }
-    if let Some(s) = a.seed {
-        suite.seed = s;
-    }
-    let settings = settings_of(&a)?;
-    // Fail on an unknown method before any work.
-    simrun_methods::by_name(&a.method)?;
-    let maps: Vec<String> = if a.map == "all" {
-        suite.maps.clone()
-    } else {
-        vec![a.map.clone()]
-    };
-    let configs = maps
-        .iter()
-        .map(|m| worlds::load(m, a.worlds.as_deref()))
-        .collect::<Result<Vec<_>>>()?;
-    let threads = a
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("out").join(format!(
-            "{}_{}_{}_s{}.json",
-            suite.name, a.map, a.method, suite.seed
-        ))
-    });
-    let mut file = ResultFile {
-        simrun_version: env!("CARGO_PKG_VERSION").into(),
-        git_revision: env!("SIMRUN_GIT_REVISION").into(),
-        suite: suite.clone(),
-        method: a.method.clone(),
-        settings: settings.clone(),
-        runs: vec![],
-    };
-    let method = a.method.clone();
-    let make_method = move || simrun_methods::by_name(&method);
-    let make_renderer = || -> Box<dyn Renderer> { Box::new(CpuRenderer::new()) };
-    for (map, cfg) in maps.iter().zip(&configs) {
-        let label = format!("{map} / {}", a.method);
-        let progress = Progress::new(&label, a.quiet);
-        let report = |done: usize, total: usize| progress.update(done, total);
-        let result = run_map(
-            map,
-            cfg,
-            &suite,
-            &settings,
+
+    fn new(
+        suite: Suite,
+        settings: Settings,
+        method: &str,
+        maps: &[String],
+        worlds_dir: Option<&Path>,
+        threads: Option<usize>,
+        quiet: bool,
+    ) -> Result<Plan> {
+        // Fail on an unknown method or map before any work.
+        simrun_methods::by_name(method)?;
+        let maps = maps
+            .iter()
+            .map(|m| Ok((m.clone(), worlds::load(m, worlds_dir)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let threads =
+            threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        Ok(Plan {
+            suite,
+            settings,
+            method: method.into(),
+            maps,
             threads,
-            &make_method,
-            &make_renderer,
-            &report,
-        );
-        progress.finish();
-        match result {
-            Ok(r) => {
-                file.runs.push(r);
-                write_json(&out, &file)?;
+            quiet,
+        })
+    }
+
+    /// What defines the flights: the world, scenario and physics sources the binary was built from and
+    /// the suite.
+    fn fingerprint(&self) -> String {
+        let suite = serde_json::to_string(&self.suite).unwrap_or_default();
+        let h = suite.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+        });
+        format!("{}-{h:016x}", env!("SIMRUN_SIM_FINGERPRINT"))
+    }
+
+    /// The part of a run that a resumed run must share with the interrupted one.
+    fn identity(&self) -> serde_json::Value {
+        serde_json::json!({
+            "suite": self.suite,
+            "method": self.method,
+            "settings": self.settings,
+            "maps": self.maps.iter().map(|(m, _)| m).collect::<Vec<_>>(),
+        })
+    }
+
+    /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
+    /// result file is rewritten after each map; `resume` continues an interrupted journal.
+    fn execute(&self, out: Option<&Path>, resume: bool) -> Result<ResultFile> {
+        let mut file = ResultFile {
+            simrun_version: env!("CARGO_PKG_VERSION").into(),
+            git_revision: env!("SIMRUN_GIT_REVISION").into(),
+            suite: self.suite.clone(),
+            method: self.method.clone(),
+            settings: self.settings.clone(),
+            fingerprint: self.fingerprint(),
+            runs: vec![],
+        };
+        let (journal, done) = match out {
+            Some(out) => {
+                let (j, d) =
+                    journal::Journal::open(&out.with_extension("jsonl"), &self.identity(), resume)?;
+                (Some(j), d)
             }
-            Err((e, partial)) => {
-                // Keep what was flown: the finished flights of this map go to a side file.
-                let side = out.with_extension(format!("{map}.partial.json"));
-                let _ = write_json(&side, &partial);
-                if !file.runs.is_empty() {
-                    write_json(&out, &file)?;
+            None => (None, journal::Done::new()),
+        };
+        let failed_append = std::sync::atomic::AtomicBool::new(false);
+        let method = self.method.clone();
+        let make_method = move || simrun_methods::by_name(&method);
+        let use_wgpu = self.settings.renderer == "wgpu";
+        let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
+            if use_wgpu {
+                let opts = simrun_camera_wgpu::WgpuOptions::allow_software();
+                Ok(Box::new(simrun_camera_wgpu::WgpuRenderer::new(opts)?))
+            } else {
+                Ok(Box::new(CpuRenderer::new()))
+            }
+        };
+        let empty = std::collections::BTreeMap::new();
+        for (map, cfg) in &self.maps {
+            let label = format!("{map} / {}", self.method);
+            let progress = Progress::new(&label, self.quiet);
+            let report = |done: usize, total: usize| progress.update(done, total);
+            let append = |f: &simrun_harness::FlightRecord| {
+                if let Some(j) = &journal
+                    && let Err(e) = j.append(map, f)
+                    && !failed_append.swap(true, std::sync::atomic::Ordering::Relaxed)
+                {
+                    eprintln!("simrun: cannot append to {}: {e:#}", j.path.display());
                 }
-                return Err(anyhow::Error::new(e).context(format!(
-                    "run stopped; {} finished flights of {map} saved to {}",
-                    partial.len(),
-                    side.display()
-                )));
+            };
+            let done_here = done.get(map).unwrap_or(&empty);
+            let resumed = done_here.range(..self.suite.flights).count();
+            if resumed > 0 && !self.quiet {
+                eprintln!("{label}: resuming with {resumed} flights already flown");
+            }
+            let runner = Runner {
+                suite: &self.suite,
+                settings: &self.settings,
+                threads: self.threads,
+                make_method: &make_method,
+                make_renderer: &make_renderer,
+                hooks: Hooks {
+                    progress: &report,
+                    on_flight: &append,
+                    done: done_here,
+                    ..Hooks::none()
+                },
+            };
+            let result = runner.run_map(map, cfg);
+            progress.finish();
+            match result {
+                Ok(r) => {
+                    file.runs.push(r);
+                    if let Some(out) = out {
+                        write_json(out, &file)?;
+                    }
+                }
+                Err((e, partial)) => {
+                    let kept = match &journal {
+                        Some(j) => format!(
+                            "; {} finished flights of {map} are kept in {} (rerun with --resume to continue)",
+                            partial.len(),
+                            j.path.display()
+                        ),
+                        None => String::new(),
+                    };
+                    return Err(anyhow::Error::new(e).context(format!("run stopped{kept}")));
+                }
             }
         }
+        if failed_append.into_inner() {
+            bail!(
+                "the flight journal could not be written; the results above are complete but were not journalled"
+            );
+        }
+        if let Some(j) = journal {
+            j.remove()?;
+        }
+        Ok(file)
     }
+}
+
+fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
+    PathBuf::from("out").join(format!(
+        "{}_{map}_{method}_s{}.json",
+        suite.name, suite.seed
+    ))
+}
+
+fn run(a: RunArgs, bench: bool) -> Result<()> {
+    let plan = Plan::from_args(&a)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&plan.suite, &a.map, &a.method));
+    let file = plan.execute(Some(&out), a.resume)?;
     print!("{}", summary_table(&file.runs));
     if bench {
         print_bench(&file.runs);
@@ -252,6 +410,68 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
     if !a.quiet {
         eprintln!("results written to {}", out.display());
     }
+    Ok(())
+}
+
+/// Fly a result file's runs again and check that every flight comes out the same.
+fn rerun(
+    path: &Path,
+    threads: Option<usize>,
+    worlds_dir: Option<&Path>,
+    quiet: bool,
+) -> Result<()> {
+    let old = read_results(path)?;
+    let maps: Vec<String> = old.runs.iter().map(|r| r.map.clone()).collect();
+    if maps.is_empty() {
+        bail!("{}: the result file has no runs", path.display());
+    }
+    let plan = Plan::new(
+        old.suite.clone(),
+        old.settings.clone(),
+        &old.method,
+        &maps,
+        worlds_dir,
+        threads,
+        quiet,
+    )?;
+    if old.git_revision != env!("SIMRUN_GIT_REVISION") {
+        eprintln!(
+            "note: {} was made by revision {}, this binary is {}",
+            path.display(),
+            old.git_revision,
+            env!("SIMRUN_GIT_REVISION")
+        );
+    }
+    let new = plan.execute(None, false)?;
+    print!("{}", summary_table(&new.runs));
+    let mut differ = 0;
+    for (o, n) in old.runs.iter().zip(&new.runs) {
+        if o.world_file != n.world_file {
+            eprintln!(
+                "{}: the world file differs from the one the result was made with",
+                o.map
+            );
+        }
+        for (a, b) in o.flights.iter().zip(&n.flights) {
+            if a != b {
+                differ += 1;
+                if differ <= 10 {
+                    println!(
+                        "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
+                        o.map, a.index, a.outcome, a.time, b.outcome, b.time
+                    );
+                }
+            }
+        }
+    }
+    let total: usize = new.runs.iter().map(|r| r.flights.len()).sum();
+    if differ > 0 {
+        bail!("{differ} of {total} flights differ from {}", path.display());
+    }
+    println!(
+        "reproduced: all {total} flights identical to {}",
+        path.display()
+    );
     Ok(())
 }
 

@@ -1,0 +1,150 @@
+//! The flight journal: every finished flight is appended (and flushed) to `<out>.jsonl` as it ends, so a
+//! killed run loses only the flights that were in the air; `--resume` continues from it.
+//!
+//! Format (JSON Lines): a header line `{"journal": "simrun-flights/1", "run": {...}}` naming the suite,
+//! method and settings, then one line per flight `{"map": "...", "flight": {...}}` in the order flights
+//! finished.
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use simrun_harness::FlightRecord;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+const TAG: &str = "simrun-flights/1";
+
+/// Flights already flown, by map and index.
+pub type Done = HashMap<String, BTreeMap<usize, FlightRecord>>;
+
+pub struct Journal {
+    pub path: PathBuf,
+    file: Mutex<BufWriter<File>>,
+}
+
+impl Journal {
+    /// Open the journal for a run described by `run` (suite, method, settings). Without `resume` an
+    /// existing journal is an error (an interrupted run is in the way); with it, its flights are
+    /// returned and new ones are appended after them.
+    pub fn open(path: &Path, run: &Value, resume: bool) -> Result<(Journal, Done)> {
+        let mut done = Done::new();
+        if path.exists() {
+            if !resume {
+                bail!(
+                    "{} exists: an interrupted run's journal. Pass --resume to continue it, or delete it",
+                    path.display()
+                );
+            }
+            let keep = read(path, run, &mut done)?;
+            // Drop a torn last line (the process was killed mid-write) before appending.
+            let f = OpenOptions::new()
+                .write(true)
+                .open(path)
+                .with_context(|| format!("cannot open {}", path.display()))?;
+            f.set_len(keep)?;
+            let mut f = OpenOptions::new().append(true).open(path)?;
+            f.flush()?;
+            return Ok((
+                Journal {
+                    path: path.to_owned(),
+                    file: Mutex::new(BufWriter::new(f)),
+                },
+                done,
+            ));
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        let mut f = BufWriter::new(
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+        );
+        writeln!(f, "{}", json!({ "journal": TAG, "run": run }))?;
+        f.flush()?;
+        Ok((
+            Journal {
+                path: path.to_owned(),
+                file: Mutex::new(f),
+            },
+            done,
+        ))
+    }
+
+    /// Append one finished flight and flush it to the operating system.
+    pub fn append(&self, map: &str, flight: &FlightRecord) -> Result<()> {
+        let mut f = self.file.lock().unwrap();
+        writeln!(f, "{}", json!({ "map": map, "flight": flight }))?;
+        f.flush()?;
+        Ok(())
+    }
+
+    /// The run finished and its result file is written: the journal is no longer needed.
+    pub fn remove(self) -> Result<()> {
+        drop(self.file);
+        std::fs::remove_file(&self.path)
+            .with_context(|| format!("cannot remove {}", self.path.display()))
+    }
+}
+
+/// Read a journal into `done`; returns the byte length of its complete lines.
+fn read(path: &Path, run: &Value, done: &mut Done) -> Result<u64> {
+    let f = File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut r = BufReader::new(f);
+    let mut line = String::new();
+    let mut offset = 0u64;
+    let mut n = 0usize;
+    loop {
+        line.clear();
+        let len = r
+            .read_line(&mut line)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        if len == 0 {
+            break;
+        }
+        n += 1;
+        if !line.ends_with('\n') {
+            // A torn final line: the flight it held is flown again.
+            eprintln!(
+                "simrun: {}: ignoring an incomplete last line (the run was killed while writing it)",
+                path.display()
+            );
+            break;
+        }
+        let v: Value = serde_json::from_str(&line).with_context(|| {
+            format!(
+                "{}: line {n} is not JSON: not a simrun journal, or damaged",
+                path.display()
+            )
+        })?;
+        if n == 1 {
+            if v.get("journal").and_then(Value::as_str) != Some(TAG) {
+                bail!(
+                    "{}: not a simrun flight journal (no `{TAG}` header)",
+                    path.display()
+                );
+            }
+            if v.get("run") != Some(run) {
+                bail!(
+                    "{} belongs to a different run (suite, method or settings differ); delete it or choose another --out",
+                    path.display()
+                );
+            }
+        } else {
+            let map = v
+                .get("map")
+                .and_then(Value::as_str)
+                .with_context(|| format!("{}: line {n} has no map", path.display()))?
+                .to_owned();
+            let flight: FlightRecord = serde_json::from_value(v["flight"].clone())
+                .with_context(|| format!("{}: line {n} is not a flight record", path.display()))?;
+            done.entry(map).or_default().insert(flight.index, flight);
+        }
+        offset += len as u64;
+    }
+    if n == 0 {
+        bail!("{}: empty journal; delete it", path.display());
+    }
+    Ok(offset)
+}
