@@ -454,3 +454,78 @@ fn wgpu_renderer_flies_when_an_adapter_exists() {
     assert_eq!(v["settings"]["renderer"], "wgpu");
     assert_eq!(v["runs"][0]["flights"].as_array().unwrap().len(), 3);
 }
+
+#[test]
+fn recording_writes_mcap_pictures_and_plots() {
+    let dir = tmp("rec");
+    let out = dir.join("run.json");
+    let (mcap, frames) = (dir.join("mcap"), dir.join("frames"));
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "3",
+        "--record",
+        mcap.to_str().unwrap(),
+        "--frames",
+        frames.to_str().unwrap(),
+        "--record-flights",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let file = mcap.join("coastline-depth255-0001.mcap");
+    assert!(file.exists());
+    assert_eq!(
+        std::fs::read_dir(&mcap).unwrap().count(),
+        1,
+        "only the chosen flight"
+    );
+    for f in [
+        "coastline-depth255-0001-sheet.png",
+        "coastline-depth255-0001-map.png",
+    ] {
+        assert!(frames.join(f).exists(), "{f}");
+    }
+    assert!(out.with_extension("svg").exists() && out.with_extension("png").exists());
+
+    let o = simrun(&["replay", file.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    for topic in [
+        "/camera/rgb",
+        "/camera/depth",
+        "/estimate/depth",
+        "/tf",
+        "/drone/pose",
+        "/scene/world",
+        "/planner/decision",
+        "/outcome",
+    ] {
+        assert!(s.contains(topic), "{topic} missing from:\n{s}");
+    }
+    // The recorded flight is the same flight as in the result file.
+    let v = json(&out);
+    let outcome = v["runs"][0]["flights"][1]["outcome"].as_str().unwrap();
+    assert!(s.contains(&format!("\"outcome\":\"{outcome}\"")), "{s}");
+
+    // A truncated recording is a clear error.
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = simrun(&["replay", cut.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cut.mcap"), "{}", stderr(&o));
+
+    // Recording options without a destination are refused.
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "1",
+        "--record-collisions",
+    ]);
+    assert!(!o.status.success());
+}

@@ -167,6 +167,10 @@ pub trait Observer {
         decision: &Decision,
     );
     fn finish(&mut self, record: &FlightRecord);
+    /// Whether the observer needs colour frames even when the method does not.
+    fn wants_rgb(&self) -> bool {
+        false
+    }
 }
 
 /// Fly `route` in `world` (with its tessellated `scene`) until it reaches the goal, collides or times out.
@@ -254,9 +258,10 @@ pub fn fly(
         };
         let t0 = Instant::now();
         let method = &mut tools.method;
+        let rgb = method.needs_rgb() || observer.as_ref().is_some_and(|o| o.wants_rgb());
         tools
             .renderer
-            .render(scene, &k, &pose, method.needs_rgb(), &mut tools.frame)?;
+            .render(scene, &k, &pose, rgb, &mut tools.frame)?;
         let t1 = Instant::now();
         method.estimate(&tools.frame, &mut tools.estimate)?;
         let t2 = Instant::now();

@@ -143,7 +143,10 @@ mod tests {
         let mut out = Vec::new();
         by_name("depth10").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 0.0, 0.0]);
-        by_name("depth10-clamp").unwrap().estimate(&f, &mut out).unwrap();
+        by_name("depth10-clamp")
+            .unwrap()
+            .estimate(&f, &mut out)
+            .unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
         by_name("depth255").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 42.0, 255.0]);

@@ -77,7 +77,7 @@ pub fn run(a: GateArgs) -> Result<()> {
             a.threads,
             a.quiet,
         )?;
-        let new = plan.execute(None, false)?;
+        let new = plan.execute(None, false, &crate::record::RecordOpts::default())?;
         let path = a.baseline.join(format!("{}_{method}.json", suite.name));
         if a.update {
             write_json(&path, &new)?;

@@ -8,6 +8,7 @@
 mod flow_cmd;
 mod gate;
 mod journal;
+mod record;
 mod worlds;
 
 use anyhow::{Context, Result, bail};
@@ -59,6 +60,11 @@ enum Cmd {
     },
     /// Regression gate: rerun a suite and fail if a method collides more than its committed baseline.
     Gate(gate::GateArgs),
+    /// Summarise an MCAP recording: topics, message counts, duration, outcome.
+    Replay {
+        /// A recording written with --record.
+        file: PathBuf,
+    },
     /// Dense Farnebäck optical flow between two PNG images.
     Flow(flow_cmd::FlowArgs),
 }
@@ -122,6 +128,18 @@ struct RunArgs {
     /// Continue an interrupted run from its journal (`<out>.jsonl`).
     #[arg(long)]
     resume: bool,
+    /// Write an MCAP recording (Foxglove schemas) of each recorded flight into DIR.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Flights to record, by index: `--record-flights 0,5,17`.
+    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
+    record_flights: Vec<usize>,
+    /// Record every flight that collided (flown again with the recorder attached).
+    #[arg(long)]
+    record_collisions: bool,
+    /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
+    #[arg(long, value_name = "DIR")]
+    frames: Option<PathBuf>,
     /// No progress output.
     #[arg(long, short)]
     quiet: bool,
@@ -141,6 +159,9 @@ fn main() {
             quiet,
         }) => rerun(&result, threads, worlds.as_deref(), quiet),
         Some(Cmd::Gate(a)) => gate::run(a),
+        Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
+            .map(|s| print!("{s}"))
+            .map_err(anyhow::Error::from),
         Some(Cmd::Flow(a)) => flow_cmd::run(a),
     };
     if let Err(e) = result {
@@ -294,7 +315,12 @@ impl Plan {
 
     /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
     /// result file is rewritten after each map; `resume` continues an interrupted journal.
-    fn execute(&self, out: Option<&Path>, resume: bool) -> Result<ResultFile> {
+    fn execute(
+        &self,
+        out: Option<&Path>,
+        resume: bool,
+        rec: &record::RecordOpts,
+    ) -> Result<ResultFile> {
         let mut file = ResultFile {
             simrun_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: env!("SIMRUN_GIT_REVISION").into(),
@@ -342,6 +368,25 @@ impl Plan {
             if resumed > 0 && !self.quiet {
                 eprintln!("{label}: resuming with {resumed} flights already flown");
             }
+            let observe = |all: bool| {
+                let method = self.method.clone();
+                let (map, planner, seed) = (map.clone(), self.settings.planner, self.suite.seed);
+                let settings = self.settings.clone();
+                let rec = rec.clone();
+                move |world: &simrun_world::World, route: &simrun_harness::Route| {
+                    if !(all || (rec.active() && rec.flights.contains(&route.index))) {
+                        return None;
+                    }
+                    let meta = serde_json::json!({
+                        "map": map, "method": method, "index": route.index, "suite_seed": seed,
+                        "settings": settings,
+                    });
+                    Some(Box::new(record::FlightObserver::new(
+                        &rec, &map, &method, planner, world, route, meta,
+                    )) as Box<dyn simrun_harness::Observer>)
+                }
+            };
+            let chosen = observe(false);
             let runner = Runner {
                 suite: &self.suite,
                 settings: &self.settings,
@@ -352,12 +397,41 @@ impl Plan {
                     progress: &report,
                     on_flight: &append,
                     done: done_here,
-                    ..Hooks::none()
+                    observer: &chosen,
                 },
             };
             let result = runner.run_map(map, cfg);
             progress.finish();
             match result {
+                Ok(r) if rec.collisions => {
+                    // Fly the collided flights again with the recorder attached; flights are
+                    // deterministic, so they must come out the same.
+                    let others: std::collections::BTreeMap<usize, simrun_harness::FlightRecord> = r
+                        .flights
+                        .iter()
+                        .filter(|f| f.outcome != simrun_harness::Outcome::Collision)
+                        .map(|f| (f.index, f.clone()))
+                        .collect();
+                    let all = observe(true);
+                    let again = Runner {
+                        hooks: Hooks {
+                            done: &others,
+                            observer: &all,
+                            ..Hooks::none()
+                        },
+                        ..runner
+                    };
+                    let r2 = again.run_map(map, cfg).map_err(|(e, _)| e)?;
+                    if r2.flights != r.flights {
+                        eprintln!(
+                            "simrun: warning: recorded flights of {map} differ from the first run"
+                        );
+                    }
+                    file.runs.push(r);
+                    if let Some(out) = out {
+                        write_json(out, &file)?;
+                    }
+                }
                 Ok(r) => {
                     file.runs.push(r);
                     if let Some(out) = out {
@@ -402,8 +476,36 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| default_out(&plan.suite, &a.map, &a.method));
-    let file = plan.execute(Some(&out), a.resume)?;
+    let rec = record::RecordOpts {
+        dir: a.record.clone(),
+        frames: a.frames.clone(),
+        flights: a.record_flights.clone(),
+        collisions: a.record_collisions,
+    };
+    rec.validate()?;
+    let file = plan.execute(Some(&out), a.resume, &rec)?;
+    for e in record::ERRORS.lock().unwrap().iter() {
+        eprintln!("simrun: recording: {e}");
+    }
     print!("{}", summary_table(&file.runs));
+    let rows: Vec<simrun_record::RateRow> = file
+        .runs
+        .iter()
+        .map(|r| simrun_record::RateRow {
+            map: r.map.clone(),
+            method: r.method.clone(),
+            rate: r.summary.collision_rate,
+            lo: r.summary.collision_rate_ci95[0],
+            hi: r.summary.collision_rate_ci95[1],
+        })
+        .collect();
+    if let Err(e) = simrun_record::rate_plot(
+        &out.with_extension("svg"),
+        &out.with_extension("png"),
+        &rows,
+    ) {
+        eprintln!("simrun: cannot draw the rate plot: {e}");
+    }
     if bench {
         print_bench(&file.runs);
     }
@@ -442,7 +544,7 @@ fn rerun(
             env!("SIMRUN_GIT_REVISION")
         );
     }
-    let new = plan.execute(None, false)?;
+    let new = plan.execute(None, false, &record::RecordOpts::default())?;
     print!("{}", summary_table(&new.runs));
     let mut differ = 0;
     for (o, n) in old.runs.iter().zip(&new.runs) {

@@ -1,0 +1,193 @@
+//! Wiring `simrun-record` into runs: `--record DIR` (MCAP per flight), `--record-flights`,
+//! `--record-collisions`, `--frames DIR` (contact sheet and top-down map per recorded flight).
+
+use anyhow::{Result, bail};
+use glam::Vec3;
+use simrun_camera::{CameraPose, Frame};
+use simrun_harness::{FlightRecord, Observer, Route};
+use simrun_physics::DroneState;
+use simrun_planner::{Decision, PlannerConfig};
+use simrun_record::{FlightRecorder, MapPath, SheetTick, contact_sheet, top_down_map};
+use simrun_world::World;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+/// What to record, from the command line.
+#[derive(Clone, Debug, Default)]
+pub struct RecordOpts {
+    /// Directory for MCAP files (one per recorded flight).
+    pub dir: Option<PathBuf>,
+    /// Directory for pictures of recorded flights.
+    pub frames: Option<PathBuf>,
+    /// Flights to record (by index); empty with `collisions` false means none.
+    pub flights: Vec<usize>,
+    /// Record every flight that collided (flown again with the recorder: flights are deterministic).
+    pub collisions: bool,
+}
+
+impl RecordOpts {
+    pub fn active(&self) -> bool {
+        self.dir.is_some() || self.frames.is_some()
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if !self.active() && (self.collisions || !self.flights.is_empty()) {
+            bail!("--record-flights and --record-collisions need --record DIR or --frames DIR");
+        }
+        if self.active() && !self.collisions && self.flights.is_empty() {
+            bail!("--record/--frames need --record-flights I,J,... or --record-collisions");
+        }
+        Ok(())
+    }
+}
+
+/// Recording errors are collected here (observers cannot fail a flight).
+pub static ERRORS: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+fn report(e: impl std::fmt::Display) {
+    ERRORS.lock().unwrap().push(e.to_string());
+}
+
+/// The observer of one recorded flight.
+pub struct FlightObserver {
+    recorder: Option<FlightRecorder>,
+    planner: PlannerConfig,
+    frames: Option<PathBuf>,
+    stem: String,
+    world: Option<World>,
+    sheet: Vec<SheetTick>,
+    ticks: usize,
+    path: Vec<[f32; 2]>,
+    start: [f32; 2],
+    goal: [f32; 2],
+}
+
+impl FlightObserver {
+    pub fn new(
+        opts: &RecordOpts,
+        map: &str,
+        method: &str,
+        planner: PlannerConfig,
+        world: &World,
+        route: &Route,
+        meta: serde_json::Value,
+    ) -> Self {
+        let stem = format!("{map}-{method}-{:04}", route.index);
+        let recorder = opts.dir.as_ref().and_then(|dir| {
+            if let Err(e) = std::fs::create_dir_all(dir) {
+                report(format!("cannot create {}: {e}", dir.display()));
+                return None;
+            }
+            let path = dir.join(format!("{stem}.mcap"));
+            FlightRecorder::create(
+                &path,
+                world,
+                Vec3::from_array(route.start),
+                Vec3::from_array(route.goal),
+                meta,
+            )
+            .map_err(report)
+            .ok()
+        });
+        FlightObserver {
+            recorder,
+            planner,
+            frames: opts.frames.clone(),
+            stem,
+            world: opts.frames.as_ref().map(|_| world.clone()),
+            sheet: Vec::new(),
+            ticks: 0,
+            path: Vec::new(),
+            start: [route.start[0], route.start[1]],
+            goal: [route.goal[0], route.goal[1]],
+        }
+    }
+}
+
+/// Ticks kept for the contact sheet: one per second of flight, thinned to at most this many rows.
+const SHEET_ROWS: usize = 8;
+
+impl Observer for FlightObserver {
+    fn wants_rgb(&self) -> bool {
+        true
+    }
+
+    fn tick(
+        &mut self,
+        state: &DroneState,
+        pose: &CameraPose,
+        frame: &Frame,
+        estimate: &[f32],
+        decision: &Decision,
+    ) {
+        let section = self
+            .planner
+            .section(decision.row, decision.col, frame.width, frame.height);
+        if let Some(r) = self.recorder.as_mut()
+            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, None)
+        {
+            report(e);
+            self.recorder = None;
+        }
+        self.path.push([state.position.x, state.position.y]);
+        if self.frames.is_some() && self.ticks.is_multiple_of(10) {
+            let label = format!(
+                "section ({}, {}){}",
+                decision.row,
+                decision.col,
+                if decision.centre { ", to goal" } else { "" }
+            );
+            self.sheet.push(SheetTick::capture(
+                state.time, frame, estimate, None, section, label,
+            ));
+        }
+        self.ticks += 1;
+    }
+
+    fn finish(&mut self, record: &FlightRecord) {
+        if let Some(r) = self.recorder.take() {
+            match serde_json::to_value(record) {
+                Ok(v) => {
+                    if let Err(e) = r.finish(&v) {
+                        report(e);
+                    }
+                }
+                Err(e) => report(e),
+            }
+        }
+        if let (Some(dir), Some(world)) = (&self.frames, &self.world) {
+            if let Err(e) = std::fs::create_dir_all(dir) {
+                report(format!("cannot create {}: {e}", dir.display()));
+                return;
+            }
+            // Evenly thinned rows, always including the last captured tick.
+            let n = self.sheet.len();
+            let rows: Vec<SheetTick> = if n <= SHEET_ROWS {
+                std::mem::take(&mut self.sheet)
+            } else {
+                (0..SHEET_ROWS)
+                    .map(|k| self.sheet[k * (n - 1) / (SHEET_ROWS - 1)].clone())
+                    .collect()
+            };
+            if !rows.is_empty()
+                && let Err(e) = contact_sheet(&dir.join(format!("{}-sheet.png", self.stem)), &rows)
+            {
+                report(e);
+            }
+            let path = MapPath {
+                points: std::mem::take(&mut self.path),
+                start: self.start,
+                goal: self.goal,
+                collision: record
+                    .collision
+                    .as_ref()
+                    .map(|c| [c.position[0], c.position[1]]),
+            };
+            if let Err(e) =
+                top_down_map(&dir.join(format!("{}-map.png", self.stem)), world, &[path])
+            {
+                report(e);
+            }
+        }
+    }
+}
