@@ -18,6 +18,8 @@ pub struct CpuRenderer {
     /// Skip objects whose bounding sphere lies behind everything drawn so far (conservative: the
     /// depth image is the same either way). On by default.
     pub occlusion_culling: bool,
+    /// Objects wholly beyond this depth are skipped ([`Renderer::set_depth_limit`]).
+    pub depth_limit: f32,
     ids: Vec<u32>,
     cam: Vec<Vec3>,
     /// Visible objects of this frame: (nearest possible depth, object index).
@@ -33,6 +35,7 @@ impl Default for CpuRenderer {
     fn default() -> Self {
         CpuRenderer {
             occlusion_culling: true,
+            depth_limit: f32::INFINITY,
             ids: Vec::new(),
             cam: Vec::new(),
             order: Vec::new(),
@@ -67,6 +70,10 @@ struct SV {
 impl Renderer for CpuRenderer {
     fn name(&self) -> &'static str {
         "cpu"
+    }
+
+    fn set_depth_limit(&mut self, metres: f32) {
+        self.depth_limit = metres;
     }
 
     fn render(
@@ -133,10 +140,11 @@ impl Renderer for CpuRenderer {
 
         // Frustum culling, then front-to-back order for occlusion culling.
         self.order.clear();
+        let far = FAR_PLANE.min(self.depth_limit);
         for (i, obj) in scene.objects.iter().enumerate() {
             let c = inv * (obj.center - pos);
             let r = obj.radius;
-            if c.x + r < NEAR_PLANE || c.x - r > FAR_PLANE {
+            if c.x + r < NEAR_PLANE || c.x - r > far {
                 continue;
             }
             if planes.iter().any(|n| n.dot(c) < -r) {

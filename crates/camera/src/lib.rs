@@ -137,6 +137,11 @@ pub trait Renderer: Send {
         want_rgb: bool,
         out: &mut Frame,
     ) -> Result<(), RenderError>;
+
+    /// Hint: the consumer reads every depth beyond `metres` the same way (a depth camera's range), so
+    /// objects wholly beyond it may be skipped. Colour and depth beyond the limit are then unspecified.
+    /// `f32::INFINITY` (the default) draws everything.
+    fn set_depth_limit(&mut self, _metres: f32) {}
 }
 
 /// Farthest distance any renderer draws (m); farther surfaces read as sky.

@@ -216,3 +216,38 @@ fn occlusion_culling_does_not_change_the_depth_image() {
         assert_eq!(a.depth, b.depth, "pose {i}");
     }
 }
+
+#[test]
+fn depth_limit_is_exact_for_a_ranged_camera() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../worlds/neighborhood.toml"
+    ))
+    .unwrap();
+    let cfg =
+        simrun_world::WorldConfig::parse(&text, std::path::Path::new("n.toml"), "worlds".into())
+            .unwrap();
+    let scene = Scene::from_world(&simrun_world::generate(&cfg, 9));
+    let k = Intrinsics::default_drone();
+    for limit in [10.0f32, 255.0] {
+        let mut limited = CpuRenderer::new();
+        limited.set_depth_limit(limit);
+        let mut full = CpuRenderer::new();
+        let (mut a, mut b) = (Frame::default(), Frame::default());
+        for i in 0..10 {
+            let pose = CameraPose::level(
+                Vec3::new(-50.0 + 9.0 * i as f32, 4.0 * i as f32 - 20.0, 5.0),
+                0.6 * i as f32,
+            );
+            limited.render(&scene, &k, &pose, false, &mut a).unwrap();
+            full.render(&scene, &k, &pose, false, &mut b).unwrap();
+            for (x, y) in a.depth.iter().zip(&b.depth) {
+                if *y <= limit {
+                    assert_eq!(x, y, "limit {limit}, pose {i}");
+                } else {
+                    assert!(*x > limit, "limit {limit}, pose {i}: {x} vs {y}");
+                }
+            }
+        }
+    }
+}

@@ -215,6 +215,13 @@ pub fn fly(
         ControllerGains::default(),
         settings.physics_hz,
     )?;
+    // A depth camera reads everything beyond its range alike: the renderer may skip objects beyond it
+    // (exact for the method's output). Not while observing: recordings show the true depth.
+    let limit = match (&observer, tools.method.range()) {
+        (None, Some(r)) => r,
+        _ => f32::INFINITY,
+    };
+    tools.renderer.set_depth_limit(limit);
     let mut timing = Timing::default();
     let mut pending: VecDeque<(f64, Command)> = VecDeque::new();
     let ceiling = route.altitude + settings.altitude_band;

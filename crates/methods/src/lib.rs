@@ -29,6 +29,11 @@ pub trait DepthMethod: Send {
     fn needs_previous(&self) -> bool {
         false
     }
+    /// Range of a depth camera: every true depth beyond it reads the same. `None`: the method looks at
+    /// everything (learned methods).
+    fn range(&self) -> Option<f32> {
+        None
+    }
     /// Turn a frame into the planner's image (larger = farther), written to `out` (`width*height`).
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError>;
 }
@@ -91,6 +96,9 @@ impl DepthMethod for DepthCamera {
     }
     fn needs_rgb(&self) -> bool {
         false
+    }
+    fn range(&self) -> Option<f32> {
+        Some(self.range)
     }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         out.clear();
