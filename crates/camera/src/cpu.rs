@@ -26,6 +26,8 @@ pub struct CpuRenderer {
     order: Vec<(f32, u32)>,
     /// Largest depth in each 16x16 tile, for occlusion culling.
     tile_max: Vec<f32>,
+    dirty: Vec<bool>,
+    dirty_list: Vec<u32>,
     /// Per-pixel camera-frame rays (forward component 1), cached for one intrinsics.
     rays: Vec<Vec3>,
     rays_for: Option<Intrinsics>,
@@ -40,6 +42,8 @@ impl Default for CpuRenderer {
             cam: Vec::new(),
             order: Vec::new(),
             tile_max: Vec::new(),
+            dirty: Vec::new(),
+            dirty_list: Vec::new(),
             rays: Vec::new(),
             rays_for: None,
         }
@@ -57,6 +61,10 @@ struct Target<'a> {
     h: usize,
     depth: &'a mut [f32],
     ids: &'a mut [u32],
+    /// Tiles written since the occlusion tiles were last refreshed (flag per tile, and their list).
+    tiles_w: usize,
+    dirty: &'a mut [bool],
+    dirty_list: &'a mut Vec<u32>,
 }
 
 /// Screen-space vertex: pixel coordinates and inverse planar depth.
@@ -163,11 +171,17 @@ impl Renderer for CpuRenderer {
             }
         }
 
+        self.dirty.clear();
+        self.dirty.resize(tw * th, false);
+        self.dirty_list.clear();
         let mut target = Target {
             w,
             h,
             depth: &mut out.depth,
             ids: &mut self.ids,
+            tiles_w: tw,
+            dirty: &mut self.dirty,
+            dirty_list: &mut self.dirty_list,
         };
         for &(dmin, oi) in &self.order {
             let obj = &scene.objects[oi as usize];
@@ -233,13 +247,13 @@ impl Renderer for CpuRenderer {
                 ];
                 draw_clipped(&mut target, k, p, ti as u32);
             }
-            // Refresh the occlusion tiles this object may have changed.
-            let (tx0, tx1, ty0, ty1) = tiles.unwrap_or((0, tw - 1, 0, th - 1));
-            for ty in ty0..=ty1 {
-                for tx in tx0..=tx1 {
-                    self.tile_max[ty * tw + tx] = tile_max(target.depth, w, h, tx, ty);
-                }
+            // Refresh the occlusion tiles this object wrote to.
+            for &t in target.dirty_list.iter() {
+                let t = t as usize;
+                self.tile_max[t] = tile_max(target.depth, w, h, t % tw, t / tw);
+                target.dirty[t] = false;
             }
+            target.dirty_list.clear();
         }
 
         // Exact depth of each visible triangle pixel from its plane: the interpolated 1/depth loses
@@ -420,6 +434,11 @@ fn raster(t: &mut Target, v: [SV; 3], id: u32) {
                 if d < t.depth[i] && (NEAR_PLANE * 0.999..=FAR_PLANE).contains(&d) {
                     t.depth[i] = d;
                     t.ids[i] = id;
+                    let tile = (row / TILE) * t.tiles_w + col / TILE;
+                    if !t.dirty[tile] {
+                        t.dirty[tile] = true;
+                        t.dirty_list.push(tile as u32);
+                    }
                 }
             }
             e[0] += e_dx[0];
