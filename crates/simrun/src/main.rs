@@ -16,7 +16,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use simrun_camera::{CpuRenderer, Renderer};
 use simrun_harness::{Hooks, MapRun, ResultFile, Runner, Settings, Suite, compare, summary_table};
 use simrun_planner::Rule;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
@@ -675,53 +675,44 @@ fn compare_files(a: &Path, b: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Progress on stderr: a live line on a terminal, a line every 10 % otherwise.
+/// Progress bar on stderr (indicatif) with rate and ETA; hidden with `--quiet` or when stdout is not a
+/// terminal (logs and pipes get only the results).
 struct Progress {
-    label: String,
-    quiet: bool,
-    tty: bool,
-    start: std::time::Instant,
-    last_decile: std::sync::atomic::AtomicUsize,
+    bar: indicatif::ProgressBar,
+    first: std::sync::Once,
 }
 
 impl Progress {
     fn new(label: &str, quiet: bool) -> Self {
+        let bar = if quiet || !std::io::stdout().is_terminal() {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let b = indicatif::ProgressBar::with_draw_target(
+                None,
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}",
+            ) {
+                b.set_style(style.progress_chars("=> "));
+            }
+            b
+        };
+        bar.set_message(label.to_string());
         Progress {
-            label: label.into(),
-            quiet,
-            tty: std::io::stderr().is_terminal(),
-            start: std::time::Instant::now(),
-            last_decile: std::sync::atomic::AtomicUsize::new(0),
+            bar,
+            first: std::sync::Once::new(),
         }
     }
 
     fn update(&self, done: usize, total: usize) {
-        if self.quiet || total == 0 {
-            return;
-        }
-        let el = self.start.elapsed().as_secs_f64();
-        let eta = el / done as f64 * (total - done) as f64;
-        let line = format!(
-            "{}: {done}/{total} flights, {el:.0} s elapsed, ETA {eta:.0} s",
-            self.label
-        );
-        if self.tty {
-            eprint!("\r{line}   ");
-            let _ = std::io::stderr().flush();
-        } else {
-            let decile = done * 10 / total;
-            let prev = self
-                .last_decile
-                .fetch_max(decile, std::sync::atomic::Ordering::Relaxed);
-            if decile > prev {
-                eprintln!("{line}");
-            }
-        }
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+        // Flights taken over from a journal arrive at once: rate and ETA count from here on.
+        self.first.call_once(|| self.bar.reset_eta());
     }
 
     fn finish(&self) {
-        if self.tty && !self.quiet {
-            eprintln!();
-        }
+        self.bar.finish();
     }
 }
