@@ -40,9 +40,9 @@
 //! ground and sky; six poses with pitch and roll; 256x256 and 320x200). Asserted per pose, with the
 //! worst measured value in brackets:
 //! - sky/hit classification agrees on >= 99.8 % of pixels (99.989 %);
-//! - planar depth within 1e-4 relative on >= 99.5 % of the pixels both call a hit (99.84 %);
-//! - RGB mean absolute difference <= 1.0 level (0.54), >= 98 % of pixels with every channel within 8
-//!   levels (98.56 %).
+//! - planar depth within 1e-4 relative on >= 99.9 % of the pixels both call a hit (99.995 %);
+//! - RGB mean absolute difference <= 0.1 level (0.014), >= 99.9 % of pixels with every channel within 8
+//!   levels (99.9875 %; edge pixels only).
 //!
 //! `tests/worlds.rs` checks depth on the project's worlds against parry3d ray casts through every pixel
 //! centre: within 1e-4 relative on >= 99.9 % of pixels (measured >= 99.987 %; the CPU renderer reaches

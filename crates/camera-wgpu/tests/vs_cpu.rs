@@ -13,16 +13,17 @@ mod common;
 use common::{RGB_CLOSE, compare, renderer};
 
 // Tolerances, per pose and image size (documented in the crate docs and README). Measured on lavapipe
-// (Mesa 22.3.6, llvmpipe, Vulkan), worst pose: classification 99.989 %, depth 99.84 %, RGB mean 0.51,
-// within 8 levels 98.58 % (a roof on the z = 8 lattice plane of the roof pattern; see the README).
+// (Mesa 22.3.6, llvmpipe, Vulkan), worst pose, after the CPU renderer shaded the ground at z = 0, took
+// depth from the triangle plane and both sampled patterns 1 mm inside the surface: classification
+// 99.989 %, depth 99.995 %, RGB mean 0.014, within 8 levels 99.9875 % (edge pixels only).
 /// Fraction of pixels on which sky/hit classification must agree.
 const MIN_CLASS_AGREE: f64 = 0.998;
 /// Fraction of pixels hit in both frames whose depth must agree to `DEPTH_REL` (1e-4).
-const MIN_DEPTH_AGREE: f64 = 0.995;
+const MIN_DEPTH_AGREE: f64 = 0.999;
 /// Mean absolute RGB difference (levels, over all channels).
-const MAX_RGB_MEAN: f64 = 1.0;
+const MAX_RGB_MEAN: f64 = 0.1;
 /// Fraction of pixels whose every channel must be within `RGB_CLOSE` levels.
-const MIN_RGB_CLOSE: f64 = 0.98;
+const MIN_RGB_CLOSE: f64 = 0.999;
 
 fn obstacle(shape: Shape, position: Vec3, rotation: Quat, material: Material) -> Obstacle {
     Obstacle {
@@ -285,7 +286,7 @@ fn checker_ground() {
         let s = compare(&a, &b);
         eprintln!(
             "checker ground {name:8}: class agree {:.4} %, depth agree {:.4} %, rgb mean {:.3}, within \
-             {RGB_CLOSE} {:.4} % (CPU ground speckle)",
+             {RGB_CLOSE} {:.4} %",
             100.0 * s.class_agree,
             100.0 * s.depth_agree,
             s.rgb_mean,
