@@ -529,3 +529,128 @@ fn recording_writes_mcap_pictures_and_plots() {
     ]);
     assert!(!o.status.success());
 }
+
+/// Every file under `dir` (relative path -> bytes).
+fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    fn walk(root: &Path, d: &Path, out: &mut std::collections::BTreeMap<PathBuf, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                out.insert(
+                    p.strip_prefix(root).unwrap().to_owned(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+#[test]
+fn dataset_is_split_by_flight_deterministic_and_resumable() {
+    use simrun_dataset::{Dataset, Split};
+    let root = tmp("dataset");
+    let _ = std::fs::remove_dir_all(&root);
+    let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
+    let recipe = [
+        "dataset",
+        "--train",
+        "8",
+        "--val",
+        "4",
+        "--test",
+        "4",
+        "--max-per-flight",
+        "1",
+        "-q",
+        "--out",
+    ];
+    let with = |out: &Path, more: &[&str]| {
+        let mut v: Vec<&str> = recipe.to_vec();
+        v.push(out.to_str().unwrap());
+        v.extend_from_slice(more);
+        simrun(&v)
+    };
+    let o = with(&a, &["--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(summary.contains("16 samples from 16 flights"), "{summary}");
+
+    let ds = Dataset::open(&a).unwrap();
+    let m = &ds.manifest;
+    assert!(m.complete);
+    assert_eq!((m.width, m.height, m.seed), (256, 256, 4242));
+    assert_eq!(
+        [Split::Train, Split::Val, Split::Test].map(|s| ds.samples(s).len()),
+        [8, 4, 4]
+    );
+    // Equal shares per map, one split per flight, following the flight-index rule.
+    let mut split_of = std::collections::BTreeMap::new();
+    for (map, c) in m.counts_by_map() {
+        assert_eq!((c.train, c.val, c.test), (2, 1, 1), "{map}");
+    }
+    for s in &m.samples {
+        let prev = split_of.insert((s.map.clone(), s.flight), s.split);
+        assert!(
+            prev.is_none_or(|p| p == s.split),
+            "{} flight {}",
+            s.map,
+            s.flight
+        );
+        let rule = match s.flight % 10 {
+            8 => Split::Val,
+            9 => Split::Test,
+            _ => Split::Train,
+        };
+        assert_eq!(s.split, rule);
+        assert_eq!(s.tick, 5);
+    }
+    // The images decode to the manifest's size; depth is metres with inf for sky.
+    for s in &m.samples {
+        let x = ds.load(s).unwrap();
+        assert_eq!(x.rgb.len(), 256 * 256 * 3);
+        assert_eq!(x.depth.len(), 256 * 256);
+        assert_ne!(x.rgb, x.prev_rgb, "{}: the previous frame differs", s.stem);
+        assert!(
+            x.depth
+                .iter()
+                .all(|&d| d > 0.0 && (d < 256.0 || d.is_infinite()))
+        );
+        assert!(x.depth.iter().any(|d| d.is_finite()), "{}", s.stem);
+    }
+
+    // Any thread count gives the same bytes.
+    let o = with(&b, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let full = tree(&a);
+    assert!(full.len() == 1 + 3 * 16, "{:?}", full.keys());
+    assert!(full == tree(&b), "--threads 1 and 2 differ");
+
+    // Interrupted after two batches, as if killed; the rest after --resume.
+    let o = with(&c, &["--threads", "1", "--stop-after-batches", "2"]);
+    assert!(!o.status.success());
+    let part = Dataset::open_incomplete(&c).unwrap();
+    assert!(!part.manifest.complete && part.manifest.samples.len() < 16);
+    assert!(!part.manifest.samples.is_empty());
+    let e = Dataset::open(&c).unwrap_err().to_string();
+    assert!(e.contains("incomplete"), "{e}");
+    // Without --resume the directory is refused; with a different recipe too.
+    let o = with(&c, &["--threads", "2"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("not empty") && stderr(&o).contains("--resume"),
+        "{}",
+        stderr(&o)
+    );
+    let o = with(&c, &["--seed", "5", "--resume"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("seed"), "{}", stderr(&o));
+    let o = with(&c, &["--threads", "2", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(full == tree(&c), "the resumed dataset differs");
+    std::fs::remove_dir_all(&root).unwrap();
+}

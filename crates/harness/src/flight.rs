@@ -60,6 +60,9 @@ pub enum Outcome {
     Reached,
     Collision,
     Timeout,
+    /// Cut short because its observer had seen enough ([`Observer::done`]); never happens in runs
+    /// that measure collisions.
+    Stopped,
 }
 
 /// The first contact of a collision flight.
@@ -169,6 +172,11 @@ pub trait Observer {
     fn finish(&mut self, record: &FlightRecord);
     /// Whether the observer needs colour frames even when the method does not.
     fn wants_rgb(&self) -> bool {
+        false
+    }
+    /// Whether the observer has seen enough: asked after each tick; `true` ends the flight there with
+    /// outcome [`Outcome::Stopped`] (for observers that only collect frames, e.g. a training dataset).
+    fn done(&self) -> bool {
         false
     }
 }
@@ -285,6 +293,10 @@ pub fn fly(
         timing.ticks += 1;
         if let Some(o) = observer.as_deref_mut() {
             o.tick(&s, &pose, &tools.frame, &tools.estimate, &d);
+            if o.done() {
+                rec.outcome = Outcome::Stopped;
+                break;
+            }
         }
         rec.decisions += 1;
         if !d.centre {

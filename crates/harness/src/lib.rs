@@ -4,7 +4,8 @@
 //! instance, picks the route ([`suite`]), and flies it closed-loop ([`flight::fly`]): each control tick
 //! the camera renders, the depth method estimates, the planner decides, the command (after the method's
 //! latency) drives the controller, and physics runs until the next tick. It runs many flights in
-//! parallel with rayon ([`run::run_map`]) with results independent of the thread count, summarises
+//! parallel with rayon ([`run::Runner::run_map`], or any set of flights with
+//! [`run::Runner::run_flights`]) with results independent of the thread count, summarises
 //! them (collision rate with Wilson intervals), compares methods flight by flight (McNemar's exact
 //! test, [`compare`]) and defines the JSON result files.
 //!

@@ -186,6 +186,19 @@ impl Runner<'_> {
         map: &str,
         config: &WorldConfig,
     ) -> Result<MapRun, (RunError, Vec<FlightRecord>)> {
+        let all: Vec<usize> = (0..self.suite.flights).collect();
+        self.run_flights(map, config, &all)
+    }
+
+    /// Fly the flights with the given indices of one map (any subset, e.g. one batch of a longer
+    /// sequence), in parallel like [`Runner::run_map`]; the records come in the order of `indices`.
+    /// Progress reports count these flights only.
+    pub fn run_flights(
+        &self,
+        map: &str,
+        config: &WorldConfig,
+        indices: &[usize],
+    ) -> Result<MapRun, (RunError, Vec<FlightRecord>)> {
         let (suite, settings, hooks) = (self.suite, self.settings, &self.hooks);
         let method_name = (self.make_method)()
             .map_err(|e| (e.into(), vec![]))?
@@ -195,13 +208,18 @@ impl Runner<'_> {
             .num_threads(self.threads.max(1))
             .build()
             .map_err(|e| (RunError::Threads(e.to_string()), vec![]))?;
-        let n = suite.flights;
-        let done = AtomicUsize::new(hooks.done.range(..n).count());
+        let n = indices.len();
+        let resumed = indices
+            .iter()
+            .filter(|i| hooks.done.contains_key(i))
+            .count();
+        let done = AtomicUsize::new(resumed);
         let perf = Mutex::new((Timing::default(), 0.0f64, 0.0f64));
         let t0 = Instant::now();
         let results: Vec<Result<FlightRecord, RunError>> = pool.install(|| {
-            (0..n)
-                .into_par_iter()
+            indices
+                .par_iter()
+                .copied()
                 .map_init(
                     || {
                         let method = (self.make_method)().map_err(|e| e.to_string())?;
@@ -272,7 +290,7 @@ impl Runner<'_> {
         }
         let summary = Summary::of(&flights);
         let (stages, setup, flown_time) = perf.into_inner().unwrap();
-        let flown = flights.len() - hooks.done.range(..n).count();
+        let flown = flights.len() - resumed;
         let ticks = stages.ticks.max(1) as f64;
         let perf = Perf {
             wall_s: wall,

@@ -9,13 +9,19 @@
 //!   explains the paper's 70.5 % collisions with a 10 m camera on the nearly empty Coastline.
 //! - `depth10-clamp`: design.md's variant: ground truth clipped to 10 m, anything farther reads 10 m.
 //! - `depth255`: the ideal 255 m camera, ground truth clipped to 255 m.
-//! - The learned monocular estimators (`pix2pix`, `pix2pix-flow`, `cyclegan`, `ours`) are listed but not
-//!   built yet: asking for them is a clear error.
+//! - The learned monocular estimators (`pix2pix`, `pix2pix-flow`, `cyclegan`, `ours`): a trained network
+//!   from a weights file ([`learned`]), giving the planner a per-frame relative 0-255 map as the paper's
+//!   estimators do. Build them with [`factory`], which loads the weights once for all flights.
 //!
 //! Every method has a latency: the simulated time between the frame and the moment the command computed
 //! from it takes effect (default 0; later issues model inference time).
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
+
+pub mod learned;
+
+use std::path::Path;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use simrun_camera::Frame;
@@ -43,9 +49,7 @@ pub trait DepthMethod: Send {
 pub enum MethodError {
     #[error("unknown method `{0}`; known methods: {known}", known = KNOWN.join(", "))]
     Unknown(String),
-    #[error(
-        "method `{0}` is not available yet: it needs trained weights (see the learned-methods issue)"
-    )]
+    #[error("method `{0}` needs a weights file: build it with `factory(name, weights)`")]
     NotBuilt(String),
     #[error("method `{method}`: {message}")]
     Failed { method: String, message: String },
@@ -131,6 +135,35 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
     }
 }
 
+/// Makes one method instance per flight.
+pub type Factory = Arc<dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Send + Sync>;
+
+/// Whether `name` is a learned method (it needs weights).
+pub fn is_learned(name: &str) -> bool {
+    simrun_nets::ModelKind::from_name(name).is_some()
+}
+
+/// A factory for method `name`. Learned methods load their weights here, once (from `weights`, or
+/// [`learned::default_weights`]); a missing or corrupt file is an error naming it. Also returns the
+/// loaded model, whose digest identifies the weights in results.
+pub fn factory(
+    name: &str,
+    weights: Option<&Path>,
+) -> Result<(Factory, Option<Arc<learned::LearnedModel>>), MethodError> {
+    if is_learned(name) {
+        let path = weights
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| learned::default_weights(name));
+        let model = Arc::new(learned::LearnedModel::load(name, &path)?);
+        let m = model.clone();
+        let f: Factory = Arc::new(move || Ok(Box::new(m.method()) as Box<dyn DepthMethod>));
+        return Ok((f, Some(model)));
+    }
+    by_name(name)?;
+    let name = name.to_string();
+    Ok((Arc::new(move || by_name(&name)), None))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +198,14 @@ mod tests {
         let e = by_name("lidar").err().unwrap().to_string();
         assert!(e.contains("lidar") && e.contains("depth255"), "{e}");
         let e = by_name("ours").err().unwrap().to_string();
-        assert!(e.contains("not available yet"), "{e}");
+        assert!(e.contains("needs a weights file"), "{e}");
+        let e = factory("ours", Some(Path::new("/nonexistent/ours.bin")))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("/nonexistent/ours.bin") && e.contains("simrun train"),
+            "{e}"
+        );
     }
 }

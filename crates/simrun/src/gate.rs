@@ -71,7 +71,7 @@ pub fn run(a: GateArgs) -> Result<()> {
         let plan = Plan::new(
             suite.clone(),
             settings.clone(),
-            method,
+            (method, None),
             &suite.maps,
             a.worlds.as_deref(),
             a.threads,

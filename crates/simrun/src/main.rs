@@ -5,9 +5,11 @@
 //! optical flow (`flow`). This crate owns argument parsing, the embedded default worlds, progress
 //! output and writing result files; the experiment itself lives in `simrun-harness`.
 
+mod dataset_cmd;
 mod flow_cmd;
 mod gate;
 mod journal;
+mod learn_cmd;
 mod record;
 mod worlds;
 
@@ -67,6 +69,12 @@ enum Cmd {
     },
     /// Dense Farnebäck optical flow between two PNG images.
     Flow(flow_cmd::FlowArgs),
+    /// Record a training dataset (previous RGB, RGB, depth) from depth255 flights through all maps.
+    Dataset(dataset_cmd::DatasetArgs),
+    /// Train a learned estimator on a dataset (checkpoints every epoch, --resume).
+    Train(learn_cmd::TrainArgs),
+    /// Depth error and accuracy (RMSE, Rel, delta1-3) of weights files on a dataset split.
+    Eval(learn_cmd::EvalArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -89,9 +97,13 @@ struct RunArgs {
     /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
     #[arg(long, default_value = "city")]
     map: String,
-    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255 (learned methods come later).
+    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, or a learned estimator:
+    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin).
     #[arg(long, default_value = "depth255")]
     method: String,
+    /// Weights file of a learned method (default: results/models/<method>.bin).
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Flights per map (default: the suite's; 400 for the paper suite).
     #[arg(long)]
     flights: Option<usize>,
@@ -163,6 +175,9 @@ fn main() {
             .map(|s| print!("{s}"))
             .map_err(anyhow::Error::from),
         Some(Cmd::Flow(a)) => flow_cmd::run(a),
+        Some(Cmd::Dataset(a)) => dataset_cmd::run(a),
+        Some(Cmd::Train(a)) => learn_cmd::train(a),
+        Some(Cmd::Eval(a)) => learn_cmd::eval(a),
     };
     if let Err(e) = result {
         eprintln!("simrun: error: {e:#}");
@@ -235,6 +250,10 @@ struct Plan {
     suite: Suite,
     settings: Settings,
     method: String,
+    /// Makes the method of each flight (a learned method's weights are loaded once, here).
+    factory: simrun_methods::Factory,
+    /// `path#digest` of a learned method's weights file.
+    weights: Option<String>,
     maps: Vec<(String, simrun_world::WorldConfig)>,
     threads: usize,
     quiet: bool,
@@ -258,7 +277,7 @@ impl Plan {
         Plan::new(
             suite,
             settings,
-            &a.method,
+            (&a.method, a.weights.as_deref()),
             &maps,
             a.worlds.as_deref(),
             a.threads,
@@ -266,17 +285,20 @@ impl Plan {
         )
     }
 
+    /// `(method, weights)`: the method's name and, for a learned one, its weights file (`None`: the
+    /// default, `results/models/<method>.bin`).
     fn new(
         suite: Suite,
         settings: Settings,
-        method: &str,
+        (method, weights): (&str, Option<&Path>),
         maps: &[String],
         worlds_dir: Option<&Path>,
         threads: Option<usize>,
         quiet: bool,
     ) -> Result<Plan> {
-        // Fail on an unknown method or map before any work.
-        simrun_methods::by_name(method)?;
+        // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
+        let (factory, model) = simrun_methods::factory(method, weights)?;
+        let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
         let maps = maps
             .iter()
             .map(|m| Ok((m.clone(), worlds::load(m, worlds_dir)?)))
@@ -287,6 +309,8 @@ impl Plan {
             suite,
             settings,
             method: method.into(),
+            factory,
+            weights,
             maps,
             threads,
             quiet,
@@ -308,6 +332,7 @@ impl Plan {
         serde_json::json!({
             "suite": self.suite,
             "method": self.method,
+            "weights": self.weights,
             "settings": self.settings,
             "maps": self.maps.iter().map(|(m, _)| m).collect::<Vec<_>>(),
         })
@@ -339,8 +364,8 @@ impl Plan {
             None => (None, journal::Done::new()),
         };
         let failed_append = std::sync::atomic::AtomicBool::new(false);
-        let method = self.method.clone();
-        let make_method = move || simrun_methods::by_name(&method);
+        let factory = self.factory.clone();
+        let make_method = move || factory();
         let use_wgpu = self.settings.renderer == "wgpu";
         let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
             if use_wgpu {
@@ -530,7 +555,7 @@ fn rerun(
     let plan = Plan::new(
         old.suite.clone(),
         old.settings.clone(),
-        &old.method,
+        (&old.method, None),
         &maps,
         worlds_dir,
         threads,

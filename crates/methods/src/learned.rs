@@ -1,0 +1,154 @@
+//! The learned monocular estimators as depth methods: a trained network (see `simrun-nets`) run on
+//! every control tick.
+//!
+//! The network sees the frame resized to its input size (and, for `ours` and `pix2pix-flow`, the
+//! optical flow from the previous frame) and estimates depth in metres. As in the paper, the planner
+//! then gets a *relative* map: each frame's estimate is rescaled to span 0 (its nearest pixel) to 255
+//! (its farthest), and resized back to the camera's resolution (nearest neighbour).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use simrun_camera::Frame;
+use simrun_nets::{Estimator, Generator, ModelKind, NetConfig};
+
+use crate::{DepthMethod, MethodError};
+
+/// Where `simrun` looks for a method's weights unless told otherwise (relative to the working
+/// directory, normally the repository root).
+pub fn default_weights(name: &str) -> PathBuf {
+    PathBuf::from(format!("results/models/{name}.bin"))
+}
+
+/// A loaded network, shared by every flight of a run.
+pub struct LearnedModel {
+    pub name: String,
+    pub path: PathBuf,
+    pub config: NetConfig,
+    /// FNV-1a 64 of the weights file: identifies the weights in results and journals.
+    pub digest: u64,
+    pub meta: serde_json::Value,
+    net: Generator,
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+impl LearnedModel {
+    /// Load the weights of method `name` from `path`; the file's network must be that method's.
+    pub fn load(name: &str, path: &Path) -> Result<LearnedModel, MethodError> {
+        let fail = |message: String| MethodError::Failed {
+            method: name.into(),
+            message,
+        };
+        let kind = ModelKind::from_name(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
+        let bytes = std::fs::read(path).map_err(|e| {
+            fail(format!(
+                "cannot read weights file {}: {e}; train one with `simrun train --model {name}` or \
+                 pass `--weights FILE`",
+                path.display()
+            ))
+        })?;
+        let file = simrun_nets::io::Container::from_bytes(&bytes, path)
+            .map_err(|e| fail(e.to_string()))?;
+        if file.config.kind != kind {
+            return Err(fail(format!(
+                "weights file {} holds a `{}` network, not `{name}`",
+                path.display(),
+                file.config.kind
+            )));
+        }
+        let blob = file.blob("generator").ok_or_else(|| {
+            fail(format!(
+                "weights file {} holds no generator",
+                path.display()
+            ))
+        })?;
+        let device = simrun_nets::cpu();
+        let net = simrun_nets::model::module_from_blob(
+            Generator::new(&file.config, &device),
+            blob,
+            path,
+            "generator",
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        Ok(LearnedModel {
+            name: name.into(),
+            path: path.to_path_buf(),
+            config: file.config,
+            digest: fnv(&bytes),
+            meta: file.meta,
+            net,
+        })
+    }
+
+    /// A fresh per-flight method (its own flow state and previous frame).
+    pub fn method(self: &Arc<Self>) -> LearnedMethod {
+        LearnedMethod {
+            model: self.clone(),
+            estimator: Estimator::new(self.config.clone(), self.net.clone(), simrun_nets::cpu()),
+        }
+    }
+}
+
+/// One flight's learned method.
+pub struct LearnedMethod {
+    model: Arc<LearnedModel>,
+    estimator: Estimator,
+}
+
+/// Rescale `metres` to span 0..=255 (nearest pixel 0, farthest 255); a constant map reads 255.
+pub fn relative_0_255(metres: &mut [f32]) {
+    let (lo, hi) = metres
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let span = hi - lo;
+    for v in metres.iter_mut() {
+        *v = if span > 1e-6 {
+            (*v - lo) / span * 255.0
+        } else {
+            255.0
+        };
+    }
+}
+
+impl DepthMethod for LearnedMethod {
+    fn name(&self) -> &str {
+        &self.model.name
+    }
+    fn needs_rgb(&self) -> bool {
+        true
+    }
+    fn needs_previous(&self) -> bool {
+        simrun_nets::input::needs_flow(&self.model.config)
+    }
+    fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
+        if !frame.has_rgb {
+            return Err(MethodError::Failed {
+                method: self.model.name.clone(),
+                message: "the renderer gave no colour frame".into(),
+            });
+        }
+        let mut metres = self
+            .estimator
+            .estimate(&frame.rgb, frame.width, frame.height)
+            .map_err(|e| MethodError::Failed {
+                method: self.model.name.clone(),
+                message: e.to_string(),
+            })?;
+        relative_0_255(&mut metres);
+        simrun_nets::input::resize_nearest(
+            &metres,
+            self.model.config.size,
+            frame.width,
+            frame.height,
+            out,
+        );
+        Ok(())
+    }
+}

@@ -1,0 +1,71 @@
+//! Inference: a loaded network turning camera frames into depth in metres, one frame at a time.
+
+use std::path::Path;
+
+use burn::prelude::*;
+
+use crate::NetError;
+use crate::config::NetConfig;
+use crate::input::{Encoder, NetInput, resize_rgb, stack, to_metres};
+use crate::model::{Generator, load_generator};
+
+/// A network ready for inference (batch norm in inference mode, no autodiff).
+pub struct Estimator {
+    cfg: NetConfig,
+    net: Generator,
+    encoder: Encoder,
+    device: Device,
+    prev: Option<Vec<u8>>,
+}
+
+impl Estimator {
+    pub fn new(cfg: NetConfig, net: Generator, device: Device) -> Estimator {
+        Estimator {
+            encoder: Encoder::new(&cfg),
+            net: net.valid(),
+            cfg,
+            device,
+            prev: None,
+        }
+    }
+
+    /// Load a weights file on `device`.
+    pub fn load(path: &Path, device: Device) -> Result<Estimator, NetError> {
+        let (cfg, net, _) = load_generator(path, &device)?;
+        Ok(Estimator::new(cfg, net, device))
+    }
+
+    pub fn config(&self) -> &NetConfig {
+        &self.cfg
+    }
+
+    /// Forget the previous frame (a new flight starts).
+    pub fn reset(&mut self) {
+        self.prev = None;
+    }
+
+    /// Run the network on one encoded input; depth in metres, `size x size`.
+    pub fn run(&self, input: &NetInput) -> Vec<f32> {
+        let s = self.cfg.size;
+        let image = stack(&[&input.image], 3, s, &self.device);
+        let flow = (!input.flow.is_empty()).then(|| stack(&[&input.flow], 2, s, &self.device));
+        let out = self.net.forward(image, flow);
+        out.into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 output")
+            .into_iter()
+            .map(to_metres)
+            .collect()
+    }
+
+    /// Depth in metres (`size x size`) for the next frame of a sequence (`w x h` RGB). The previous
+    /// frame given to the flow is the one of the last call (none after [`Estimator::reset`]).
+    pub fn estimate(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<Vec<f32>, NetError> {
+        let small = resize_rgb(rgb, w, h, self.cfg.size);
+        let input = self.encoder.encode(self.prev.as_deref(), &small)?;
+        if self.encoder.needs_flow() {
+            self.prev = Some(small);
+        }
+        Ok(self.run(&input))
+    }
+}
