@@ -654,3 +654,208 @@ fn dataset_is_split_by_flight_deterministic_and_resumable() {
     assert!(full == tree(&c), "the resumed dataset differs");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn learned_method_trains_evaluates_and_flies() {
+    // A tiny dataset, one short epoch of `ours` at 32x32, its evaluation, and two closed-loop flights
+    // with the weights: the whole learned-method pipeline through the binary.
+    let root = tmp("learned");
+    let _ = std::fs::remove_dir_all(&root);
+    let data = root.join("data");
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "16",
+        "--val",
+        "4",
+        "--test",
+        "4",
+        "--max-per-flight",
+        "4",
+        "-q",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = root.join("run");
+    let weights = root.join("models/ours.bin");
+    let train = |more: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--model",
+            "ours",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--size",
+            "32",
+            "--ngf",
+            "4",
+            "--batch",
+            "4",
+            "--feature-epochs",
+            "1",
+            "--val-limit",
+            "4",
+            "-q",
+            "--weights",
+            weights.to_str().unwrap(),
+        ];
+        args.extend_from_slice(more);
+        simrun(&args)
+    };
+    let o = train(&["--epochs", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout)
+            .contains("trained ours (P+A+S, 32x32, ngf 4) for 1 epochs")
+    );
+    assert!(run.join("checkpoint.bin").exists() && weights.exists());
+    // A second run into the same directory needs --resume; with it, training continues to epoch 2.
+    let o = train(&["--epochs", "2"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--resume"),
+        "{}",
+        stderr(&o)
+    );
+    let o = train(&["--epochs", "2", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    assert_eq!(log.lines().count(), 2, "{log}");
+
+    let md = root.join("row.md");
+    let o = simrun(&[
+        "eval",
+        "--weights",
+        weights.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+        "--markdown",
+        md.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("ours") && out.contains("RMSE") && out.contains("constant"),
+        "{out}"
+    );
+    assert!(
+        std::fs::read_to_string(&md)
+            .unwrap()
+            .starts_with("| ours |")
+    );
+
+    let result = root.join("flights.json");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--method",
+        "ours",
+        "--weights",
+        weights.to_str().unwrap(),
+        "--flights",
+        "2",
+        "--out",
+        result.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&result);
+    assert_eq!(v["method"], "ours");
+    assert_eq!(v["runs"][0]["flights"].as_array().unwrap().len(), 2);
+
+    // The other three learned methods train and fly through the same path.
+    for model in ["pix2pix", "pix2pix-flow", "cyclegan"] {
+        let w = root.join(format!("models/{model}.bin"));
+        let o = simrun(&[
+            "train",
+            "--model",
+            model,
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            root.join(format!("run-{model}")).to_str().unwrap(),
+            "--size",
+            "32",
+            "--ngf",
+            "4",
+            "--batch",
+            "4",
+            "--epochs",
+            "1",
+            "--val-limit",
+            "0",
+            "--limit",
+            "8",
+            "-q",
+            "--weights",
+            w.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let r = root.join(format!("{model}.json"));
+        let o = simrun(&[
+            "--map",
+            "coastline",
+            "--method",
+            model,
+            "--weights",
+            w.to_str().unwrap(),
+            "--flights",
+            "1",
+            "--out",
+            r.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        assert_eq!(json(&r)["method"], model);
+    }
+
+    // Missing, truncated and mismatched weights are errors naming the file, before any flight.
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--method",
+        "ours",
+        "--weights",
+        "/nonexistent.bin",
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("/nonexistent.bin"),
+        "{}",
+        stderr(&o)
+    );
+    let bytes = std::fs::read(&weights).unwrap();
+    let cut = root.join("cut.bin");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--method",
+        "ours",
+        "--weights",
+        cut.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("cut.bin") && stderr(&o).contains("truncated"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--method",
+        "pix2pix",
+        "--weights",
+        weights.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("not `pix2pix`"),
+        "{}",
+        stderr(&o)
+    );
+}
