@@ -147,8 +147,9 @@ fn unknown_map_method_and_suite_are_clear_errors() {
             "unknown suite `nope`",
         ),
         (
+            // Tests run in crates/simrun, where there is no results/models/ours.bin.
             vec!["--method", "ours", "--flights", "1"],
-            "not available yet",
+            "cannot read weights file results/models/ours.bin",
         ),
     ] {
         let o = simrun(&args);
