@@ -31,12 +31,6 @@ pub struct LearnedModel {
     net: Generator,
 }
 
-fn fnv(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
 impl LearnedModel {
     /// Load the weights of method `name` from `path`; the file's network must be that method's.
     pub fn load(name: &str, path: &Path) -> Result<LearnedModel, MethodError> {
@@ -61,26 +55,15 @@ impl LearnedModel {
                 file.config.kind
             )));
         }
-        let blob = file.blob("generator").ok_or_else(|| {
-            fail(format!(
-                "weights file {} holds no generator",
-                path.display()
-            ))
-        })?;
-        let device = simrun_nets::cpu();
-        let net = simrun_nets::model::module_from_blob(
-            Generator::new(&file.config, &device),
-            blob,
-            path,
-            "generator",
-        )
-        .map_err(|e| fail(e.to_string()))?;
+        let (config, net, meta) =
+            simrun_nets::model::generator_from_file(file, path, &simrun_nets::cpu())
+                .map_err(|e| fail(e.to_string()))?;
         Ok(LearnedModel {
             name: name.into(),
             path: path.to_path_buf(),
-            config: file.config,
-            digest: fnv(&bytes),
-            meta: file.meta,
+            config,
+            digest: simrun_nets::io::fnv1a64(&bytes),
+            meta,
             net,
         })
     }

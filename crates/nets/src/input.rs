@@ -212,7 +212,13 @@ impl Encoder {
 
 /// Whether a configuration's input uses optical flow.
 pub fn needs_flow(cfg: &NetConfig) -> bool {
-    cfg.kind == ModelKind::Pix2pixFlow || (cfg.kind == ModelKind::Ours && cfg.attention)
+    cfg.kind == ModelKind::Pix2pixFlow || has_flow_map(cfg)
+}
+
+/// Whether the network takes the flow as a separate two-channel map (`ours` with attention), rather
+/// than embedded in the image (`pix2pix-flow`).
+pub fn has_flow_map(cfg: &NetConfig) -> bool {
+    cfg.kind == ModelKind::Ours && cfg.attention
 }
 
 /// Stack `n` planar `[c, s, s]` buffers into a `[n, c, s, s]` tensor.

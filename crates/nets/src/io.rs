@@ -46,7 +46,8 @@ pub struct Container {
     pub blobs: Vec<(String, Vec<u8>)>,
 }
 
-pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
+/// FNV-1a 64: the file checksum, also used to identify a weights file in results.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         h ^= b as u64;

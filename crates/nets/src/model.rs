@@ -90,7 +90,15 @@ pub fn load_generator(
     path: &Path,
     device: &Device,
 ) -> Result<(NetConfig, Generator, serde_json::Value), NetError> {
-    let file = Container::read(path)?;
+    generator_from_file(Container::read(path)?, path, device)
+}
+
+/// The generator of a parsed weights file (read from `path`, which labels errors).
+pub fn generator_from_file(
+    file: Container,
+    path: &Path,
+    device: &Device,
+) -> Result<(NetConfig, Generator, serde_json::Value), NetError> {
     let blob = file.blob("generator").ok_or_else(|| NetError::Weights {
         path: path.to_path_buf(),
         problem: "holds no `generator` blob".into(),

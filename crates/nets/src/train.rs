@@ -21,7 +21,7 @@ use crate::NetError;
 use crate::config::{ModelKind, NetConfig};
 use crate::cycle::ResnetGen;
 use crate::disc::{FeatureCnn, PROXY_CLASSES, PatchGan, PerceptualDisc};
-use crate::input::{NetInput, needs_flow, stack};
+use crate::input::{NetInput, has_flow_map, stack};
 use crate::io::Container;
 use crate::loss::{self, LossWeights};
 use crate::model::{Generator, module_from_blob, module_to_blob};
@@ -257,11 +257,7 @@ impl GanTrainer {
 
     fn step(&mut self, set: &TrainSet, idx: &[usize]) -> Losses {
         let lr = self.schedule.lr;
-        let (x, flow, y) = set.batch(
-            idx,
-            needs_flow(&self.cfg) && self.cfg.kind == ModelKind::Ours,
-            &self.device,
-        );
+        let (x, flow, y) = set.batch(idx, has_flow_map(&self.cfg), &self.device);
         let fake = self.generator.forward(x.clone(), flow);
 
         let d_real = self
