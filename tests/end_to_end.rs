@@ -766,6 +766,37 @@ fn learned_method_trains_evaluates_and_flies() {
     let v = json(&result);
     assert_eq!(v["method"], "ours");
     assert_eq!(v["runs"][0]["flights"].as_array().unwrap().len(), 2);
+    // Recording a flow method's flight carries its optical flow as a topic and on the contact sheet.
+    let rec = root.join("rec");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--method",
+        "ours",
+        "--weights",
+        weights.to_str().unwrap(),
+        "--flights",
+        "1",
+        "--out",
+        root.join("rec.json").to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--record-flights",
+        "0",
+        "--frames",
+        rec.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = simrun(&[
+        "replay",
+        rec.join("blocks-ours-0000.mcap").to_str().unwrap(),
+    ]);
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && summary.contains("/estimate/flow"),
+        "{summary}"
+    );
 
     // The other three learned methods train and fly through the same path.
     for model in ["pix2pix", "pix2pix-flow", "cyclegan"] {

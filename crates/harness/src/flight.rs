@@ -170,6 +170,8 @@ pub trait Observer {
         decision: &Decision,
     );
     fn finish(&mut self, record: &FlightRecord);
+    /// The optical flow the method used this tick (flow methods only), just before [`Observer::tick`].
+    fn flow(&mut self, _flow: &simrun_methods::FlowField) {}
     /// Whether the observer needs colour frames even when the method does not.
     fn wants_rgb(&self) -> bool {
         false
@@ -292,6 +294,9 @@ pub fn fly(
         timing.planner_s += (t3 - t2).as_secs_f64();
         timing.ticks += 1;
         if let Some(o) = observer.as_deref_mut() {
+            if let Some(flow) = tools.method.flow() {
+                o.flow(flow);
+            }
             o.tick(&s, &pose, &tools.frame, &tools.estimate, &d);
             if o.done() {
                 rec.outcome = Outcome::Stopped;

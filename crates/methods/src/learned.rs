@@ -110,6 +110,9 @@ impl DepthMethod for LearnedMethod {
     fn needs_previous(&self) -> bool {
         simrun_nets::input::needs_flow(&self.model.config)
     }
+    fn flow(&self) -> Option<&crate::FlowField> {
+        self.estimator.last_flow()
+    }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         if !frame.has_rgb {
             return Err(MethodError::Failed {

@@ -20,6 +20,8 @@
 
 pub mod learned;
 
+pub use simrun_flow::FlowField;
+
 use std::path::Path;
 use std::sync::Arc;
 
@@ -42,6 +44,10 @@ pub trait DepthMethod: Send {
     }
     /// Turn a frame into the planner's image (larger = farther), written to `out` (`width*height`).
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError>;
+    /// The optical flow the last `estimate` used, for methods that use flow (recordings show it).
+    fn flow(&self) -> Option<&FlowField> {
+        None
+    }
 }
 
 /// A method failed or cannot be built.

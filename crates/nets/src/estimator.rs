@@ -39,6 +39,11 @@ impl Estimator {
         &self.cfg
     }
 
+    /// The optical flow the network saw on the last frame (flow networks only).
+    pub fn last_flow(&self) -> Option<&simrun_flow::FlowField> {
+        self.encoder.last_flow()
+    }
+
     /// Forget the previous frame (a new flight starts).
     pub fn reset(&mut self) {
         self.prev = None;

@@ -149,6 +149,11 @@ impl Encoder {
         }
     }
 
+    /// The flow of the last [`Encoder::encode`] (pixels at the network's size), for flow networks.
+    pub fn last_flow(&self) -> Option<&FlowField> {
+        self.needs_flow().then_some(&self.field)
+    }
+
     /// Whether inputs need the previous frame.
     pub fn needs_flow(&self) -> bool {
         needs_flow(&self.cfg)

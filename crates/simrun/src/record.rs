@@ -60,6 +60,10 @@ pub struct FlightObserver {
     path: Vec<[f32; 2]>,
     start: [f32; 2],
     goal: [f32; 2],
+    /// The method's optical flow of this tick (colour wheel, network size), when it uses flow.
+    flow: Option<(usize, usize, Vec<u8>)>,
+    /// `flow` resized to the frame.
+    flow_frame: Vec<u8>,
 }
 
 impl FlightObserver {
@@ -100,7 +104,25 @@ impl FlightObserver {
             path: Vec::new(),
             start: [route.start[0], route.start[1]],
             goal: [route.goal[0], route.goal[1]],
+            flow: None,
+            flow_frame: Vec::new(),
         }
+    }
+
+    /// Resize this tick's flow picture (if the method gave one) into `flow_frame`, nearest neighbour.
+    fn take_flow(&mut self, w: usize, h: usize) -> bool {
+        let Some((fw, fh, rgb)) = self.flow.take() else {
+            return false;
+        };
+        self.flow_frame.clear();
+        for y in 0..h {
+            let sy = y * fh / h;
+            for x in 0..w {
+                let p = (sy * fw + x * fw / w) * 3;
+                self.flow_frame.extend_from_slice(&rgb[p..p + 3]);
+            }
+        }
+        true
     }
 }
 
@@ -110,6 +132,11 @@ const SHEET_ROWS: usize = 8;
 impl Observer for FlightObserver {
     fn wants_rgb(&self) -> bool {
         true
+    }
+
+    fn flow(&mut self, flow: &simrun_methods::FlowField) {
+        let rgb = simrun_flow::vis::flow_to_rgb(flow, None);
+        self.flow = Some((flow.width, flow.height, rgb));
     }
 
     fn tick(
@@ -123,8 +150,11 @@ impl Observer for FlightObserver {
         let section = self
             .planner
             .section(decision.row, decision.col, frame.width, frame.height);
+        let has_flow = self.take_flow(frame.width, frame.height);
+        let flow_frame = std::mem::take(&mut self.flow_frame);
+        let flow = has_flow.then_some(flow_frame.as_slice());
         if let Some(r) = self.recorder.as_mut()
-            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, None)
+            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, flow)
         {
             report(e);
             self.recorder = None;
@@ -138,10 +168,11 @@ impl Observer for FlightObserver {
                 if decision.centre { ", to goal" } else { "" }
             );
             self.sheet.push(SheetTick::capture(
-                state.time, frame, estimate, None, section, label,
+                state.time, frame, estimate, flow, section, label,
             ));
         }
         self.ticks += 1;
+        self.flow_frame = flow_frame;
     }
 
     fn finish(&mut self, record: &FlightRecord) {
