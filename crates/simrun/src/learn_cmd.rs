@@ -49,7 +49,7 @@ pub struct TrainArgs {
     lr: f64,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Use only the first N training samples.
+    /// Use only N training samples, spread evenly over the split (all maps).
     #[arg(long)]
     limit: Option<usize>,
     /// Validation samples evaluated after each epoch (0: none).
@@ -93,7 +93,7 @@ pub struct EvalArgs {
     /// Split to evaluate.
     #[arg(long, default_value = "test")]
     split: String,
-    /// Use only the first N samples of the split.
+    /// Use only N samples, spread evenly over the split (all maps).
     #[arg(long)]
     limit: Option<usize>,
     /// Append the Markdown row(s) to this file (with --table: write the whole table).
@@ -165,12 +165,14 @@ fn encode_samples(
     out
 }
 
+/// The samples of `split`; with a `limit`, that many spread evenly over the split (the manifest lists
+/// samples map by map, so its first N would all be Blocks).
 fn take(data: &Dataset, split: Split, limit: Option<usize>) -> Vec<&SampleInfo> {
-    let mut v = data.samples(split);
-    if let Some(n) = limit {
-        v.truncate(n);
+    let v = data.samples(split);
+    match limit {
+        Some(n) if n < v.len() => (0..n).map(|i| v[i * v.len() / n]).collect(),
+        _ => v,
     }
-    v
 }
 
 /// Metrics of `net` on encoded samples, at the camera's full resolution (the estimate is resized back
