@@ -1,32 +1,15 @@
 //! The method's latency delays every command: in an empty world the drone starts towards the goal
 //! `latency` seconds later, so the flight takes that much longer.
 
+mod common;
+
 use simrun_camera::{CpuRenderer, Scene};
 use simrun_harness::flight::{Tools, fly};
-use simrun_harness::{Outcome, Route, Settings, Suite};
-use simrun_world::{Atmosphere, Material, World};
+use simrun_harness::{Outcome, Settings, Suite};
 
 fn flight_time(latency: f32) -> f64 {
-    let world = World {
-        name: "empty".into(),
-        seed: 0,
-        half_extent: 100.0,
-        min_altitude: 5.0,
-        max_altitude: 5.0,
-        ground: Material::plain([90, 90, 90]),
-        atmosphere: Atmosphere::default(),
-        obstacles: vec![],
-    };
+    let (world, route) = common::empty_world_and_route();
     let scene = Scene::from_world(&world);
-    let route = Route {
-        index: 0,
-        world_seed: 0,
-        start: [0.0, 0.0, 5.0],
-        goal: [50.0, 0.0, 5.0],
-        altitude: 5.0,
-        distance: 50.0,
-        timeout: 60.0,
-    };
     let settings = Settings {
         latency,
         ..Settings::default()

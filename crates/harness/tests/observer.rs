@@ -1,12 +1,13 @@
 //! An observer sees every control tick with colour when it asks for it, and ends the flight when it
 //! has seen enough.
 
+mod common;
+
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Scene};
 use simrun_harness::flight::{Tools, fly};
-use simrun_harness::{FlightRecord, Observer, Outcome, Route, Settings, Suite};
+use simrun_harness::{FlightRecord, Observer, Outcome, Settings, Suite};
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
-use simrun_world::{Atmosphere, Material, World};
 
 struct Counter {
     ticks: usize,
@@ -30,26 +31,8 @@ impl Observer for Counter {
 
 #[test]
 fn an_observer_gets_colour_and_can_end_the_flight() {
-    let world = World {
-        name: "empty".into(),
-        seed: 0,
-        half_extent: 100.0,
-        min_altitude: 5.0,
-        max_altitude: 5.0,
-        ground: Material::plain([90, 90, 90]),
-        atmosphere: Atmosphere::default(),
-        obstacles: vec![],
-    };
+    let (world, route) = common::empty_world_and_route();
     let scene = Scene::from_world(&world);
-    let route = Route {
-        index: 0,
-        world_seed: 0,
-        start: [0.0, 0.0, 5.0],
-        goal: [50.0, 0.0, 5.0],
-        altitude: 5.0,
-        distance: 50.0,
-        timeout: 60.0,
-    };
     let settings = Settings::default();
     let suite = Suite::paper();
     let mut tools = Tools::new(

@@ -141,8 +141,12 @@ impl NetConfig {
         Ok(())
     }
 
-    /// A short label of the ablation switches, e.g. `P+A+S` (perceptual, attention, skips).
+    /// A short label of `ours`' ablation switches, e.g. `P+A+S` (perceptual, attention, skips); `-` for
+    /// the other networks.
     pub fn ablation_label(&self) -> String {
+        if self.kind != ModelKind::Ours {
+            return "-".into();
+        }
         let parts: Vec<&str> = [
             (self.perceptual, "P"),
             (self.attention, "A"),
