@@ -129,6 +129,56 @@ fn same_flights_for_every_method_and_compare_pairs_them() {
     assert!(o.status.success(), "{}", stderr(&o));
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("McNemar") && s.contains("blocks"), "{s}");
+
+    // `simrun table` puts both in one Markdown table with the rate plot embedded.
+    let md = tmp("table/rates.md");
+    let _ = std::fs::remove_dir_all(md.parent().unwrap());
+    std::fs::create_dir_all(md.parent().unwrap()).unwrap();
+    let o = simrun(&[
+        "table",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--markdown",
+        md.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&md).unwrap();
+    let rate =
+        |v: &serde_json::Value| 100.0 * v["runs"][0]["summary"]["collision_rate"].as_f64().unwrap();
+    assert!(
+        text.contains("| Map | depth255 | depth10 |")
+            && text.contains(&format!("| Blocks | {:.2} [", rate(&va)))
+            && text.contains(&format!(" {:.2} [", rate(&vb)))
+            && text.contains("![Collision rate per map and method](rates.svg)"),
+        "{text}"
+    );
+    assert!(md.with_extension("svg").exists() && md.with_extension("png").exists());
+
+    // `table --paper` builds Table 6 from a results directory: cells found, cells missing named with
+    // the command that makes them, and the paired tests of ours against the others.
+    let results = tmp("table/results");
+    std::fs::create_dir_all(results.join("table6")).unwrap();
+    for (m, f) in [("depth255", &a), ("ours", &b)] {
+        // Stand-in: the depth10 run relabelled as `ours`, to exercise the pairing.
+        let text = std::fs::read_to_string(f)
+            .unwrap()
+            .replace("\"method\": \"depth10\"", &format!("\"method\": \"{m}\""));
+        std::fs::write(results.join(format!("table6/{m}_blocks.json")), text).unwrap();
+    }
+    let o = simrun(&["table", "--paper", "--results", results.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t6 = std::fs::read_to_string(results.join("table6.md")).unwrap();
+    assert!(
+        t6.contains(&format!("| Blocks | not run | {:.2} [", rate(&va)))
+            && t6.contains("| City | not run |")
+            && t6.contains("58.75")
+            && t6.contains("simrun --map city --method ours --out")
+            && t6.contains("(table6.svg)"),
+        "{t6}"
+    );
+    let o = simrun(&["table", a.to_str().unwrap(), "--paper"]);
+    assert!(!o.status.success() && stderr(&o).contains("--paper"));
 }
 
 #[test]
@@ -766,6 +816,38 @@ fn learned_method_trains_evaluates_and_flies() {
     let v = json(&result);
     assert_eq!(v["method"], "ours");
     assert_eq!(v["runs"][0]["flights"].as_array().unwrap().len(), 2);
+    // The result names its weights by path and digest, and flies with ours' modelled latency.
+    let w = v["weights"].as_str().unwrap();
+    assert!(
+        w.starts_with(weights.to_str().unwrap()) && w.contains('#'),
+        "{w}"
+    );
+    assert!((v["settings"]["latency"].as_f64().unwrap() - 0.012).abs() < 1e-6);
+    // `rerun` flies it again with those weights; other weights in their place are an error.
+    let o = simrun(&["rerun", result.to_str().unwrap(), "--map", "blocks", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("reproduced: all 2 flights"));
+    let o = simrun(&["rerun", result.to_str().unwrap(), "--map", "city", "-q"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("no run of map `city`"),
+        "{}",
+        stderr(&o)
+    );
+    let (digest, _) = w.rsplit_once('#').map(|(p, d)| (d, p)).unwrap();
+    let forged = root.join("forged.json");
+    std::fs::write(
+        &forged,
+        std::fs::read_to_string(&result)
+            .unwrap()
+            .replace(digest, "0123456789abcdef"),
+    )
+    .unwrap();
+    let o = simrun(&["rerun", forged.to_str().unwrap(), "-q"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("now holds other weights"),
+        "{}",
+        stderr(&o)
+    );
     // Recording a flow method's flight carries its optical flow as a topic and on the contact sheet.
     let rec = root.join("rec");
     let o = simrun(&[

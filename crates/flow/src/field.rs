@@ -102,7 +102,7 @@ impl FlowField {
     pub fn max_magnitude(&self) -> f32 {
         self.data
             .chunks_exact(2)
-            .map(|p| p[0].hypot(p[1]))
+            .map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt())
             .filter(|m| m.is_finite())
             .fold(0.0, f32::max)
     }

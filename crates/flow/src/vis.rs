@@ -178,10 +178,12 @@ pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
             continue;
         }
         let (fx, fy) = (p[0] * inv, p[1] * inv);
-        let rad = fx.hypot(fy);
+        // sqrt rather than hypot, and truncation rather than floor (fk >= 0): both inline, where
+        // libm's hypotf and floorf are calls that dominated this loop.
+        let rad = (fx * fx + fy * fy).sqrt();
         let a = (-fy).atan2(-fx) / std::f32::consts::PI;
-        let fk = (a + 1.0) / 2.0 * (NCOLS - 1) as f32;
-        let k0 = (fk.floor() as usize).min(NCOLS - 1);
+        let fk = ((a + 1.0) / 2.0 * (NCOLS - 1) as f32).max(0.0);
+        let k0 = (fk as usize).min(NCOLS - 1);
         let k1 = (k0 + 1) % NCOLS;
         let f = fk - k0 as f32;
         for (&w0, &w1) in wheel[k0].iter().zip(&wheel[k1]) {

@@ -103,6 +103,9 @@ pub struct ResultFile {
     pub git_revision: String,
     pub suite: Suite,
     pub method: String,
+    /// A learned method's weights: `path#digest` (FNV-1a of the file, hex); absent for depth cameras.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights: Option<String>,
     pub settings: Settings,
     /// Digest of what defines the flights: the world, scenario and physics code and data the binary was
     /// built from, plus the suite. Equal fingerprints and settings mean outcomes must be identical.

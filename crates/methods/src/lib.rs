@@ -14,7 +14,9 @@
 //!   estimators do. Build them with [`factory`], which loads the weights once for all flights.
 //!
 //! Every method has a latency: the simulated time between the frame and the moment the command computed
-//! from it takes effect (default 0; later issues model inference time).
+//! from it takes effect. [`modelled_latency_ms`] gives each method's default: 0 for the depth cameras,
+//! and for a learned method its per-frame CPU time at the trained size (128x128, ngf 16) on the
+//! development machine, as the paper runs its estimators on the CPU during flights.
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
@@ -143,6 +145,23 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
 
 /// Makes one method instance per flight.
 pub type Factory = Arc<dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Send + Sync>;
+
+/// The default latency of method `name` in milliseconds of simulated time: what a flight waits between
+/// a frame and the command computed from it. Depth cameras: 0. Learned methods: the per-frame CPU time
+/// of the network at 128x128, ngf 16, plus its Farnebäck flow where it uses one, measured with
+/// `cargo bench -p simrun-nets --bench inference` on the 2-core development machine (one thread,
+/// batch 1): pix2pix 7.7 ms, pix2pix-flow 7.7 + 2.3, cyclegan 19.3 (at ngf 8, the width its committed
+/// weights have: at ngf 16 it is 37.7), ours 9.4 + 2.3; rounded up for the resizing around the network.
+/// Constants, so that outcomes never depend on the machine's speed.
+pub fn modelled_latency_ms(name: &str) -> f32 {
+    match name {
+        "pix2pix" => 8.0,
+        "pix2pix-flow" => 10.0,
+        "cyclegan" => 20.0,
+        "ours" => 12.0,
+        _ => 0.0,
+    }
+}
 
 /// Whether `name` is a learned method (it needs weights).
 pub fn is_learned(name: &str) -> bool {

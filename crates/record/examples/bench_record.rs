@@ -152,7 +152,11 @@ fn main() {
             let s = synthetic::state(i);
             let f = &frames[i % NF];
             let (d, sec) = synthetic::decision(W, H, i);
-            let flow = with_flow.then(|| flows[i % NF].as_slice());
+            let flow = with_flow.then(|| simrun_record::FlowImage {
+                width: W,
+                height: H,
+                rgb: flows[i % NF].as_slice(),
+            });
             let t0 = Instant::now();
             rec.tick(
                 &s,

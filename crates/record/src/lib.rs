@@ -39,7 +39,7 @@ pub use pictures::{
     top_down_map, top_down_map_size,
 };
 pub use plot::{RateRow, rate_plot};
-pub use recorder::{Compression, FlightRecorder, RecordOptions, topics};
+pub use recorder::{Compression, FlightRecorder, FlowImage, RecordOptions, topics};
 
 use std::path::{Path, PathBuf};
 

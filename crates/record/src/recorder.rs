@@ -117,6 +117,8 @@ struct TickData {
     depth: Vec<f32>,
     estimate: Vec<f32>,
     has_flow: bool,
+    flow_width: usize,
+    flow_height: usize,
     flow: Vec<u8>,
     decision: Option<Decision>,
     section: Option<SectionRect>,
@@ -140,6 +142,14 @@ enum Mode {
         pool: Pool,
     },
     Done,
+}
+
+/// A flow picture (colour wheel, RGB8) at its own size, for [`FlightRecorder::tick`].
+#[derive(Clone, Copy, Debug)]
+pub struct FlowImage<'a> {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: &'a [u8],
 }
 
 /// Writes one flight to an MCAP file. Create it before the first tick, call [`FlightRecorder::tick`]
@@ -275,7 +285,8 @@ impl FlightRecorder {
 
     /// Record one control tick: images (RGB when `frame.has_rgb`, depth, estimate, flow when given),
     /// transforms, pose, state, the planner's decision and chosen `section`, and the path so far.
-    /// `estimate` and `flow_rgb` (RGB8) must have the frame's size; time must not run backwards.
+    /// `estimate` must have the frame's size; the flow picture keeps its own (the method's) size, as
+    /// resizing it to the frame would only add bytes. Time must not run backwards.
     #[allow(clippy::too_many_arguments)]
     pub fn tick(
         &mut self,
@@ -285,7 +296,7 @@ impl FlightRecorder {
         estimate: &[f32],
         decision: &Decision,
         section: SectionRect,
-        flow_rgb: Option<&[u8]>,
+        flow: Option<FlowImage<'_>>,
     ) -> Result<(), RecordError> {
         let (w, h) = (frame.width, frame.height);
         let n = w * h;
@@ -303,12 +314,14 @@ impl FlightRecorder {
                 estimate.len()
             ));
         }
-        if let Some(f) = flow_rgb
-            && f.len() != 3 * n
+        if let Some(f) = &flow
+            && (f.width * f.height == 0 || f.rgb.len() != 3 * f.width * f.height)
         {
             return bad(format!(
-                "flow image has {} bytes for a {w}x{h} frame",
-                f.len()
+                "flow image has {} bytes for {}x{} RGB pixels",
+                f.rgb.len(),
+                f.width,
+                f.height
             ));
         }
         if let Some(s) = self.size
@@ -348,10 +361,12 @@ impl FlightRecorder {
             d.depth.extend_from_slice(&frame.depth);
             d.estimate.clear();
             d.estimate.extend_from_slice(estimate);
-            d.has_flow = flow_rgb.is_some();
+            d.has_flow = flow.is_some();
             d.flow.clear();
-            if let Some(f) = flow_rgb {
-                d.flow.extend_from_slice(f);
+            if let Some(f) = &flow {
+                d.flow_width = f.width;
+                d.flow_height = f.height;
+                d.flow.extend_from_slice(f.rgb);
             }
             d.decision = Some(*decision);
             d.section = Some(section);
@@ -753,7 +768,8 @@ impl Sink {
             })?;
         }
         if d.has_flow {
-            self.put_image(topics::FLOW, t, w, h, "rgb8", 3, |o| {
+            let (fw, fh) = (d.flow_width as u32, d.flow_height as u32);
+            self.put_image(topics::FLOW, t, fw, fh, "rgb8", 3, |o| {
                 o.copy_from_slice(&d.flow)
             })?;
         }

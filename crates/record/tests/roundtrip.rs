@@ -38,8 +38,20 @@ fn record(path: &Path, options: RecordOptions, finish: bool) {
         let e = synthetic::estimate(&f);
         let (d, sec) = synthetic::decision(W, H, i);
         let flow = (i % 3 == 0).then(|| synthetic::flow(W, H, i));
-        rec.tick(&s, &synthetic::pose(&s), &f, &e, &d, sec, flow.as_deref())
-            .unwrap();
+        rec.tick(
+            &s,
+            &synthetic::pose(&s),
+            &f,
+            &e,
+            &d,
+            sec,
+            flow.as_deref().map(|rgb| FlowImage {
+                width: W,
+                height: H,
+                rgb,
+            }),
+        )
+        .unwrap();
     }
     if finish {
         rec.finish(&synthetic::outcome(TICKS)).unwrap();

@@ -2,7 +2,7 @@
 //! judged on its test split (paper eq. 7-9).
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -127,7 +127,8 @@ struct Encoded {
     input: NetInput,
     target: Vec<f32>,
     class: usize,
-    truth: Option<Vec<f32>>,
+    /// Full-resolution ground truth and its width (kept for evaluation only).
+    truth: Option<(Vec<f32>, usize)>,
 }
 
 /// Load and encode samples in parallel (PNG decoding and optical flow dominate).
@@ -156,7 +157,7 @@ fn encode_samples(
                     input,
                     target,
                     class,
-                    truth: keep_truth.then_some(s.depth),
+                    truth: keep_truth.then_some((s.depth, s.width)),
                 })
             },
         )
@@ -197,19 +198,18 @@ fn evaluate(net: &Generator, cfg: &NetConfig, samples: &[Encoded]) -> DepthMetri
                 .iter()
                 .map(|&v| to_metres(v))
                 .collect();
-            let truth = e
+            let (truth, width) = e
                 .truth
                 .as_ref()
                 .expect("evaluation samples keep their ground truth");
-            let side = (truth.len() as f64).sqrt() as usize;
-            resize_nearest(&metres, s, side, truth.len() / side, &mut full);
+            resize_nearest(&metres, s, *width, truth.len() / width, &mut full);
             acc.add(&full, truth);
         }
     }
     acc.finish()
 }
 
-fn metrics_line(m: &DepthMetrics) -> String {
+pub fn metrics_line(m: &DepthMetrics) -> String {
     format!(
         "RMSE {:.3} m  Rel {:.3}  d1 {:.3}  d2 {:.3}  d3 {:.3}  ({} px)",
         m.rmse, m.rel, m.delta1, m.delta2, m.delta3, m.pixels
@@ -458,14 +458,14 @@ pub fn train(a: TrainArgs) -> Result<()> {
 }
 
 /// The paper's Table 1 and Table 5 (AirSim dataset): RMSE, Rel, delta1-3.
-const PAPER_TABLE1: [(&str, [f64; 5]); 4] = [
+pub const PAPER_TABLE1: [(&str, [f64; 5]); 4] = [
     ("pix2pix", [5.924, 0.133, 0.882, 0.956, 0.977]),
     ("pix2pix-flow", [5.917, 0.131, 0.886, 0.957, 0.982]),
     ("cyclegan", [5.961, 0.135, 0.891, 0.960, 0.984]),
     ("ours", [5.771, 0.131, 0.898, 0.970, 0.994]),
 ];
 /// Table 5 rows keyed by (perceptual, attention, skips).
-const PAPER_TABLE5: [((bool, bool, bool), [f64; 5]); 8] = [
+pub const PAPER_TABLE5: [((bool, bool, bool), [f64; 5]); 8] = [
     ((false, false, false), [6.721, 0.244, 0.774, 0.887, 0.928]),
     ((true, false, false), [6.227, 0.237, 0.768, 0.883, 0.923]),
     ((false, true, false), [6.290, 0.226, 0.771, 0.888, 0.929]),
@@ -487,15 +487,29 @@ fn ours_cells(m: &DepthMetrics) -> String {
     cells(&[m.rmse, m.rel, m.delta1, m.delta2, m.delta3])
 }
 
-pub fn eval(a: EvalArgs) -> Result<()> {
-    let split: Split = a
-        .split
-        .parse()
-        .map_err(|e| anyhow::anyhow!("--split: {e}"))?;
-    let data = Dataset::open(&a.data)?;
-    let infos = take(&data, split, a.limit);
+/// Weights files evaluated on one split of a dataset, with the constant predictor as a floor.
+pub struct Evaluation {
+    pub split: Split,
+    pub samples: usize,
+    /// Each weights file's network, path, FNV-1a digest and metrics.
+    pub rows: Vec<(NetConfig, PathBuf, u64, DepthMetrics)>,
+    pub constant: DepthMetrics,
+    /// The constant predictor's depth: the training split's median valid depth.
+    pub median: f32,
+}
+
+/// Evaluate weights files on `split` of the dataset in `data_dir` (eq. 7-9 at full camera resolution).
+pub fn evaluate_files(
+    data_dir: &Path,
+    split: Split,
+    limit: Option<usize>,
+    weights: &[PathBuf],
+    quiet: bool,
+) -> Result<Evaluation> {
+    let data = Dataset::open(data_dir)?;
+    let infos = take(&data, split, limit);
     if infos.is_empty() {
-        bail!("{}: the {split} split is empty", a.data.display());
+        bail!("{}: the {split} split is empty", data_dir.display());
     }
     // The constant predictor: the median of the training split's valid ground truth (up to 200
     // samples), the best single depth under an absolute error.
@@ -514,10 +528,13 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         .copied()
         .unwrap_or(10.0);
     let mut constant = MetricsAcc::default();
-    let mut rows: Vec<(NetConfig, PathBuf, DepthMetrics)> = vec![];
+    let mut rows = vec![];
     let device = simrun_nets::cpu();
     let mut cached: Option<(NetConfig, Vec<Encoded>)> = None;
-    for path in &a.weights {
+    for path in weights {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let digest = simrun_nets::io::fnv1a64(&bytes);
         let (cfg, net, _) = load_generator(path, &device)?;
         // Encodings depend only on the input side of the configuration.
         let same_input = cached.as_ref().is_some_and(|(c, _)| {
@@ -528,53 +545,41 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         if !same_input {
             cached = Some((
                 cfg.clone(),
-                encode_samples(&data, &infos, &cfg, true, a.quiet, &a.split)?,
+                encode_samples(&data, &infos, &cfg, true, quiet, &split.to_string())?,
             ));
         }
         let samples = &cached.as_ref().unwrap().1;
         if rows.is_empty() {
             for e in samples {
-                let truth = e.truth.as_ref().unwrap();
+                let (truth, _) = e.truth.as_ref().unwrap();
                 constant.add(&vec![median; truth.len()], truth);
             }
         }
         let m = evaluate(&net, &cfg, samples);
-        println!(
-            "{:<14} {:<7} {}  {}",
-            cfg.kind.name(),
-            cfg.ablation_label(),
-            metrics_line(&m),
-            path.display()
-        );
-        rows.push((cfg, path.clone(), m));
+        rows.push((cfg, path.clone(), digest, m));
     }
-    let c = constant.finish();
-    println!(
-        "{:<14} {:<7} {}  (the training median, {median:.2} m, everywhere)",
-        "constant",
-        "-",
-        metrics_line(&c)
-    );
-    println!(
-        "{} split: {} samples, valid pixels: finite ground truth in [{}, {}) m",
+    Ok(Evaluation {
         split,
-        infos.len(),
-        simrun_nets::metrics::EVAL_MIN_M,
-        simrun_nets::metrics::EVAL_MAX_M
-    );
-    let Some(md) = &a.markdown else {
-        return Ok(());
-    };
-    let text = match a.table {
+        samples: infos.len(),
+        rows,
+        constant: constant.finish(),
+        median,
+    })
+}
+
+/// The paper's table `kind` (or bare rows) in Markdown, with the paper's numbers beside ours.
+pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
+    let (rows, c, median) = (&ev.rows, &ev.constant, ev.median);
+    match kind {
         None => rows
             .iter()
-            .map(|(cfg, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
+            .map(|(cfg, _, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
             .collect::<String>(),
         Some(TableKind::Table1) => {
             let mut t = String::from(
                 "| Method | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
-            for (cfg, _, m) in &rows {
+            for (cfg, _, _, m) in rows {
                 let paper = PAPER_TABLE1
                     .iter()
                     .find(|(n, _)| *n == cfg.kind.name())
@@ -587,7 +592,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             }
             t.push_str(&format!(
                 "| constant ({median:.1} m) | {} | | | | | |\n",
-                ours_cells(&c)
+                ours_cells(c)
             ));
             t
         }
@@ -596,7 +601,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                 "| Perceptual Discriminator | Optical Flow Attention | Skip Connection | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
             let tick = |b: bool| if b { "✓" } else { "" };
-            for (cfg, _, m) in &rows {
+            for (cfg, _, _, m) in rows {
                 let key = (cfg.perceptual, cfg.attention, cfg.skips);
                 let paper = PAPER_TABLE5
                     .iter()
@@ -612,7 +617,42 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             }
             t
         }
+    }
+}
+
+pub fn eval(a: EvalArgs) -> Result<()> {
+    let split: Split = a
+        .split
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--split: {e}"))?;
+    let ev = evaluate_files(&a.data, split, a.limit, &a.weights, a.quiet)?;
+    for (cfg, path, _, m) in &ev.rows {
+        println!(
+            "{:<14} {:<7} {}  {}",
+            cfg.kind.name(),
+            cfg.ablation_label(),
+            metrics_line(m),
+            path.display()
+        );
+    }
+    println!(
+        "{:<14} {:<7} {}  (the training median, {:.2} m, everywhere)",
+        "constant",
+        "-",
+        metrics_line(&ev.constant),
+        ev.median
+    );
+    println!(
+        "{} split: {} samples, valid pixels: finite ground truth in [{}, {}) m",
+        split,
+        ev.samples,
+        simrun_nets::metrics::EVAL_MIN_M,
+        simrun_nets::metrics::EVAL_MAX_M
+    );
+    let Some(md) = &a.markdown else {
+        return Ok(());
     };
+    let text = table_markdown(a.table, &ev);
     if a.table.is_some() {
         std::fs::write(md, &text)
     } else {

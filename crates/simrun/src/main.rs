@@ -11,6 +11,7 @@ mod gate;
 mod journal;
 mod learn_cmd;
 mod record;
+mod table_cmd;
 mod worlds;
 
 use anyhow::{Context, Result, bail};
@@ -52,6 +53,9 @@ enum Cmd {
     Rerun {
         /// A result file written by simrun.
         result: PathBuf,
+        /// Fly only this map's flights of the file (e.g. one cell of Table 6).
+        #[arg(long)]
+        map: Option<String>,
         #[arg(long)]
         threads: Option<usize>,
         /// Directory of world files instead of the embedded ones.
@@ -75,6 +79,8 @@ enum Cmd {
     Train(learn_cmd::TrainArgs),
     /// Depth error and accuracy (RMSE, Rel, delta1-3) of weights files on a dataset split.
     Eval(learn_cmd::EvalArgs),
+    /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
+    Table(table_cmd::TableArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -82,6 +88,13 @@ enum RendererKind {
     Cpu,
     Wgpu,
     Auto,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum RecordCompression {
+    Lz4,
+    Zstd,
+    None,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -122,9 +135,10 @@ struct RunArgs {
     /// Directory of world files to use instead of the embedded ones (worlds/<map>.toml).
     #[arg(long)]
     worlds: Option<PathBuf>,
-    /// Latency of the depth method (ms of sim time from frame to command).
-    #[arg(long, default_value_t = 0.0)]
-    latency_ms: f32,
+    /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
+    /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
+    #[arg(long)]
+    latency_ms: Option<f32>,
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
     renderer: RendererKind,
@@ -149,6 +163,9 @@ struct RunArgs {
     /// Record every flight that collided (flown again with the recorder attached).
     #[arg(long)]
     record_collisions: bool,
+    /// Chunk compression of recordings: lz4 (fast), zstd (about 10 % smaller files, slower) or none.
+    #[arg(long, value_enum, default_value = "lz4")]
+    record_compression: RecordCompression,
     /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
     #[arg(long, value_name = "DIR")]
     frames: Option<PathBuf>,
@@ -166,10 +183,11 @@ fn main() {
         Some(Cmd::Compare { a, b }) => compare_files(&a, &b),
         Some(Cmd::Rerun {
             result,
+            map,
             threads,
             worlds,
             quiet,
-        }) => rerun(&result, threads, worlds.as_deref(), quiet),
+        }) => rerun(&result, map.as_deref(), threads, worlds.as_deref(), quiet),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))
@@ -178,6 +196,7 @@ fn main() {
         Some(Cmd::Dataset(a)) => dataset_cmd::run(a),
         Some(Cmd::Train(a)) => learn_cmd::train(a),
         Some(Cmd::Eval(a)) => learn_cmd::eval(a),
+        Some(Cmd::Table(a)) => table_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("simrun: error: {e:#}");
@@ -204,8 +223,11 @@ fn load_suite(name: &str) -> Result<Suite> {
 }
 
 fn settings_of(a: &RunArgs) -> Result<Settings> {
-    if !(a.latency_ms.is_finite() && a.latency_ms >= 0.0) {
-        bail!("--latency-ms must be >= 0, got {}", a.latency_ms);
+    let latency_ms = a
+        .latency_ms
+        .unwrap_or_else(|| simrun_methods::modelled_latency_ms(&a.method));
+    if !(latency_ms.is_finite() && latency_ms >= 0.0) {
+        bail!("--latency-ms must be >= 0, got {latency_ms}");
     }
     let rule = match a.planner {
         PlannerRule::Paper => Rule::MaxSum,
@@ -235,7 +257,7 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
     }
     Ok(Settings {
         physics_hz: a.physics_hz,
-        latency: a.latency_ms / 1000.0,
+        latency: latency_ms / 1000.0,
         planner: simrun_planner::PlannerConfig {
             rule,
             ..Default::default()
@@ -320,11 +342,7 @@ impl Plan {
     /// What defines the flights: the world, scenario and physics sources the binary was built from and
     /// the suite.
     fn fingerprint(&self) -> String {
-        let suite = serde_json::to_string(&self.suite).unwrap_or_default();
-        let h = suite.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-            (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
-        });
-        format!("{}-{h:016x}", env!("SIMRUN_SIM_FINGERPRINT"))
+        fingerprint_of(&self.suite)
     }
 
     /// The part of a run that a resumed run must share with the interrupted one.
@@ -351,6 +369,7 @@ impl Plan {
             git_revision: env!("SIMRUN_GIT_REVISION").into(),
             suite: self.suite.clone(),
             method: self.method.clone(),
+            weights: self.weights.clone(),
             settings: self.settings.clone(),
             fingerprint: self.fingerprint(),
             runs: vec![],
@@ -488,6 +507,17 @@ impl Plan {
     }
 }
 
+/// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
+/// and the suite.
+fn fingerprint_of(suite: &Suite) -> String {
+    let text = serde_json::to_string(suite).unwrap_or_default();
+    format!(
+        "{}-{:016x}",
+        env!("SIMRUN_SIM_FINGERPRINT"),
+        simrun_nets::io::fnv1a64(text.as_bytes())
+    )
+}
+
 fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
     PathBuf::from("out").join(format!(
         "{}_{map}_{method}_s{}.json",
@@ -506,6 +536,11 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
         frames: a.frames.clone(),
         flights: a.record_flights.clone(),
         collisions: a.record_collisions,
+        compression: match a.record_compression {
+            RecordCompression::Lz4 => simrun_record::Compression::Lz4,
+            RecordCompression::Zstd => simrun_record::Compression::Zstd,
+            RecordCompression::None => simrun_record::Compression::None,
+        },
     };
     rec.validate()?;
     let file = plan.execute(Some(&out), a.resume, &rec)?;
@@ -543,24 +578,52 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
 /// Fly a result file's runs again and check that every flight comes out the same.
 fn rerun(
     path: &Path,
+    map: Option<&str>,
     threads: Option<usize>,
     worlds_dir: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
-    let old = read_results(path)?;
+    let mut old = read_results(path)?;
+    if let Some(m) = map {
+        if !old.runs.iter().any(|r| r.map == m) {
+            bail!(
+                "{}: no run of map `{m}` (it has: {})",
+                path.display(),
+                old.runs
+                    .iter()
+                    .map(|r| r.map.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        old.runs.retain(|r| r.map == m);
+    }
     let maps: Vec<String> = old.runs.iter().map(|r| r.map.clone()).collect();
     if maps.is_empty() {
         bail!("{}: the result file has no runs", path.display());
     }
+    // A learned run is flown again with the weights it recorded, and they must be the same file.
+    let weights = old
+        .weights
+        .as_deref()
+        .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)));
     let plan = Plan::new(
         old.suite.clone(),
         old.settings.clone(),
-        (&old.method, None),
+        (&old.method, weights.as_deref()),
         &maps,
         worlds_dir,
         threads,
         quiet,
     )?;
+    if old.weights.is_some() && plan.weights != old.weights {
+        bail!(
+            "{}: made with weights {}, but {} now holds other weights (digest differs)",
+            path.display(),
+            old.weights.as_deref().unwrap_or("-"),
+            plan.weights.as_deref().unwrap_or("-")
+        );
+    }
     if old.git_revision != env!("SIMRUN_GIT_REVISION") {
         eprintln!(
             "note: {} was made by revision {}, this binary is {}",

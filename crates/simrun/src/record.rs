@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 /// What to record, from the command line.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct RecordOpts {
     /// Directory for MCAP files (one per recorded flight).
     pub dir: Option<PathBuf>,
@@ -23,6 +23,20 @@ pub struct RecordOpts {
     pub flights: Vec<usize>,
     /// Record every flight that collided (flown again with the recorder: flights are deterministic).
     pub collisions: bool,
+    /// Chunk compression of the MCAP files.
+    pub compression: simrun_record::Compression,
+}
+
+impl Default for RecordOpts {
+    fn default() -> Self {
+        RecordOpts {
+            dir: None,
+            frames: None,
+            flights: vec![],
+            collisions: false,
+            compression: simrun_record::RecordOptions::default().compression,
+        }
+    }
 }
 
 impl RecordOpts {
@@ -83,12 +97,16 @@ impl FlightObserver {
                 return None;
             }
             let path = dir.join(format!("{stem}.mcap"));
-            FlightRecorder::create(
+            FlightRecorder::create_with(
                 &path,
                 world,
                 Vec3::from_array(route.start),
                 Vec3::from_array(route.goal),
                 meta,
+                simrun_record::RecordOptions {
+                    compression: opts.compression,
+                    ..Default::default()
+                },
             )
             .map_err(report)
             .ok()
@@ -109,11 +127,13 @@ impl FlightObserver {
         }
     }
 
-    /// Resize this tick's flow picture (if the method gave one) into `flow_frame`, nearest neighbour.
-    fn take_flow(&mut self, w: usize, h: usize) -> bool {
-        let Some((fw, fh, rgb)) = self.flow.take() else {
+    /// Resize this tick's flow picture (`flow`) into `flow_frame` at the frame's size, nearest
+    /// neighbour (for the contact sheet, whose columns share one size).
+    fn flow_at_frame_size(&mut self, w: usize, h: usize) -> bool {
+        let Some((fw, fh, rgb)) = &self.flow else {
             return false;
         };
+        let (fw, fh) = (*fw, *fh);
         self.flow_frame.clear();
         for y in 0..h {
             let sy = y * fh / h;
@@ -150,17 +170,26 @@ impl Observer for FlightObserver {
         let section = self
             .planner
             .section(decision.row, decision.col, frame.width, frame.height);
-        let has_flow = self.take_flow(frame.width, frame.height);
-        let flow_frame = std::mem::take(&mut self.flow_frame);
-        let flow = has_flow.then_some(flow_frame.as_slice());
+        let flow = self.flow.take();
+        let image = flow
+            .as_ref()
+            .map(|(width, height, rgb)| simrun_record::FlowImage {
+                width: *width,
+                height: *height,
+                rgb,
+            });
         if let Some(r) = self.recorder.as_mut()
-            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, flow)
+            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, image)
         {
             report(e);
             self.recorder = None;
         }
+        self.flow = flow;
         self.path.push([state.position.x, state.position.y]);
         if self.frames.is_some() && self.ticks.is_multiple_of(10) {
+            let has_flow = self.flow_at_frame_size(frame.width, frame.height);
+            let flow_frame = std::mem::take(&mut self.flow_frame);
+            let flow = has_flow.then_some(flow_frame.as_slice());
             let label = format!(
                 "section ({}, {}){}",
                 decision.row,
@@ -170,9 +199,10 @@ impl Observer for FlightObserver {
             self.sheet.push(SheetTick::capture(
                 state.time, frame, estimate, flow, section, label,
             ));
+            self.flow_frame = flow_frame;
         }
+        self.flow = None;
         self.ticks += 1;
-        self.flow_frame = flow_frame;
     }
 
     fn finish(&mut self, record: &FlightRecord) {

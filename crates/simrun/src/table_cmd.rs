@@ -1,0 +1,552 @@
+//! `simrun table`: Markdown tables of results, with the collision-rate plot embedded.
+//!
+//! - `simrun table A.json B.json ... [--markdown F]`: collision rate per map (rows) and method (columns)
+//!   with 95 % intervals; with `--markdown`, the plot is drawn beside `F` and embedded.
+//! - `simrun table --paper [--data DIR]`: the paper's tables from what is committed under `results/`:
+//!   Table 6 from the result files in `results/table6/` (every map and method found there, paired with
+//!   McNemar's exact test of `ours` against each other method), and with `--data` Tables 1 and 5 from the
+//!   weights in `results/models/` evaluated on the dataset's test split.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use simrun_dataset::Split;
+use simrun_harness::{MapRun, ResultFile, compare};
+
+use crate::learn_cmd::{self, TableKind};
+
+#[derive(Args, Debug)]
+pub struct TableArgs {
+    /// Result files (JSON) to tabulate.
+    files: Vec<PathBuf>,
+    /// Write the paper's tables: `<results>/table6.md` from `<results>/table6/*.json`, and with --data
+    /// also `table1.md` and `table5.md` from the weights in `<results>/models/`.
+    #[arg(long)]
+    paper: bool,
+    /// The results directory (with --paper).
+    #[arg(long, default_value = "results")]
+    results: PathBuf,
+    /// Dataset directory for Tables 1 and 5 (its test split); without it they are left as they are.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Write the Markdown here (and the plot beside it) instead of printing it.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// The paper's Table 6 columns: our method names and the paper's headers.
+const TABLE6_COLUMNS: [(&str, &str); 6] = [
+    ("depth10", "10 m"),
+    ("depth255", "255 m"),
+    ("pix2pix", "Shimada [33] (pix2pix)"),
+    ("pix2pix-flow", "Shimada [34] (pix2pix-flow)"),
+    ("cyclegan", "CycleGAN [46]"),
+    ("ours", "Ours"),
+];
+/// Extra columns shown when their runs exist.
+const TABLE6_EXTRA: [(&str, &str); 1] = [("depth10-clamp", "10 m, clamped (extra)")];
+/// The paper's Table 6 (AirSim, %), in the order of `TABLE6_COLUMNS`.
+const PAPER_TABLE6: [(&str, &str, [f64; 6]); 4] = [
+    ("blocks", "Blocks", [58.75, 7.0, 17.5, 14.5, 15.0, 5.5]),
+    ("city", "City", [73.5, 26.0, 34.75, 34.0, 36.5, 26.5]),
+    ("coastline", "Coastline", [70.5, 0.25, 1.5, 1.25, 1.5, 0.0]),
+    (
+        "neighborhood",
+        "Neighborhood",
+        [82.0, 7.0, 2.5, 1.0, 5.5, 0.25],
+    ),
+];
+
+fn map_title(map: &str) -> String {
+    PAPER_TABLE6
+        .iter()
+        .find(|(m, _, _)| *m == map)
+        .map_or_else(|| map.to_string(), |(_, t, _)| t.to_string())
+}
+
+fn rate_cell(r: &MapRun) -> String {
+    let s = &r.summary;
+    format!(
+        "{:.2} [{:.2}, {:.2}]",
+        100.0 * s.collision_rate,
+        100.0 * s.collision_rate_ci95[0],
+        100.0 * s.collision_rate_ci95[1]
+    )
+}
+
+fn rate_rows<'a>(runs: impl Iterator<Item = &'a MapRun>) -> Vec<simrun_record::RateRow> {
+    runs.map(|r| simrun_record::RateRow {
+        map: r.map.clone(),
+        method: r.method.clone(),
+        rate: r.summary.collision_rate,
+        lo: r.summary.collision_rate_ci95[0],
+        hi: r.summary.collision_rate_ci95[1],
+    })
+    .collect()
+}
+
+/// One run per (map, method), with the file it came from.
+struct Cells {
+    runs: BTreeMap<(String, String), (MapRun, usize)>,
+    files: Vec<(PathBuf, ResultFile)>,
+}
+
+impl Cells {
+    fn read(paths: &[PathBuf]) -> Result<Cells> {
+        let mut cells = Cells {
+            runs: BTreeMap::new(),
+            files: vec![],
+        };
+        for p in paths {
+            let file = crate::read_results(p)?;
+            for r in file.runs.clone() {
+                let key = (r.map.clone(), r.method.clone());
+                if let Some((_, other)) = cells.runs.get(&key) {
+                    bail!(
+                        "{} and {} both hold map {} with method {}",
+                        cells.files[*other].0.display(),
+                        p.display(),
+                        key.0,
+                        key.1
+                    );
+                }
+                cells.runs.insert(key, (r, cells.files.len()));
+            }
+            cells.files.push((p.clone(), file));
+        }
+        // Cells are only comparable on the same flights.
+        let mut suites = cells
+            .files
+            .iter()
+            .map(|(p, f)| (p, (&f.suite.name, f.suite.seed, f.suite.flights)));
+        if let Some((p0, s0)) = suites.next()
+            && let Some((p, s)) = suites.find(|(_, s)| *s != s0)
+        {
+            bail!(
+                "{} flies suite {} seed {} ({} flights per map) but {} flies suite {} seed {} ({}): not the same flights",
+                p0.display(),
+                s0.0,
+                s0.1,
+                s0.2,
+                p.display(),
+                s.0,
+                s.1,
+                s.2
+            );
+        }
+        Ok(cells)
+    }
+
+    fn get(&self, map: &str, method: &str) -> Option<&MapRun> {
+        self.runs
+            .get(&(map.to_string(), method.to_string()))
+            .map(|(r, _)| r)
+    }
+
+    fn file_of(&self, map: &str, method: &str) -> Option<&(PathBuf, ResultFile)> {
+        self.runs
+            .get(&(map.to_string(), method.to_string()))
+            .map(|(_, i)| &self.files[*i])
+    }
+
+    /// Maps in the paper's order first, then any others.
+    fn maps(&self) -> Vec<String> {
+        let mut maps: Vec<String> = PAPER_TABLE6
+            .iter()
+            .map(|(m, _, _)| m.to_string())
+            .filter(|m| self.runs.keys().any(|(rm, _)| rm == m))
+            .collect();
+        for (m, _) in self.runs.keys() {
+            if !maps.contains(m) {
+                maps.push(m.clone());
+            }
+        }
+        maps
+    }
+}
+
+pub fn run(a: TableArgs) -> Result<()> {
+    if a.paper {
+        if !a.files.is_empty() {
+            bail!(
+                "--paper reads results/table6/*.json itself: give either --paper or result files"
+            );
+        }
+        return paper(&a);
+    }
+    if a.files.is_empty() {
+        bail!("give result files to tabulate (simrun table A.json B.json ...), or --paper");
+    }
+    let cells = Cells::read(&a.files)?;
+    let mut methods: Vec<String> = vec![];
+    for (_, f) in &cells.files {
+        if !methods.contains(&f.method) {
+            methods.push(f.method.clone());
+        }
+    }
+    let mut md = String::from("Collision rate % [95 % Wilson interval]");
+    if let Some((_, f)) = cells.files.first() {
+        let _ = write!(
+            md,
+            ", suite `{}` seed {}, {} flights per map; every method flies the same flights.",
+            f.suite.name, f.suite.seed, f.suite.flights
+        );
+    }
+    md.push_str("\n\n| Map |");
+    for m in &methods {
+        let _ = write!(md, " {m} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(methods.len()));
+    md.push('\n');
+    for map in cells.maps() {
+        let _ = write!(md, "| {} |", map_title(&map));
+        for m in &methods {
+            let cell = cells.get(&map, m).map_or("-".into(), rate_cell);
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    let plot = |md_path: &Path| -> Result<String> {
+        let svg = md_path.with_extension("svg");
+        simrun_record::rate_plot(
+            &svg,
+            &md_path.with_extension("png"),
+            &rate_rows(cells.runs.values().map(|(r, _)| r)),
+        )?;
+        Ok(svg
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default())
+    };
+    match &a.markdown {
+        Some(path) => {
+            let svg = plot(path)?;
+            let _ = write!(md, "\n![Collision rate per map and method]({svg})\n");
+            std::fs::write(path, &md)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            if !a.quiet {
+                eprintln!(
+                    "table written to {} (plot {})",
+                    path.display(),
+                    path.with_extension("svg").display()
+                );
+            }
+        }
+        None => {
+            // Each run already drew its plot beside its result file.
+            for (p, _) in &cells.files {
+                let svg = p.with_extension("svg");
+                if svg.exists() {
+                    let _ = write!(
+                        md,
+                        "\n![Collision rate, {}]({})\n",
+                        p.display(),
+                        svg.display()
+                    );
+                }
+            }
+            print!("{md}");
+        }
+    }
+    Ok(())
+}
+
+/// The digest part of a `path#digest` weights label.
+fn digest_of(label: &str) -> Option<&str> {
+    label.rsplit_once('#').map(|(_, d)| d)
+}
+
+fn paper(a: &TableArgs) -> Result<()> {
+    let dir = a.results.join("table6");
+    let mut paths: Vec<PathBuf> = match std::fs::read_dir(&dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect(),
+        Err(e) => bail!("cannot read {}: {e}", dir.display()),
+    };
+    paths.sort();
+    let cells = Cells::read(&paths)?;
+    let md = table6_markdown(&cells, &a.results);
+    let out = a.results.join("table6.md");
+    let rows = rate_rows(
+        cells
+            .maps()
+            .iter()
+            .flat_map(|map| {
+                TABLE6_COLUMNS
+                    .iter()
+                    .chain(&TABLE6_EXTRA)
+                    .filter_map(|(m, _)| cells.get(map, m))
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+            .into_iter(),
+    );
+    if !rows.is_empty() {
+        simrun_record::rate_plot(
+            &out.with_extension("svg"),
+            &out.with_extension("png"),
+            &rows,
+        )?;
+    }
+    std::fs::write(&out, md).with_context(|| format!("cannot write {}", out.display()))?;
+    println!(
+        "{} written: {} of {} cells from {} result files in {}",
+        out.display(),
+        cells.runs.len(),
+        4 * TABLE6_COLUMNS.len(),
+        cells.files.len(),
+        dir.display()
+    );
+    let Some(data) = &a.data else {
+        println!("tables 1 and 5 not rewritten: they need the dataset (--data DIR)");
+        return Ok(());
+    };
+    let models = a.results.join("models");
+    for (kind, name, weights) in [
+        (
+            TableKind::Table1,
+            "table1.md",
+            ["pix2pix", "pix2pix-flow", "cyclegan", "ours"]
+                .iter()
+                .map(|m| models.join(format!("{m}.bin")))
+                .collect::<Vec<_>>(),
+        ),
+        (TableKind::Table5, "table5.md", ablation_files(&models)),
+    ] {
+        let (have, missing): (Vec<PathBuf>, Vec<PathBuf>) =
+            weights.into_iter().partition(|p| p.exists());
+        let out = a.results.join(name);
+        if have.is_empty() {
+            println!("{} not written: no weights found", out.display());
+            continue;
+        }
+        let ev = learn_cmd::evaluate_files(data, Split::Test, None, &have, a.quiet)?;
+        let mut md = format!(
+            "{}\n\nOur {} split: {} samples of `{}` (dataset seed {}), valid pixels: finite ground truth in [{}, {}) m, \
+             metrics at the camera's full 256x256 resolution. Paper columns: its AirSim dataset.\n\n",
+            if kind == TableKind::Table1 {
+                "# Table 1: depth estimation on the test split"
+            } else {
+                "# Table 5: ablations of ours (equal short schedule, see results/models/README.md)"
+            },
+            ev.split,
+            ev.samples,
+            data.display(),
+            simrun_dataset::Dataset::open(data)?.manifest.seed,
+            simrun_nets::metrics::EVAL_MIN_M,
+            simrun_nets::metrics::EVAL_MAX_M
+        );
+        md.push_str(&learn_cmd::table_markdown(Some(kind), &ev));
+        md.push_str("\nWeights:\n\n");
+        for (cfg, p, digest, m) in &ev.rows {
+            let _ = writeln!(
+                md,
+                "- `{}` ({}, {}, {}x{}, ngf {}): digest {digest:016x}; {}",
+                p.display(),
+                cfg.kind.name(),
+                cfg.ablation_label(),
+                cfg.size,
+                cfg.size,
+                cfg.ngf,
+                learn_cmd::metrics_line(m)
+            );
+        }
+        for p in &missing {
+            let _ = writeln!(md, "- `{}`: not trained yet", p.display());
+        }
+        std::fs::write(&out, md).with_context(|| format!("cannot write {}", out.display()))?;
+        println!(
+            "{} written: {} rows{}",
+            out.display(),
+            ev.rows.len(),
+            if missing.is_empty() {
+                String::new()
+            } else {
+                format!(", {} weights files missing", missing.len())
+            }
+        );
+    }
+    Ok(())
+}
+
+/// The eight ablation variants of Table 5, in the paper's row order.
+fn ablation_files(models: &Path) -> Vec<PathBuf> {
+    ["", "P", "A", "S", "PA", "PS", "AS", "PAS"]
+        .iter()
+        .map(|tag| {
+            models.join("ablations").join(format!(
+                "ours-{}.bin",
+                if tag.is_empty() { "none" } else { tag }
+            ))
+        })
+        .collect()
+}
+
+fn table6_markdown(cells: &Cells, results: &Path) -> String {
+    let mut md = String::from("# Table 6: collision rate in simrun's worlds\n\n");
+    let first = cells.files.first().map(|(_, f)| f);
+    match first {
+        Some(f) => {
+            let _ = writeln!(
+                md,
+                "Collision rate % [95 % Wilson interval], {} flights per map (suite `{}`, seed {}); every \
+                 method flies the same flights. Written by `simrun table --paper` from `{}`.\n",
+                f.suite.flights,
+                f.suite.name,
+                f.suite.seed,
+                results.join("table6").display()
+            );
+        }
+        None => md.push_str("No runs yet.\n\n"),
+    }
+    let columns: Vec<(&str, &str)> = TABLE6_COLUMNS
+        .iter()
+        .copied()
+        .chain(
+            TABLE6_EXTRA
+                .iter()
+                .copied()
+                .filter(|(m, _)| cells.runs.keys().any(|(_, rm)| rm == m)),
+        )
+        .collect();
+    let header = |md: &mut String, cols: &[(&str, &str)]| {
+        md.push_str("| Map |");
+        for (_, h) in cols {
+            let _ = write!(md, " {h} |");
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(cols.len()));
+        md.push('\n');
+    };
+    header(&mut md, &columns);
+    let maps: Vec<String> = PAPER_TABLE6
+        .iter()
+        .map(|(m, _, _)| m.to_string())
+        .chain(
+            cells
+                .maps()
+                .into_iter()
+                .filter(|m| !PAPER_TABLE6.iter().any(|(p, _, _)| p == m)),
+        )
+        .collect();
+    let mut missing = vec![];
+    for map in &maps {
+        let _ = write!(md, "| {} |", map_title(map));
+        for (m, _) in &columns {
+            match cells.get(map, m) {
+                Some(r) => {
+                    let _ = write!(md, " {} |", rate_cell(r));
+                }
+                None => {
+                    md.push_str(" not run |");
+                    missing.push((map.clone(), m.to_string()));
+                }
+            }
+        }
+        md.push('\n');
+    }
+    md.push_str("\nThe paper's Table 6 (AirSim, %):\n\n");
+    header(&mut md, &TABLE6_COLUMNS);
+    for (_, title, rates) in &PAPER_TABLE6 {
+        let _ = write!(md, "| {title} |");
+        for r in rates {
+            let _ = write!(md, " {r:.2} |");
+        }
+        md.push('\n');
+    }
+    md.push_str(
+        "\nOurs against each method, per map, on the same flights: McNemar's exact two-sided p \
+         (flights where only ours collided / only the other method collided):\n\n",
+    );
+    let others: Vec<(&str, &str)> = columns
+        .iter()
+        .copied()
+        .filter(|(m, _)| *m != "ours")
+        .collect();
+    header(&mut md, &others);
+    for map in &maps {
+        let _ = write!(md, "| {} |", map_title(map));
+        for (m, _) in &others {
+            let cell = match (cells.get(map, "ours"), cells.get(map, m)) {
+                (Some(o), Some(x)) => match compare(o, x) {
+                    Ok(p) => format!("{:.2e} ({} / {})", p.p_two_sided, p.only_a, p.only_b),
+                    Err(e) => format!("not paired: {e}"),
+                },
+                _ => "-".into(),
+            };
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    if !cells.runs.is_empty() {
+        md.push_str("\n![Collision rate per map and method, 95 % intervals](table6.svg)\n");
+    }
+    md.push_str("\nWhere each column comes from:\n\n");
+    let fingerprint = first.map(|f| crate::fingerprint_of(&f.suite));
+    for (m, h) in &columns {
+        let files: Vec<&(PathBuf, ResultFile)> = maps
+            .iter()
+            .filter_map(|map| cells.file_of(map, m))
+            .fold(vec![], |mut v, f| {
+                if !v.iter().any(|g: &&(PathBuf, ResultFile)| g.0 == f.0) {
+                    v.push(f);
+                }
+                v
+            });
+        for (p, f) in files {
+            let mut notes = vec![];
+            if Some(&f.fingerprint) != fingerprint.as_ref() {
+                notes.push("**stale: flown by a simulator with another fingerprint**".to_string());
+            }
+            if let Some(w) = &f.weights {
+                let path = w.rsplit_once('#').map_or(w.as_str(), |(p, _)| p);
+                let now = std::fs::read(path)
+                    .ok()
+                    .map(|b| format!("{:016x}", simrun_nets::io::fnv1a64(&b)));
+                if now.as_deref() != digest_of(w) {
+                    notes.push(format!("**stale: `{path}` now holds other weights**"));
+                }
+            }
+            let maps_here: Vec<&str> = f.runs.iter().map(|r| r.map.as_str()).collect();
+            let _ = writeln!(
+                md,
+                "- {h}: `{}` (maps {}; method `{}`{}, latency {} ms, git {}){}",
+                p.display(),
+                maps_here.join(", "),
+                f.method,
+                f.weights
+                    .as_ref()
+                    .map_or(String::new(), |w| format!(", weights `{w}`")),
+                f.settings.latency * 1000.0,
+                f.git_revision,
+                if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" {}", notes.join("; "))
+                }
+            );
+        }
+    }
+    if !missing.is_empty() {
+        md.push_str("\nNot run yet (one command each, from the repository root):\n\n");
+        for (map, m) in &missing {
+            let _ = writeln!(
+                md,
+                "- `simrun --map {map} --method {m} --out {}`",
+                results
+                    .join("table6")
+                    .join(format!("{m}_{map}.json"))
+                    .display()
+            );
+        }
+    }
+    md
+}
