@@ -164,41 +164,98 @@ fn colour_wheel() -> [[f32; 3]; NCOLS] {
     wheel
 }
 
+/// `atan2(y, x)` to within 1e-5 rad (a minimax polynomial on `[0, 1]` and octant folding); several
+/// times faster than libm's, which dominated the colour coding of a flow field.
+fn fast_atan2(y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    if hi == 0.0 {
+        return if x.is_sign_negative() {
+            PI.copysign(y)
+        } else {
+            0.0f32.copysign(y)
+        };
+    }
+    let a = lo / hi;
+    let s = a * a;
+    let mut r = ((((-0.013_480_47 * s + 0.057_477_314) * s - 0.121_239_07) * s + 0.195_635_15) * s
+        - 0.332_994_57)
+        * s
+        * a
+        + a;
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    r.copysign(y)
+}
+
 /// Middlebury colour coding of `flow` as interleaved RGB, `3 * w * h`
 /// bytes. Vectors are divided by `max_radius` (default: the field's largest
 /// finite magnitude); lengths beyond 1 are darkened; NaN is black.
 pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
-    let wheel = colour_wheel();
+    let mut wheel = colour_wheel();
+    for c in wheel.iter_mut().flatten() {
+        *c /= 255.0;
+    }
     let maxr = max_radius.unwrap_or_else(|| flow.max_magnitude());
     let inv = if maxr > 0.0 { 1.0 / maxr } else { 0.0 };
-    let mut out = Vec::with_capacity(flow.data.len() / 2 * 3);
-    for p in flow.data.chunks_exact(2) {
+    let mut out = vec![0u8; flow.data.len() / 2 * 3];
+    for (p, o) in flow.data.chunks_exact(2).zip(out.chunks_exact_mut(3)) {
         if !(p[0].is_finite() && p[1].is_finite()) {
-            out.extend_from_slice(&[0, 0, 0]);
             continue;
         }
         let (fx, fy) = (p[0] * inv, p[1] * inv);
-        // sqrt rather than hypot, and truncation rather than floor (fk >= 0): both inline, where
-        // libm's hypotf and floorf are calls that dominated this loop.
+        // sqrt rather than hypot and truncation rather than floor (fk >= 0): both inline, where
+        // libm's calls dominated this loop.
         let rad = (fx * fx + fy * fy).sqrt();
-        let a = (-fy).atan2(-fx) / std::f32::consts::PI;
+        let a = fast_atan2(-fy, -fx) / std::f32::consts::PI;
         let fk = ((a + 1.0) / 2.0 * (NCOLS - 1) as f32).max(0.0);
         let k0 = (fk as usize).min(NCOLS - 1);
         let k1 = (k0 + 1) % NCOLS;
         let f = fk - k0 as f32;
-        for (&w0, &w1) in wheel[k0].iter().zip(&wheel[k1]) {
-            let c0 = w0 / 255.0;
-            let c1 = w1 / 255.0;
+        for ((o, &c0), &c1) in o.iter_mut().zip(&wheel[k0]).zip(&wheel[k1]) {
             let mut c = (1.0 - f) * c0 + f * c1;
             if rad <= 1.0 {
                 c = 1.0 - rad * (1.0 - c);
             } else {
                 c *= 0.75;
             }
-            out.push((255.0 * c).clamp(0.0, 255.0) as u8);
+            *o = (255.0 * c).clamp(0.0, 255.0) as u8;
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst = 0.0f32;
+        for i in -200..=200 {
+            for j in -200..=200 {
+                let (y, x) = (i as f32 * 0.37, j as f32 * 0.53);
+                worst = worst.max((super::fast_atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 2e-5, "worst error {worst} rad");
+        for (y, x) in [
+            (0.0f32, 1.0f32),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+        ] {
+            assert!(
+                (super::fast_atan2(y, x) - y.atan2(x)).abs() < 1e-6,
+                "({y}, {x})"
+            );
+        }
+    }
 }
 
 /// Writes the colour-wheel visualisation of `flow` as PNG.

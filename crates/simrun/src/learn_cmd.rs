@@ -491,8 +491,8 @@ fn ours_cells(m: &DepthMetrics) -> String {
 pub struct Evaluation {
     pub split: Split,
     pub samples: usize,
-    /// Each weights file's network, path, FNV-1a digest and metrics.
-    pub rows: Vec<(NetConfig, PathBuf, u64, DepthMetrics)>,
+    /// Each weights file's network, path, FNV-1a digest, header metadata and metrics.
+    pub rows: Vec<(NetConfig, PathBuf, u64, serde_json::Value, DepthMetrics)>,
     pub constant: DepthMetrics,
     /// The constant predictor's depth: the training split's median valid depth.
     pub median: f32,
@@ -535,7 +535,7 @@ pub fn evaluate_files(
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         let digest = simrun_nets::io::fnv1a64(&bytes);
-        let (cfg, net, _) = load_generator(path, &device)?;
+        let (cfg, net, meta) = load_generator(path, &device)?;
         // Encodings depend only on the input side of the configuration.
         let same_input = cached.as_ref().is_some_and(|(c, _)| {
             c.size == cfg.size
@@ -556,7 +556,7 @@ pub fn evaluate_files(
             }
         }
         let m = evaluate(&net, &cfg, samples);
-        rows.push((cfg, path.clone(), digest, m));
+        rows.push((cfg, path.clone(), digest, meta, m));
     }
     Ok(Evaluation {
         split,
@@ -573,13 +573,13 @@ pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
     match kind {
         None => rows
             .iter()
-            .map(|(cfg, _, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
+            .map(|(cfg, _, _, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
             .collect::<String>(),
         Some(TableKind::Table1) => {
             let mut t = String::from(
                 "| Method | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
-            for (cfg, _, _, m) in rows {
+            for (cfg, _, _, _, m) in rows {
                 let paper = PAPER_TABLE1
                     .iter()
                     .find(|(n, _)| *n == cfg.kind.name())
@@ -601,7 +601,7 @@ pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
                 "| Perceptual Discriminator | Optical Flow Attention | Skip Connection | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
             let tick = |b: bool| if b { "✓" } else { "" };
-            for (cfg, _, _, m) in rows {
+            for (cfg, _, _, _, m) in rows {
                 let key = (cfg.perceptual, cfg.attention, cfg.skips);
                 let paper = PAPER_TABLE5
                     .iter()
@@ -626,7 +626,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         .parse()
         .map_err(|e| anyhow::anyhow!("--split: {e}"))?;
     let ev = evaluate_files(&a.data, split, a.limit, &a.weights, a.quiet)?;
-    for (cfg, path, _, m) in &ev.rows {
+    for (cfg, path, _, _, m) in &ev.rows {
         println!(
             "{:<14} {:<7} {}  {}",
             cfg.kind.name(),

@@ -346,16 +346,23 @@ fn paper(a: &TableArgs) -> Result<()> {
         );
         md.push_str(&learn_cmd::table_markdown(Some(kind), &ev));
         md.push_str("\nWeights:\n\n");
-        for (cfg, p, digest, m) in &ev.rows {
+        for (cfg, p, digest, meta, m) in &ev.rows {
+            let sched = &meta["schedule"];
             let _ = writeln!(
                 md,
-                "- `{}` ({}, {}, {}x{}, ngf {}): digest {digest:016x}; {}",
+                "- `{}` ({}, {}, {}x{}, ngf {}; {} epochs, {} steps of batch {} on {} training samples, {:.0} min of training; git {}): digest {digest:016x}; {}",
                 p.display(),
                 cfg.kind.name(),
                 cfg.ablation_label(),
                 cfg.size,
                 cfg.size,
                 cfg.ngf,
+                meta["epochs_done"],
+                meta["steps"],
+                sched["batch"],
+                meta["dataset"]["train_samples_used"],
+                meta["wall_s"].as_f64().unwrap_or(f64::NAN) / 60.0,
+                meta["git_revision"].as_str().unwrap_or("?"),
                 learn_cmd::metrics_line(m)
             );
         }
