@@ -230,34 +230,6 @@ pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
     out
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn fast_atan2_matches_libm() {
-        let mut worst = 0.0f32;
-        for i in -200..=200 {
-            for j in -200..=200 {
-                let (y, x) = (i as f32 * 0.37, j as f32 * 0.53);
-                worst = worst.max((super::fast_atan2(y, x) - y.atan2(x)).abs());
-            }
-        }
-        assert!(worst < 2e-5, "worst error {worst} rad");
-        for (y, x) in [
-            (0.0f32, 1.0f32),
-            (0.0, -1.0),
-            (-0.0, -1.0),
-            (1.0, 0.0),
-            (-1.0, 0.0),
-            (0.0, 0.0),
-        ] {
-            assert!(
-                (super::fast_atan2(y, x) - y.atan2(x)).abs() < 1e-6,
-                "({y}, {x})"
-            );
-        }
-    }
-}
-
 /// Writes the colour-wheel visualisation of `flow` as PNG.
 pub fn write_flow_png(
     path: impl AsRef<Path>,
@@ -295,4 +267,32 @@ pub fn write_magnitude_png(
 ) -> Result<(), FlowError> {
     let g = magnitude_to_gray(flow, max);
     write_png_gray(path, flow.width, flow.height, &g)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst = 0.0f32;
+        for i in -200..=200 {
+            for j in -200..=200 {
+                let (y, x) = (i as f32 * 0.37, j as f32 * 0.53);
+                worst = worst.max((super::fast_atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 2e-5, "worst error {worst} rad");
+        for (y, x) in [
+            (0.0f32, 1.0f32),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+        ] {
+            assert!(
+                (super::fast_atan2(y, x) - y.atan2(x)).abs() < 1e-6,
+                "({y}, {x})"
+            );
+        }
+    }
 }
