@@ -193,39 +193,78 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
     r.copysign(y)
 }
 
-/// Middlebury colour coding of `flow` as interleaved RGB, `3 * w * h`
-/// bytes. Vectors are divided by `max_radius` (default: the field's largest
-/// finite magnitude); lengths beyond 1 are darkened; NaN is black.
-pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
+/// The colour of a flow vector already divided by the normalising radius.
+fn wheel_colour(wheel: &[[f32; 3]; NCOLS], fx: f32, fy: f32) -> [u8; 3] {
+    // sqrt rather than hypot and truncation rather than floor (fk >= 0): both inline.
+    let rad = (fx * fx + fy * fy).sqrt();
+    let a = fast_atan2(-fy, -fx) / std::f32::consts::PI;
+    let fk = ((a + 1.0) / 2.0 * (NCOLS - 1) as f32).max(0.0);
+    let k0 = (fk as usize).min(NCOLS - 1);
+    let k1 = (k0 + 1) % NCOLS;
+    let f = fk - k0 as f32;
+    let mut out = [0u8; 3];
+    for ((o, &c0), &c1) in out.iter_mut().zip(&wheel[k0]).zip(&wheel[k1]) {
+        let mut c = (1.0 - f) * c0 + f * c1;
+        if rad <= 1.0 {
+            c = 1.0 - rad * (1.0 - c);
+        } else {
+            c *= 0.75;
+        }
+        *o = (255.0 * c).clamp(0.0, 255.0) as u8;
+    }
+    out
+}
+
+/// The colour wheel normalised to `[0, 1]`.
+fn unit_wheel() -> [[f32; 3]; NCOLS] {
     let mut wheel = colour_wheel();
     for c in wheel.iter_mut().flatten() {
         *c /= 255.0;
     }
+    wheel
+}
+
+/// Nodes per axis of the lookup table over the square `[-1, 1]^2` of normalised flow (a node every
+/// 1/128, so that zero motion is a node and stays exactly white).
+const LUT_SIDE: usize = 257;
+
+/// Colours of normalised flow vectors at the table's nodes.
+fn colour_lut() -> &'static [[u8; 3]] {
+    static LUT: std::sync::OnceLock<Vec<[u8; 3]>> = std::sync::OnceLock::new();
+    LUT.get_or_init(|| {
+        let wheel = unit_wheel();
+        let c = |i: usize| i as f32 / (LUT_SIDE - 1) as f32 * 2.0 - 1.0;
+        (0..LUT_SIDE * LUT_SIDE)
+            .map(|k| wheel_colour(&wheel, c(k % LUT_SIDE), c(k / LUT_SIDE)))
+            .collect()
+    })
+}
+
+/// Middlebury colour coding of `flow` as interleaved RGB, `3 * w * h`
+/// bytes. Vectors are divided by `max_radius` (default: the field's largest
+/// finite magnitude); lengths beyond 1 are darkened; NaN is black. Vectors
+/// within the unit square take the colour of the nearest node of a table
+/// with a node every 1/128 of the radius; the rest are computed.
+pub fn flow_to_rgb(flow: &FlowField, max_radius: Option<f32>) -> Vec<u8> {
+    let wheel = unit_wheel();
+    let lut = colour_lut();
     let maxr = max_radius.unwrap_or_else(|| flow.max_magnitude());
     let inv = if maxr > 0.0 { 1.0 / maxr } else { 0.0 };
+    let half = (LUT_SIDE - 1) as f32 / 2.0;
     let mut out = vec![0u8; flow.data.len() / 2 * 3];
     for (p, o) in flow.data.chunks_exact(2).zip(out.chunks_exact_mut(3)) {
         if !(p[0].is_finite() && p[1].is_finite()) {
             continue;
         }
         let (fx, fy) = (p[0] * inv, p[1] * inv);
-        // sqrt rather than hypot and truncation rather than floor (fk >= 0): both inline, where
-        // libm's calls dominated this loop.
-        let rad = (fx * fx + fy * fy).sqrt();
-        let a = fast_atan2(-fy, -fx) / std::f32::consts::PI;
-        let fk = ((a + 1.0) / 2.0 * (NCOLS - 1) as f32).max(0.0);
-        let k0 = (fk as usize).min(NCOLS - 1);
-        let k1 = (k0 + 1) % NCOLS;
-        let f = fk - k0 as f32;
-        for ((o, &c0), &c1) in o.iter_mut().zip(&wheel[k0]).zip(&wheel[k1]) {
-            let mut c = (1.0 - f) * c0 + f * c1;
-            if rad <= 1.0 {
-                c = 1.0 - rad * (1.0 - c);
-            } else {
-                c *= 0.75;
-            }
-            *o = (255.0 * c).clamp(0.0, 255.0) as u8;
-        }
+        let colour = if fx.abs() < 1.0 && fy.abs() < 1.0 {
+            let i = ((fx + 1.0) * half + 0.5) as usize;
+            let j = ((fy + 1.0) * half + 0.5) as usize;
+            lut[j.min(LUT_SIDE - 1) * LUT_SIDE + i.min(LUT_SIDE - 1)]
+        } else {
+            wheel_colour(&wheel, fx, fy)
+        };
+        o.copy_from_slice(&colour);
     }
     out
 }
@@ -271,6 +310,36 @@ pub fn write_magnitude_png(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_lookup_table_matches_the_direct_colours() {
+        let wheel = super::unit_wheel();
+        let lut = super::colour_lut();
+        let mut worst = 0i32;
+        for k in 0..20_000 {
+            let (fx, fy) = (
+                ((k * 37) % 199) as f32 / 99.5 - 1.0,
+                ((k * 91) % 211) as f32 / 105.5 - 1.0,
+            );
+            // The wheel has a seam where `atan2(-fy, -fx)` wraps (flow pointing along +x): there
+            // the direct colour itself jumps, so a cell straddling it may take either side.
+            // So does the darkening beyond radius 1.
+            let seam = (fx > 0.0 && fy.abs() < 2.0 / 128.0)
+                || ((fx * fx + fy * fy).sqrt() - 1.0).abs() < 2.0 / 128.0;
+            if fx.abs() >= 1.0 || fy.abs() >= 1.0 || seam {
+                continue;
+            }
+            let i = ((fx + 1.0) * 128.0 + 0.5) as usize;
+            let j = ((fy + 1.0) * 128.0 + 0.5) as usize;
+            let a = lut[j * 257 + i];
+            let b = super::wheel_colour(&wheel, fx, fy);
+            for c in 0..3 {
+                worst = worst.max((a[c] as i32 - b[c] as i32).abs());
+            }
+        }
+        // Cells are 1/128 of the radius wide: a few levels of difference at most.
+        assert!(worst <= 8, "worst channel difference {worst}");
+    }
+
     #[test]
     fn fast_atan2_matches_libm() {
         let mut worst = 0.0f32;

@@ -92,8 +92,8 @@ enum RendererKind {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum RecordCompression {
-    Lz4,
     Zstd,
+    Lz4,
     None,
 }
 
@@ -163,8 +163,9 @@ struct RunArgs {
     /// Record every flight that collided (flown again with the recorder attached).
     #[arg(long)]
     record_collisions: bool,
-    /// Chunk compression of recordings: lz4 (fast), zstd (about 10 % smaller files, slower) or none.
-    #[arg(long, value_enum, default_value = "lz4")]
+    /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
+    /// costs the same CPU time as zstd for 25 % larger files.
+    #[arg(long, value_enum, default_value = "zstd")]
     record_compression: RecordCompression,
     /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
     #[arg(long, value_name = "DIR")]
