@@ -549,17 +549,7 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
         eprintln!("simrun: recording: {e}");
     }
     print!("{}", summary_table(&file.runs));
-    let rows: Vec<simrun_record::RateRow> = file
-        .runs
-        .iter()
-        .map(|r| simrun_record::RateRow {
-            map: r.map.clone(),
-            method: r.method.clone(),
-            rate: r.summary.collision_rate,
-            lo: r.summary.collision_rate_ci95[0],
-            hi: r.summary.collision_rate_ci95[1],
-        })
-        .collect();
+    let rows = table_cmd::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(
         &out.with_extension("svg"),
         &out.with_extension("png"),

@@ -79,7 +79,8 @@ fn rate_cell(r: &MapRun) -> String {
     )
 }
 
-fn rate_rows<'a>(runs: impl Iterator<Item = &'a MapRun>) -> Vec<simrun_record::RateRow> {
+/// The rate plot's rows: one per run.
+pub fn rate_rows<'a>(runs: impl Iterator<Item = &'a MapRun>) -> Vec<simrun_record::RateRow> {
     runs.map(|r| simrun_record::RateRow {
         map: r.map.clone(),
         method: r.method.clone(),
