@@ -168,6 +168,11 @@ fn same_flights_for_every_method_and_compare_pairs_them() {
     }
     let o = simrun(&["table", "--paper", "--results", results.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("2 of 24 cells (0 extra) from 2 result files"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     let t6 = std::fs::read_to_string(results.join("table6.md")).unwrap();
     assert!(
         t6.contains(&format!("| Blocks | not run | {:.2} [", rate(&va)))

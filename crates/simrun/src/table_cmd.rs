@@ -298,11 +298,20 @@ fn paper(a: &TableArgs) -> Result<()> {
         )?;
     }
     std::fs::write(&out, md).with_context(|| format!("cannot write {}", out.display()))?;
+    // The paper's 24 cells; extra columns (depth10-clamp) are counted apart.
+    let count = |cols: &[(&str, &str)]| {
+        PAPER_TABLE6
+            .iter()
+            .flat_map(|(map, _, _)| cols.iter().map(move |(m, _)| (*map, *m)))
+            .filter(|(map, m)| cells.get(map, m).is_some())
+            .count()
+    };
     println!(
-        "{} written: {} of {} cells from {} result files in {}",
+        "{} written: {} of {} cells ({} extra) from {} result files in {}",
         out.display(),
-        cells.runs.len(),
-        4 * TABLE6_COLUMNS.len(),
+        count(&TABLE6_COLUMNS),
+        PAPER_TABLE6.len() * TABLE6_COLUMNS.len(),
+        count(&TABLE6_EXTRA),
         cells.files.len(),
         dir.display()
     );
