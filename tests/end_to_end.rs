@@ -166,8 +166,24 @@ fn same_flights_for_every_method_and_compare_pairs_them() {
             .replace("\"method\": \"depth10\"", &format!("\"method\": \"{m}\""));
         std::fs::write(results.join(format!("table6/{m}_blocks.json")), text).unwrap();
     }
+    // A README beside the results directory gets its marked Table 6 block rewritten, and only that.
+    let readme = results.parent().unwrap().join("README.md");
+    std::fs::write(
+        &readme,
+        "# top\n<!-- table6 begin: written by `simrun table --paper`, do not edit -->\nstale\n<!-- table6 end -->\nbottom\n",
+    )
+    .unwrap();
     let o = simrun(&["table", "--paper", "--results", results.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let rd = std::fs::read_to_string(&readme).unwrap();
+    assert!(
+        rd.starts_with("# top\n")
+            && rd.ends_with("<!-- table6 end -->\nbottom\n")
+            && !rd.contains("stale")
+            && rd.contains(&format!("| Blocks | not run | {:.2} [", rate(&va)))
+            && rd.contains("| *paper (AirSim)* | *58.75 / 73.50 / 70.50 / 82.00* |"),
+        "{rd}"
+    );
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("2 of 24 cells (0 extra) from 2 result files"),
         "{}",

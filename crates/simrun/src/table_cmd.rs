@@ -315,6 +315,23 @@ fn paper(a: &TableArgs) -> Result<()> {
         cells.files.len(),
         dir.display()
     );
+    // The README's copy of Table 6, between its markers, so that it cannot go stale.
+    let readme = a
+        .results
+        .parent()
+        .map_or_else(|| PathBuf::from("README.md"), |p| p.join("README.md"));
+    if let Ok(text) = std::fs::read_to_string(&readme) {
+        let block = readme_table6(&cells);
+        match replace_block(&text, &block) {
+            Ok(Some(new)) if new != text => {
+                std::fs::write(&readme, new)
+                    .with_context(|| format!("cannot write {}", readme.display()))?;
+                println!("{}: Table 6 block updated", readme.display());
+            }
+            Ok(_) => {}
+            Err(e) => bail!("{}: {e}", readme.display()),
+        }
+    }
     let Some(data) = &a.data else {
         println!("tables 1 and 5 not rewritten: they need the dataset (--data DIR)");
         return Ok(());
@@ -392,6 +409,80 @@ fn paper(a: &TableArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The README's Table 6 block sits between these two lines.
+const README_BEGIN: &str = "<!-- table6 begin: written by `simrun table --paper`, do not edit -->";
+const README_END: &str = "<!-- table6 end -->";
+
+/// The compact Table 6 of the README: our rates per map and method, and one row of the paper's.
+fn readme_table6(cells: &Cells) -> String {
+    let columns: Vec<(&str, &str)> = TABLE6_COLUMNS
+        .iter()
+        .copied()
+        .chain(
+            TABLE6_EXTRA
+                .iter()
+                .copied()
+                .filter(|(m, _)| cells.runs.keys().any(|(_, rm)| rm == m)),
+        )
+        .collect();
+    let mut md = String::from("| map |");
+    for (m, _) in &columns {
+        let extra = if TABLE6_EXTRA.iter().any(|(e, _)| e == m) {
+            " (extra)"
+        } else if *m == "depth10" {
+            " (no return)"
+        } else {
+            ""
+        };
+        let _ = write!(md, " {m}{extra} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(columns.len()));
+    md.push('\n');
+    for (map, title, _) in &PAPER_TABLE6 {
+        let _ = write!(md, "| {title} |");
+        for (m, _) in &columns {
+            match cells.get(map, m) {
+                Some(r) => {
+                    let _ = write!(md, " {} |", rate_cell(r));
+                }
+                None => md.push_str(" not run |"),
+            }
+        }
+        md.push('\n');
+    }
+    md.push_str("| *paper (AirSim)* |");
+    for (i, (m, _)) in columns.iter().enumerate() {
+        if TABLE6_COLUMNS.iter().any(|(c, _)| c == m) {
+            let rates: Vec<String> = PAPER_TABLE6
+                .iter()
+                .map(|(_, _, r)| format!("{:.2}", r[i]))
+                .collect();
+            let _ = write!(md, " *{}* |", rates.join(" / "));
+        } else {
+            md.push_str(" |");
+        }
+    }
+    md.push('\n');
+    md
+}
+
+/// `text` with the lines between the README markers replaced by `block`; `None` without markers.
+fn replace_block(text: &str, block: &str) -> Result<Option<String>> {
+    let Some(b) = text.find(README_BEGIN) else {
+        return Ok(None);
+    };
+    let start = b + README_BEGIN.len();
+    let Some(e) = text[start..].find(README_END) else {
+        bail!("`{README_BEGIN}` has no `{README_END}` after it");
+    };
+    Ok(Some(format!(
+        "{}\n\n{block}\n{}",
+        &text[..start],
+        &text[start + e..]
+    )))
 }
 
 /// The eight ablation variants of Table 5, in the paper's row order.
@@ -566,4 +657,43 @@ fn table6_markdown(cells: &Cells, results: &Path) -> String {
         }
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn readme_block_is_replaced_between_markers_only() {
+        let text = format!("intro\n{README_BEGIN}\nold table\n{README_END}\nafter\n");
+        let new = replace_block(&text, "| new |\n").unwrap().unwrap();
+        assert_eq!(
+            new,
+            format!("intro\n{README_BEGIN}\n\n| new |\n\n{README_END}\nafter\n")
+        );
+        // Idempotent: a second pass changes nothing.
+        assert_eq!(replace_block(&new, "| new |\n").unwrap().unwrap(), new);
+        assert!(replace_block("no markers here", "x").unwrap().is_none());
+        let err = replace_block(&format!("{README_BEGIN}\nno end"), "x").unwrap_err();
+        assert!(err.to_string().contains(README_END), "{err}");
+    }
+
+    #[test]
+    fn readme_table_lists_every_paper_cell_and_the_paper_row() {
+        let cells = Cells {
+            runs: BTreeMap::new(),
+            files: vec![],
+        };
+        let md = readme_table6(&cells);
+        assert!(
+            md.starts_with("| map | depth10 (no return) | depth255 |"),
+            "{md}"
+        );
+        assert_eq!(md.matches("not run").count(), 24, "{md}");
+        assert!(
+            md.contains("| *paper (AirSim)* | *58.75 / 73.50 / 70.50 / 82.00* |"),
+            "{md}"
+        );
+        assert!(md.contains("*5.50 / 26.50 / 0.00 / 0.25* |\n"), "{md}");
+    }
 }
