@@ -5,7 +5,8 @@
 //! - `simrun table --paper [--data DIR]`: the paper's tables from what is committed under `results/`:
 //!   Table 6 from the result files in `results/table6/` (every map and method found there, paired with
 //!   McNemar's exact test of `ours` against each other method), and with `--data` Tables 1 and 5 from the
-//!   weights in `results/models/` evaluated on the dataset's test split.
+//!   weights in `results/models/` evaluated on the dataset's test split. A `README.md` beside the
+//!   results directory gets its compact copy of Table 6 rewritten between the `table6` markers.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -153,6 +154,20 @@ impl Cells {
         self.runs
             .get(&(map.to_string(), method.to_string()))
             .map(|(_, i)| &self.files[*i])
+    }
+
+    /// Table 6's columns: the paper's six, then the extra ones that have runs.
+    fn columns(&self) -> Vec<(&'static str, &'static str)> {
+        TABLE6_COLUMNS
+            .iter()
+            .copied()
+            .chain(
+                TABLE6_EXTRA
+                    .iter()
+                    .copied()
+                    .filter(|(m, _)| self.runs.keys().any(|(_, rm)| rm == m)),
+            )
+            .collect()
     }
 
     /// Maps in the paper's order first, then any others.
@@ -417,16 +432,7 @@ const README_END: &str = "<!-- table6 end -->";
 
 /// The compact Table 6 of the README: our rates per map and method, and one row of the paper's.
 fn readme_table6(cells: &Cells) -> String {
-    let columns: Vec<(&str, &str)> = TABLE6_COLUMNS
-        .iter()
-        .copied()
-        .chain(
-            TABLE6_EXTRA
-                .iter()
-                .copied()
-                .filter(|(m, _)| cells.runs.keys().any(|(_, rm)| rm == m)),
-        )
-        .collect();
+    let columns = cells.columns();
     let mut md = String::from("| map |");
     for (m, _) in &columns {
         let extra = if TABLE6_EXTRA.iter().any(|(e, _)| e == m) {
@@ -515,16 +521,7 @@ fn table6_markdown(cells: &Cells, results: &Path) -> String {
         }
         None => md.push_str("No runs yet.\n\n"),
     }
-    let columns: Vec<(&str, &str)> = TABLE6_COLUMNS
-        .iter()
-        .copied()
-        .chain(
-            TABLE6_EXTRA
-                .iter()
-                .copied()
-                .filter(|(m, _)| cells.runs.keys().any(|(_, rm)| rm == m)),
-        )
-        .collect();
+    let columns = cells.columns();
     let header = |md: &mut String, cols: &[(&str, &str)]| {
         md.push_str("| Map |");
         for (_, h) in cols {
