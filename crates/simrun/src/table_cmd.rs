@@ -460,15 +460,17 @@ fn readme_table6(cells: &Cells) -> String {
         md.push('\n');
     }
     md.push_str("| *paper (AirSim)* |");
-    for (i, (m, _)) in columns.iter().enumerate() {
-        if TABLE6_COLUMNS.iter().any(|(c, _)| c == m) {
-            let rates: Vec<String> = PAPER_TABLE6
-                .iter()
-                .map(|(_, _, r)| format!("{:.2}", r[i]))
-                .collect();
-            let _ = write!(md, " *{}* |", rates.join(" / "));
-        } else {
-            md.push_str(" |");
+    for (m, _) in &columns {
+        // The paper's rates are in `TABLE6_COLUMNS` order; extra columns have none.
+        match TABLE6_COLUMNS.iter().position(|(c, _)| c == m) {
+            Some(i) => {
+                let rates: Vec<String> = PAPER_TABLE6
+                    .iter()
+                    .map(|(_, _, r)| format!("{:.2}", r[i]))
+                    .collect();
+                let _ = write!(md, " *{}* |", rates.join(" / "));
+            }
+            None => md.push_str(" |"),
         }
     }
     md.push('\n');
