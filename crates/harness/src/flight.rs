@@ -1,6 +1,6 @@
 //! One closed-loop flight: render -> depth method -> planner -> velocity command -> physics.
 
-use crate::suite::{Route, Suite};
+use crate::suite::{AltitudeMode, Route, Suite, splitmix64};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
@@ -18,8 +18,9 @@ pub struct Settings {
     pub control_hz: f32,
     /// Sim time from a frame to its command taking effect (s).
     pub latency: f32,
-    /// Flight ceiling: the drone never climbs more than this many metres above its assigned altitude
-    /// (a geofence). There is no floor: the ground is an obstacle the planner must avoid.
+    /// Flight ceiling of [`AltitudeMode::Ceiling`]: the drone never climbs more than this many metres
+    /// above its assigned altitude (a geofence). There is no floor: the ground is an obstacle the
+    /// planner must avoid.
     pub altitude_band: f32,
     pub camera_width: usize,
     pub camera_height: usize,
@@ -217,8 +218,34 @@ pub fn fly(
     let goal = Vec3::from_array(route.goal);
     let to_goal = (goal - start).truncate();
     let yaw0 = to_goal.y.atan2(to_goal.x);
+    // Without a canopy only trunks collide: the physics gets the world without tree crowns (the
+    // camera still sees them).
+    let bare;
+    let physical = if suite.canopy {
+        world
+    } else {
+        bare = World {
+            obstacles: world
+                .obstacles
+                .iter()
+                .filter(|o| o.kind != simrun_world::Kind::Tree)
+                .cloned()
+                .collect(),
+            name: world.name.clone(),
+            ground: world.ground,
+            atmosphere: world.atmosphere,
+            ..*world
+        };
+        &bare
+    };
+    // Per-flight state of the method (a flow method's previous frame, a degradation's noise stream)
+    // starts afresh from the flight's own seed, so that a flight never depends on which flight the
+    // same worker flew before it.
+    tools
+        .method
+        .begin_flight(splitmix64(route.world_seed ^ 0x6d65_7468_6f64));
     let mut sim = FlightSim::new(
-        world,
+        physical,
         start,
         yaw0,
         QuadParams::default(),
@@ -284,7 +311,7 @@ pub fn fly(
         let t2 = Instant::now();
         let mut d = tools.planner.decide(&tools.estimate, k.width, k.height);
         let w = settings.test_worsen_planner as usize;
-        if w > 0 && rec.decisions.is_multiple_of(w) {
+        if tools.method.flies_straight() || (w > 0 && rec.decisions.is_multiple_of(w)) {
             d.centre = true;
             d.hover = false;
         }
@@ -318,15 +345,26 @@ pub fn fly(
                 yaw: s.yaw() + 0.5,
             }
         } else {
+            let hold_z = 0.5 * (route.altitude - s.position.z);
             let mut v = if d.centre {
                 let dir = horiz.normalize_or(Vec2::X);
-                (dir * cruise_speed).extend(0.5 * (route.altitude - s.position.z))
+                (dir * cruise_speed).extend(hold_z)
             } else {
                 let dir = (pose.rotation * k.ray(d.u, d.v)).normalize();
-                dir * cruise_speed
+                match suite.altitude_mode {
+                    // Only the horizontal part of the direction; straight up or down means ahead.
+                    AltitudeMode::Hold => {
+                        let ahead = (s.rotation * Vec3::X).truncate().normalize_or(Vec2::X);
+                        (dir.truncate().normalize_or(ahead) * cruise_speed).extend(hold_z)
+                    }
+                    AltitudeMode::Ceiling | AltitudeMode::Free => dir * cruise_speed,
+                }
             };
-            // Geofence: never climb above the ceiling.
-            v.z = v.z.min(ceiling - s.position.z).clamp(-2.0, 2.0);
+            if suite.altitude_mode == AltitudeMode::Ceiling {
+                // Geofence: never climb above the ceiling.
+                v.z = v.z.min(ceiling - s.position.z);
+            }
+            v.z = v.z.clamp(-2.0, 2.0);
             Command {
                 velocity: v,
                 yaw: yaw_goal,

@@ -19,7 +19,7 @@ pub mod suite;
 
 pub use flight::{FlightRecord, Observer, Outcome, Settings};
 pub use run::{Hooks, MapRun, ResultFile, RunError, Runner, Summary, summary_table};
-pub use suite::{MAPS, Route, Suite};
+pub use suite::{AltitudeMode, MAPS, Route, Suite};
 
 use serde::{Deserialize, Serialize};
 

@@ -37,6 +37,61 @@ pub struct Suite {
     /// Explicit routes; when present, flight `i` flies `routes[i % len]` in world instance `i`.
     #[serde(default)]
     pub routes: Vec<RouteSpec>,
+    /// How the planner's choice moves the drone vertically ([`AltitudeMode`]). The paper does not say;
+    /// a file without the key means `ceiling`, the behaviour before the key existed.
+    #[serde(default)]
+    pub altitude_mode: AltitudeMode,
+    /// Whether tree crowns (obstacles of kind `tree`) collide. Trunks always do. In AirSim only trunks
+    /// do (AirSim issue #1026); the paper does not say. A file without the key means `true`.
+    #[serde(default = "yes")]
+    pub canopy: bool,
+    /// Route altitude range `[min, max]` (m) on every map, instead of each world file's own range.
+    /// The paper does not state its flight altitude.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude: Option<[f32; 2]>,
+}
+
+/// How the chosen section's direction is flown vertically.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AltitudeMode {
+    /// The section sets only the horizontal direction; the route's altitude is held (AirSim's
+    /// `moveByVelocityZ` pattern).
+    Hold,
+    /// A 3D direction under a geofence `Settings::altitude_band` above the route's altitude, with no
+    /// floor (the behaviour before the setting existed).
+    #[default]
+    Ceiling,
+    /// A 3D direction with no ceiling; the ground is the floor.
+    Free,
+}
+
+impl AltitudeMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            AltitudeMode::Hold => "hold",
+            AltitudeMode::Ceiling => "ceiling",
+            AltitudeMode::Free => "free",
+        }
+    }
+}
+
+impl std::str::FromStr for AltitudeMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "hold" => Ok(AltitudeMode::Hold),
+            "ceiling" => Ok(AltitudeMode::Ceiling),
+            "free" => Ok(AltitudeMode::Free),
+            _ => Err(format!(
+                "unknown altitude mode `{s}` (known: hold, ceiling, free)"
+            )),
+        }
+    }
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_seed() -> u64 {
@@ -124,6 +179,9 @@ impl Suite {
             reach_radius: default_reach(),
             start_clearance: default_clearance(),
             routes: vec![],
+            altitude_mode: AltitudeMode::Ceiling,
+            canopy: true,
+            altitude: None,
         }
     }
 
@@ -167,6 +225,13 @@ impl Suite {
             return Err(format!(
                 "cruise_speed {} exceeds the controller's 10 m/s limit",
                 self.cruise_speed
+            ));
+        }
+        if let Some([lo, hi]) = self.altitude
+            && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo)
+        {
+            return Err(format!(
+                "altitude must be [min, max] with 0 < min <= max, got [{lo}, {hi}]"
             ));
         }
         for m in &self.maps {
@@ -219,7 +284,10 @@ pub fn world_seed(suite: &Suite, map: &str, index: usize) -> u64 {
 /// Start, goal and altitude of flight `index` in `world` (generated with [`world_seed`]).
 pub fn route(suite: &Suite, map: &str, index: usize, world: &World) -> Result<Route, SuiteError> {
     let mut d = Draw(flight_seed(suite.seed, map, index, "route"));
-    let alt = d.range(world.min_altitude, world.max_altitude);
+    let [lo, hi] = suite
+        .altitude
+        .unwrap_or([world.min_altitude, world.max_altitude]);
+    let alt = d.range(lo, hi);
     let finish = |start: Vec3, goal: Vec3| {
         let distance = start.distance(goal);
         Route {

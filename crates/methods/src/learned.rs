@@ -113,6 +113,9 @@ impl DepthMethod for LearnedMethod {
     fn flow(&self) -> Option<&crate::FlowField> {
         self.estimator.last_flow()
     }
+    fn begin_flight(&mut self, _seed: u64) {
+        self.estimator.reset();
+    }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         if !frame.has_rgb {
             return Err(MethodError::Failed {

@@ -12,6 +12,9 @@
 //! - The learned monocular estimators (`pix2pix`, `pix2pix-flow`, `cyclegan`, `ours`): a trained network
 //!   from a weights file ([`learned`]), giving the planner a per-frame relative 0-255 map as the paper's
 //!   estimators do. Build them with [`factory`], which loads the weights once for all flights.
+//! - The ladder of known-bad depth ([`ladder`]): `depth255-rel` (the ideal camera through the learned
+//!   methods' relative 0-255 normalisation), its degradations `depth255-rel:noise=S,blur=R,...`, and
+//!   the floors `constant` and `straight`. They measure how much the collision rate responds to depth.
 //!
 //! Every method has a latency: the simulated time between the frame and the moment the command computed
 //! from it takes effect. [`modelled_latency_ms`] gives each method's default: 0 for the depth cameras,
@@ -20,6 +23,7 @@
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
+pub mod ladder;
 pub mod learned;
 
 pub use simrun_flow::FlowField;
@@ -50,6 +54,13 @@ pub trait DepthMethod: Send {
     fn flow(&self) -> Option<&FlowField> {
         None
     }
+    /// A new flight starts: forget per-flight state (a previous frame) and reseed any randomness from
+    /// `seed`, a pure function of the flight. Called before the flight's first `estimate`.
+    fn begin_flight(&mut self, _seed: u64) {}
+    /// Whether the method ignores the planner and always flies at the goal (the ladder's `straight`).
+    fn flies_straight(&self) -> bool {
+        false
+    }
 }
 
 /// A method failed or cannot be built.
@@ -68,6 +79,9 @@ pub const KNOWN: &[&str] = &[
     "depth10",
     "depth10-clamp",
     "depth255",
+    "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C]",
+    "constant",
+    "straight",
     "pix2pix",
     "pix2pix-flow",
     "cyclegan",
@@ -138,8 +152,13 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
         "depth10" => Ok(Box::new(DepthCamera::new(name, 10.0, BeyondRange::Zero))),
         "depth10-clamp" => Ok(Box::new(DepthCamera::new(name, 10.0, BeyondRange::Clamp))),
         "depth255" => Ok(Box::new(DepthCamera::new(name, 255.0, BeyondRange::Clamp))),
+        "constant" => Ok(Box::new(ladder::Floor::constant())),
+        "straight" => Ok(Box::new(ladder::Floor::straight())),
         "pix2pix" | "pix2pix-flow" | "cyclegan" | "ours" => Err(MethodError::NotBuilt(name.into())),
-        other => Err(MethodError::Unknown(other.into())),
+        other => match ladder::parse(other) {
+            Some(d) => Ok(Box::new(ladder::RelCamera::new(d?))),
+            None => Err(MethodError::Unknown(other.into())),
+        },
     }
 }
 

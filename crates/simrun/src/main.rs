@@ -148,6 +148,14 @@ struct RunArgs {
     /// Perez's rule: pixels nearer than this (in the method's units) are threats.
     #[arg(long, default_value_t = 5.0)]
     threat_distance: f32,
+    /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
+    /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
+    /// the suite's.
+    #[arg(long, value_name = "MODE")]
+    altitude_mode: Option<simrun_harness::AltitudeMode>,
+    /// Whether tree crowns collide (trunks always do). Default: the suite's.
+    #[arg(long, value_name = "BOOL")]
+    canopy: Option<bool>,
     /// Physics rate (Hz), at least 200.
     #[arg(long, default_value_t = 200.0)]
     physics_hz: f32,
@@ -291,6 +299,12 @@ impl Plan {
         if let Some(s) = a.seed {
             suite.seed = s;
         }
+        if let Some(m) = a.altitude_mode {
+            suite.altitude_mode = m;
+        }
+        if let Some(c) = a.canopy {
+            suite.canopy = c;
+        }
         let settings = settings_of(a)?;
         let maps: Vec<String> = if a.map == "all" {
             suite.maps.clone()
@@ -321,6 +335,9 @@ impl Plan {
     ) -> Result<Plan> {
         // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
         let (factory, model) = simrun_methods::factory(method, weights)?;
+        // The method's own name: a ladder spec in its canonical form.
+        let method = factory()?.name().to_string();
+        let method = method.as_str();
         let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
         let maps = maps
             .iter()
