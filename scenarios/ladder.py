@@ -44,8 +44,11 @@ def slug(m):
     return m.replace(":", "_").replace("=", "-").replace(",", "_")
 
 
+OUT = "ladder"  # results/<OUT>/, results/<OUT>.md, results/<OUT>.svg; set from --name
+
+
 def path_of(m):
-    return os.path.join(ROOT, "results", "ladder", f"{slug(m)}.json")
+    return os.path.join(ROOT, "results", OUT, f"{slug(m)}.json")
 
 
 def complete(path, flights):
@@ -68,7 +71,7 @@ def wilson(k, n, z=1.959963984540054):
 
 
 def fly(args, flights):
-    os.makedirs(os.path.join(ROOT, "results", "ladder"), exist_ok=True)
+    os.makedirs(os.path.join(ROOT, "results", OUT), exist_ok=True)
     for m in RUNGS:
         out = path_of(m)
         if complete(out, flights):
@@ -78,7 +81,8 @@ def fly(args, flights):
             cmd.append("--resume")
         if args.threads:
             cmd += ["--threads", str(args.threads)]
-        print(f"[ladder] {m}", flush=True)
+        cmd += args.planner
+        print(f"[{OUT}] {m}", flush=True)
         subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
 
 
@@ -86,7 +90,7 @@ def collided(run):
     return [f["outcome"] == "collision" for f in run["flights"]]
 
 
-def report(flights):
+def report(flights, planner):
     res = {}
     for m in RUNGS:
         if complete(path_of(m), flights):
@@ -127,11 +131,15 @@ def report(flights):
         }
         rows.append(row)
     by = {r["method"]: r for r in rows}
+    command = "python3 scenarios/ladder.py" + (f" --name {OUT}" if OUT != "ladder" else "")
+    if planner:
+        command += f" --planner '{' '.join(planner)}'"
+    rule = f"`{' '.join(planner)}`" if planner else "the paper's (max-sum)"
 
     lines = [
         "# Resolving power: the collision rate against known-bad depth",
         "",
-        "Written by `python3 scenarios/ladder.py` (see its header). Each rung flies the same 400 flights per",
+        f"Written by `{command}` (see its header), planner {rule}. Each rung flies the same 400 flights per",
         "map of the `paper` suite. `depth255-rel` is the ideal camera through the learned methods' per-frame",
         "relative 0-255 normalisation; `noise=S` multiplies depth by `exp(S z)`, one standard normal `z` per",
         "16 x 16-pixel block and tick; `holes=0.5` sets every non-sky pixel of half of the blocks to far;",
@@ -181,10 +189,10 @@ def report(flights):
         "- Resolving power (smallest noise level with pooled p < 0.05 against the oracle): "
         + (f"**noise = {power}**." if power is not None else "**none of the noise rungs flown**.")
     )
-    lines += ["", "![rate against noise](ladder.svg)", ""]
-    with open(os.path.join(ROOT, "results", "ladder.md"), "w") as f:
+    lines += ["", f"![rate against noise]({OUT}.svg)", ""]
+    with open(os.path.join(ROOT, "results", f"{OUT}.md"), "w") as f:
         f.write("\n".join(lines))
-    svg(by, os.path.join(ROOT, "results", "ladder.svg"))
+    svg(by, os.path.join(ROOT, "results", f"{OUT}.svg"))
     print("\n".join(lines))
 
 
@@ -238,10 +246,19 @@ def main():
     ap.add_argument("--flights", type=int, default=400, help="flights per map of the suite")
     ap.add_argument("--threads", type=int)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--name", default="ladder", help="results/NAME/ and results/NAME.md")
+    ap.add_argument(
+        "--planner",
+        default="",
+        help="extra simrun planner flags, e.g. '--planner perez --threat-distance 10'",
+    )
     args = ap.parse_args()
+    global OUT
+    OUT = args.name
+    args.planner = args.planner.split()
     if not args.report_only:
         fly(args, args.flights)
-    report(args.flights)
+    report(args.flights, args.planner)
 
 
 if __name__ == "__main__":

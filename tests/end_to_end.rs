@@ -203,6 +203,43 @@ fn same_flights_for_every_method_and_compare_pairs_them() {
 }
 
 #[test]
+fn a_ladder_rung_flies_the_same_at_any_thread_count_under_its_canonical_name() {
+    // Noisy depth is drawn from each flight's own seed: the outcomes do not depend on which worker
+    // flew which flight. The settings of the suite are stamped into the result file.
+    let (a, b) = (tmp("rung1.json"), tmp("rung2.json"));
+    for (threads, out) in [("1", &a), ("2", &b)] {
+        let o = simrun(&[
+            "--map",
+            "blocks",
+            "--method",
+            "depth255-rel:holes=0.50,noise=1",
+            "--altitude-mode",
+            "hold",
+            "--canopy",
+            "false",
+            "--flights",
+            "4",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (va, vb) = (json(&a), json(&b));
+    assert_eq!(va["runs"][0]["flights"], vb["runs"][0]["flights"]);
+    assert_eq!(va["method"], "depth255-rel:noise=1,holes=0.5");
+    assert_eq!(va["suite"]["altitude_mode"], "hold");
+    assert_eq!(va["suite"]["canopy"], false);
+    let o = simrun(&["--method", "depth255-rel:blur=x", "--flights", "1"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("`blur=x`"), "{}", stderr(&o));
+    let o = simrun(&["--altitude-mode", "up", "--flights", "1"]);
+    assert!(!o.status.success() && stderr(&o).contains("hold, ceiling, free"));
+}
+
+#[test]
 fn unknown_map_method_and_suite_are_clear_errors() {
     for (args, needle) in [
         (

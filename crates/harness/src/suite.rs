@@ -166,7 +166,9 @@ pub enum SuiteError {
 }
 
 impl Suite {
-    /// The paper's setup: 400 flights per map, random direction, 40-150 m.
+    /// The paper's setup: 400 flights per map, random direction, 40-150 m, with the settings the paper
+    /// leaves open as the calibration study chose them (`results/study.md`: the closest of 24
+    /// configurations to the paper's depth-camera rows): `free` altitude, no canopy, routes at 2-4 m.
     pub fn paper() -> Self {
         Suite {
             name: "paper".into(),
@@ -179,9 +181,9 @@ impl Suite {
             reach_radius: default_reach(),
             start_clearance: default_clearance(),
             routes: vec![],
-            altitude_mode: AltitudeMode::Ceiling,
-            canopy: true,
-            altitude: None,
+            altitude_mode: AltitudeMode::Free,
+            canopy: false,
+            altitude: Some([2.0, 4.0]),
         }
     }
 
@@ -339,6 +341,24 @@ mod tests {
         assert_ne!(a, flight_seed(1, "city", 0, "route"));
         assert_ne!(a, flight_seed(2, "city", 0, "world"));
         assert_eq!(a, flight_seed(1, "city", 0, "world"));
+    }
+
+    #[test]
+    fn the_committed_suite_files_are_the_built_in_paper_suite_and_its_ci_twin() {
+        let paper =
+            Suite::parse(include_str!("../../../scenarios/paper.toml"), "paper.toml").unwrap();
+        assert_eq!(paper, Suite::paper());
+        // The gate flies the same configuration on other flights.
+        let ci = Suite::parse(include_str!("../../../scenarios/ci.toml"), "ci.toml").unwrap();
+        assert_eq!(
+            Suite {
+                name: "paper".into(),
+                seed: 2023,
+                flights: 400,
+                ..ci
+            },
+            Suite::paper()
+        );
     }
 
     #[test]

@@ -102,6 +102,7 @@ fn without_a_canopy_the_drone_flies_through_tree_crowns_but_not_trunks() {
         material: Material::plain([60, 110, 45]),
     });
     let mut suite = Suite::paper();
+    suite.canopy = true;
     let rec = fly_with(&world, &route, &suite, "straight", None);
     assert_eq!(rec.outcome, Outcome::Collision, "{rec:?}");
     assert_eq!(rec.collision.as_ref().unwrap().kind, "tree");

@@ -276,10 +276,16 @@ pub fn run(a: DatasetArgs) -> Result<()> {
         .max(1);
     // The suite fixes routes and worlds by (seed, map, index); its flight count is not used: flights
     // are flown in batches until the quotas are full.
+    // The flying settings stay those the committed weights' dataset was recorded with (the drone
+    // under a 3 m ceiling, crowns colliding, each world's altitude range), whatever the paper suite's
+    // settings are: the samples are the same as before those settings existed.
     let suite = Suite {
         name: "dataset".into(),
         seed: a.seed,
         flights: 0,
+        altitude_mode: simrun_harness::AltitudeMode::Ceiling,
+        canopy: true,
+        altitude: None,
         ..Suite::paper()
     };
     let settings = Settings::default();

@@ -30,6 +30,11 @@ pub struct TableArgs {
     /// The results directory (with --paper).
     #[arg(long, default_value = "results")]
     results: PathBuf,
+    /// Which Table 6 (with --paper): `table6` (the paper suite as it is now) or another directory of
+    /// runs under the results directory, e.g. `table6-ceiling` (the runs before issue 14's settings).
+    /// Reads `<results>/<NAME>/*.json`, writes `<results>/<NAME>.md` and the README block `<NAME>`.
+    #[arg(long, default_value = "table6", value_name = "NAME")]
+    runs: String,
     /// Dataset directory for Tables 1 and 5 (its test split); without it they are left as they are.
     #[arg(long)]
     data: Option<PathBuf>,
@@ -50,7 +55,10 @@ const TABLE6_COLUMNS: [(&str, &str); 6] = [
     ("ours", "Ours"),
 ];
 /// Extra columns shown when their runs exist.
-const TABLE6_EXTRA: [(&str, &str); 1] = [("depth10-clamp", "10 m, clamped (extra)")];
+const TABLE6_EXTRA: [(&str, &str); 2] = [
+    ("depth10-clamp", "10 m, clamped (extra)"),
+    ("depth255-rel", "255 m, relative 0-255 (extra)"),
+];
 /// The paper's Table 6 (AirSim, %), in the order of `TABLE6_COLUMNS`.
 const PAPER_TABLE6: [(&str, &str, [f64; 6]); 4] = [
     ("blocks", "Blocks", [58.75, 7.0, 17.5, 14.5, 15.0, 5.5]),
@@ -78,6 +86,11 @@ fn rate_cell(r: &MapRun) -> String {
         100.0 * s.collision_rate_ci95[0],
         100.0 * s.collision_rate_ci95[1]
     )
+}
+
+/// A rate cell with the flight's timeouts beside it: a method that never arrives must not look safe.
+fn rate_timeout_cell(r: &MapRun) -> String {
+    format!("{} ({} t/o)", rate_cell(r), r.summary.timeouts)
 }
 
 /// The rate plot's rows: one per run.
@@ -223,7 +236,7 @@ pub fn run(a: TableArgs) -> Result<()> {
     for map in cells.maps() {
         let _ = write!(md, "| {} |", map_title(&map));
         for m in &methods {
-            let cell = cells.get(&map, m).map_or("-".into(), rate_cell);
+            let cell = cells.get(&map, m).map_or("-".into(), rate_timeout_cell);
             let _ = write!(md, " {cell} |");
         }
         md.push('\n');
@@ -279,7 +292,14 @@ fn digest_of(label: &str) -> Option<&str> {
 }
 
 fn paper(a: &TableArgs) -> Result<()> {
-    let dir = a.results.join("table6");
+    let name = a.runs.as_str();
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        bail!(
+            "--runs `{name}`: give a directory name under {}",
+            a.results.display()
+        );
+    }
+    let dir = a.results.join(name);
     let mut paths: Vec<PathBuf> = match std::fs::read_dir(&dir) {
         Ok(rd) => rd
             .filter_map(|e| e.ok().map(|e| e.path()))
@@ -289,8 +309,8 @@ fn paper(a: &TableArgs) -> Result<()> {
     };
     paths.sort();
     let cells = Cells::read(&paths)?;
-    let md = table6_markdown(&cells, &a.results);
-    let out = a.results.join("table6.md");
+    let md = table6_markdown(&cells, &a.results, name);
+    let out = a.results.join(format!("{name}.md"));
     let rows = rate_rows(
         cells
             .maps()
@@ -337,11 +357,11 @@ fn paper(a: &TableArgs) -> Result<()> {
         .map_or_else(|| PathBuf::from("README.md"), |p| p.join("README.md"));
     if let Ok(text) = std::fs::read_to_string(&readme) {
         let block = readme_table6(&cells);
-        match replace_block(&text, &block) {
+        match replace_block(&text, name, &block) {
             Ok(Some(new)) if new != text => {
                 std::fs::write(&readme, new)
                     .with_context(|| format!("cannot write {}", readme.display()))?;
-                println!("{}: Table 6 block updated", readme.display());
+                println!("{}: `{name}` block updated", readme.display());
             }
             Ok(_) => {}
             Err(e) => bail!("{}: {e}", readme.display()),
@@ -426,9 +446,13 @@ fn paper(a: &TableArgs) -> Result<()> {
     Ok(())
 }
 
-/// The README's Table 6 block sits between these two lines.
-const README_BEGIN: &str = "<!-- table6 begin: written by `simrun table --paper`, do not edit -->";
-const README_END: &str = "<!-- table6 end -->";
+/// The README's block of Table 6 `name` sits between these two lines.
+fn readme_markers(name: &str) -> (String, String) {
+    (
+        format!("<!-- {name} begin: written by `simrun table --paper`, do not edit -->"),
+        format!("<!-- {name} end -->"),
+    )
+}
 
 /// The compact Table 6 of the README: our rates per map and method, and one row of the paper's.
 fn readme_table6(cells: &Cells) -> String {
@@ -452,7 +476,7 @@ fn readme_table6(cells: &Cells) -> String {
         for (m, _) in &columns {
             match cells.get(map, m) {
                 Some(r) => {
-                    let _ = write!(md, " {} |", rate_cell(r));
+                    let _ = write!(md, " {} |", rate_timeout_cell(r));
                 }
                 None => md.push_str(" not run |"),
             }
@@ -477,14 +501,16 @@ fn readme_table6(cells: &Cells) -> String {
     md
 }
 
-/// `text` with the lines between the README markers replaced by `block`; `None` without markers.
-fn replace_block(text: &str, block: &str) -> Result<Option<String>> {
-    let Some(b) = text.find(README_BEGIN) else {
+/// `text` with the lines between the README markers of `name` replaced by `block`; `None` without
+/// markers.
+fn replace_block(text: &str, name: &str, block: &str) -> Result<Option<String>> {
+    let (begin, end) = readme_markers(name);
+    let Some(b) = text.find(&begin) else {
         return Ok(None);
     };
-    let start = b + README_BEGIN.len();
-    let Some(e) = text[start..].find(README_END) else {
-        bail!("`{README_BEGIN}` has no `{README_END}` after it");
+    let start = b + begin.len();
+    let Some(e) = text[start..].find(&end) else {
+        bail!("`{begin}` has no `{end}` after it");
     };
     Ok(Some(format!(
         "{}\n\n{block}\n{}",
@@ -506,19 +532,28 @@ fn ablation_files(models: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-fn table6_markdown(cells: &Cells, results: &Path) -> String {
+fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
     let mut md = String::from("# Table 6: collision rate in simrun's worlds\n\n");
     let first = cells.files.first().map(|(_, f)| f);
     match first {
         Some(f) => {
             let _ = writeln!(
                 md,
-                "Collision rate % [95 % Wilson interval], {} flights per map (suite `{}`, seed {}); every \
-                 method flies the same flights. Written by `simrun table --paper` from `{}`.\n",
+                "Collision rate % [95 % Wilson interval] (flights that timed out: reached neither the goal \
+                 nor an obstacle), {} flights per map (suite `{}`, seed {}, altitude mode `{}`, canopy {}, \
+                 route altitude {}); every method flies the same flights. Written by \
+                 `simrun table --paper --runs {name}` from `{}`.\n",
                 f.suite.flights,
                 f.suite.name,
                 f.suite.seed,
-                results.join("table6").display()
+                f.suite.altitude_mode.name(),
+                if f.suite.canopy { "on" } else { "off" },
+                f.suite
+                    .altitude
+                    .map_or("from each world file".to_string(), |[lo, hi]| format!(
+                        "{lo}-{hi} m"
+                    )),
+                results.join(name).display()
             );
         }
         None => md.push_str("No runs yet.\n\n"),
@@ -550,7 +585,7 @@ fn table6_markdown(cells: &Cells, results: &Path) -> String {
         for (m, _) in &columns {
             match cells.get(map, m) {
                 Some(r) => {
-                    let _ = write!(md, " {} |", rate_cell(r));
+                    let _ = write!(md, " {} |", rate_timeout_cell(r));
                 }
                 None => {
                     md.push_str(" not run |");
@@ -594,7 +629,10 @@ fn table6_markdown(cells: &Cells, results: &Path) -> String {
         md.push('\n');
     }
     if !cells.runs.is_empty() {
-        md.push_str("\n![Collision rate per map and method, 95 % intervals](table6.svg)\n");
+        let _ = writeln!(
+            md,
+            "\n![Collision rate per map and method, 95 % intervals]({name}.svg)"
+        );
     }
     md.push_str("\nWhere each column comes from:\n\n");
     let fingerprint = first.map(|f| crate::fingerprint_of(&f.suite));
@@ -648,10 +686,7 @@ fn table6_markdown(cells: &Cells, results: &Path) -> String {
             let _ = writeln!(
                 md,
                 "- `simrun --map {map} --method {m} --out {}`",
-                results
-                    .join("table6")
-                    .join(format!("{m}_{map}.json"))
-                    .display()
+                results.join(name).join(format!("{m}_{map}.json")).display()
             );
         }
     }
@@ -664,17 +699,30 @@ mod tests {
 
     #[test]
     fn readme_block_is_replaced_between_markers_only() {
-        let text = format!("intro\n{README_BEGIN}\nold table\n{README_END}\nafter\n");
-        let new = replace_block(&text, "| new |\n").unwrap().unwrap();
-        assert_eq!(
-            new,
-            format!("intro\n{README_BEGIN}\n\n| new |\n\n{README_END}\nafter\n")
-        );
+        let (begin, end) = readme_markers("table6");
+        let text = format!("intro\n{begin}\nold table\n{end}\nafter\n");
+        let new = replace_block(&text, "table6", "| new |\n")
+            .unwrap()
+            .unwrap();
+        assert_eq!(new, format!("intro\n{begin}\n\n| new |\n\n{end}\nafter\n"));
         // Idempotent: a second pass changes nothing.
-        assert_eq!(replace_block(&new, "| new |\n").unwrap().unwrap(), new);
-        assert!(replace_block("no markers here", "x").unwrap().is_none());
-        let err = replace_block(&format!("{README_BEGIN}\nno end"), "x").unwrap_err();
-        assert!(err.to_string().contains(README_END), "{err}");
+        assert_eq!(
+            replace_block(&new, "table6", "| new |\n").unwrap().unwrap(),
+            new
+        );
+        assert!(
+            replace_block("no markers here", "table6", "x")
+                .unwrap()
+                .is_none()
+        );
+        // Another table's block is another pair of markers.
+        assert!(
+            replace_block(&text, "table6-ceiling", "x")
+                .unwrap()
+                .is_none()
+        );
+        let err = replace_block(&format!("{begin}\nno end"), "table6", "x").unwrap_err();
+        assert!(err.to_string().contains(&end), "{err}");
     }
 
     #[test]
