@@ -187,7 +187,11 @@ def report(flights, planner):
     power = next((s for s in NOISE if f"{ORACLE}:noise={s}" in by and by[f"{ORACLE}:noise={s}"]["pooled"]["p_worse"] < 0.05), None)
     lines.append(
         "- Resolving power (smallest noise level with pooled p < 0.05 against the oracle): "
-        + (f"**noise = {power}**." if power is not None else "**none of the noise rungs flown**.")
+        + (
+            f"**noise = {power}**."
+            if power is not None
+            else "**none**: no noise rung flown differs from the oracle at p < 0.05."
+        )
     )
     lines += ["", f"![rate against noise]({OUT}.svg)", ""]
     with open(os.path.join(ROOT, "results", f"{OUT}.md"), "w") as f:
