@@ -1,8 +1,8 @@
 //! The CPU z-buffer rasteriser: pure Rust, single-threaded per frame, deterministic.
 
 use crate::{
-    CameraPose, FAR_PLANE, Frame, Intrinsics, NEAR_PLANE, RenderError, Renderer, Scene, shade,
-    sky_color,
+    CameraPose, FAR_PLANE, Frame, Intrinsics, NEAR_PLANE, RenderError, Renderer, Scene, shade_lit,
+    sky_color, sun_direction,
 };
 use glam::{Vec2, Vec3};
 
@@ -277,6 +277,7 @@ impl Renderer for CpuRenderer {
         if want_rgb {
             out.rgb.resize(w * h * 3, 0);
             let atm = &scene.atmosphere;
+            let sun = sun_direction(atm);
             for i in 0..w * h {
                 let ray = rot * self.rays[i];
                 let id = self.ids[i];
@@ -289,14 +290,14 @@ impl Renderer for CpuRenderer {
                     if id == GROUND {
                         // On the plane exactly: the pattern's cells must not flicker with rounding.
                         let p = Vec3::new(p.x, p.y, 0.0);
-                        shade(atm, &scene.ground, p, Vec3::Z, dist)
+                        shade_lit(atm, sun, &scene.ground, p, Vec3::Z, dist)
                     } else {
                         let mut n = scene.normals[id as usize];
                         if n.dot(ray) > 0.0 {
                             n = -n;
                         }
                         let m = &scene.materials[scene.triangle_material[id as usize] as usize];
-                        shade(atm, m, p, n, dist)
+                        shade_lit(atm, sun, m, p, n, dist)
                     }
                 };
                 out.rgb[i * 3..i * 3 + 3].copy_from_slice(&c);

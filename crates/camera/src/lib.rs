@@ -27,7 +27,7 @@ mod shade;
 
 pub use cpu::CpuRenderer;
 pub use scene::{Scene, SceneObject};
-pub use shade::{hash3, pattern_factor, shade, sky_color};
+pub use shade::{hash3, pattern_factor, shade, shade_lit, sky_color, sun_direction};
 
 use glam::{Quat, Vec3};
 

@@ -16,9 +16,33 @@ pub fn hash3(x: i32, y: i32, z: i32) -> f32 {
     (h >> 8) as f32 / 16_777_216.0
 }
 
+/// `x.floor()`, bit for bit (signed zeros and NaN included), without a call into libm: the target's
+/// baseline x86-64 has no rounding instruction, and `floorf` was a measurable part of shading.
+#[inline(always)]
+pub fn floor(x: f32) -> f32 {
+    if x.is_nan() || x.abs() >= 8_388_608.0 {
+        // NaN, and every float from 2^23 up, is its own floor.
+        return x;
+    }
+    let t = (x as i32) as f32;
+    let t = if t > x { t - 1.0 } else { t };
+    t.copysign(x)
+}
+
+/// `x.floor() as i32`, with the same saturation.
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    if (i as f32) > x {
+        i.saturating_sub(1)
+    } else {
+        i
+    }
+}
+
 fn cell(p: Vec3, size: f32) -> (i32, i32, i32) {
     let q = p / size;
-    (q.x.floor() as i32, q.y.floor() as i32, q.z.floor() as i32)
+    (floor_i32(q.x), floor_i32(q.y), floor_i32(q.z))
 }
 
 /// Brightness factor (and whether the point is a marking) of a pattern at world point `p` with normal `n`.
@@ -42,22 +66,18 @@ pub fn pattern_factor(pattern: &Pattern, p: Vec3, n: Vec3) -> (f32, bool) {
             }
             // Coordinate along the face.
             let s = p.x * -n.y + p.y * n.x;
-            let fs = s / spacing - (s / spacing).floor();
-            let fz = p.z / floor - (p.z / floor).floor();
+            let fs = s / spacing - self::floor(s / spacing);
+            let fz = p.z / floor - self::floor(p.z / floor);
             if fs > 0.2 && fs < 0.8 && fz > 0.3 && fz < 0.85 {
-                let lit = hash3(
-                    (s / spacing).floor() as i32,
-                    (p.z / floor).floor() as i32,
-                    7,
-                );
+                let lit = hash3(floor_i32(s / spacing), floor_i32(p.z / floor), 7);
                 (0.3 + 0.35 * lit, false)
             } else {
                 (1.0, false)
             }
         }
         Pattern::Stripes { period, width } => {
-            let fx = p.x / period - (p.x / period).floor();
-            let fy = p.y / period - (p.y / period).floor();
+            let fx = p.x / period - self::floor(p.x / period);
+            let fy = p.y / period - self::floor(p.y / period);
             let w = width / period;
             (1.0, fx < w || fy < w)
         }
@@ -80,7 +100,24 @@ pub fn sky_color(atm: &Atmosphere, dir: Vec3) -> [u8; 3] {
 /// Colour of a surface point: material pattern, Lambert shading from the sun plus ambient, exponential
 /// fog towards the horizon colour at `distance` (Euclidean, m).
 pub fn shade(atm: &Atmosphere, m: &Material, p: Vec3, n: Vec3, distance: f32) -> [u8; 3] {
-    let sun = Vec3::from_array(atm.sun_direction).normalize();
+    shade_lit(atm, sun_direction(atm), m, p, n, distance)
+}
+
+/// The unit sun direction of [`shade`] (computed once per frame by renderers).
+pub fn sun_direction(atm: &Atmosphere) -> Vec3 {
+    Vec3::from_array(atm.sun_direction).normalize()
+}
+
+/// [`shade`] with the sun direction already normalised ([`sun_direction`]): the same bits.
+#[inline]
+pub fn shade_lit(
+    atm: &Atmosphere,
+    sun: Vec3,
+    m: &Material,
+    p: Vec3,
+    n: Vec3,
+    distance: f32,
+) -> [u8; 3] {
     let light = 0.45 + 0.55 * n.dot(sun).max(0.0);
     // Sample the pattern 1 mm inside the surface: a face lying exactly on a cell boundary (a roof at
     // z = 8 with 1 m cells) must not take its cell from rounding.
@@ -113,6 +150,50 @@ mod tests {
             seen.insert((h * 1000.0) as i32);
         }
         assert!(seen.len() > 60);
+    }
+
+    #[test]
+    fn the_inline_floor_is_floor_bit_for_bit() {
+        let mut xs = vec![
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1.5,
+            2.999_999_8,
+            -2.999_999_8,
+            8_388_607.5,
+            -8_388_607.5,
+            8_388_608.0,
+            -8_388_609.0,
+            1e20,
+            -1e20,
+            3e9,
+            -3e9,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let mut h = 0x1234_5678u32;
+        for _ in 0..100_000 {
+            h ^= h << 13;
+            h ^= h >> 17;
+            h ^= h << 5;
+            xs.push(f32::from_bits(h));
+            xs.push((h as f32 / u32::MAX as f32 - 0.5) * 2000.0);
+        }
+        for x in xs {
+            if x.is_nan() {
+                assert!(floor(x).is_nan());
+            } else {
+                assert_eq!(floor(x).to_bits(), x.floor().to_bits(), "floor({x:e})");
+            }
+            assert_eq!(floor_i32(x), x.floor() as i32, "floor_i32({x:e})");
+        }
     }
 
     #[test]

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use simrun_camera::Frame;
+use simrun_nets::fast::FastNet;
 use simrun_nets::{Estimator, Generator, ModelKind, NetConfig};
 
 use crate::{DepthMethod, MethodError};
@@ -29,6 +30,7 @@ pub struct LearnedModel {
     pub digest: u64,
     pub meta: serde_json::Value,
     net: Generator,
+    fast: Arc<FastNet>,
 }
 
 impl LearnedModel {
@@ -58,6 +60,7 @@ impl LearnedModel {
         let (config, net, meta) =
             simrun_nets::model::generator_from_file(file, path, &simrun_nets::cpu())
                 .map_err(|e| fail(e.to_string()))?;
+        let fast = Arc::new(FastNet::new(&net));
         Ok(LearnedModel {
             name: name.into(),
             path: path.to_path_buf(),
@@ -65,6 +68,7 @@ impl LearnedModel {
             digest: simrun_nets::io::fnv1a64(&bytes),
             meta,
             net,
+            fast,
         })
     }
 
@@ -72,7 +76,12 @@ impl LearnedModel {
     pub fn method(self: &Arc<Self>) -> LearnedMethod {
         LearnedMethod {
             model: self.clone(),
-            estimator: Estimator::new(self.config.clone(), self.net.clone(), simrun_nets::cpu()),
+            estimator: Estimator::with_fast(
+                self.config.clone(),
+                self.net.clone(),
+                self.fast.clone(),
+                simrun_nets::cpu(),
+            ),
         }
     }
 }

@@ -8,6 +8,7 @@
 use std::time::Instant;
 
 use simrun_nets::burn::prelude::*;
+use simrun_nets::fast::{FastNet, Workspace};
 use simrun_nets::input::{Encoder, stack};
 use simrun_nets::{Generator, ModelKind, NetConfig, cpu};
 
@@ -44,13 +45,36 @@ fn main() {
         "{:<14}{:>6}{:>5}{:>7}{:>9}{:>12}{:>12}{:>12}{:>11}",
         "network", "size", "ngf", "batch", "threads", "ms/frame", "min ms", "flow ms", "params"
     );
+    println!(
+        "(burn: the burn module; then `fast`: simrun_nets::fast, batch 1, on the calling thread)"
+    );
     let device = cpu();
-    for &size in &sizes {
-        for &ngf in &ngfs {
-            for &kind in &kinds {
-                let cfg = NetConfig::new(kind, size, ngf);
-                device.seed(1);
-                let net = Generator::new(&cfg, &device).valid();
+    // Random weights (std 0.02) shrink activations layer by layer into subnormal floats, which are
+    // slow on x86: `SIMRUN_BENCH_WEIGHTS=results/models` times the trained networks instead (their
+    // own size and width), which is what the closed loop runs.
+    let mut cases: Vec<(NetConfig, Generator)> = Vec::new();
+    if let Ok(dir) = std::env::var("SIMRUN_BENCH_WEIGHTS") {
+        for &kind in &kinds {
+            let path = std::path::Path::new(&dir).join(format!("{}.bin", kind.name()));
+            let (cfg, net, _) = simrun_nets::model::load_generator(&path, &device)
+                .unwrap_or_else(|e| panic!("{e}"));
+            cases.push((cfg, net.valid()));
+        }
+    } else {
+        for &size in &sizes {
+            for &ngf in &ngfs {
+                for &kind in &kinds {
+                    let cfg = NetConfig::new(kind, size, ngf);
+                    device.seed(1);
+                    cases.push((cfg.clone(), Generator::new(&cfg, &device).valid()));
+                }
+            }
+        }
+    }
+    {
+        {
+            for (cfg, net) in &cases {
+                let (cfg, kind, size, ngf) = (cfg.clone(), cfg.kind, cfg.size, cfg.ngf);
                 let params = net.num_params();
                 for &batch in &batches {
                     for &t in &threads {
@@ -93,7 +117,7 @@ fn main() {
                         });
                         println!(
                             "{:<14}{:>6}{:>5}{:>7}{:>9}{:>12.2}{:>12.2}{:>12.2}{:>11}",
-                            kind.name(),
+                            format!("{} burn", kind.name()),
                             size,
                             ngf,
                             batch,
@@ -105,6 +129,40 @@ fn main() {
                         );
                     }
                 }
+                // The fast path: batch 1 on the calling thread (threads do not matter to it).
+                let fast = FastNet::new(net);
+                let mut enc = Encoder::new(&cfg);
+                let prev = vec![90u8; size * size * 3];
+                let cur: Vec<u8> = (0..size * size * 3).map(|i| (i * 7 % 251) as u8).collect();
+                let t0 = Instant::now();
+                let input = enc.encode(Some(&prev), &cur).unwrap();
+                let flow_ms = t0.elapsed().as_secs_f64() * 1e3;
+                let mut ws = Workspace::default();
+                let mut out = Vec::new();
+                for _ in 0..2 {
+                    fast.forward(&mut ws, size, &input.image, &input.flow, &mut out);
+                }
+                let mut times = Vec::with_capacity(repeat);
+                for _ in 0..repeat {
+                    let t0 = Instant::now();
+                    fast.forward(&mut ws, size, &input.image, &input.flow, &mut out);
+                    std::hint::black_box(&out);
+                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+                let mean = times.iter().sum::<f64>() / times.len() as f64;
+                let min = times.iter().cloned().fold(f64::INFINITY, f64::min);
+                println!(
+                    "{:<14}{:>6}{:>5}{:>7}{:>9}{:>12.2}{:>12.2}{:>12.2}{:>11}",
+                    format!("{} fast", kind.name()),
+                    size,
+                    ngf,
+                    1,
+                    1,
+                    mean,
+                    min,
+                    flow_ms,
+                    params
+                );
             }
         }
     }

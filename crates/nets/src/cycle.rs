@@ -51,6 +51,15 @@ pub struct UpNorm {
     norm: InstanceNorm,
 }
 
+/// A ResNet generator's layers by reference.
+pub(crate) struct ResnetParts<'a> {
+    pub head: (&'a Conv2d, &'a InstanceNorm),
+    pub downs: Vec<(&'a Conv2d, &'a InstanceNorm)>,
+    pub blocks: Vec<(&'a Conv2d, &'a InstanceNorm, &'a Conv2d, &'a InstanceNorm)>,
+    pub ups: Vec<(&'a ConvTranspose2d, &'a InstanceNorm)>,
+    pub out: &'a Conv2d,
+}
+
 /// A ResNet generator from `in_channels` to `out_channels`.
 #[derive(Module, Debug)]
 pub struct ResnetGen {
@@ -105,6 +114,21 @@ impl ResnetGen {
             blocks,
             ups,
             out: conv(ngf, out_channels, 7, 1, device),
+        }
+    }
+
+    /// The layers, for [`crate::fast::FastNet`].
+    pub(crate) fn parts(&self) -> ResnetParts<'_> {
+        ResnetParts {
+            head: (&self.head.conv, &self.head.norm),
+            downs: self.downs.iter().map(|d| (&d.conv, &d.norm)).collect(),
+            blocks: self
+                .blocks
+                .iter()
+                .map(|b| (&b.conv1, &b.norm1, &b.conv2, &b.norm2))
+                .collect(),
+            ups: self.ups.iter().map(|u| (&u.conv, &u.norm)).collect(),
+            out: &self.out,
         }
     }
 

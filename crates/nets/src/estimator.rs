@@ -1,18 +1,25 @@
 //! Inference: a loaded network turning camera frames into depth in metres, one frame at a time.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use burn::prelude::*;
 
 use crate::NetError;
 use crate::config::NetConfig;
+use crate::fast::{FastNet, Workspace};
 use crate::input::{Encoder, NetInput, resize_rgb, stack, to_metres};
 use crate::model::{Generator, load_generator};
 
-/// A network ready for inference (batch norm in inference mode, no autodiff).
+/// A network ready for inference (batch norm in inference mode, no autodiff). Frames run through
+/// the network compiled by [`FastNet`]; the burn module stays as the reference
+/// ([`Estimator::run_reference`]).
 pub struct Estimator {
     cfg: NetConfig,
     net: Generator,
+    fast: Arc<FastNet>,
+    workspace: Workspace,
+    raw: Vec<f32>,
     encoder: Encoder,
     device: Device,
     prev: Option<Vec<u8>>,
@@ -20,9 +27,25 @@ pub struct Estimator {
 
 impl Estimator {
     pub fn new(cfg: NetConfig, net: Generator, device: Device) -> Estimator {
+        let net = net.valid();
+        let fast = Arc::new(FastNet::new(&net));
+        Estimator::with_fast(cfg, net, fast, device)
+    }
+
+    /// An estimator sharing an already compiled network (one per flight worker, one compilation per
+    /// run).
+    pub fn with_fast(
+        cfg: NetConfig,
+        net: Generator,
+        fast: Arc<FastNet>,
+        device: Device,
+    ) -> Estimator {
         Estimator {
             encoder: Encoder::new(&cfg),
             net: net.valid(),
+            fast,
+            workspace: Workspace::default(),
+            raw: Vec::new(),
             cfg,
             device,
             prev: None,
@@ -50,7 +73,20 @@ impl Estimator {
     }
 
     /// Run the network on one encoded input; depth in metres, `size x size`.
-    pub fn run(&self, input: &NetInput) -> Vec<f32> {
+    pub fn run(&mut self, input: &NetInput) -> Vec<f32> {
+        let s = self.cfg.size;
+        self.fast.forward(
+            &mut self.workspace,
+            s,
+            &input.image,
+            &input.flow,
+            &mut self.raw,
+        );
+        self.raw.iter().map(|&v| to_metres(v)).collect()
+    }
+
+    /// [`Estimator::run`] through the burn module (the reference the fast path is tested against).
+    pub fn run_reference(&self, input: &NetInput) -> Vec<f32> {
         let s = self.cfg.size;
         let image = stack(&[&input.image], 3, s, &self.device);
         let flow = (!input.flow.is_empty()).then(|| stack(&[&input.flow], 2, s, &self.device));
@@ -66,11 +102,27 @@ impl Estimator {
     /// Depth in metres (`size x size`) for the next frame of a sequence (`w x h` RGB). The previous
     /// frame given to the flow is the one of the last call (none after [`Estimator::reset`]).
     pub fn estimate(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<Vec<f32>, NetError> {
+        let input = self.encode_next(rgb, w, h)?;
+        Ok(self.run(&input))
+    }
+
+    /// [`Estimator::estimate`] through the burn module.
+    pub fn estimate_reference(
+        &mut self,
+        rgb: &[u8],
+        w: usize,
+        h: usize,
+    ) -> Result<Vec<f32>, NetError> {
+        let input = self.encode_next(rgb, w, h)?;
+        Ok(self.run_reference(&input))
+    }
+
+    fn encode_next(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<NetInput, NetError> {
         let small = resize_rgb(rgb, w, h, self.cfg.size);
         let input = self.encoder.encode(self.prev.as_deref(), &small)?;
         if self.encoder.needs_flow() {
             self.prev = Some(small);
         }
-        Ok(self.run(&input))
+        Ok(input)
     }
 }

@@ -14,6 +14,7 @@ pub mod config;
 pub mod cycle;
 pub mod disc;
 pub mod estimator;
+pub mod fast;
 pub mod input;
 pub mod io;
 pub mod loss;

@@ -96,6 +96,16 @@ pub struct UNet {
     slope: f64,
 }
 
+/// A U-Net's layers by reference: encoder and decoder convolutions with their batch norms, the
+/// attention block's (conv1, norm1, conv2).
+pub(crate) struct UNetParts<'a> {
+    pub downs: Vec<(&'a Conv2d, Option<&'a BatchNorm>)>,
+    pub ups: Vec<(&'a ConvTranspose2d, Option<&'a BatchNorm>)>,
+    pub attention: Option<(&'a Conv2d, &'a BatchNorm, &'a Conv2d)>,
+    pub skips: bool,
+    pub slope: f64,
+}
+
 /// Channels of encoder level `i` (1-based).
 pub fn level_channels(ngf: usize, i: usize) -> usize {
     ngf * (1usize << (i - 1).min(3))
@@ -140,6 +150,28 @@ impl UNet {
             } else {
                 0.2
             },
+        }
+    }
+
+    /// The layers, for [`crate::fast::FastNet`].
+    pub(crate) fn parts(&self) -> UNetParts<'_> {
+        UNetParts {
+            downs: self
+                .downs
+                .iter()
+                .map(|d| (&d.conv, d.norm.as_ref()))
+                .collect(),
+            ups: self
+                .ups
+                .iter()
+                .map(|u| (&u.conv, u.norm.as_ref()))
+                .collect(),
+            attention: self
+                .attention
+                .as_ref()
+                .map(|a| (&a.conv1, &a.norm1, &a.conv2)),
+            skips: self.skips,
+            slope: self.slope,
         }
     }
 
