@@ -1,7 +1,8 @@
 //! # simrun-harness
 //!
 //! Wires the pieces into the experiment: for flight `i` of a suite on a map it generates the world
-//! instance, picks the route ([`suite`]), and flies it closed-loop ([`flight::fly`]): each control tick
+//! instance, picks the route ([`suite`]), and flies it closed-loop ([`flight::fly`], the loop of the step
+//! API in [`step`]: a [`Flight`] environment and the paper's [`Pilot`]): each control tick
 //! the camera renders, the depth method estimates, the planner decides, the command (after the method's
 //! latency) drives the controller, and physics runs until the next tick. It runs many flights in
 //! parallel with rayon ([`run::Runner::run_map`], or any set of flights with
@@ -15,10 +16,12 @@
 pub mod flight;
 pub mod run;
 pub mod stats;
+pub mod step;
 pub mod suite;
 
 pub use flight::{FlightRecord, Observer, Outcome, Settings};
 pub use run::{Hooks, MapRun, ResultFile, RunError, Runner, Summary, summary_table};
+pub use step::{Event, Flight, Observation, Pilot};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
 
 use serde::{Deserialize, Serialize};

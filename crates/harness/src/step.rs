@@ -1,0 +1,429 @@
+//! The step API of one flight, split as Gymnasium splits an environment from its agent and rapier
+//! splits its pipeline into stages:
+//!
+//! - [`Flight`] is the environment: physics, the camera and the rules that end a flight.
+//!   [`Flight::reset`] places the drone at the route's start and renders the first [`Observation`];
+//!   [`Flight::step`] takes a [`Command`], runs one control period of physics (commands take effect
+//!   after the settings' latency, so the flight keeps a queue of commands in flight), checks the
+//!   goal and the time limit, and renders the next observation. It returns the [`Event`] that
+//!   ended the flight, or [`Event::None`].
+//! - [`Pilot`] is the agent of the paper: a depth method, the planner, and the rule that turns a
+//!   planner decision into a velocity command under the suite's altitude mode.
+//!
+//! [`crate::flight::fly`] is the loop `observation -> pilot -> flight.step`. Another agent (a Python
+//! policy, a different planner) can drive a [`Flight`] directly with its own commands.
+
+use crate::flight::{CollisionInfo, FlightError, FlightRecord, Outcome, Settings, Timing};
+use crate::suite::{AltitudeMode, Route, Suite, splitmix64};
+use glam::{Vec2, Vec3};
+use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
+use simrun_methods::DepthMethod;
+use simrun_physics::{Command, ControllerGains, DroneState, FlightSim, QuadParams};
+use simrun_planner::{Decision, Planner};
+use simrun_world::World;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+/// What the drone senses at a control tick: its state, the camera's pose and the rendered frame.
+#[derive(Clone, Copy, Debug)]
+pub struct Observation<'f> {
+    pub state: DroneState,
+    pub pose: CameraPose,
+    pub frame: &'f Frame,
+}
+
+/// What a step ended with.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// Still flying.
+    None,
+    /// The drone touched an obstacle or the ground.
+    Collision(CollisionInfo),
+    /// Within the suite's reach radius of the goal (horizontally).
+    Reached,
+    /// The route's time limit passed.
+    Timeout,
+}
+
+impl Event {
+    pub fn is_none(&self) -> bool {
+        matches!(self, Event::None)
+    }
+}
+
+/// The camera's offset from the drone's centre, in the body frame.
+const NOSE: Vec3 = Vec3::new(0.15, 0.0, 0.0);
+
+/// One flight: physics, camera and the end rules (the environment).
+pub struct Flight<'a> {
+    sim: FlightSim,
+    scene: &'a Scene,
+    renderer: &'a mut dyn Renderer,
+    frame: &'a mut Frame,
+    k: Intrinsics,
+    want_rgb: bool,
+    per_tick: usize,
+    latency: f64,
+    pending: VecDeque<(f64, Command)>,
+    goal: Vec3,
+    reach_radius: f32,
+    timeout: f64,
+    rec: FlightRecord,
+    last: Vec3,
+    timing: Timing,
+    event: Event,
+    stopped: bool,
+    state: DroneState,
+    pose: CameraPose,
+}
+
+impl<'a> Flight<'a> {
+    /// Place the drone at `route`'s start, facing the goal, and render the first observation.
+    /// `want_rgb`: render colour as well as depth. Without the suite's canopy, the physics gets the
+    /// world without tree crowns (the camera still sees them).
+    #[allow(clippy::too_many_arguments)]
+    pub fn reset(
+        world: &World,
+        scene: &'a Scene,
+        route: &Route,
+        settings: &Settings,
+        suite: &Suite,
+        renderer: &'a mut dyn Renderer,
+        frame: &'a mut Frame,
+        want_rgb: bool,
+    ) -> Result<Flight<'a>, FlightError> {
+        let per_tick = settings.physics_hz / settings.control_hz;
+        if (per_tick - per_tick.round()).abs() > 1e-4 || per_tick < 1.0 {
+            return Err(FlightError::Settings(format!(
+                "physics rate {} Hz must be a whole multiple of the control rate {} Hz",
+                settings.physics_hz, settings.control_hz
+            )));
+        }
+        if !(settings.latency.is_finite() && settings.latency >= 0.0) {
+            return Err(FlightError::Settings(format!(
+                "latency must be >= 0, got {} s",
+                settings.latency
+            )));
+        }
+        let k = Intrinsics::from_hfov(
+            settings.camera_width,
+            settings.camera_height,
+            settings.camera_hfov_deg,
+        );
+        let start = Vec3::from_array(route.start);
+        let to_goal = (Vec3::from_array(route.goal) - start).truncate();
+        let yaw0 = to_goal.y.atan2(to_goal.x);
+        let bare;
+        let physical = if suite.canopy {
+            world
+        } else {
+            bare = World {
+                obstacles: world
+                    .obstacles
+                    .iter()
+                    .filter(|o| o.kind != simrun_world::Kind::Tree)
+                    .cloned()
+                    .collect(),
+                name: world.name.clone(),
+                ground: world.ground,
+                atmosphere: world.atmosphere,
+                ..*world
+            };
+            &bare
+        };
+        let sim = FlightSim::new(
+            physical,
+            start,
+            yaw0,
+            QuadParams::default(),
+            ControllerGains::default(),
+            settings.physics_hz,
+        )?;
+        let state = sim.state();
+        let mut flight = Flight {
+            sim,
+            scene,
+            renderer,
+            frame,
+            k,
+            want_rgb,
+            per_tick: per_tick.round() as usize,
+            latency: settings.latency as f64,
+            pending: VecDeque::new(),
+            goal: Vec3::from_array(route.goal),
+            reach_radius: suite.reach_radius,
+            timeout: route.timeout as f64,
+            rec: FlightRecord {
+                index: route.index,
+                world_seed: route.world_seed,
+                start: route.start,
+                goal: route.goal,
+                altitude: route.altitude,
+                distance: route.distance,
+                outcome: Outcome::Timeout,
+                time: 0.0,
+                path_length: 0.0,
+                min_clearance: f32::INFINITY,
+                decisions: 0,
+                avoidance_decisions: 0,
+                collision: None,
+            },
+            last: start,
+            timing: Timing::default(),
+            event: Event::None,
+            stopped: false,
+            pose: CameraPose {
+                position: state.position + state.rotation * NOSE,
+                rotation: state.rotation,
+            },
+            state,
+        };
+        flight.arrive()?;
+        Ok(flight)
+    }
+
+    /// The camera's intrinsics.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.k
+    }
+
+    /// The latest observation (after the last [`Flight::step`], or [`Flight::reset`]). Once the flight
+    /// has ended it is the last frame flown, not rendered again.
+    pub fn observation(&self) -> Observation<'_> {
+        Observation {
+            state: self.state,
+            pose: self.pose,
+            frame: self.frame,
+        }
+    }
+
+    /// How the flight stands: [`Event::None`] while it flies.
+    pub fn event(&self) -> &Event {
+        &self.event
+    }
+
+    /// Count a pilot decision in the flight record (its `decisions` and `avoidance_decisions`).
+    pub fn count_decision(&mut self, d: &Decision) {
+        self.rec.decisions += 1;
+        if !d.centre {
+            self.rec.avoidance_decisions += 1;
+        }
+    }
+
+    /// End the flight here with outcome [`Outcome::Stopped`] (an observer has seen enough).
+    pub fn stop(&mut self) {
+        self.stopped = true;
+    }
+
+    /// Apply `cmd` (after the latency) and run one control period of physics; then check the end
+    /// rules and render the next observation. Stepping an ended flight is an error.
+    pub fn step(&mut self, cmd: Command) -> Result<Event, FlightError> {
+        if !self.event.is_none() || self.stopped {
+            return Err(FlightError::Settings(
+                "step called on a flight that has ended".into(),
+            ));
+        }
+        self.pending
+            .push_back((self.state.time + self.latency, cmd));
+        let t4 = Instant::now();
+        for _ in 0..self.per_tick {
+            let now = self.sim.state().time;
+            while let Some(&(when, c)) = self.pending.front() {
+                if when <= now + 1e-9 {
+                    self.sim.set_command(c)?;
+                    self.pending.pop_front();
+                } else {
+                    break;
+                }
+            }
+            let contact = self.sim.step()?;
+            self.timing.physics_steps += 1;
+            if let Some(c) = contact {
+                let info = CollisionInfo {
+                    time: c.time,
+                    position: c.position.to_array(),
+                    speed: c.speed,
+                    kind: c.kind.name().into(),
+                };
+                self.rec.outcome = Outcome::Collision;
+                self.rec.collision = Some(info.clone());
+                self.rec.path_length += c.position.distance(self.last);
+                self.rec.time = c.time;
+                self.rec.min_clearance = 0.0;
+                self.timing.physics_s += t4.elapsed().as_secs_f64();
+                self.event = Event::Collision(info);
+                return Ok(self.event.clone());
+            }
+        }
+        self.timing.physics_s += t4.elapsed().as_secs_f64();
+        self.arrive()?;
+        Ok(self.event.clone())
+    }
+
+    /// At a control tick: account the path, check the goal and the time limit, and render.
+    fn arrive(&mut self) -> Result<(), FlightError> {
+        let s = self.sim.state();
+        self.state = s;
+        let t_other = Instant::now();
+        self.rec.path_length += s.position.distance(self.last);
+        self.last = s.position;
+        self.rec.min_clearance = self.rec.min_clearance.min(self.sim.clearance(20.0));
+        if (self.goal - s.position).truncate().length() < self.reach_radius {
+            self.rec.outcome = Outcome::Reached;
+            self.event = Event::Reached;
+            return Ok(());
+        }
+        if s.time >= self.timeout {
+            self.rec.outcome = Outcome::Timeout;
+            self.event = Event::Timeout;
+            return Ok(());
+        }
+        self.timing.other_s += t_other.elapsed().as_secs_f64();
+        self.pose = CameraPose {
+            position: s.position + s.rotation * NOSE,
+            rotation: s.rotation,
+        };
+        let t0 = Instant::now();
+        self.renderer
+            .render(self.scene, &self.k, &self.pose, self.want_rgb, self.frame)?;
+        self.timing.render_s += t0.elapsed().as_secs_f64();
+        self.timing.ticks += 1;
+        Ok(())
+    }
+
+    /// The flight's record and its wall-clock cost (render, physics and bookkeeping; the pilot keeps
+    /// its own).
+    pub fn finish(mut self) -> (FlightRecord, Timing) {
+        if self.stopped {
+            self.rec.outcome = Outcome::Stopped;
+        }
+        if self.rec.outcome != Outcome::Collision {
+            self.rec.time = self.sim.state().time;
+        }
+        if self.rec.min_clearance.is_infinite() {
+            self.rec.min_clearance = 20.0;
+        }
+        (self.rec, self.timing)
+    }
+}
+
+/// The paper's agent: a depth method, the planner, and the rule from a planner decision to a velocity
+/// command.
+pub struct Pilot<'a> {
+    method: &'a mut dyn DepthMethod,
+    planner: &'a mut Planner,
+    estimate: &'a mut Vec<f32>,
+    k: Intrinsics,
+    goal: Vec3,
+    altitude: f32,
+    ceiling: f32,
+    cruise_speed: f32,
+    mode: AltitudeMode,
+    worsen: usize,
+    decisions: usize,
+    /// Wall-clock cost of the method and the planner.
+    pub timing: Timing,
+}
+
+impl<'a> Pilot<'a> {
+    /// A pilot for `route`. The method starts a new flight: its per-flight state (a flow method's
+    /// previous frame, a degradation's noise stream) starts afresh from the flight's own seed, so
+    /// that a flight never depends on which flight the same worker flew before it.
+    pub fn new(
+        route: &Route,
+        settings: &Settings,
+        suite: &Suite,
+        method: &'a mut dyn DepthMethod,
+        planner: &'a mut Planner,
+        estimate: &'a mut Vec<f32>,
+    ) -> Pilot<'a> {
+        method.begin_flight(splitmix64(route.world_seed ^ 0x6d65_7468_6f64));
+        Pilot {
+            method,
+            planner,
+            estimate,
+            k: Intrinsics::from_hfov(
+                settings.camera_width,
+                settings.camera_height,
+                settings.camera_hfov_deg,
+            ),
+            goal: Vec3::from_array(route.goal),
+            altitude: route.altitude,
+            ceiling: route.altitude + settings.altitude_band,
+            cruise_speed: suite.cruise_speed,
+            mode: suite.altitude_mode,
+            worsen: settings.test_worsen_planner as usize,
+            decisions: 0,
+            timing: Timing::default(),
+        }
+    }
+
+    /// The depth method.
+    pub fn method(&self) -> &dyn DepthMethod {
+        &*self.method
+    }
+
+    /// The planner's image of the last [`Pilot::act`] (the method's estimate).
+    pub fn estimate(&self) -> &[f32] {
+        self.estimate
+    }
+
+    /// Estimate depth from the observation's frame, let the planner decide, and turn the decision
+    /// into a command.
+    pub fn act(&mut self, obs: Observation) -> Result<(Command, Decision), FlightError> {
+        let t1 = Instant::now();
+        self.method.estimate(obs.frame, self.estimate)?;
+        let t2 = Instant::now();
+        let mut d = self
+            .planner
+            .decide(self.estimate, self.k.width, self.k.height);
+        let w = self.worsen;
+        if self.method.flies_straight() || (w > 0 && self.decisions.is_multiple_of(w)) {
+            d.centre = true;
+            d.hover = false;
+        }
+        self.decisions += 1;
+        let t3 = Instant::now();
+        self.timing.method_s += (t2 - t1).as_secs_f64();
+        self.timing.planner_s += (t3 - t2).as_secs_f64();
+        Ok((self.command(&obs, &d), d))
+    }
+
+    /// The velocity command of decision `d` at observation `obs`.
+    pub fn command(&self, obs: &Observation, d: &Decision) -> Command {
+        let s = &obs.state;
+        let horiz = (self.goal - s.position).truncate();
+        let yaw_goal = horiz.y.atan2(horiz.x);
+        if d.hover {
+            // Perez: no safe section; hover and turn to look for one.
+            return Command {
+                velocity: Vec3::ZERO,
+                yaw: s.yaw() + 0.5,
+            };
+        }
+        let hold_z = 0.5 * (self.altitude - s.position.z);
+        let mut v = if d.centre {
+            let dir = horiz.normalize_or(Vec2::X);
+            (dir * self.cruise_speed).extend(hold_z)
+        } else {
+            let dir = (obs.pose.rotation * self.k.ray(d.u, d.v)).normalize();
+            match self.mode {
+                // Only the horizontal part of the direction; straight up or down means ahead.
+                AltitudeMode::Hold => {
+                    let ahead = (s.rotation * Vec3::X).truncate().normalize_or(Vec2::X);
+                    (dir.truncate().normalize_or(ahead) * self.cruise_speed).extend(hold_z)
+                }
+                AltitudeMode::Ceiling | AltitudeMode::Free => dir * self.cruise_speed,
+            }
+        };
+        if self.mode == AltitudeMode::Ceiling {
+            // Geofence: never climb above the ceiling.
+            v.z = v.z.min(self.ceiling - s.position.z);
+        }
+        v.z = v.z.clamp(-2.0, 2.0);
+        Command {
+            velocity: v,
+            yaw: yaw_goal,
+        }
+    }
+}
