@@ -291,7 +291,7 @@ pub fn run(a: DatasetArgs) -> Result<()> {
     let settings = Settings::default();
     let maps = MAPS
         .iter()
-        .map(|m| Ok((m.to_string(), crate::worlds::load(m, None)?)))
+        .map(|m| Ok((m.to_string(), simrun_experiment::worlds::load(m, None)?)))
         .collect::<Result<Vec<_>>>()?;
     let requested = SplitCounts {
         train: a.train,
@@ -314,7 +314,7 @@ pub fn run(a: DatasetArgs) -> Result<()> {
         requested,
         maps.iter().map(|(m, _)| m.clone()).collect(),
         METHOD,
-        env!("SIMRUN_GIT_REVISION"),
+        simrun_experiment::GIT_REVISION,
         &format!("simrun {}", env!("CARGO_PKG_VERSION")),
         provenance,
     );
@@ -324,12 +324,12 @@ pub fn run(a: DatasetArgs) -> Result<()> {
         Writer::create(&a.out, recipe)?
     };
     let had = writer.manifest().samples.len();
-    if a.resume && writer.manifest().git_revision != env!("SIMRUN_GIT_REVISION") {
+    if a.resume && writer.manifest().git_revision != simrun_experiment::GIT_REVISION {
         eprintln!(
             "simrun: warning: {} was begun by revision {}, this binary is {}",
             a.out.display(),
             writer.manifest().git_revision,
-            env!("SIMRUN_GIT_REVISION")
+            simrun_experiment::GIT_REVISION
         );
     }
     if writer.manifest().complete {

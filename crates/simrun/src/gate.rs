@@ -9,8 +9,8 @@
 //!
 //! `--update` rewrites the baselines on purpose.
 
-use crate::{Plan, read_results, write_json};
 use anyhow::{Result, bail};
+use simrun_experiment::run::{Plan, read_results, write_json};
 use simrun_harness::{ResultFile, Settings, compare, stats};
 use std::path::PathBuf;
 
@@ -48,7 +48,7 @@ pub struct GateArgs {
 }
 
 pub fn run(a: GateArgs) -> Result<()> {
-    let suite = crate::load_suite(&a.suite)?;
+    let suite = simrun_experiment::run::load_suite(&a.suite)?;
     let settings = Settings {
         test_worsen_planner: a.test_worsen_planner,
         ..Settings::default()
@@ -75,9 +75,13 @@ pub fn run(a: GateArgs) -> Result<()> {
             &suite.maps,
             a.worlds.as_deref(),
             a.threads,
-            a.quiet,
         )?;
-        let new = plan.execute(None, false, &crate::record::RecordOpts::default())?;
+        let new = plan.execute(
+            None,
+            false,
+            &simrun_experiment::record::RecordOpts::default(),
+            &crate::progress::Bar::new(a.quiet),
+        )?;
         let path = a.baseline.join(format!("{}_{method}.json", suite.name));
         if a.update {
             write_json(&path, &new)?;

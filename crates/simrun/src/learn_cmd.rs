@@ -395,7 +395,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         });
         let meta = serde_json::json!({
             "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
-            "git_revision": env!("SIMRUN_GIT_REVISION"),
+            "git_revision": simrun_experiment::GIT_REVISION,
         });
         trainer.checkpoint(meta)?.write(&ckpt_path)?;
         let mut log = std::fs::OpenOptions::new()
@@ -430,7 +430,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         "steps": step,
         "wall_s": wall,
         "threads": rayon::current_num_threads(),
-        "git_revision": env!("SIMRUN_GIT_REVISION"),
+        "git_revision": simrun_experiment::GIT_REVISION,
         "val": last_val,
     });
     let weights = out.join("weights.bin");

@@ -8,18 +8,17 @@
 mod dataset_cmd;
 mod flow_cmd;
 mod gate;
-mod journal;
 mod learn_cmd;
-mod record;
+mod progress;
 mod table_cmd;
-mod worlds;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use simrun_camera::{CpuRenderer, Renderer};
-use simrun_harness::{Hooks, MapRun, ResultFile, Runner, Settings, Suite, compare, summary_table};
+use progress::Bar;
+use simrun_experiment::record;
+use simrun_experiment::run::{Plan, default_out, load_suite, read_results};
+use simrun_harness::{MapRun, Settings, compare, summary_table};
 use simrun_planner::Rule;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
@@ -213,24 +212,6 @@ fn main() {
     }
 }
 
-fn load_suite(name: &str) -> Result<Suite> {
-    if name == "paper" {
-        return Ok(Suite::paper());
-    }
-    let p = Path::new(name);
-    let path = if p.exists() {
-        p.to_path_buf()
-    } else {
-        let in_dir = Path::new("scenarios").join(format!("{name}.toml"));
-        if in_dir.exists() {
-            in_dir
-        } else {
-            bail!("unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml")
-        }
-    };
-    Ok(Suite::load(&path)?)
-}
-
 fn settings_of(a: &RunArgs) -> Result<Settings> {
     let latency_ms = a
         .latency_ms
@@ -276,275 +257,39 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
     })
 }
 
-/// What to fly: everything a result file records about how it was produced.
-struct Plan {
-    suite: Suite,
-    settings: Settings,
-    method: String,
-    /// Makes the method of each flight (a learned method's weights are loaded once, here).
-    factory: simrun_methods::Factory,
-    /// `path#digest` of a learned method's weights file.
-    weights: Option<String>,
-    maps: Vec<(String, simrun_world::WorldConfig)>,
-    threads: usize,
-    quiet: bool,
-}
-
-impl Plan {
-    fn from_args(a: &RunArgs) -> Result<Plan> {
-        let mut suite = load_suite(&a.suite)?;
-        if let Some(n) = a.flights {
-            suite.flights = n;
-        }
-        if let Some(s) = a.seed {
-            suite.seed = s;
-        }
-        if let Some(m) = a.altitude_mode {
-            suite.altitude_mode = m;
-        }
-        if let Some(c) = a.canopy {
-            suite.canopy = c;
-        }
-        let settings = settings_of(a)?;
-        let maps: Vec<String> = if a.map == "all" {
-            suite.maps.clone()
-        } else {
-            vec![a.map.clone()]
-        };
-        Plan::new(
-            suite,
-            settings,
-            (&a.method, a.weights.as_deref()),
-            &maps,
-            a.worlds.as_deref(),
-            a.threads,
-            a.quiet,
-        )
+/// The plan of a run's arguments: the suite with the command line's overrides.
+fn plan_from_args(a: &RunArgs) -> Result<Plan> {
+    let mut suite = load_suite(&a.suite)?;
+    if let Some(n) = a.flights {
+        suite.flights = n;
     }
-
-    /// `(method, weights)`: the method's name and, for a learned one, its weights file (`None`: the
-    /// default, `results/models/<method>.bin`).
-    fn new(
-        suite: Suite,
-        settings: Settings,
-        (method, weights): (&str, Option<&Path>),
-        maps: &[String],
-        worlds_dir: Option<&Path>,
-        threads: Option<usize>,
-        quiet: bool,
-    ) -> Result<Plan> {
-        // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
-        let (factory, model) = simrun_methods::factory(method, weights)?;
-        // The method's own name: a ladder spec in its canonical form.
-        let method = factory()?.name().to_string();
-        let method = method.as_str();
-        let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
-        let maps = maps
-            .iter()
-            .map(|m| Ok((m.clone(), worlds::load(m, worlds_dir)?)))
-            .collect::<Result<Vec<_>>>()?;
-        let threads =
-            threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        Ok(Plan {
-            suite,
-            settings,
-            method: method.into(),
-            factory,
-            weights,
-            maps,
-            threads,
-            quiet,
-        })
+    if let Some(s) = a.seed {
+        suite.seed = s;
     }
-
-    /// What defines the flights: the world, scenario and physics sources the binary was built from and
-    /// the suite.
-    fn fingerprint(&self) -> String {
-        fingerprint_of(&self.suite)
+    if let Some(m) = a.altitude_mode {
+        suite.altitude_mode = m;
     }
-
-    /// The part of a run that a resumed run must share with the interrupted one.
-    fn identity(&self) -> serde_json::Value {
-        serde_json::json!({
-            "suite": self.suite,
-            "method": self.method,
-            "weights": self.weights,
-            "settings": self.settings,
-            "maps": self.maps.iter().map(|(m, _)| m).collect::<Vec<_>>(),
-        })
+    if let Some(c) = a.canopy {
+        suite.canopy = c;
     }
-
-    /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
-    /// result file is rewritten after each map; `resume` continues an interrupted journal.
-    fn execute(
-        &self,
-        out: Option<&Path>,
-        resume: bool,
-        rec: &record::RecordOpts,
-    ) -> Result<ResultFile> {
-        let mut file = ResultFile {
-            simrun_version: env!("CARGO_PKG_VERSION").into(),
-            git_revision: env!("SIMRUN_GIT_REVISION").into(),
-            suite: self.suite.clone(),
-            method: self.method.clone(),
-            weights: self.weights.clone(),
-            settings: self.settings.clone(),
-            fingerprint: self.fingerprint(),
-            runs: vec![],
-        };
-        let (journal, done) = match out {
-            Some(out) => {
-                let (j, d) =
-                    journal::Journal::open(&out.with_extension("jsonl"), &self.identity(), resume)?;
-                (Some(j), d)
-            }
-            None => (None, journal::Done::new()),
-        };
-        let failed_append = std::sync::atomic::AtomicBool::new(false);
-        let factory = self.factory.clone();
-        let make_method = move || factory();
-        let use_wgpu = self.settings.renderer == "wgpu";
-        let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
-            if use_wgpu {
-                let opts = simrun_camera_wgpu::WgpuOptions::allow_software();
-                Ok(Box::new(simrun_camera_wgpu::WgpuRenderer::new(opts)?))
-            } else {
-                Ok(Box::new(CpuRenderer::new()))
-            }
-        };
-        let empty = std::collections::BTreeMap::new();
-        for (map, cfg) in &self.maps {
-            let label = format!("{map} / {}", self.method);
-            let progress = Progress::new(&label, self.quiet);
-            let report = |done: usize, total: usize| progress.update(done, total);
-            let append = |f: &simrun_harness::FlightRecord| {
-                if let Some(j) = &journal
-                    && let Err(e) = j.append(map, f)
-                    && !failed_append.swap(true, std::sync::atomic::Ordering::Relaxed)
-                {
-                    eprintln!("simrun: cannot append to {}: {e:#}", j.path.display());
-                }
-            };
-            let done_here = done.get(map).unwrap_or(&empty);
-            let resumed = done_here.range(..self.suite.flights).count();
-            if resumed > 0 && !self.quiet {
-                eprintln!("{label}: resuming with {resumed} flights already flown");
-            }
-            let observe = |all: bool| {
-                let method = self.method.clone();
-                let (map, planner, seed) = (map.clone(), self.settings.planner, self.suite.seed);
-                let settings = self.settings.clone();
-                let rec = rec.clone();
-                move |world: &simrun_world::World, route: &simrun_harness::Route| {
-                    if !(all || (rec.active() && rec.flights.contains(&route.index))) {
-                        return None;
-                    }
-                    let meta = serde_json::json!({
-                        "map": map, "method": method, "index": route.index, "suite_seed": seed,
-                        "settings": settings,
-                    });
-                    Some(Box::new(record::FlightObserver::new(
-                        &rec, &map, &method, planner, world, route, meta,
-                    )) as Box<dyn simrun_harness::Observer>)
-                }
-            };
-            let chosen = observe(false);
-            let runner = Runner {
-                suite: &self.suite,
-                settings: &self.settings,
-                threads: self.threads,
-                make_method: &make_method,
-                make_renderer: &make_renderer,
-                hooks: Hooks {
-                    progress: &report,
-                    on_flight: &append,
-                    done: done_here,
-                    observer: &chosen,
-                },
-            };
-            let result = runner.run_map(map, cfg);
-            progress.finish();
-            match result {
-                Ok(r) if rec.collisions => {
-                    // Fly the collided flights again with the recorder attached; flights are
-                    // deterministic, so they must come out the same.
-                    let others: std::collections::BTreeMap<usize, simrun_harness::FlightRecord> = r
-                        .flights
-                        .iter()
-                        .filter(|f| f.outcome != simrun_harness::Outcome::Collision)
-                        .map(|f| (f.index, f.clone()))
-                        .collect();
-                    let all = observe(true);
-                    let again = Runner {
-                        hooks: Hooks {
-                            done: &others,
-                            observer: &all,
-                            ..Hooks::none()
-                        },
-                        ..runner
-                    };
-                    let r2 = again.run_map(map, cfg).map_err(|(e, _)| e)?;
-                    if r2.flights != r.flights {
-                        eprintln!(
-                            "simrun: warning: recorded flights of {map} differ from the first run"
-                        );
-                    }
-                    file.runs.push(r);
-                    if let Some(out) = out {
-                        write_json(out, &file)?;
-                    }
-                }
-                Ok(r) => {
-                    file.runs.push(r);
-                    if let Some(out) = out {
-                        write_json(out, &file)?;
-                    }
-                }
-                Err((e, partial)) => {
-                    let kept = match &journal {
-                        Some(j) => format!(
-                            "; {} finished flights of {map} are kept in {} (rerun with --resume to continue)",
-                            partial.len(),
-                            j.path.display()
-                        ),
-                        None => String::new(),
-                    };
-                    return Err(anyhow::Error::new(e).context(format!("run stopped{kept}")));
-                }
-            }
-        }
-        if failed_append.into_inner() {
-            bail!(
-                "the flight journal could not be written; the results above are complete but were not journalled"
-            );
-        }
-        if let Some(j) = journal {
-            j.remove()?;
-        }
-        Ok(file)
-    }
-}
-
-/// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
-/// and the suite.
-fn fingerprint_of(suite: &Suite) -> String {
-    let text = serde_json::to_string(suite).unwrap_or_default();
-    format!(
-        "{}-{:016x}",
-        env!("SIMRUN_SIM_FINGERPRINT"),
-        simrun_nets::io::fnv1a64(text.as_bytes())
+    let settings = settings_of(a)?;
+    let maps: Vec<String> = if a.map == "all" {
+        suite.maps.clone()
+    } else {
+        vec![a.map.clone()]
+    };
+    Plan::new(
+        suite,
+        settings,
+        (&a.method, a.weights.as_deref()),
+        &maps,
+        a.worlds.as_deref(),
+        a.threads,
     )
 }
 
-fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
-    PathBuf::from("out").join(format!(
-        "{}_{map}_{method}_s{}.json",
-        suite.name, suite.seed
-    ))
-}
-
 fn run(a: RunArgs, bench: bool) -> Result<()> {
-    let plan = Plan::from_args(&a)?;
+    let plan = plan_from_args(&a)?;
     let out = a
         .out
         .clone()
@@ -561,7 +306,7 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
         },
     };
     rec.validate()?;
-    let file = plan.execute(Some(&out), a.resume, &rec)?;
+    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
     for e in record::ERRORS.lock().unwrap().iter() {
         eprintln!("simrun: recording: {e}");
     }
@@ -591,83 +336,25 @@ fn rerun(
     worlds_dir: Option<&Path>,
     quiet: bool,
 ) -> Result<()> {
-    let mut old = read_results(path)?;
-    if let Some(m) = map {
-        if !old.runs.iter().any(|r| r.map == m) {
-            bail!(
-                "{}: no run of map `{m}` (it has: {})",
-                path.display(),
-                old.runs
-                    .iter()
-                    .map(|r| r.map.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
-        old.runs.retain(|r| r.map == m);
+    let r = simrun_experiment::run::rerun(path, map, threads, worlds_dir, &Bar::new(quiet))?;
+    print!("{}", summary_table(&r.new.runs));
+    for d in r.differences.iter().take(10) {
+        println!(
+            "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
+            d.map, d.was.index, d.was.outcome, d.was.time, d.now.outcome, d.now.time
+        );
     }
-    let maps: Vec<String> = old.runs.iter().map(|r| r.map.clone()).collect();
-    if maps.is_empty() {
-        bail!("{}: the result file has no runs", path.display());
-    }
-    // A learned run is flown again with the weights it recorded, and they must be the same file.
-    let weights = old
-        .weights
-        .as_deref()
-        .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)));
-    let plan = Plan::new(
-        old.suite.clone(),
-        old.settings.clone(),
-        (&old.method, weights.as_deref()),
-        &maps,
-        worlds_dir,
-        threads,
-        quiet,
-    )?;
-    if old.weights.is_some() && plan.weights != old.weights {
+    if !r.differences.is_empty() {
         bail!(
-            "{}: made with weights {}, but {} now holds other weights (digest differs)",
-            path.display(),
-            old.weights.as_deref().unwrap_or("-"),
-            plan.weights.as_deref().unwrap_or("-")
+            "{} of {} flights differ from {}",
+            r.differences.len(),
+            r.flights,
+            path.display()
         );
-    }
-    if old.git_revision != env!("SIMRUN_GIT_REVISION") {
-        eprintln!(
-            "note: {} was made by revision {}, this binary is {}",
-            path.display(),
-            old.git_revision,
-            env!("SIMRUN_GIT_REVISION")
-        );
-    }
-    let new = plan.execute(None, false, &record::RecordOpts::default())?;
-    print!("{}", summary_table(&new.runs));
-    let mut differ = 0;
-    for (o, n) in old.runs.iter().zip(&new.runs) {
-        if o.world_file != n.world_file {
-            eprintln!(
-                "{}: the world file differs from the one the result was made with",
-                o.map
-            );
-        }
-        for (a, b) in o.flights.iter().zip(&n.flights) {
-            if a != b {
-                differ += 1;
-                if differ <= 10 {
-                    println!(
-                        "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
-                        o.map, a.index, a.outcome, a.time, b.outcome, b.time
-                    );
-                }
-            }
-        }
-    }
-    let total: usize = new.runs.iter().map(|r| r.flights.len()).sum();
-    if differ > 0 {
-        bail!("{differ} of {total} flights differ from {}", path.display());
     }
     println!(
-        "reproduced: all {total} flights identical to {}",
+        "reproduced: all {} flights identical to {}",
+        r.flights,
         path.display()
     );
     Ok(())
@@ -710,25 +397,6 @@ fn print_bench(runs: &[MapRun]) {
     );
 }
 
-fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    // Write beside and rename, so that a crash never leaves a truncated result file.
-    let tmp = path.with_extension("json.tmp");
-    let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
-}
-
-fn read_results(path: &Path) -> Result<ResultFile> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a simrun result file", path.display()))
-}
-
 fn compare_files(a: &Path, b: &Path) -> Result<()> {
     let (fa, fb) = (read_results(a)?, read_results(b)?);
     println!(
@@ -769,46 +437,4 @@ fn compare_files(a: &Path, b: &Path) -> Result<()> {
         bail!("{} and {} share no map", a.display(), b.display());
     }
     Ok(())
-}
-
-/// Progress bar on stderr (indicatif) with rate and ETA; hidden with `--quiet` or when stdout is not a
-/// terminal (logs and pipes get only the results).
-struct Progress {
-    bar: indicatif::ProgressBar,
-    first: std::sync::Once,
-}
-
-impl Progress {
-    fn new(label: &str, quiet: bool) -> Self {
-        let bar = if quiet || !std::io::stdout().is_terminal() {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let b = indicatif::ProgressBar::with_draw_target(
-                None,
-                indicatif::ProgressDrawTarget::stderr(),
-            );
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}",
-            ) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b
-        };
-        bar.set_message(label.to_string());
-        Progress {
-            bar,
-            first: std::sync::Once::new(),
-        }
-    }
-
-    fn update(&self, done: usize, total: usize) {
-        self.bar.set_length(total as u64);
-        self.bar.set_position(done as u64);
-        // Flights taken over from a journal arrive at once: rate and ETA count from here on.
-        self.first.call_once(|| self.bar.reset_eta());
-    }
-
-    fn finish(&self) {
-        self.bar.finish();
-    }
 }

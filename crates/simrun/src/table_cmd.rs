@@ -118,7 +118,7 @@ impl Cells {
             files: vec![],
         };
         for p in paths {
-            let file = crate::read_results(p)?;
+            let file = simrun_experiment::run::read_results(p)?;
             for r in file.runs.clone() {
                 let key = (r.map.clone(), r.method.clone());
                 if let Some((_, other)) = cells.runs.get(&key) {
@@ -635,7 +635,7 @@ fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
         );
     }
     md.push_str("\nWhere each column comes from:\n\n");
-    let fingerprint = first.map(|f| crate::fingerprint_of(&f.suite));
+    let fingerprint = first.map(|f| simrun_experiment::run::fingerprint_of(&f.suite));
     for (m, h) in &columns {
         let files: Vec<&(PathBuf, ResultFile)> = maps
             .iter()

@@ -1,0 +1,405 @@
+//! Runs: a [`Plan`] (suite, settings, method, maps) flown with [`Plan::execute`] into a
+//! [`ResultFile`], journalled flight by flight so that an interrupted run resumes; result files read
+//! and written atomically; [`rerun`] flies a result file again and reports every flight that differs.
+
+use anyhow::{Context, Result, bail};
+use simrun_camera::{CpuRenderer, Renderer};
+use simrun_harness::{FlightRecord, Hooks, ResultFile, Runner, Settings, Suite};
+use std::path::{Path, PathBuf};
+
+/// How a run shows its progress (the command line draws a bar; a library caller may ignore it).
+pub trait Progress: Sync {
+    /// A map's flights start (`label`: "map / method").
+    fn start(&self, _label: &str) {}
+    /// `done` of `total` flights of the current map have finished.
+    fn update(&self, _done: usize, _total: usize) {}
+    /// The current map is done.
+    fn finish(&self) {}
+    /// Something the user should read (resuming, a journal that cannot be written, a warning).
+    fn note(&self, _message: &str) {}
+}
+
+/// Shows nothing.
+pub struct Silent;
+
+impl Progress for Silent {}
+
+/// A suite by name: `paper`, a file, or `scenarios/<name>.toml`.
+pub fn load_suite(name: &str) -> Result<Suite> {
+    if name == "paper" {
+        return Ok(Suite::paper());
+    }
+    let p = Path::new(name);
+    let path = if p.exists() {
+        p.to_path_buf()
+    } else {
+        let in_dir = Path::new("scenarios").join(format!("{name}.toml"));
+        if in_dir.exists() {
+            in_dir
+        } else {
+            bail!("unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml")
+        }
+    };
+    Ok(Suite::load(&path)?)
+}
+
+/// What to fly: everything a result file records about how it was produced.
+pub struct Plan {
+    pub suite: Suite,
+    pub settings: Settings,
+    pub method: String,
+    /// Makes the method of each flight (a learned method's weights are loaded once, here).
+    pub factory: simrun_methods::Factory,
+    /// `path#digest` of a learned method's weights file.
+    pub weights: Option<String>,
+    pub maps: Vec<(String, simrun_world::WorldConfig)>,
+    pub threads: usize,
+}
+
+impl Plan {
+    /// `(method, weights)`: the method's name and, for a learned one, its weights file (`None`: the
+    /// default, `results/models/<method>.bin`).
+    pub fn new(
+        suite: Suite,
+        settings: Settings,
+        (method, weights): (&str, Option<&Path>),
+        maps: &[String],
+        worlds_dir: Option<&Path>,
+        threads: Option<usize>,
+    ) -> Result<Plan> {
+        // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
+        let (factory, model) = simrun_methods::factory(method, weights)?;
+        // The method's own name: a ladder spec in its canonical form.
+        let method = factory()?.name().to_string();
+        let method = method.as_str();
+        let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
+        let maps = maps
+            .iter()
+            .map(|m| Ok((m.clone(), crate::worlds::load(m, worlds_dir)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let threads =
+            threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        Ok(Plan {
+            suite,
+            settings,
+            method: method.into(),
+            factory,
+            weights,
+            maps,
+            threads,
+        })
+    }
+
+    /// What defines the flights: the world, scenario and physics sources the binary was built from and
+    /// the suite.
+    pub fn fingerprint(&self) -> String {
+        fingerprint_of(&self.suite)
+    }
+
+    /// The part of a run that a resumed run must share with the interrupted one.
+    pub fn identity(&self) -> serde_json::Value {
+        serde_json::json!({
+            "suite": self.suite,
+            "method": self.method,
+            "weights": self.weights,
+            "settings": self.settings,
+            "maps": self.maps.iter().map(|(m, _)| m).collect::<Vec<_>>(),
+        })
+    }
+
+    /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
+    /// result file is rewritten after each map; `resume` continues an interrupted journal.
+    pub fn execute(
+        &self,
+        out: Option<&Path>,
+        resume: bool,
+        rec: &crate::record::RecordOpts,
+        progress: &dyn Progress,
+    ) -> Result<ResultFile> {
+        let mut file = ResultFile {
+            simrun_version: env!("CARGO_PKG_VERSION").into(),
+            git_revision: crate::GIT_REVISION.into(),
+            suite: self.suite.clone(),
+            method: self.method.clone(),
+            weights: self.weights.clone(),
+            settings: self.settings.clone(),
+            fingerprint: self.fingerprint(),
+            runs: vec![],
+        };
+        let (journal, done) = match out {
+            Some(out) => {
+                let (j, d) = crate::journal::Journal::open(
+                    &out.with_extension("jsonl"),
+                    &self.identity(),
+                    resume,
+                )?;
+                (Some(j), d)
+            }
+            None => (None, crate::journal::Done::new()),
+        };
+        let failed_append = std::sync::atomic::AtomicBool::new(false);
+        let factory = self.factory.clone();
+        let make_method = move || factory();
+        let use_wgpu = self.settings.renderer == "wgpu";
+        let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
+            if use_wgpu {
+                let opts = simrun_camera_wgpu::WgpuOptions::allow_software();
+                Ok(Box::new(simrun_camera_wgpu::WgpuRenderer::new(opts)?))
+            } else {
+                Ok(Box::new(CpuRenderer::new()))
+            }
+        };
+        let empty = std::collections::BTreeMap::new();
+        for (map, cfg) in &self.maps {
+            let label = format!("{map} / {}", self.method);
+            progress.start(&label);
+            let report = |done: usize, total: usize| progress.update(done, total);
+            let append = |f: &simrun_harness::FlightRecord| {
+                if let Some(j) = &journal
+                    && let Err(e) = j.append(map, f)
+                    && !failed_append.swap(true, std::sync::atomic::Ordering::Relaxed)
+                {
+                    progress.note(&format!("cannot append to {}: {e:#}", j.path.display()));
+                }
+            };
+            let done_here = done.get(map).unwrap_or(&empty);
+            let resumed = done_here.range(..self.suite.flights).count();
+            if resumed > 0 {
+                progress.note(&format!(
+                    "{label}: resuming with {resumed} flights already flown"
+                ));
+            }
+            let observe = |all: bool| {
+                let method = self.method.clone();
+                let (map, planner, seed) = (map.clone(), self.settings.planner, self.suite.seed);
+                let settings = self.settings.clone();
+                let rec = rec.clone();
+                move |world: &simrun_world::World, route: &simrun_harness::Route| {
+                    if !(all || (rec.active() && rec.flights.contains(&route.index))) {
+                        return None;
+                    }
+                    let meta = serde_json::json!({
+                        "map": map, "method": method, "index": route.index, "suite_seed": seed,
+                        "settings": settings,
+                    });
+                    Some(Box::new(crate::record::FlightObserver::new(
+                        &rec, &map, &method, planner, world, route, meta,
+                    )) as Box<dyn simrun_harness::Observer>)
+                }
+            };
+            let chosen = observe(false);
+            let runner = Runner {
+                suite: &self.suite,
+                settings: &self.settings,
+                threads: self.threads,
+                make_method: &make_method,
+                make_renderer: &make_renderer,
+                hooks: Hooks {
+                    progress: &report,
+                    on_flight: &append,
+                    done: done_here,
+                    observer: &chosen,
+                },
+            };
+            let result = runner.run_map(map, cfg);
+            progress.finish();
+            match result {
+                Ok(r) if rec.collisions => {
+                    // Fly the collided flights again with the recorder attached; flights are
+                    // deterministic, so they must come out the same.
+                    let others: std::collections::BTreeMap<usize, simrun_harness::FlightRecord> = r
+                        .flights
+                        .iter()
+                        .filter(|f| f.outcome != simrun_harness::Outcome::Collision)
+                        .map(|f| (f.index, f.clone()))
+                        .collect();
+                    let all = observe(true);
+                    let again = Runner {
+                        hooks: Hooks {
+                            done: &others,
+                            observer: &all,
+                            ..Hooks::none()
+                        },
+                        ..runner
+                    };
+                    let r2 = again.run_map(map, cfg).map_err(|(e, _)| e)?;
+                    if r2.flights != r.flights {
+                        progress.note(&format!(
+                            "warning: recorded flights of {map} differ from the first run"
+                        ));
+                    }
+                    file.runs.push(r);
+                    if let Some(out) = out {
+                        write_json(out, &file)?;
+                    }
+                }
+                Ok(r) => {
+                    file.runs.push(r);
+                    if let Some(out) = out {
+                        write_json(out, &file)?;
+                    }
+                }
+                Err((e, partial)) => {
+                    let kept = match &journal {
+                        Some(j) => format!(
+                            "; {} finished flights of {map} are kept in {} (rerun with --resume to continue)",
+                            partial.len(),
+                            j.path.display()
+                        ),
+                        None => String::new(),
+                    };
+                    return Err(anyhow::Error::new(e).context(format!("run stopped{kept}")));
+                }
+            }
+        }
+        if failed_append.into_inner() {
+            bail!(
+                "the flight journal could not be written; the results above are complete but were not journalled"
+            );
+        }
+        if let Some(j) = journal {
+            j.remove()?;
+        }
+        Ok(file)
+    }
+}
+
+/// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
+/// and the suite.
+pub fn fingerprint_of(suite: &Suite) -> String {
+    let text = serde_json::to_string(suite).unwrap_or_default();
+    format!(
+        "{}-{:016x}",
+        crate::SIM_FINGERPRINT,
+        simrun_nets::io::fnv1a64(text.as_bytes())
+    )
+}
+
+/// Where a run writes its result file unless told: `out/<suite>_<map>_<method>_s<seed>.json`.
+pub fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
+    PathBuf::from("out").join(format!(
+        "{}_{map}_{method}_s{}.json",
+        suite.name, suite.seed
+    ))
+}
+
+/// A flight that came out differently when flown again.
+#[derive(Clone, Debug)]
+pub struct Difference {
+    pub map: String,
+    pub was: FlightRecord,
+    pub now: FlightRecord,
+}
+
+/// What [`rerun`] found.
+#[derive(Clone, Debug)]
+pub struct Rerun {
+    /// The runs flown again.
+    pub new: ResultFile,
+    pub flights: usize,
+    pub differences: Vec<Difference>,
+}
+
+/// Fly a result file's runs again (all maps, or `map`) and compare every flight with the file's.
+pub fn rerun(
+    path: &Path,
+    map: Option<&str>,
+    threads: Option<usize>,
+    worlds_dir: Option<&Path>,
+    progress: &dyn Progress,
+) -> Result<Rerun> {
+    let mut old = read_results(path)?;
+    if let Some(m) = map {
+        if !old.runs.iter().any(|r| r.map == m) {
+            bail!(
+                "{}: no run of map `{m}` (it has: {})",
+                path.display(),
+                old.runs
+                    .iter()
+                    .map(|r| r.map.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        old.runs.retain(|r| r.map == m);
+    }
+    let maps: Vec<String> = old.runs.iter().map(|r| r.map.clone()).collect();
+    if maps.is_empty() {
+        bail!("{}: the result file has no runs", path.display());
+    }
+    // A learned run is flown again with the weights it recorded, and they must be the same file.
+    let weights = old
+        .weights
+        .as_deref()
+        .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)));
+    let plan = Plan::new(
+        old.suite.clone(),
+        old.settings.clone(),
+        (&old.method, weights.as_deref()),
+        &maps,
+        worlds_dir,
+        threads,
+    )?;
+    if old.weights.is_some() && plan.weights != old.weights {
+        bail!(
+            "{}: made with weights {}, but {} now holds other weights (digest differs)",
+            path.display(),
+            old.weights.as_deref().unwrap_or("-"),
+            plan.weights.as_deref().unwrap_or("-")
+        );
+    }
+    if old.git_revision != crate::GIT_REVISION {
+        progress.note(&format!(
+            "{} was made by revision {}, this binary is {}",
+            path.display(),
+            old.git_revision,
+            crate::GIT_REVISION
+        ));
+    }
+    let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
+    let mut differences = Vec::new();
+    for (o, n) in old.runs.iter().zip(&new.runs) {
+        if o.world_file != n.world_file {
+            progress.note(&format!(
+                "{}: the world file differs from the one the result was made with",
+                o.map
+            ));
+        }
+        for (a, b) in o.flights.iter().zip(&n.flights) {
+            if a != b {
+                differences.push(Difference {
+                    map: o.map.clone(),
+                    was: a.clone(),
+                    now: b.clone(),
+                });
+            }
+        }
+    }
+    let flights = new.runs.iter().map(|r| r.flights.len()).sum();
+    Ok(Rerun {
+        new,
+        flights,
+        differences,
+    })
+}
+
+/// Write `value` as pretty JSON to `path` atomically (beside, then renamed).
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    // Write beside and rename, so that a crash never leaves a truncated result file.
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Read a result file.
+pub fn read_results(path: &Path) -> Result<ResultFile> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a simrun result file", path.display()))
+}

@@ -1,0 +1,80 @@
+//! The experiment as a library: plan, execute with a journal, read the result back, fly it again.
+
+use simrun_experiment::record::RecordOpts;
+use simrun_experiment::run::{Plan, Progress, Silent, read_results, rerun};
+use simrun_harness::{Settings, Suite};
+use std::sync::Mutex;
+
+#[derive(Default)]
+struct Log(Mutex<Vec<String>>);
+
+impl Progress for Log {
+    fn start(&self, label: &str) {
+        self.0.lock().unwrap().push(format!("start {label}"));
+    }
+    fn update(&self, done: usize, total: usize) {
+        self.0.lock().unwrap().push(format!("{done}/{total}"));
+    }
+}
+
+#[test]
+fn a_plan_flies_writes_a_readable_result_and_reruns_identically() {
+    let dir = std::env::temp_dir().join(format!("simrun-experiment-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run.json");
+    let mut suite = Suite::paper();
+    suite.flights = 3;
+    let plan = Plan::new(
+        suite,
+        Settings::default(),
+        ("depth255", None),
+        &["coastline".to_string()],
+        None,
+        Some(2),
+    )
+    .unwrap();
+    let log = Log::default();
+    let file = plan
+        .execute(Some(&out), false, &RecordOpts::default(), &log)
+        .unwrap();
+    assert_eq!(file.runs.len(), 1);
+    assert_eq!(file.runs[0].flights.len(), 3);
+    let seen = log.0.lock().unwrap().clone();
+    assert_eq!(
+        seen.first().map(String::as_str),
+        Some("start coastline / depth255")
+    );
+    assert!(seen.iter().any(|s| s == "3/3"), "{seen:?}");
+    // The journal is gone once the run is complete, and the file reads back as written.
+    assert!(!out.with_extension("jsonl").exists());
+    let back = read_results(&out).unwrap();
+    assert_eq!(back.runs[0].flights, file.runs[0].flights);
+    assert_eq!(back.fingerprint, plan.fingerprint());
+    let again = rerun(&out, None, Some(1), None, &Silent).unwrap();
+    assert_eq!(again.flights, 3);
+    assert!(again.differences.is_empty());
+    // An unknown method or map fails before any flight.
+    let e = Plan::new(
+        Suite::paper(),
+        Settings::default(),
+        ("lidar", None),
+        &[],
+        None,
+        None,
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("lidar"), "{e}");
+    let e = Plan::new(
+        Suite::paper(),
+        Settings::default(),
+        ("depth255", None),
+        &["atlantis".to_string()],
+        None,
+        None,
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("atlantis"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
