@@ -1,4 +1,4 @@
-//! `simrun gate`: the regression gate. Reruns a suite for each gated method and compares every flight
+//! `simrun gate`: the command line of the regression gate (`simrun_experiment::gate`). Reruns a suite for each gated method and compares every flight
 //! with the committed baseline (`results/baseline/<suite>_<method>.json`).
 //!
 //! It fails (exit 1, with a report) when
@@ -10,8 +10,7 @@
 //! `--update` rewrites the baselines on purpose.
 
 use anyhow::{Result, bail};
-use simrun_experiment::run::{Plan, read_results, write_json};
-use simrun_harness::{ResultFile, Settings, compare, stats};
+use simrun_experiment::gate::Gate;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -48,129 +47,28 @@ pub struct GateArgs {
 }
 
 pub fn run(a: GateArgs) -> Result<()> {
-    let suite = simrun_experiment::run::load_suite(&a.suite)?;
-    let settings = Settings {
+    let gate = Gate {
+        suite: a.suite.clone(),
+        methods: a.methods.clone(),
+        baseline: a.baseline.clone(),
+        update: a.update,
+        accept_changes: a.accept_changes,
+        threads: a.threads,
+        worlds: a.worlds.clone(),
         test_worsen_planner: a.test_worsen_planner,
-        ..Settings::default()
     };
-    let mut failures = Vec::new();
-    let mut report = String::new();
-    report.push_str(&format!(
-        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10}\n",
-        "method",
-        "map",
-        "flights",
-        "base rate%",
-        "new rate%",
-        "fixed",
-        "broke",
-        "changed",
-        "p(worse)"
-    ));
-    for method in &a.methods {
-        let plan = Plan::new(
-            suite.clone(),
-            settings.clone(),
-            (method, None),
-            &suite.maps,
-            a.worlds.as_deref(),
-            a.threads,
-        )?;
-        let new = plan.execute(
-            None,
-            false,
-            &simrun_experiment::record::RecordOpts::default(),
-            &crate::progress::Bar::new(a.quiet),
-        )?;
-        let path = a.baseline.join(format!("{}_{method}.json", suite.name));
-        if a.update {
-            write_json(&path, &new)?;
-            report.push_str(&format!(
-                "{method:<15} baseline written to {}\n",
-                path.display()
-            ));
-            continue;
-        }
-        if !path.exists() {
-            bail!(
-                "no baseline {} for method {method}: run `simrun gate --suite {} --update` and commit it",
-                path.display(),
-                a.suite
-            );
-        }
-        let base = read_results(&path)?;
-        let verdict = judge(&base, &new, a.accept_changes, &mut report)?;
-        if let Some(why) = verdict {
-            failures.push(format!("{method}: {why}"));
-        }
-    }
-    print!("{report}");
+    let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.quiet))?;
+    print!("{}", v.report);
     if a.update {
         return Ok(());
     }
-    if failures.is_empty() {
+    if v.failures.is_empty() {
         println!("gate passed: no method collides more than its baseline");
         Ok(())
     } else {
-        for f in &failures {
+        for f in &v.failures {
             println!("FAIL {f}");
         }
-        bail!("regression gate failed for {} method(s)", failures.len())
+        bail!("regression gate failed for {} method(s)", v.failures.len())
     }
-}
-
-/// Compare a run with its baseline; `Some(reason)` when the gate must fail.
-fn judge(
-    base: &ResultFile,
-    new: &ResultFile,
-    accept_changes: bool,
-    report: &mut String,
-) -> Result<Option<String>> {
-    let same_definition = base.fingerprint == new.fingerprint && base.settings == new.settings;
-    let (mut b, mut c, mut changed, mut n) = (0, 0, 0, 0);
-    for r in &new.runs {
-        let Some(br) = base.runs.iter().find(|x| x.map == r.map) else {
-            bail!("baseline has no run for map {}; update the baseline", r.map);
-        };
-        let p = compare(br, r).map_err(anyhow::Error::msg)?;
-        let ch = br
-            .flights
-            .iter()
-            .zip(&r.flights)
-            .filter(|(x, y)| x.outcome != y.outcome)
-            .count();
-        report.push_str(&format!(
-            "{:<15} {:<13} {:>7} {:>10.2} {:>10.2} {:>6} {:>6} {:>9} {:>10.3e}\n",
-            new.method,
-            r.map,
-            p.flights,
-            100.0 * br.summary.collision_rate,
-            100.0 * r.summary.collision_rate,
-            p.only_a,
-            p.only_b,
-            ch,
-            p.p_b_worse
-        ));
-        b += p.only_a;
-        c += p.only_b;
-        changed += ch;
-        n += p.flights;
-    }
-    let p = stats::mcnemar_exact_one_sided(b, c);
-    report.push_str(&format!(
-        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10.3e}\n",
-        new.method, "(all maps)", n, "", "", b, c, changed, p
-    ));
-    if p < 0.05 {
-        return Ok(Some(format!(
-            "collides more than its baseline: {c} flights newly collide, {b} no longer do, one-sided McNemar exact p = {p:.3e} < 0.05"
-        )));
-    }
-    if changed > 0 && same_definition && !accept_changes {
-        return Ok(Some(format!(
-            "{changed} flight outcomes changed although the world, scenario and physics code and the settings are the baseline's (fingerprint {}); if the change is intended pass --accept-changes or --update",
-            new.fingerprint
-        )));
-    }
-    Ok(None)
 }

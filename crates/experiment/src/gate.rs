@@ -1,0 +1,153 @@
+//! The regression gate (`simrun gate`). Reruns a suite for each gated method and compares every flight
+//! with the committed baseline (`results/baseline/<suite>_<method>.json`).
+//!
+//! It fails (exit 1, with a report) when
+//! - a method collides more than its baseline: paired one-sided McNemar exact test over all the suite's
+//!   flights (maps pooled), p < 0.05; or
+//! - any flight's outcome changed although the world, scenario and physics code and the settings are the
+//!   same as the baseline's (equal fingerprints), unless `--accept-changes` says the change is wanted.
+//!
+//! `--update` rewrites the baselines on purpose.
+
+use crate::run::{Plan, Progress, read_results, write_json};
+use anyhow::{Result, bail};
+use simrun_harness::{ResultFile, Settings, compare, stats};
+use std::path::PathBuf;
+
+/// What to gate.
+#[derive(Clone, Debug)]
+pub struct Gate {
+    /// Suite name or file ([`crate::run::load_suite`]).
+    pub suite: String,
+    pub methods: Vec<String>,
+    /// Directory of the committed baselines (`<suite>_<method>.json`).
+    pub baseline: PathBuf,
+    /// Rewrite the baselines with this run's outcomes.
+    pub update: bool,
+    /// Outcome changes are intended: gate on McNemar only.
+    pub accept_changes: bool,
+    pub threads: Option<usize>,
+    pub worlds: Option<PathBuf>,
+    /// Test-only: make the planner worse (every k-th decision ignored), to show the gate catches it.
+    pub test_worsen_planner: u32,
+}
+
+/// What the gate found: a table of every method and map, and the reasons it fails (none: it passes).
+#[derive(Clone, Debug, Default)]
+pub struct Verdict {
+    pub report: String,
+    pub failures: Vec<String>,
+}
+
+/// Rerun the suite for every gated method and judge it against its baseline (or, with `update`,
+/// write the baselines).
+pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
+    let suite = crate::run::load_suite(&a.suite)?;
+    let settings = Settings {
+        test_worsen_planner: a.test_worsen_planner,
+        ..Settings::default()
+    };
+    let mut failures = Vec::new();
+    let mut report = String::new();
+    report.push_str(&format!(
+        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10}\n",
+        "method",
+        "map",
+        "flights",
+        "base rate%",
+        "new rate%",
+        "fixed",
+        "broke",
+        "changed",
+        "p(worse)"
+    ));
+    for method in &a.methods {
+        let plan = Plan::new(
+            suite.clone(),
+            settings.clone(),
+            (method, None),
+            &suite.maps,
+            a.worlds.as_deref(),
+            a.threads,
+        )?;
+        let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
+        let path = a.baseline.join(format!("{}_{method}.json", suite.name));
+        if a.update {
+            write_json(&path, &new)?;
+            report.push_str(&format!(
+                "{method:<15} baseline written to {}\n",
+                path.display()
+            ));
+            continue;
+        }
+        if !path.exists() {
+            bail!(
+                "no baseline {} for method {method}: run `simrun gate --suite {} --update` and commit it",
+                path.display(),
+                a.suite
+            );
+        }
+        let base = read_results(&path)?;
+        let verdict = judge(&base, &new, a.accept_changes, &mut report)?;
+        if let Some(why) = verdict {
+            failures.push(format!("{method}: {why}"));
+        }
+    }
+    Ok(Verdict { report, failures })
+}
+
+/// Compare a run with its baseline; `Some(reason)` when the gate must fail.
+fn judge(
+    base: &ResultFile,
+    new: &ResultFile,
+    accept_changes: bool,
+    report: &mut String,
+) -> Result<Option<String>> {
+    let same_definition = base.fingerprint == new.fingerprint && base.settings == new.settings;
+    let (mut b, mut c, mut changed, mut n) = (0, 0, 0, 0);
+    for r in &new.runs {
+        let Some(br) = base.runs.iter().find(|x| x.map == r.map) else {
+            bail!("baseline has no run for map {}; update the baseline", r.map);
+        };
+        let p = compare(br, r).map_err(anyhow::Error::msg)?;
+        let ch = br
+            .flights
+            .iter()
+            .zip(&r.flights)
+            .filter(|(x, y)| x.outcome != y.outcome)
+            .count();
+        report.push_str(&format!(
+            "{:<15} {:<13} {:>7} {:>10.2} {:>10.2} {:>6} {:>6} {:>9} {:>10.3e}\n",
+            new.method,
+            r.map,
+            p.flights,
+            100.0 * br.summary.collision_rate,
+            100.0 * r.summary.collision_rate,
+            p.only_a,
+            p.only_b,
+            ch,
+            p.p_b_worse
+        ));
+        b += p.only_a;
+        c += p.only_b;
+        changed += ch;
+        n += p.flights;
+    }
+    let p = stats::mcnemar_exact_one_sided(b, c);
+    report.push_str(&format!(
+        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10.3e}\n",
+        new.method, "(all maps)", n, "", "", b, c, changed, p
+    ));
+    if p < 0.05 {
+        return Ok(Some(format!(
+            "collides more than its baseline: {c} flights newly collide, {b} no longer do, one-sided McNemar exact p = {p:.3e} < 0.05"
+        )));
+    }
+    if changed > 0 && same_definition && !accept_changes {
+        return Ok(Some(format!(
+            "{changed} flight outcomes changed although the world, scenario and physics code and the settings are the baseline's (fingerprint {}); if the change is intended pass --accept-changes or --update",
+            new.fingerprint
+        )));
+    }
+    Ok(None)
+}
