@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use simrun_camera::Frame;
 use simrun_nets::fast::FastNet;
-use simrun_nets::{Estimator, Generator, ModelKind, NetConfig};
+use simrun_nets::{Estimator, Generator, NetConfig};
 
 use crate::{DepthMethod, MethodError};
 
@@ -40,7 +40,10 @@ impl LearnedModel {
             method: name.into(),
             message,
         };
-        let kind = ModelKind::from_name(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
+        let kind = match crate::registry::info(name).map(|m| m.build) {
+            Some(crate::registry::Build::Learned(kind)) => kind,
+            _ => return Err(MethodError::Unknown(name.into())),
+        };
         let bytes = std::fs::read(path).map_err(|e| {
             fail(format!(
                 "cannot read weights file {}: {e}; train one with `simrun train --model {name}` or \

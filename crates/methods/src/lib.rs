@@ -25,6 +25,7 @@
 
 pub mod ladder;
 pub mod learned;
+pub mod registry;
 
 pub use simrun_flow::FlowField;
 
@@ -66,27 +67,13 @@ pub trait DepthMethod: Send {
 /// A method failed or cannot be built.
 #[derive(Clone, Debug, thiserror::Error)]
 pub enum MethodError {
-    #[error("unknown method `{0}`; known methods: {known}", known = KNOWN.join(", "))]
+    #[error("unknown method `{0}`; known methods: {known}", known = registry::usages().join(", "))]
     Unknown(String),
     #[error("method `{0}` needs a weights file: build it with `factory(name, weights)`")]
     NotBuilt(String),
     #[error("method `{method}`: {message}")]
     Failed { method: String, message: String },
 }
-
-/// Every method name `simrun` accepts.
-pub const KNOWN: &[&str] = &[
-    "depth10",
-    "depth10-clamp",
-    "depth255",
-    "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C]",
-    "constant",
-    "straight",
-    "pix2pix",
-    "pix2pix-flow",
-    "cyclegan",
-    "ours",
-];
 
 /// What a depth camera reports beyond its range.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -146,18 +133,20 @@ impl DepthMethod for DepthCamera {
     }
 }
 
-/// Build a method by name.
+/// Build a method by name (from its [`registry`] entry). Learned methods need weights: build them
+/// with [`factory`].
 pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
-    match name {
-        "depth10" => Ok(Box::new(DepthCamera::new(name, 10.0, BeyondRange::Zero))),
-        "depth10-clamp" => Ok(Box::new(DepthCamera::new(name, 10.0, BeyondRange::Clamp))),
-        "depth255" => Ok(Box::new(DepthCamera::new(name, 255.0, BeyondRange::Clamp))),
-        "constant" => Ok(Box::new(ladder::Floor::constant())),
-        "straight" => Ok(Box::new(ladder::Floor::straight())),
-        "pix2pix" | "pix2pix-flow" | "cyclegan" | "ours" => Err(MethodError::NotBuilt(name.into())),
-        other => match ladder::parse(other) {
+    let info = registry::info(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
+    match info.build {
+        registry::Build::Camera { range, beyond } => {
+            Ok(Box::new(DepthCamera::new(name, range, beyond)))
+        }
+        registry::Build::Constant => Ok(Box::new(ladder::Floor::constant())),
+        registry::Build::Straight => Ok(Box::new(ladder::Floor::straight())),
+        registry::Build::Learned(_) => Err(MethodError::NotBuilt(name.into())),
+        registry::Build::Ladder => match ladder::parse(name) {
             Some(d) => Ok(Box::new(ladder::RelCamera::new(d?))),
-            None => Err(MethodError::Unknown(other.into())),
+            None => Err(MethodError::Unknown(name.into())),
         },
     }
 }
@@ -166,25 +155,15 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
 pub type Factory = Arc<dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Send + Sync>;
 
 /// The default latency of method `name` in milliseconds of simulated time: what a flight waits between
-/// a frame and the command computed from it. Depth cameras: 0. Learned methods: the per-frame CPU time
-/// of the network at 128x128, ngf 16, plus its Farnebäck flow where it uses one, measured with
-/// `cargo bench -p simrun-nets --bench inference` on the 2-core development machine (one thread,
-/// batch 1): pix2pix 7.7 ms, pix2pix-flow 7.7 + 2.3, cyclegan 19.3 (at ngf 8, the width its committed
-/// weights have: at ngf 16 it is 37.7), ours 9.4 + 2.3; rounded up for the resizing around the network.
-/// Constants, so that outcomes never depend on the machine's speed.
+/// a frame and the command computed from it ([`registry::MethodInfo::latency_ms`]); 0 for an unknown
+/// name.
 pub fn modelled_latency_ms(name: &str) -> f32 {
-    match name {
-        "pix2pix" => 8.0,
-        "pix2pix-flow" => 10.0,
-        "cyclegan" => 20.0,
-        "ours" => 12.0,
-        _ => 0.0,
-    }
+    registry::info(name).map_or(0.0, |m| m.latency_ms)
 }
 
 /// Whether `name` is a learned method (it needs weights).
 pub fn is_learned(name: &str) -> bool {
-    simrun_nets::ModelKind::from_name(name).is_some()
+    registry::info(name).is_some_and(|m| matches!(m.build, registry::Build::Learned(_)))
 }
 
 /// A factory for method `name`. Learned methods load their weights here, once (from `weights`, or

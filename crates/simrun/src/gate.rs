@@ -18,12 +18,9 @@ pub struct GateArgs {
     /// Suite to gate (a name in scenarios/ or a file).
     #[arg(long, default_value = "ci")]
     pub suite: String,
-    /// Methods the gate covers.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "depth10,depth10-clamp,depth255"
-    )]
+    /// Methods the gate covers (default: the methods the registry marks as gated, today depth10,
+    /// depth255 and depth10-clamp).
+    #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
     /// Directory of the committed baselines.
     #[arg(long, default_value = "results/baseline")]
@@ -49,7 +46,14 @@ pub struct GateArgs {
 pub fn run(a: GateArgs) -> Result<()> {
     let gate = Gate {
         suite: a.suite.clone(),
-        methods: a.methods.clone(),
+        methods: if a.methods.is_empty() {
+            simrun_methods::registry::gated()
+                .into_iter()
+                .map(String::from)
+                .collect()
+        } else {
+            a.methods.clone()
+        },
         baseline: a.baseline.clone(),
         update: a.update,
         accept_changes: a.accept_changes,

@@ -45,34 +45,50 @@ pub struct TableArgs {
     quiet: bool,
 }
 
-/// The paper's Table 6 columns: our method names and the paper's headers.
-const TABLE6_COLUMNS: [(&str, &str); 6] = [
-    ("depth10", "10 m"),
-    ("depth255", "255 m"),
-    ("pix2pix", "Shimada [33] (pix2pix)"),
-    ("pix2pix-flow", "Shimada [34] (pix2pix-flow)"),
-    ("cyclegan", "CycleGAN [46]"),
-    ("ours", "Ours"),
-];
-/// Extra columns shown when their runs exist.
-const TABLE6_EXTRA: [(&str, &str); 2] = [
-    ("depth10-clamp", "10 m, clamped (extra)"),
-    ("depth255-rel", "255 m, relative 0-255 (extra)"),
-];
-/// The paper's Table 6 (AirSim, %), in the order of `TABLE6_COLUMNS`.
-const PAPER_TABLE6: [(&str, &str, [f64; 6]); 4] = [
-    ("blocks", "Blocks", [58.75, 7.0, 17.5, 14.5, 15.0, 5.5]),
-    ("city", "City", [73.5, 26.0, 34.75, 34.0, 36.5, 26.5]),
-    ("coastline", "Coastline", [70.5, 0.25, 1.5, 1.25, 1.5, 0.0]),
-    (
-        "neighborhood",
-        "Neighborhood",
-        [82.0, 7.0, 2.5, 1.0, 5.5, 0.25],
-    ),
+/// The paper's Table 6 columns: our method names and the paper's headers (from the method registry).
+fn table6_columns() -> Vec<(&'static str, &'static str)> {
+    simrun_methods::registry::table6_columns()
+        .into_iter()
+        .filter(|(_, t)| t.paper.is_some())
+        .map(|(m, t)| (m, t.header))
+        .collect()
+}
+
+/// Extra columns shown when their runs exist (registry methods with a column the paper lacks).
+fn table6_extra() -> Vec<(&'static str, &'static str)> {
+    simrun_methods::registry::table6_columns()
+        .into_iter()
+        .filter(|(_, t)| t.paper.is_none())
+        .map(|(m, t)| (m, t.header))
+        .collect()
+}
+
+/// The paper's maps, in its order.
+const PAPER_MAPS: [(&str, &str); 4] = [
+    ("blocks", "Blocks"),
+    ("city", "City"),
+    ("coastline", "Coastline"),
+    ("neighborhood", "Neighborhood"),
 ];
 
+/// The paper's Table 6 (AirSim, %): per map, its rates in the order of [`table6_columns`].
+fn paper_table6() -> Vec<(&'static str, &'static str, Vec<f64>)> {
+    let cols = simrun_methods::registry::table6_columns();
+    PAPER_MAPS
+        .iter()
+        .enumerate()
+        .map(|(k, (map, title))| {
+            let rates = cols
+                .iter()
+                .filter_map(|(_, t)| t.paper.map(|r| r[k]))
+                .collect();
+            (*map, *title, rates)
+        })
+        .collect()
+}
+
 fn map_title(map: &str) -> String {
-    PAPER_TABLE6
+    paper_table6()
         .iter()
         .find(|(m, _, _)| *m == map)
         .map_or_else(|| map.to_string(), |(_, t, _)| t.to_string())
@@ -171,11 +187,11 @@ impl Cells {
 
     /// Table 6's columns: the paper's six, then the extra ones that have runs.
     fn columns(&self) -> Vec<(&'static str, &'static str)> {
-        TABLE6_COLUMNS
+        table6_columns()
             .iter()
             .copied()
             .chain(
-                TABLE6_EXTRA
+                table6_extra()
                     .iter()
                     .copied()
                     .filter(|(m, _)| self.runs.keys().any(|(_, rm)| rm == m)),
@@ -185,7 +201,7 @@ impl Cells {
 
     /// Maps in the paper's order first, then any others.
     fn maps(&self) -> Vec<String> {
-        let mut maps: Vec<String> = PAPER_TABLE6
+        let mut maps: Vec<String> = paper_table6()
             .iter()
             .map(|(m, _, _)| m.to_string())
             .filter(|m| self.runs.keys().any(|(rm, _)| rm == m))
@@ -316,9 +332,9 @@ fn paper(a: &TableArgs) -> Result<()> {
             .maps()
             .iter()
             .flat_map(|map| {
-                TABLE6_COLUMNS
+                table6_columns()
                     .iter()
-                    .chain(&TABLE6_EXTRA)
+                    .chain(&table6_extra())
                     .filter_map(|(m, _)| cells.get(map, m))
                     .collect::<Vec<_>>()
             })
@@ -335,7 +351,7 @@ fn paper(a: &TableArgs) -> Result<()> {
     std::fs::write(&out, md).with_context(|| format!("cannot write {}", out.display()))?;
     // The paper's 24 cells; extra columns (depth10-clamp) are counted apart.
     let count = |cols: &[(&str, &str)]| {
-        PAPER_TABLE6
+        paper_table6()
             .iter()
             .flat_map(|(map, _, _)| cols.iter().map(move |(m, _)| (*map, *m)))
             .filter(|(map, m)| cells.get(map, m).is_some())
@@ -344,9 +360,9 @@ fn paper(a: &TableArgs) -> Result<()> {
     println!(
         "{} written: {} of {} cells ({} extra) from {} result files in {}",
         out.display(),
-        count(&TABLE6_COLUMNS),
-        PAPER_TABLE6.len() * TABLE6_COLUMNS.len(),
-        count(&TABLE6_EXTRA),
+        count(&table6_columns()),
+        paper_table6().len() * table6_columns().len(),
+        count(&table6_extra()),
         cells.files.len(),
         dir.display()
     );
@@ -459,7 +475,7 @@ fn readme_table6(cells: &Cells) -> String {
     let columns = cells.columns();
     let mut md = String::from("| map |");
     for (m, _) in &columns {
-        let extra = if TABLE6_EXTRA.iter().any(|(e, _)| e == m) {
+        let extra = if table6_extra().iter().any(|(e, _)| e == m) {
             " (extra)"
         } else if *m == "depth10" {
             " (no return)"
@@ -471,7 +487,7 @@ fn readme_table6(cells: &Cells) -> String {
     md.push_str("\n|---|");
     md.push_str(&"---|".repeat(columns.len()));
     md.push('\n');
-    for (map, title, _) in &PAPER_TABLE6 {
+    for (map, title, _) in &paper_table6() {
         let _ = write!(md, "| {title} |");
         for (m, _) in &columns {
             match cells.get(map, m) {
@@ -485,10 +501,10 @@ fn readme_table6(cells: &Cells) -> String {
     }
     md.push_str("| *paper (AirSim)* |");
     for (m, _) in &columns {
-        // The paper's rates are in `TABLE6_COLUMNS` order; extra columns have none.
-        match TABLE6_COLUMNS.iter().position(|(c, _)| c == m) {
+        // The paper's rates are in `table6_columns()` order; extra columns have none.
+        match table6_columns().iter().position(|(c, _)| c == m) {
             Some(i) => {
-                let rates: Vec<String> = PAPER_TABLE6
+                let rates: Vec<String> = paper_table6()
                     .iter()
                     .map(|(_, _, r)| format!("{:.2}", r[i]))
                     .collect();
@@ -569,14 +585,14 @@ fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
         md.push('\n');
     };
     header(&mut md, &columns);
-    let maps: Vec<String> = PAPER_TABLE6
+    let maps: Vec<String> = paper_table6()
         .iter()
         .map(|(m, _, _)| m.to_string())
         .chain(
             cells
                 .maps()
                 .into_iter()
-                .filter(|m| !PAPER_TABLE6.iter().any(|(p, _, _)| p == m)),
+                .filter(|m| !paper_table6().iter().any(|(p, _, _)| p == m)),
         )
         .collect();
     let mut missing = vec![];
@@ -596,8 +612,8 @@ fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
         md.push('\n');
     }
     md.push_str("\nThe paper's Table 6 (AirSim, %):\n\n");
-    header(&mut md, &TABLE6_COLUMNS);
-    for (_, title, rates) in &PAPER_TABLE6 {
+    header(&mut md, &table6_columns());
+    for (_, title, rates) in &paper_table6() {
         let _ = write!(md, "| {title} |");
         for r in rates {
             let _ = write!(md, " {r:.2} |");
@@ -696,6 +712,30 @@ fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn table6_reads_every_registered_column() {
+        let registered: Vec<&str> = simrun_methods::registry::METHODS
+            .iter()
+            .filter(|m| m.table6.is_some())
+            .map(|m| m.name)
+            .collect();
+        let shown: Vec<&str> = table6_columns()
+            .iter()
+            .chain(&table6_extra())
+            .map(|(m, _)| *m)
+            .collect();
+        let mut a = registered.clone();
+        let mut b = shown.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        for (_, _, rates) in paper_table6() {
+            assert_eq!(rates.len(), table6_columns().len());
+        }
+        // The paper's City row, in column order (10 m, 255 m, pix2pix, pix2pix-flow, CycleGAN, ours).
+        assert_eq!(paper_table6()[1].2, [73.5, 26.0, 34.75, 34.0, 36.5, 26.5]);
+    }
 
     #[test]
     fn readme_block_is_replaced_between_markers_only() {
