@@ -140,7 +140,7 @@ impl Plan {
         let failed_append = std::sync::atomic::AtomicBool::new(false);
         let factory = self.factory.clone();
         let make_method = move || factory();
-        let use_wgpu = self.settings.renderer == "wgpu";
+        let use_wgpu = self.settings.renderer == simrun_harness::RendererKind::Wgpu;
         let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
             if use_wgpu {
                 let opts = simrun_camera_wgpu::WgpuOptions::allow_software();

@@ -25,11 +25,21 @@ pub struct Settings {
     pub camera_height: usize,
     pub camera_hfov_deg: f32,
     pub planner: PlannerConfig,
-    pub renderer: String,
+    pub renderer: RendererKind,
     /// Test-only knob that makes the planner worse: every k-th decision is replaced by "straight to the
     /// goal" (0 = off). Exists so that tests can show the regression gate catches a worse planner.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub test_worsen_planner: u32,
+}
+
+/// Which renderer a run's flights use (recorded in result files as `"cpu"` or `"wgpu"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RendererKind {
+    /// The CPU z-buffer rasteriser (the default; what every committed result used).
+    Cpu,
+    /// The wgpu renderer (a GPU, or Mesa's lavapipe on the CPU).
+    Wgpu,
 }
 
 fn is_zero(k: &u32) -> bool {
@@ -47,7 +57,7 @@ impl Default for Settings {
             camera_height: 256,
             camera_hfov_deg: 90.0,
             planner: PlannerConfig::default(),
-            renderer: "cpu".into(),
+            renderer: RendererKind::Cpu,
             test_worsen_planner: 0,
         }
     }

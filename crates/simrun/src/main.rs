@@ -83,7 +83,7 @@ enum Cmd {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum RendererKind {
+enum RendererArg {
     Cpu,
     Wgpu,
     Auto,
@@ -140,7 +140,7 @@ struct RunArgs {
     latency_ms: Option<f32>,
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
-    renderer: RendererKind,
+    renderer: RendererArg,
     /// Planner rule.
     #[arg(long, value_enum, default_value = "paper")]
     planner: PlannerRule,
@@ -227,17 +227,17 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
         },
     };
     let renderer = match a.renderer {
-        RendererKind::Cpu => "cpu",
-        RendererKind::Wgpu => "wgpu",
-        RendererKind::Auto => {
+        RendererArg::Cpu => simrun_harness::RendererKind::Cpu,
+        RendererArg::Wgpu => simrun_harness::RendererKind::Wgpu,
+        RendererArg::Auto => {
             if simrun_camera_wgpu::hardware_adapter_available() {
-                "wgpu"
+                simrun_harness::RendererKind::Wgpu
             } else {
-                "cpu"
+                simrun_harness::RendererKind::Cpu
             }
         }
     };
-    if renderer == "wgpu" && !a.quiet {
+    if renderer == simrun_harness::RendererKind::Wgpu && !a.quiet {
         match simrun_camera_wgpu::list_adapters().first() {
             Some(ad) => eprintln!("renderer: wgpu on {ad}"),
             None => bail!(
@@ -252,7 +252,7 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
             rule,
             ..Default::default()
         },
-        renderer: renderer.into(),
+        renderer,
         ..Default::default()
     })
 }
