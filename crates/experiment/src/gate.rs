@@ -11,7 +11,9 @@
 
 use crate::run::{Plan, Progress, read_results, write_json};
 use anyhow::{Result, bail};
+use simrun_camera::Frame;
 use simrun_harness::{ResultFile, Settings, compare, stats};
+use simrun_methods::{DepthMethod, MethodError};
 use std::path::PathBuf;
 
 /// What to gate.
@@ -43,10 +45,10 @@ pub struct Verdict {
 /// write the baselines).
 pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
     let suite = crate::run::load_suite(&a.suite)?;
-    let settings = Settings {
-        test_worsen_planner: a.test_worsen_planner,
-        ..Settings::default()
-    };
+    let settings = Settings::default();
+    if a.test_worsen_planner > 0 && a.update {
+        bail!("a worsened planner (a test of the gate) must not write baselines");
+    }
     let mut failures = Vec::new();
     let mut report = String::new();
     report.push_str(&format!(
@@ -62,7 +64,7 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
         "p(worse)"
     ));
     for method in &a.methods {
-        let plan = Plan::new(
+        let mut plan = Plan::new(
             suite.clone(),
             settings.clone(),
             (method, None),
@@ -70,6 +72,9 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
             a.worlds.as_deref(),
             a.threads,
         )?;
+        if a.test_worsen_planner > 0 {
+            plan.factory = worsened(plan.factory, a.test_worsen_planner as usize);
+        }
         let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
         let path = a.baseline.join(format!("{}_{method}.json", suite.name));
         if a.update {
@@ -94,6 +99,54 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
         }
     }
     Ok(Verdict { report, failures })
+}
+
+/// The gate's own test: `method` with every `every`-th decision replaced by "straight to the goal", a
+/// planner that is worse by construction, which the gate must catch. Not a method anyone can fly.
+fn worsened(factory: simrun_methods::Factory, every: usize) -> simrun_methods::Factory {
+    std::sync::Arc::new(move || {
+        Ok(Box::new(Worsened {
+            inner: factory()?,
+            every,
+            ticks: 0,
+        }) as Box<dyn DepthMethod>)
+    })
+}
+
+struct Worsened {
+    inner: Box<dyn DepthMethod>,
+    every: usize,
+    ticks: usize,
+}
+
+impl DepthMethod for Worsened {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn needs_rgb(&self) -> bool {
+        self.inner.needs_rgb()
+    }
+    fn needs_previous(&self) -> bool {
+        self.inner.needs_previous()
+    }
+    fn range(&self) -> Option<f32> {
+        self.inner.range()
+    }
+    fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
+        self.ticks += 1;
+        self.inner.estimate(frame, out)
+    }
+    fn flow(&self) -> Option<&simrun_methods::FlowField> {
+        self.inner.flow()
+    }
+    fn begin_flight(&mut self, seed: u64) {
+        self.ticks = 0;
+        self.inner.begin_flight(seed);
+    }
+    /// Asked once per tick, after `estimate`: the 1st, (k+1)-th, ... decision of a flight goes straight.
+    fn flies_straight(&self) -> bool {
+        self.inner.flies_straight() || (self.ticks.saturating_sub(1)).is_multiple_of(self.every)
+    }
 }
 
 /// Compare a run with its baseline; `Some(reason)` when the gate must fail.

@@ -26,10 +26,6 @@ pub struct Settings {
     pub camera_hfov_deg: f32,
     pub planner: PlannerConfig,
     pub renderer: RendererKind,
-    /// Test-only knob that makes the planner worse: every k-th decision is replaced by "straight to the
-    /// goal" (0 = off). Exists so that tests can show the regression gate catches a worse planner.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub test_worsen_planner: u32,
 }
 
 /// Which renderer a run's flights use (recorded in result files as `"cpu"` or `"wgpu"`).
@@ -40,10 +36,6 @@ pub enum RendererKind {
     Cpu,
     /// The wgpu renderer (a GPU, or Mesa's lavapipe on the CPU).
     Wgpu,
-}
-
-fn is_zero(k: &u32) -> bool {
-    *k == 0
 }
 
 impl Default for Settings {
@@ -58,7 +50,6 @@ impl Default for Settings {
             camera_hfov_deg: 90.0,
             planner: PlannerConfig::default(),
             renderer: RendererKind::Cpu,
-            test_worsen_planner: 0,
         }
     }
 }

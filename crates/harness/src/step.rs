@@ -319,8 +319,6 @@ pub struct Pilot<'a> {
     ceiling: f32,
     cruise_speed: f32,
     mode: AltitudeMode,
-    worsen: usize,
-    decisions: usize,
     /// Wall-clock cost of the method and the planner.
     pub timing: Timing,
 }
@@ -352,8 +350,6 @@ impl<'a> Pilot<'a> {
             ceiling: route.altitude + settings.altitude_band,
             cruise_speed: suite.cruise_speed,
             mode: suite.altitude_mode,
-            worsen: settings.test_worsen_planner as usize,
-            decisions: 0,
             timing: Timing::default(),
         }
     }
@@ -377,12 +373,10 @@ impl<'a> Pilot<'a> {
         let mut d = self
             .planner
             .decide(self.estimate, self.k.width, self.k.height);
-        let w = self.worsen;
-        if self.method.flies_straight() || (w > 0 && self.decisions.is_multiple_of(w)) {
+        if self.method.flies_straight() {
             d.centre = true;
             d.hover = false;
         }
-        self.decisions += 1;
         let t3 = Instant::now();
         self.timing.method_s += (t2 - t1).as_secs_f64();
         self.timing.planner_s += (t3 - t2).as_secs_f64();
