@@ -1031,3 +1031,32 @@ fn learned_method_trains_evaluates_and_flies() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_recording_that_cannot_be_written_fails_the_run() {
+    // `--record` naming an existing file: the run must exit non-zero with the path in the message,
+    // not print a warning and succeed.
+    let file = tmp("not_a_directory");
+    std::fs::write(&file, "x").unwrap();
+    let out = tmp("failed_recording.json");
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "1",
+        "--record",
+        file.to_str().unwrap(),
+        "--record-flights",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("recording") && e.contains(file.to_str().unwrap()),
+        "{e}"
+    );
+    assert_eq!(e.matches("cannot create").count(), 1, "said once: {e}");
+}

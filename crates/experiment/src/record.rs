@@ -4,13 +4,12 @@
 use anyhow::{Result, bail};
 use glam::Vec3;
 use simrun_camera::{CameraPose, Frame};
-use simrun_harness::{FlightRecord, Observer, Route};
+use simrun_harness::{FlightRecord, Observer, ObserverError, Route};
 use simrun_physics::DroneState;
 use simrun_planner::{Decision, PlannerConfig};
 use simrun_record::{FlightRecorder, MapPath, SheetTick, contact_sheet, top_down_map};
 use simrun_world::World;
 use std::path::PathBuf;
-use std::sync::Mutex;
 
 /// What to record, from the command line.
 #[derive(Clone, Debug)]
@@ -55,16 +54,11 @@ impl RecordOpts {
     }
 }
 
-/// Recording errors are collected here (observers cannot fail a flight).
-pub static ERRORS: Mutex<Vec<String>> = Mutex::new(Vec::new());
-
-fn report(e: impl std::fmt::Display) {
-    ERRORS.lock().unwrap().push(e.to_string());
-}
-
 /// The observer of one recorded flight.
 pub struct FlightObserver {
     recorder: Option<FlightRecorder>,
+    /// A recording that could not be created: the flight fails with it at its first tick.
+    failed: Option<ObserverError>,
     planner: PlannerConfig,
     frames: Option<PathBuf>,
     stem: String,
@@ -91,9 +85,13 @@ impl FlightObserver {
         meta: serde_json::Value,
     ) -> Self {
         let stem = format!("{map}-{method}-{:04}", route.index);
+        let mut failed = None;
         let recorder = opts.dir.as_ref().and_then(|dir| {
             if let Err(e) = std::fs::create_dir_all(dir) {
-                report(format!("cannot create {}: {e}", dir.display()));
+                failed = Some(ObserverError::new(format!(
+                    "recording: cannot create {}: {e}",
+                    dir.display()
+                )));
                 return None;
             }
             let path = dir.join(format!("{stem}.mcap"));
@@ -108,11 +106,12 @@ impl FlightObserver {
                     ..Default::default()
                 },
             )
-            .map_err(report)
+            .map_err(|e| failed = Some(ObserverError::new(format!("recording: {e}"))))
             .ok()
         });
         FlightObserver {
             recorder,
+            failed,
             planner,
             frames: opts.frames.clone(),
             stem,
@@ -166,7 +165,10 @@ impl Observer for FlightObserver {
         frame: &Frame,
         estimate: &[f32],
         decision: &Decision,
-    ) {
+    ) -> Result<(), ObserverError> {
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
         let section = self
             .planner
             .section(decision.row, decision.col, frame.width, frame.height);
@@ -178,11 +180,9 @@ impl Observer for FlightObserver {
                 height: *height,
                 rgb,
             });
-        if let Some(r) = self.recorder.as_mut()
-            && let Err(e) = r.tick(state, pose, frame, estimate, decision, section, image)
-        {
-            report(e);
-            self.recorder = None;
+        if let Some(r) = self.recorder.as_mut() {
+            r.tick(state, pose, frame, estimate, decision, section, image)
+                .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
         }
         self.flow = flow;
         self.path.push([state.position.x, state.position.y]);
@@ -203,24 +203,23 @@ impl Observer for FlightObserver {
         }
         self.flow = None;
         self.ticks += 1;
+        Ok(())
     }
 
-    fn finish(&mut self, record: &FlightRecord) {
+    fn finish(&mut self, record: &FlightRecord) -> Result<(), ObserverError> {
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
         if let Some(r) = self.recorder.take() {
-            match serde_json::to_value(record) {
-                Ok(v) => {
-                    if let Err(e) = r.finish(&v) {
-                        report(e);
-                    }
-                }
-                Err(e) => report(e),
-            }
+            let v = serde_json::to_value(record)
+                .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
+            r.finish(&v)
+                .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
         }
         if let (Some(dir), Some(world)) = (&self.frames, &self.world) {
-            if let Err(e) = std::fs::create_dir_all(dir) {
-                report(format!("cannot create {}: {e}", dir.display()));
-                return;
-            }
+            std::fs::create_dir_all(dir).map_err(|e| {
+                ObserverError::new(format!("recording: cannot create {}: {e}", dir.display()))
+            })?;
             // Evenly thinned rows, always including the last captured tick.
             let n = self.sheet.len();
             let rows: Vec<SheetTick> = if n <= SHEET_ROWS {
@@ -230,10 +229,9 @@ impl Observer for FlightObserver {
                     .map(|k| self.sheet[k * (n - 1) / (SHEET_ROWS - 1)].clone())
                     .collect()
             };
-            if !rows.is_empty()
-                && let Err(e) = contact_sheet(&dir.join(format!("{}-sheet.png", self.stem)), &rows)
-            {
-                report(e);
+            if !rows.is_empty() {
+                contact_sheet(&dir.join(format!("{}-sheet.png", self.stem)), &rows)
+                    .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
             }
             let path = MapPath {
                 points: std::mem::take(&mut self.path),
@@ -244,11 +242,9 @@ impl Observer for FlightObserver {
                     .as_ref()
                     .map(|c| [c.position[0], c.position[1]]),
             };
-            if let Err(e) =
-                top_down_map(&dir.join(format!("{}-map.png", self.stem)), world, &[path])
-            {
-                report(e);
-            }
+            top_down_map(&dir.join(format!("{}-map.png", self.stem)), world, &[path])
+                .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
         }
+        Ok(())
     }
 }

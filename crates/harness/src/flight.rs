@@ -130,6 +130,8 @@ pub enum FlightError {
     Render(#[from] simrun_camera::RenderError),
     #[error(transparent)]
     Method(#[from] simrun_methods::MethodError),
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
     #[error("invalid settings: {0}")]
     Settings(String),
 }
@@ -159,6 +161,18 @@ impl Tools {
     }
 }
 
+/// An observer could not do its work (a recording that cannot be written): the message says what and
+/// where.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ObserverError(pub String);
+
+impl ObserverError {
+    pub fn new(message: impl std::fmt::Display) -> Self {
+        ObserverError(message.to_string())
+    }
+}
+
 /// Optional per-tick observer (recording, pictures): sees the drone, the frame, the estimate and the
 /// decision of every control tick, then the flight's record.
 pub trait Observer {
@@ -169,8 +183,9 @@ pub trait Observer {
         frame: &Frame,
         estimate: &[f32],
         decision: &Decision,
-    );
-    fn finish(&mut self, record: &FlightRecord);
+    ) -> Result<(), ObserverError>;
+    /// The flight has ended. An error fails the flight (and so the run), naming what went wrong.
+    fn finish(&mut self, record: &FlightRecord) -> Result<(), ObserverError>;
     /// The optical flow the method used this tick (flow methods only), just before [`Observer::tick`].
     fn flow(&mut self, _flow: &simrun_methods::FlowField) {}
     /// Whether the observer needs colour frames even when the method does not.
@@ -231,7 +246,7 @@ pub fn fly(
                 o.flow(flow);
             }
             let obs = flight.observation();
-            o.tick(&obs.state, &obs.pose, obs.frame, pilot.estimate(), &d);
+            o.tick(&obs.state, &obs.pose, obs.frame, pilot.estimate(), &d)?;
             if o.done() {
                 flight.stop();
                 break;

@@ -19,7 +19,7 @@ pub mod stats;
 pub mod step;
 pub mod suite;
 
-pub use flight::{FlightRecord, Observer, Outcome, RendererKind, Settings};
+pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
 pub use run::{Hooks, MapRun, ResultFile, RunError, Runner, Summary, summary_table};
 pub use step::{Event, Flight, Observation, Pilot};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};

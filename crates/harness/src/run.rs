@@ -117,13 +117,14 @@ pub struct ResultFile {
 /// A run failed: which flight and why. Flights finished before the failure are kept in `partial`.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("map `{map}`, flight {index} (world seed {world_seed}): {source}")]
+    /// The message carries the flight error's own (not chained as a source, so that it is printed
+    /// once).
+    #[error("map `{map}`, flight {index} (world seed {world_seed}): {error}")]
     Flight {
         map: String,
         index: usize,
         world_seed: u64,
-        #[source]
-        source: FlightError,
+        error: FlightError,
     },
     #[error(transparent)]
     Suite(#[from] SuiteError),
@@ -251,14 +252,19 @@ impl Runner<'_> {
                             tools,
                             observer.as_mut().map(|o| &mut **o as &mut dyn Observer),
                         )
-                        .map_err(|source| RunError::Flight {
+                        .map_err(|error| RunError::Flight {
                             map: map.into(),
                             index: i,
                             world_seed: ws,
-                            source,
+                            error,
                         })?;
                         if let Some(o) = observer.as_mut() {
-                            o.finish(&rec);
+                            o.finish(&rec).map_err(|e| RunError::Flight {
+                                map: map.into(),
+                                index: i,
+                                world_seed: ws,
+                                error: e.into(),
+                            })?;
                         }
                         (hooks.on_flight)(&rec);
                         {

@@ -5,7 +5,7 @@ mod common;
 
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Scene};
 use simrun_harness::flight::{Tools, fly};
-use simrun_harness::{FlightRecord, Observer, Outcome, Settings, Suite};
+use simrun_harness::{FlightRecord, Observer, ObserverError, Outcome, Settings, Suite};
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
 
@@ -16,11 +16,21 @@ struct Counter {
 }
 
 impl Observer for Counter {
-    fn tick(&mut self, _: &DroneState, _: &CameraPose, frame: &Frame, _: &[f32], _: &Decision) {
+    fn tick(
+        &mut self,
+        _: &DroneState,
+        _: &CameraPose,
+        frame: &Frame,
+        _: &[f32],
+        _: &Decision,
+    ) -> Result<(), ObserverError> {
         self.ticks += 1;
         self.coloured += usize::from(frame.has_rgb);
+        Ok(())
     }
-    fn finish(&mut self, _: &FlightRecord) {}
+    fn finish(&mut self, _: &FlightRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
     fn wants_rgb(&self) -> bool {
         true
     }

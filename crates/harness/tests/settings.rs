@@ -5,7 +5,9 @@ mod common;
 use glam::{Quat, Vec3};
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Scene};
 use simrun_harness::flight::{Tools, fly};
-use simrun_harness::{AltitudeMode, FlightRecord, Observer, Outcome, Route, Settings, Suite};
+use simrun_harness::{
+    AltitudeMode, FlightRecord, Observer, ObserverError, Outcome, Route, Settings, Suite,
+};
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
 use simrun_world::{Kind, Material, Obstacle, Shape, World};
@@ -15,10 +17,20 @@ use simrun_world::{Kind, Material, Obstacle, Shape, World};
 struct Highest(f32);
 
 impl Observer for Highest {
-    fn tick(&mut self, s: &DroneState, _: &CameraPose, _: &Frame, _: &[f32], _: &Decision) {
+    fn tick(
+        &mut self,
+        s: &DroneState,
+        _: &CameraPose,
+        _: &Frame,
+        _: &[f32],
+        _: &Decision,
+    ) -> Result<(), ObserverError> {
         self.0 = self.0.max(s.position.z);
+        Ok(())
     }
-    fn finish(&mut self, _: &FlightRecord) {}
+    fn finish(&mut self, _: &FlightRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
 }
 
 fn block(position: Vec3, half_extents: Vec3, kind: Kind) -> Obstacle {

@@ -21,7 +21,9 @@ use simrun_camera::{CameraPose, CpuRenderer, Frame, Renderer};
 use simrun_dataset::{
     EncodedSample, Image, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer,
 };
-use simrun_harness::{FlightRecord, Hooks, MAPS, Observer, Route, Runner, Settings, Suite};
+use simrun_harness::{
+    FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Suite,
+};
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
 use std::collections::{BTreeMap, BTreeSet};
@@ -134,15 +136,15 @@ impl Observer for Collector {
         frame: &Frame,
         _estimate: &[f32],
         _decision: &Decision,
-    ) {
+    ) -> Result<(), ObserverError> {
         let t = self.tick;
         self.tick += 1;
         if self.error.is_some() || self.samples.len() >= self.max {
-            return;
+            return Ok(());
         }
         if !frame.has_rgb {
             self.error = Some("the renderer gave no colour frame".into());
-            return;
+            return Ok(());
         }
         let p = pose_of(pose);
         if t > 0 && t.is_multiple_of(self.every) && self.prev_tick == Some(t - 1) {
@@ -162,7 +164,7 @@ impl Observer for Collector {
                 }),
                 Err(e) => {
                     self.error = Some(e.to_string());
-                    return;
+                    return Ok(());
                 }
             }
         }
@@ -173,14 +175,16 @@ impl Observer for Collector {
             self.prev_pose = p;
             self.prev_tick = Some(t);
         }
+        Ok(())
     }
 
-    fn finish(&mut self, _record: &FlightRecord) {
+    fn finish(&mut self, _record: &FlightRecord) -> Result<(), ObserverError> {
         let result = match self.error.take() {
             Some(e) => Err(e),
             None => Ok(std::mem::take(&mut self.samples)),
         };
         self.sink.lock().unwrap().insert(self.index, result);
+        Ok(())
     }
 
     fn wants_rgb(&self) -> bool {

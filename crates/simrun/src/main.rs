@@ -307,9 +307,6 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
     };
     rec.validate()?;
     let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
-    for e in record::ERRORS.lock().unwrap().iter() {
-        eprintln!("simrun: recording: {e}");
-    }
     print!("{}", summary_table(&file.runs));
     let rows = table_cmd::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(
