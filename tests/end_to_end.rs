@@ -1060,3 +1060,51 @@ fn a_recording_that_cannot_be_written_fails_the_run() {
     );
     assert_eq!(e.matches("cannot create").count(), 1, "said once: {e}");
 }
+
+#[test]
+fn arguments_outside_their_limits_are_one_clear_error_before_any_flight() {
+    let out = tmp("limits.json");
+    let o = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 6] = [
+        (&["--flights", "0"], "flights must be at least 1"),
+        (&["--flights", "-1"], "invalid value '-1' for '--flights"),
+        (&["--flights", "1000000000000"], "limit of 1000000 per map"),
+        (&["--physics-hz", "1e12"], "limit of 20000 Hz"),
+        (
+            &["--weights", "results/models/ours.bin"],
+            "--weights applies to learned methods only",
+        ),
+        (
+            &[
+                "--flights",
+                "1",
+                "--record",
+                "rec",
+                "--record-flights",
+                "99",
+            ],
+            "--record-flights 99: the run has flights 0 to 0 only",
+        ),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec![
+            "--map",
+            "coastline",
+            "--method",
+            "depth255",
+            "--out",
+            o,
+            "-q",
+        ];
+        args.extend_from_slice(extra);
+        let r = simrun(&args);
+        assert!(!r.status.success(), "{extra:?} succeeded");
+        let e = stderr(&r);
+        assert!(e.contains(want), "{extra:?}: {e}");
+        assert!(!out.exists(), "{extra:?} wrote a result");
+        assert!(
+            !out.with_extension("jsonl").exists(),
+            "{extra:?} left a journal"
+        );
+    }
+}

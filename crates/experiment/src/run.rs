@@ -7,6 +7,13 @@ use simrun_camera::{CpuRenderer, Renderer};
 use simrun_harness::{FlightRecord, Hooks, ResultFile, Runner, Settings, Suite};
 use std::path::{Path, PathBuf};
 
+/// The most flights per map a run may have (each flight's record is kept in memory until its map is
+/// done).
+pub const MAX_FLIGHTS: usize = 1_000_000;
+
+/// The highest physics rate a run may use (20 kHz: 100x the default, still minutes per flight).
+pub const MAX_PHYSICS_HZ: f32 = 20_000.0;
+
 /// How a run shows its progress (the command line draws a bar; a library caller may ignore it).
 pub trait Progress: Sync {
     /// A map's flights start (`label`: "map / method").
@@ -67,6 +74,25 @@ impl Plan {
         worlds_dir: Option<&Path>,
         threads: Option<usize>,
     ) -> Result<Plan> {
+        // Limits that keep a run inside memory and time, checked before any work.
+        if suite.flights == 0 {
+            bail!("flights must be at least 1 (a run of no flights would write an empty result)");
+        }
+        if suite.flights > MAX_FLIGHTS {
+            bail!(
+                "flights {} exceeds the limit of {MAX_FLIGHTS} per map (split a larger run by seed)",
+                suite.flights
+            );
+        }
+        if !(settings.physics_hz.is_finite() && settings.physics_hz <= MAX_PHYSICS_HZ) {
+            bail!(
+                "physics rate {} Hz exceeds the limit of {MAX_PHYSICS_HZ} Hz",
+                settings.physics_hz
+            );
+        }
+        if weights.is_some() && !simrun_methods::is_learned(method) {
+            bail!("--weights applies to learned methods only, and `{method}` is not one");
+        }
         // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
         let (factory, model) = simrun_methods::factory(method, weights)?;
         // The method's own name: a ladder spec in its canonical form.

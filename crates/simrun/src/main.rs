@@ -116,8 +116,8 @@ struct RunArgs {
     /// Weights file of a learned method (default: results/models/<method>.bin).
     #[arg(long)]
     weights: Option<PathBuf>,
-    /// Flights per map (default: the suite's; 400 for the paper suite).
-    #[arg(long)]
+    /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
+    #[arg(long, allow_negative_numbers = true)]
     flights: Option<usize>,
     /// Suite seed (default: the suite's).
     #[arg(long)]
@@ -155,7 +155,7 @@ struct RunArgs {
     /// Whether tree crowns collide (trunks always do). Default: the suite's.
     #[arg(long, value_name = "BOOL")]
     canopy: Option<bool>,
-    /// Physics rate (Hz), at least 200.
+    /// Physics rate (Hz), 200 to 20,000.
     #[arg(long, default_value_t = 200.0)]
     physics_hz: f32,
     /// Continue an interrupted run from its journal (`<out>.jsonl`).
@@ -306,6 +306,12 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
         },
     };
     rec.validate()?;
+    if let Some(&i) = rec.flights.iter().find(|&&i| i >= plan.suite.flights) {
+        bail!(
+            "--record-flights {i}: the run has flights 0 to {} only",
+            plan.suite.flights - 1
+        );
+    }
     let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
     print!("{}", summary_table(&file.runs));
     let rows = table_cmd::rate_rows(file.runs.iter());
