@@ -92,19 +92,21 @@ impl Journal {
 fn read(path: &Path, run: &Value, done: &mut Done) -> Result<u64> {
     let f = File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut r = BufReader::new(f);
-    let mut line = String::new();
+    // Lines are read as bytes: a line torn inside a multi-byte character is still recognised as
+    // torn (and dropped), not refused as invalid UTF-8.
+    let mut bytes = Vec::new();
     let mut offset = 0u64;
     let mut n = 0usize;
     loop {
-        line.clear();
+        bytes.clear();
         let len = r
-            .read_line(&mut line)
+            .read_until(b'\n', &mut bytes)
             .with_context(|| format!("cannot read {}", path.display()))?;
         if len == 0 {
             break;
         }
         n += 1;
-        if !line.ends_with('\n') {
+        if bytes.last() != Some(&b'\n') {
             // A torn final line: the flight it held is flown again.
             eprintln!(
                 "simrun: {}: ignoring an incomplete last line (the run was killed while writing it)",
@@ -112,7 +114,7 @@ fn read(path: &Path, run: &Value, done: &mut Done) -> Result<u64> {
             );
             break;
         }
-        let v: Value = serde_json::from_str(&line).with_context(|| {
+        let v: Value = serde_json::from_slice(&bytes).with_context(|| {
             format!(
                 "{}: line {n} is not JSON: not a simrun journal, or damaged",
                 path.display()
@@ -147,4 +149,33 @@ fn read(path: &Path, run: &Value, done: &mut Done) -> Result<u64> {
         bail!("{}: empty journal; delete it", path.display());
     }
     Ok(offset)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_last_line_torn_inside_a_multibyte_character_is_dropped() {
+        let dir = std::env::temp_dir().join(format!("simrun-journal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("torn.jsonl");
+        let run = json!({"suite": "x", "world": "Zürich"});
+        let header = format!("{}\n", json!({"journal": TAG, "run": run}));
+        let mut bytes = header.clone().into_bytes();
+        // A flight line about a world named with a non-ASCII letter, cut inside its two bytes.
+        bytes.extend_from_slice("{\"map\":\"Z\u{fc}".as_bytes());
+        bytes.pop();
+        std::fs::write(&path, &bytes).unwrap();
+        let mut done = Done::new();
+        let keep = read(&path, &run, &mut done).unwrap();
+        assert_eq!(keep, header.len() as u64);
+        assert!(done.is_empty());
+        // Opening it to resume truncates the torn line and appends after the header.
+        let (j, done) = Journal::open(&path, &run, true).unwrap();
+        assert!(done.is_empty());
+        drop(j);
+        assert_eq!(std::fs::read(&path).unwrap(), header.as_bytes());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
