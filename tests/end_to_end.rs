@@ -1107,4 +1107,38 @@ fn arguments_outside_their_limits_are_one_clear_error_before_any_flight() {
             "{extra:?} left a journal"
         );
     }
+    // Suite values a result file could not hold, and an --out that is a directory.
+    let nan = tmp("nan_clearance.toml");
+    std::fs::write(
+        &nan,
+        "name = \"nanc\"\nseed = 1\nflights = 1\nmaps = [\"coastline\"]\nstart_clearance = nan\n",
+    )
+    .unwrap();
+    let inf = tmp("inf_route.toml");
+    std::fs::write(
+        &inf,
+        "name = \"infr\"\nseed = 1\nflights = 1\nmaps = [\"coastline\"]\n[[routes]]\nstart = [0.0, 0.0, inf]\ngoal = [10.0, 0.0, 3.0]\n",
+    )
+    .unwrap();
+    let dir = tmp("an_out_dir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases: [(Vec<&str>, &str); 3] = [
+        (
+            vec!["--suite", nan.to_str().unwrap(), "--out", o],
+            "start_clearance must be a finite number",
+        ),
+        (
+            vec!["--suite", inf.to_str().unwrap(), "--out", o],
+            "route 0 has a non-finite coordinate",
+        ),
+        (vec!["--out", dir.to_str().unwrap()], "is a directory"),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["--map", "coastline", "-q"];
+        args.extend_from_slice(&extra);
+        let r = simrun(&args);
+        assert!(!r.status.success(), "{extra:?} succeeded");
+        assert!(stderr(&r).contains(want), "{extra:?}: {}", stderr(&r));
+        assert!(!out.exists(), "{extra:?} wrote a result");
+    }
 }

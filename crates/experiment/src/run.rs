@@ -90,6 +90,25 @@ impl Plan {
                 settings.physics_hz
             );
         }
+        // Values the suite parser lets through but a result file cannot hold (JSON has no NaN or
+        // infinity, so such a file could not be read back).
+        if !suite.start_clearance.is_finite() || suite.start_clearance < 0.0 {
+            bail!(
+                "suite `{}`: start_clearance must be a finite number >= 0, got {}",
+                suite.name,
+                suite.start_clearance
+            );
+        }
+        for (i, r) in suite.routes.iter().enumerate() {
+            if r.start.iter().chain(&r.goal).any(|v| !v.is_finite()) {
+                bail!(
+                    "suite `{}`: route {i} has a non-finite coordinate (start {:?}, goal {:?})",
+                    suite.name,
+                    r.start,
+                    r.goal
+                );
+            }
+        }
         if weights.is_some() && !simrun_methods::is_learned(method) {
             bail!("--weights applies to learned methods only, and `{method}` is not one");
         }
