@@ -13,6 +13,7 @@ pub mod gate;
 pub mod journal;
 pub mod record;
 pub mod run;
+pub mod tables;
 pub mod worlds;
 
 /// The git revision this library was built from (`-dirty` with uncommitted changes); result files

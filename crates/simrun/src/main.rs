@@ -321,7 +321,7 @@ fn run(a: RunArgs, bench: bool) -> Result<()> {
     }
     let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
     print!("{}", summary_table(&file.runs));
-    let rows = table_cmd::rate_rows(file.runs.iter());
+    let rows = simrun_experiment::tables::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(
         &out.with_extension("svg"),
         &out.with_extension("png"),

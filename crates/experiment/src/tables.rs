@@ -1,0 +1,508 @@
+//! The paper's Table 6 from result files: one run per (map, method) ([`Cells`]), the columns and the
+//! paper's rates from the method registry, McNemar's exact test of `ours` against each other method,
+//! the Markdown of `results/<runs>.md` and of the README's compact copy between its markers.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use simrun_harness::{MapRun, ResultFile, compare};
+
+/// The paper's Table 6 columns: our method names and the paper's headers (from the method registry).
+pub fn table6_columns() -> Vec<(&'static str, &'static str)> {
+    simrun_methods::registry::table6_columns()
+        .into_iter()
+        .filter(|(_, t)| t.paper.is_some())
+        .map(|(m, t)| (m, t.header))
+        .collect()
+}
+
+/// Extra columns shown when their runs exist (registry methods with a column the paper lacks).
+pub fn table6_extra() -> Vec<(&'static str, &'static str)> {
+    simrun_methods::registry::table6_columns()
+        .into_iter()
+        .filter(|(_, t)| t.paper.is_none())
+        .map(|(m, t)| (m, t.header))
+        .collect()
+}
+
+/// The paper's maps, in its order.
+pub const PAPER_MAPS: [(&str, &str); 4] = [
+    ("blocks", "Blocks"),
+    ("city", "City"),
+    ("coastline", "Coastline"),
+    ("neighborhood", "Neighborhood"),
+];
+
+/// The paper's Table 6 (AirSim, %): per map, its rates in the order of [`table6_columns`].
+pub fn paper_table6() -> Vec<(&'static str, &'static str, Vec<f64>)> {
+    let cols = simrun_methods::registry::table6_columns();
+    PAPER_MAPS
+        .iter()
+        .enumerate()
+        .map(|(k, (map, title))| {
+            let rates = cols
+                .iter()
+                .filter_map(|(_, t)| t.paper.map(|r| r[k]))
+                .collect();
+            (*map, *title, rates)
+        })
+        .collect()
+}
+
+pub fn map_title(map: &str) -> String {
+    paper_table6()
+        .iter()
+        .find(|(m, _, _)| *m == map)
+        .map_or_else(|| map.to_string(), |(_, t, _)| t.to_string())
+}
+
+pub fn rate_cell(r: &MapRun) -> String {
+    let s = &r.summary;
+    format!(
+        "{:.2} [{:.2}, {:.2}]",
+        100.0 * s.collision_rate,
+        100.0 * s.collision_rate_ci95[0],
+        100.0 * s.collision_rate_ci95[1]
+    )
+}
+
+/// A rate cell with the flight's timeouts beside it: a method that never arrives must not look safe.
+pub fn rate_timeout_cell(r: &MapRun) -> String {
+    format!("{} ({} t/o)", rate_cell(r), r.summary.timeouts)
+}
+
+/// The rate plot's rows: one per run.
+pub fn rate_rows<'a>(runs: impl Iterator<Item = &'a MapRun>) -> Vec<simrun_record::RateRow> {
+    runs.map(|r| simrun_record::RateRow {
+        map: r.map.clone(),
+        method: r.method.clone(),
+        rate: r.summary.collision_rate,
+        lo: r.summary.collision_rate_ci95[0],
+        hi: r.summary.collision_rate_ci95[1],
+    })
+    .collect()
+}
+
+/// One run per (map, method), with the file it came from.
+pub struct Cells {
+    pub runs: BTreeMap<(String, String), (MapRun, usize)>,
+    pub files: Vec<(PathBuf, ResultFile)>,
+}
+
+impl Cells {
+    pub fn read(paths: &[PathBuf]) -> Result<Cells> {
+        let mut cells = Cells {
+            runs: BTreeMap::new(),
+            files: vec![],
+        };
+        for p in paths {
+            let file = crate::run::read_results(p)?;
+            for r in file.runs.clone() {
+                let key = (r.map.clone(), r.method.clone());
+                if let Some((_, other)) = cells.runs.get(&key) {
+                    bail!(
+                        "{} and {} both hold map {} with method {}",
+                        cells.files[*other].0.display(),
+                        p.display(),
+                        key.0,
+                        key.1
+                    );
+                }
+                cells.runs.insert(key, (r, cells.files.len()));
+            }
+            cells.files.push((p.clone(), file));
+        }
+        // Cells are only comparable on the same flights.
+        let mut suites = cells
+            .files
+            .iter()
+            .map(|(p, f)| (p, (&f.suite.name, f.suite.seed, f.suite.flights)));
+        if let Some((p0, s0)) = suites.next()
+            && let Some((p, s)) = suites.find(|(_, s)| *s != s0)
+        {
+            bail!(
+                "{} flies suite {} seed {} ({} flights per map) but {} flies suite {} seed {} ({}): not the same flights",
+                p0.display(),
+                s0.0,
+                s0.1,
+                s0.2,
+                p.display(),
+                s.0,
+                s.1,
+                s.2
+            );
+        }
+        Ok(cells)
+    }
+
+    pub fn get(&self, map: &str, method: &str) -> Option<&MapRun> {
+        self.runs
+            .get(&(map.to_string(), method.to_string()))
+            .map(|(r, _)| r)
+    }
+
+    pub fn file_of(&self, map: &str, method: &str) -> Option<&(PathBuf, ResultFile)> {
+        self.runs
+            .get(&(map.to_string(), method.to_string()))
+            .map(|(_, i)| &self.files[*i])
+    }
+
+    /// Table 6's columns: the paper's six, then the extra ones that have runs.
+    pub fn columns(&self) -> Vec<(&'static str, &'static str)> {
+        table6_columns()
+            .iter()
+            .copied()
+            .chain(
+                table6_extra()
+                    .iter()
+                    .copied()
+                    .filter(|(m, _)| self.runs.keys().any(|(_, rm)| rm == m)),
+            )
+            .collect()
+    }
+
+    /// Maps in the paper's order first, then any others.
+    pub fn maps(&self) -> Vec<String> {
+        let mut maps: Vec<String> = paper_table6()
+            .iter()
+            .map(|(m, _, _)| m.to_string())
+            .filter(|m| self.runs.keys().any(|(rm, _)| rm == m))
+            .collect();
+        for (m, _) in self.runs.keys() {
+            if !maps.contains(m) {
+                maps.push(m.clone());
+            }
+        }
+        maps
+    }
+}
+
+/// The digest part of a `path#digest` weights label.
+pub fn digest_of(label: &str) -> Option<&str> {
+    label.rsplit_once('#').map(|(_, d)| d)
+}
+
+/// The README's block of Table 6 `name` sits between these two lines.
+pub fn readme_markers(name: &str) -> (String, String) {
+    (
+        format!("<!-- {name} begin: written by `simrun table --paper`, do not edit -->"),
+        format!("<!-- {name} end -->"),
+    )
+}
+
+/// The compact Table 6 of the README: our rates per map and method, and one row of the paper's.
+pub fn readme_table6(cells: &Cells) -> String {
+    let columns = cells.columns();
+    let mut md = String::from("| map |");
+    for (m, _) in &columns {
+        let extra = if table6_extra().iter().any(|(e, _)| e == m) {
+            " (extra)"
+        } else if *m == "depth10" {
+            " (no return)"
+        } else {
+            ""
+        };
+        let _ = write!(md, " {m}{extra} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(columns.len()));
+    md.push('\n');
+    for (map, title, _) in &paper_table6() {
+        let _ = write!(md, "| {title} |");
+        for (m, _) in &columns {
+            match cells.get(map, m) {
+                Some(r) => {
+                    let _ = write!(md, " {} |", rate_timeout_cell(r));
+                }
+                None => md.push_str(" not run |"),
+            }
+        }
+        md.push('\n');
+    }
+    md.push_str("| *paper (AirSim)* |");
+    for (m, _) in &columns {
+        // The paper's rates are in `table6_columns()` order; extra columns have none.
+        match table6_columns().iter().position(|(c, _)| c == m) {
+            Some(i) => {
+                let rates: Vec<String> = paper_table6()
+                    .iter()
+                    .map(|(_, _, r)| format!("{:.2}", r[i]))
+                    .collect();
+                let _ = write!(md, " *{}* |", rates.join(" / "));
+            }
+            None => md.push_str(" |"),
+        }
+    }
+    md.push('\n');
+    md
+}
+
+/// `text` with the lines between the README markers of `name` replaced by `block`; `None` without
+/// markers.
+pub fn replace_block(text: &str, name: &str, block: &str) -> Result<Option<String>> {
+    let (begin, end) = readme_markers(name);
+    let Some(b) = text.find(&begin) else {
+        return Ok(None);
+    };
+    let start = b + begin.len();
+    let Some(e) = text[start..].find(&end) else {
+        bail!("`{begin}` has no `{end}` after it");
+    };
+    Ok(Some(format!(
+        "{}\n\n{block}\n{}",
+        &text[..start],
+        &text[start + e..]
+    )))
+}
+
+/// The eight ablation variants of Table 5, in the paper's row order.
+pub fn ablation_files(models: &Path) -> Vec<PathBuf> {
+    ["", "P", "A", "S", "PA", "PS", "AS", "PAS"]
+        .iter()
+        .map(|tag| {
+            models.join("ablations").join(format!(
+                "ours-{}.bin",
+                if tag.is_empty() { "none" } else { tag }
+            ))
+        })
+        .collect()
+}
+
+pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
+    let mut md = String::from("# Table 6: collision rate in simrun's worlds\n\n");
+    let first = cells.files.first().map(|(_, f)| f);
+    match first {
+        Some(f) => {
+            let _ = writeln!(
+                md,
+                "Collision rate % [95 % Wilson interval] (flights that timed out: reached neither the goal \
+                 nor an obstacle), {} flights per map (suite `{}`, seed {}, altitude mode `{}`, canopy {}, \
+                 route altitude {}); every method flies the same flights. Written by \
+                 `simrun table --paper --runs {name}` from `{}`.\n",
+                f.suite.flights,
+                f.suite.name,
+                f.suite.seed,
+                f.suite.altitude_mode.name(),
+                if f.suite.canopy { "on" } else { "off" },
+                f.suite
+                    .altitude
+                    .map_or("from each world file".to_string(), |[lo, hi]| format!(
+                        "{lo}-{hi} m"
+                    )),
+                results.join(name).display()
+            );
+        }
+        None => md.push_str("No runs yet.\n\n"),
+    }
+    let columns = cells.columns();
+    let header = |md: &mut String, cols: &[(&str, &str)]| {
+        md.push_str("| Map |");
+        for (_, h) in cols {
+            let _ = write!(md, " {h} |");
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(cols.len()));
+        md.push('\n');
+    };
+    header(&mut md, &columns);
+    let maps: Vec<String> = paper_table6()
+        .iter()
+        .map(|(m, _, _)| m.to_string())
+        .chain(
+            cells
+                .maps()
+                .into_iter()
+                .filter(|m| !paper_table6().iter().any(|(p, _, _)| p == m)),
+        )
+        .collect();
+    let mut missing = vec![];
+    for map in &maps {
+        let _ = write!(md, "| {} |", map_title(map));
+        for (m, _) in &columns {
+            match cells.get(map, m) {
+                Some(r) => {
+                    let _ = write!(md, " {} |", rate_timeout_cell(r));
+                }
+                None => {
+                    md.push_str(" not run |");
+                    missing.push((map.clone(), m.to_string()));
+                }
+            }
+        }
+        md.push('\n');
+    }
+    md.push_str("\nThe paper's Table 6 (AirSim, %):\n\n");
+    header(&mut md, &table6_columns());
+    for (_, title, rates) in &paper_table6() {
+        let _ = write!(md, "| {title} |");
+        for r in rates {
+            let _ = write!(md, " {r:.2} |");
+        }
+        md.push('\n');
+    }
+    md.push_str(
+        "\nOurs against each method, per map, on the same flights: McNemar's exact two-sided p \
+         (flights where only ours collided / only the other method collided):\n\n",
+    );
+    let others: Vec<(&str, &str)> = columns
+        .iter()
+        .copied()
+        .filter(|(m, _)| *m != "ours")
+        .collect();
+    header(&mut md, &others);
+    for map in &maps {
+        let _ = write!(md, "| {} |", map_title(map));
+        for (m, _) in &others {
+            let cell = match (cells.get(map, "ours"), cells.get(map, m)) {
+                (Some(o), Some(x)) => match compare(o, x) {
+                    Ok(p) => format!("{:.2e} ({} / {})", p.p_two_sided, p.only_a, p.only_b),
+                    Err(e) => format!("not paired: {e}"),
+                },
+                _ => "-".into(),
+            };
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    if !cells.runs.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n![Collision rate per map and method, 95 % intervals]({name}.svg)"
+        );
+    }
+    md.push_str("\nWhere each column comes from:\n\n");
+    let fingerprint = first.map(|f| crate::run::fingerprint_of(&f.suite));
+    for (m, h) in &columns {
+        let files: Vec<&(PathBuf, ResultFile)> = maps
+            .iter()
+            .filter_map(|map| cells.file_of(map, m))
+            .fold(vec![], |mut v, f| {
+                if !v.iter().any(|g: &&(PathBuf, ResultFile)| g.0 == f.0) {
+                    v.push(f);
+                }
+                v
+            });
+        for (p, f) in files {
+            let mut notes = vec![];
+            if Some(&f.fingerprint) != fingerprint.as_ref() {
+                notes.push("**stale: flown by a simulator with another fingerprint**".to_string());
+            }
+            if let Some(w) = &f.weights {
+                let path = w.rsplit_once('#').map_or(w.as_str(), |(p, _)| p);
+                let now = std::fs::read(path)
+                    .ok()
+                    .map(|b| format!("{:016x}", simrun_nets::io::fnv1a64(&b)));
+                if now.as_deref() != digest_of(w) {
+                    notes.push(format!("**stale: `{path}` now holds other weights**"));
+                }
+            }
+            let maps_here: Vec<&str> = f.runs.iter().map(|r| r.map.as_str()).collect();
+            let _ = writeln!(
+                md,
+                "- {h}: `{}` (maps {}; method `{}`{}, latency {} ms, git {}){}",
+                p.display(),
+                maps_here.join(", "),
+                f.method,
+                f.weights
+                    .as_ref()
+                    .map_or(String::new(), |w| format!(", weights `{w}`")),
+                f.settings.latency * 1000.0,
+                f.git_revision,
+                if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" {}", notes.join("; "))
+                }
+            );
+        }
+    }
+    if !missing.is_empty() {
+        md.push_str("\nNot run yet (one command each, from the repository root):\n\n");
+        for (map, m) in &missing {
+            let _ = writeln!(
+                md,
+                "- `simrun --map {map} --method {m} --out {}`",
+                results.join(name).join(format!("{m}_{map}.json")).display()
+            );
+        }
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    pub fn table6_reads_every_registered_column() {
+        let registered: Vec<&str> = simrun_methods::registry::METHODS
+            .iter()
+            .filter(|m| m.table6.is_some())
+            .map(|m| m.name)
+            .collect();
+        let shown: Vec<&str> = table6_columns()
+            .iter()
+            .chain(&table6_extra())
+            .map(|(m, _)| *m)
+            .collect();
+        let mut a = registered.clone();
+        let mut b = shown.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        for (_, _, rates) in paper_table6() {
+            assert_eq!(rates.len(), table6_columns().len());
+        }
+        // The paper's City row, in column order (10 m, 255 m, pix2pix, pix2pix-flow, CycleGAN, ours).
+        assert_eq!(paper_table6()[1].2, [73.5, 26.0, 34.75, 34.0, 36.5, 26.5]);
+    }
+
+    #[test]
+    pub fn readme_block_is_replaced_between_markers_only() {
+        let (begin, end) = readme_markers("table6");
+        let text = format!("intro\n{begin}\nold table\n{end}\nafter\n");
+        let new = replace_block(&text, "table6", "| new |\n")
+            .unwrap()
+            .unwrap();
+        assert_eq!(new, format!("intro\n{begin}\n\n| new |\n\n{end}\nafter\n"));
+        // Idempotent: a second pass changes nothing.
+        assert_eq!(
+            replace_block(&new, "table6", "| new |\n").unwrap().unwrap(),
+            new
+        );
+        assert!(
+            replace_block("no markers here", "table6", "x")
+                .unwrap()
+                .is_none()
+        );
+        // Another table's block is another pair of markers.
+        assert!(
+            replace_block(&text, "table6-ceiling", "x")
+                .unwrap()
+                .is_none()
+        );
+        let err = replace_block(&format!("{begin}\nno end"), "table6", "x").unwrap_err();
+        assert!(err.to_string().contains(&end), "{err}");
+    }
+
+    #[test]
+    pub fn readme_table_lists_every_paper_cell_and_the_paper_row() {
+        let cells = Cells {
+            runs: BTreeMap::new(),
+            files: vec![],
+        };
+        let md = readme_table6(&cells);
+        assert!(
+            md.starts_with("| map | depth10 (no return) | depth255 |"),
+            "{md}"
+        );
+        assert_eq!(md.matches("not run").count(), 24, "{md}");
+        assert!(
+            md.contains("| *paper (AirSim)* | *58.75 / 73.50 / 70.50 / 82.00* |"),
+            "{md}"
+        );
+        assert!(md.contains("*5.50 / 26.50 / 0.00 / 0.25* |\n"), "{md}");
+    }
+}
