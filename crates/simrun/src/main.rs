@@ -1,25 +1,18 @@
 //! # simrun
 //!
-//! The command line: `simrun --map city --method depth255 --flights 400` flies the suite and prints the
-//! collision rate; subcommands compare result files (`compare`), benchmark a run (`bench`) and compute
-//! optical flow (`flow`). This crate owns argument parsing, the embedded default worlds, progress
-//! output and writing result files; the experiment itself lives in `simrun-harness`.
+//! The command line: `simrun --map city --method ours --flights 400` flies the suite and prints the
+//! collision rate. One module per subcommand under `cmd/` parses its arguments, calls
+//! `simrun-experiment` (runs, reruns, the gate, Table 6) and prints; `progress.rs` draws progress
+//! bars. Dataset generation, training and evaluation (`cmd/dataset.rs`, `cmd/learn.rs`) still hold
+//! their logic here. This crate is the only one that knows about terminals.
 
-mod dataset_cmd;
-mod flow_cmd;
-mod gate;
-mod learn_cmd;
+mod cmd;
 mod progress;
-mod table_cmd;
 
-use anyhow::{Result, bail};
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use progress::Bar;
-use simrun_experiment::record;
-use simrun_experiment::run::{Plan, default_out, load_suite, read_results};
-use simrun_harness::{MapRun, Settings, compare, summary_table};
-use simrun_planner::Rule;
-use std::path::{Path, PathBuf};
+use clap::{Parser, Subcommand};
+use cmd::run::RunArgs;
+use cmd::{compare, dataset, flow, gate, learn, rerun, run, table};
+use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -71,380 +64,43 @@ enum Cmd {
         file: PathBuf,
     },
     /// Dense Farnebäck optical flow between two PNG images.
-    Flow(flow_cmd::FlowArgs),
+    Flow(flow::FlowArgs),
     /// Record a training dataset (previous RGB, RGB, depth) from depth255 flights through all maps.
-    Dataset(dataset_cmd::DatasetArgs),
+    Dataset(dataset::DatasetArgs),
     /// Train a learned estimator on a dataset (checkpoints every epoch, --resume).
-    Train(learn_cmd::TrainArgs),
+    Train(learn::TrainArgs),
     /// Depth error and accuracy (RMSE, Rel, delta1-3) of weights files on a dataset split.
-    Eval(learn_cmd::EvalArgs),
+    Eval(learn::EvalArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
-    Table(table_cmd::TableArgs),
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum RendererArg {
-    Cpu,
-    Wgpu,
-    Auto,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum RecordCompression {
-    Zstd,
-    Lz4,
-    None,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum PlannerRule {
-    /// The paper's rule: the section with the largest total depth.
-    Paper,
-    /// Perez's rule: the least share of threat pixels; hover when none is safe.
-    Perez,
-}
-
-#[derive(Args, Debug, Clone)]
-struct RunArgs {
-    /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
-    #[arg(long, default_value = "city")]
-    map: String,
-    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, or a learned estimator:
-    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin).
-    #[arg(long, default_value = "depth255")]
-    method: String,
-    /// Weights file of a learned method (default: results/models/<method>.bin).
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
-    #[arg(long, allow_negative_numbers = true)]
-    flights: Option<usize>,
-    /// Suite seed (default: the suite's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Suite: `paper` (built in) or a suite TOML file (see scenarios/).
-    #[arg(long, default_value = "paper")]
-    suite: String,
-    /// Directory of world files to use instead of the embedded ones (worlds/<map>.toml).
-    #[arg(long)]
-    worlds: Option<PathBuf>,
-    /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
-    /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
-    #[arg(long)]
-    latency_ms: Option<f32>,
-    /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
-    #[arg(long, value_enum, default_value = "cpu")]
-    renderer: RendererArg,
-    /// Planner rule.
-    #[arg(long, value_enum, default_value = "paper")]
-    planner: PlannerRule,
-    /// Perez's rule: pixels nearer than this (in the method's units) are threats.
-    #[arg(long, default_value_t = 5.0)]
-    threat_distance: f32,
-    /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
-    /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
-    /// the suite's.
-    #[arg(long, value_name = "MODE")]
-    altitude_mode: Option<simrun_harness::AltitudeMode>,
-    /// Whether tree crowns collide (trunks always do). Default: the suite's.
-    #[arg(long, value_name = "BOOL")]
-    canopy: Option<bool>,
-    /// Physics rate (Hz), 200 to 20,000.
-    #[arg(long, default_value_t = 200.0)]
-    physics_hz: f32,
-    /// Continue an interrupted run from its journal (`<out>.jsonl`).
-    #[arg(long)]
-    resume: bool,
-    /// Write an MCAP recording (Foxglove schemas) of each recorded flight into DIR.
-    #[arg(long, value_name = "DIR")]
-    record: Option<PathBuf>,
-    /// Flights to record, by index: `--record-flights 0,5,17`.
-    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
-    record_flights: Vec<usize>,
-    /// Record every flight that collided (flown again with the recorder attached).
-    #[arg(long)]
-    record_collisions: bool,
-    /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
-    /// costs the same CPU time as zstd for 25 % larger files.
-    #[arg(long, value_enum, default_value = "zstd")]
-    record_compression: RecordCompression,
-    /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
-    #[arg(long, value_name = "DIR")]
-    frames: Option<PathBuf>,
-    /// No progress output.
-    #[arg(long, short)]
-    quiet: bool,
+    Table(table::TableArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(cli.run, false),
-        Some(Cmd::Run(a)) => run(a, false),
-        Some(Cmd::Bench(a)) => run(a, true),
-        Some(Cmd::Compare { a, b }) => compare_files(&a, &b),
+        None => run::run(cli.run, false),
+        Some(Cmd::Run(a)) => run::run(a, false),
+        Some(Cmd::Bench(a)) => run::run(a, true),
+        Some(Cmd::Compare { a, b }) => compare::compare_files(&a, &b),
         Some(Cmd::Rerun {
             result,
             map,
             threads,
             worlds,
             quiet,
-        }) => rerun(&result, map.as_deref(), threads, worlds.as_deref(), quiet),
+        }) => rerun::rerun(&result, map.as_deref(), threads, worlds.as_deref(), quiet),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))
             .map_err(anyhow::Error::from),
-        Some(Cmd::Flow(a)) => flow_cmd::run(a),
-        Some(Cmd::Dataset(a)) => dataset_cmd::run(a),
-        Some(Cmd::Train(a)) => learn_cmd::train(a),
-        Some(Cmd::Eval(a)) => learn_cmd::eval(a),
-        Some(Cmd::Table(a)) => table_cmd::run(a),
+        Some(Cmd::Flow(a)) => flow::run(a),
+        Some(Cmd::Dataset(a)) => dataset::run(a),
+        Some(Cmd::Train(a)) => learn::train(a),
+        Some(Cmd::Eval(a)) => learn::eval(a),
+        Some(Cmd::Table(a)) => table::run(a),
     };
     if let Err(e) = result {
         eprintln!("simrun: error: {e:#}");
         std::process::exit(1);
     }
-}
-
-fn settings_of(a: &RunArgs) -> Result<Settings> {
-    let latency_ms = a
-        .latency_ms
-        .unwrap_or_else(|| simrun_methods::modelled_latency_ms(&a.method));
-    if !(latency_ms.is_finite() && latency_ms >= 0.0) {
-        bail!("--latency-ms must be >= 0, got {latency_ms}");
-    }
-    let rule = match a.planner {
-        PlannerRule::Paper => Rule::MaxSum,
-        PlannerRule::Perez => Rule::Threat {
-            threshold: a.threat_distance,
-            max_share: 0.15,
-        },
-    };
-    let renderer = match a.renderer {
-        RendererArg::Cpu => simrun_harness::RendererKind::Cpu,
-        RendererArg::Wgpu => simrun_harness::RendererKind::Wgpu,
-        RendererArg::Auto => {
-            if simrun_camera_wgpu::hardware_adapter_available() {
-                simrun_harness::RendererKind::Wgpu
-            } else {
-                simrun_harness::RendererKind::Cpu
-            }
-        }
-    };
-    if renderer == simrun_harness::RendererKind::Wgpu && !a.quiet {
-        match simrun_camera_wgpu::list_adapters().first() {
-            Some(ad) => eprintln!("renderer: wgpu on {ad}"),
-            None => bail!(
-                "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
-            ),
-        }
-    }
-    Ok(Settings {
-        physics_hz: a.physics_hz,
-        latency: latency_ms / 1000.0,
-        planner: simrun_planner::PlannerConfig {
-            rule,
-            ..Default::default()
-        },
-        renderer,
-        ..Default::default()
-    })
-}
-
-/// The plan of a run's arguments: the suite with the command line's overrides.
-fn plan_from_args(a: &RunArgs) -> Result<Plan> {
-    let mut suite = load_suite(&a.suite)?;
-    if let Some(n) = a.flights {
-        suite.flights = n;
-    }
-    if let Some(s) = a.seed {
-        suite.seed = s;
-    }
-    if let Some(m) = a.altitude_mode {
-        suite.altitude_mode = m;
-    }
-    if let Some(c) = a.canopy {
-        suite.canopy = c;
-    }
-    let settings = settings_of(a)?;
-    let maps: Vec<String> = if a.map == "all" {
-        suite.maps.clone()
-    } else {
-        vec![a.map.clone()]
-    };
-    Plan::new(
-        suite,
-        settings,
-        (&a.method, a.weights.as_deref()),
-        &maps,
-        a.worlds.as_deref(),
-        a.threads,
-    )
-}
-
-fn run(a: RunArgs, bench: bool) -> Result<()> {
-    let plan = plan_from_args(&a)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| default_out(&plan.suite, &a.map, &a.method));
-    let rec = record::RecordOpts {
-        dir: a.record.clone(),
-        frames: a.frames.clone(),
-        flights: a.record_flights.clone(),
-        collisions: a.record_collisions,
-        compression: match a.record_compression {
-            RecordCompression::Lz4 => simrun_record::Compression::Lz4,
-            RecordCompression::Zstd => simrun_record::Compression::Zstd,
-            RecordCompression::None => simrun_record::Compression::None,
-        },
-    };
-    rec.validate()?;
-    if out.is_dir() {
-        bail!(
-            "--out {} is a directory; give the result file's path (e.g. {}/run.json)",
-            out.display(),
-            out.display()
-        );
-    }
-    if let Some(&i) = rec.flights.iter().find(|&&i| i >= plan.suite.flights) {
-        bail!(
-            "--record-flights {i}: the run has flights 0 to {} only",
-            plan.suite.flights - 1
-        );
-    }
-    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
-    print!("{}", summary_table(&file.runs));
-    let rows = simrun_experiment::tables::rate_rows(file.runs.iter());
-    if let Err(e) = simrun_record::rate_plot(
-        &out.with_extension("svg"),
-        &out.with_extension("png"),
-        &rows,
-    ) {
-        eprintln!("simrun: cannot draw the rate plot: {e}");
-    }
-    if bench {
-        print_bench(&file.runs);
-    }
-    if !a.quiet {
-        eprintln!("results written to {}", out.display());
-    }
-    Ok(())
-}
-
-/// Fly a result file's runs again and check that every flight comes out the same.
-fn rerun(
-    path: &Path,
-    map: Option<&str>,
-    threads: Option<usize>,
-    worlds_dir: Option<&Path>,
-    quiet: bool,
-) -> Result<()> {
-    let r = simrun_experiment::run::rerun(path, map, threads, worlds_dir, &Bar::new(quiet))?;
-    print!("{}", summary_table(&r.new.runs));
-    for d in r.differences.iter().take(10) {
-        println!(
-            "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
-            d.map, d.was.index, d.was.outcome, d.was.time, d.now.outcome, d.now.time
-        );
-    }
-    if !r.differences.is_empty() {
-        bail!(
-            "{} of {} flights differ from {}",
-            r.differences.len(),
-            r.flights,
-            path.display()
-        );
-    }
-    println!(
-        "reproduced: all {} flights identical to {}",
-        r.flights,
-        path.display()
-    );
-    Ok(())
-}
-
-fn print_bench(runs: &[MapRun]) {
-    println!(
-        "\n{:<13} {:>7} {:>8} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "map",
-        "threads",
-        "wall s",
-        "sim s",
-        "RTF",
-        "render ms",
-        "method ms",
-        "plan ms",
-        "phys ms",
-        "step us",
-        "setup ms"
-    );
-    for r in runs {
-        let p = &r.perf;
-        println!(
-            "{:<13} {:>7} {:>8.1} {:>10.1} {:>8.1} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>9.1}",
-            r.map,
-            p.threads,
-            p.wall_s,
-            r.summary.simulated_time,
-            p.real_time_factor,
-            p.render_ms_per_tick,
-            p.method_ms_per_tick,
-            p.planner_ms_per_tick,
-            p.physics_ms_per_tick,
-            p.physics_us_per_step,
-            p.world_setup_ms_per_flight
-        );
-    }
-    println!(
-        "(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)"
-    );
-}
-
-fn compare_files(a: &Path, b: &Path) -> Result<()> {
-    let (fa, fb) = (read_results(a)?, read_results(b)?);
-    println!(
-        "{:<13} {:<17} {:<17} {:>7} {:>8} {:>8} {:>6} {:>6} {:>12} {:>12}",
-        "map",
-        "a",
-        "b",
-        "flights",
-        "a rate%",
-        "b rate%",
-        "only a",
-        "only b",
-        "McNemar p",
-        "p(b worse)"
-    );
-    let mut paired = 0;
-    for ra in &fa.runs {
-        let Some(rb) = fb.runs.iter().find(|r| r.map == ra.map) else {
-            continue;
-        };
-        let p = compare(ra, rb).map_err(anyhow::Error::msg)?;
-        paired += 1;
-        println!(
-            "{:<13} {:<17} {:<17} {:>7} {:>8.2} {:>8.2} {:>6} {:>6} {:>12.3e} {:>12.3e}",
-            p.map,
-            p.a,
-            p.b,
-            p.flights,
-            100.0 * ra.summary.collision_rate,
-            100.0 * rb.summary.collision_rate,
-            p.only_a,
-            p.only_b,
-            p.p_two_sided,
-            p.p_b_worse
-        );
-    }
-    if paired == 0 {
-        bail!("{} and {} share no map", a.display(), b.display());
-    }
-    Ok(())
 }

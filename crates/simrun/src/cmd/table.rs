@@ -15,7 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use simrun_dataset::Split;
 
-use crate::learn_cmd::{self, TableKind};
+use crate::cmd::learn::{self, TableKind};
 use simrun_experiment::tables::*;
 
 #[derive(Args, Debug)]
@@ -230,7 +230,7 @@ fn paper(a: &TableArgs) -> Result<()> {
             println!("{} not written: no weights found", out.display());
             continue;
         }
-        let ev = learn_cmd::evaluate_files(data, Split::Test, None, &have, a.quiet)?;
+        let ev = learn::evaluate_files(data, Split::Test, None, &have, a.quiet)?;
         let mut md = format!(
             "{}\n\nOur {} split: {} samples of `{}` (dataset seed {}), valid pixels: finite ground truth in [{}, {}) m, \
              metrics at the camera's full 256x256 resolution. Paper columns: its AirSim dataset.\n\n",
@@ -246,7 +246,7 @@ fn paper(a: &TableArgs) -> Result<()> {
             simrun_nets::metrics::EVAL_MIN_M,
             simrun_nets::metrics::EVAL_MAX_M
         );
-        md.push_str(&learn_cmd::table_markdown(Some(kind), &ev));
+        md.push_str(&learn::table_markdown(Some(kind), &ev));
         md.push_str("\nWeights:\n\n");
         for (cfg, p, digest, meta, m) in &ev.rows {
             let sched = &meta["schedule"];
@@ -265,7 +265,7 @@ fn paper(a: &TableArgs) -> Result<()> {
                 meta["dataset"]["train_samples_used"],
                 meta["wall_s"].as_f64().unwrap_or(f64::NAN) / 60.0,
                 meta["git_revision"].as_str().unwrap_or("?"),
-                learn_cmd::metrics_line(m)
+                learn::metrics_line(m)
             );
         }
         for p in &missing {

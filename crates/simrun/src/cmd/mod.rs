@@ -1,0 +1,11 @@
+//! One module per subcommand: argument structs, and the calls into `simrun-experiment` with the
+//! printing around them.
+
+pub mod compare;
+pub mod dataset;
+pub mod flow;
+pub mod gate;
+pub mod learn;
+pub mod rerun;
+pub mod run;
+pub mod table;

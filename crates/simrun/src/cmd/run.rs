@@ -1,0 +1,274 @@
+//! `simrun [run] ...` and `simrun bench ...`: fly a suite with one method and write its result file
+//! (`bench` also prints wall time, real-time factor and per-tick costs).
+
+use crate::progress::Bar;
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use simrun_experiment::record;
+use simrun_experiment::run::{Plan, default_out, load_suite};
+use simrun_harness::{MapRun, Settings, summary_table};
+use simrun_planner::Rule;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RendererArg {
+    Cpu,
+    Wgpu,
+    Auto,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RecordCompression {
+    Zstd,
+    Lz4,
+    None,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PlannerRule {
+    /// The paper's rule: the section with the largest total depth.
+    Paper,
+    /// Perez's rule: the least share of threat pixels; hover when none is safe.
+    Perez,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
+    #[arg(long, default_value = "city")]
+    pub map: String,
+    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, or a learned estimator:
+    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin).
+    #[arg(long, default_value = "depth255")]
+    pub method: String,
+    /// Weights file of a learned method (default: results/models/<method>.bin).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
+    #[arg(long, allow_negative_numbers = true)]
+    pub flights: Option<usize>,
+    /// Suite seed (default: the suite's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Suite: `paper` (built in) or a suite TOML file (see scenarios/).
+    #[arg(long, default_value = "paper")]
+    pub suite: String,
+    /// Directory of world files to use instead of the embedded ones (worlds/<map>.toml).
+    #[arg(long)]
+    pub worlds: Option<PathBuf>,
+    /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
+    /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
+    #[arg(long)]
+    pub latency_ms: Option<f32>,
+    /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub renderer: RendererArg,
+    /// Planner rule.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub planner: PlannerRule,
+    /// Perez's rule: pixels nearer than this (in the method's units) are threats.
+    #[arg(long, default_value_t = 5.0)]
+    pub threat_distance: f32,
+    /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
+    /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
+    /// the suite's.
+    #[arg(long, value_name = "MODE")]
+    pub altitude_mode: Option<simrun_harness::AltitudeMode>,
+    /// Whether tree crowns collide (trunks always do). Default: the suite's.
+    #[arg(long, value_name = "BOOL")]
+    pub canopy: Option<bool>,
+    /// Physics rate (Hz), 200 to 20,000.
+    #[arg(long, default_value_t = 200.0)]
+    pub physics_hz: f32,
+    /// Continue an interrupted run from its journal (`<out>.jsonl`).
+    #[arg(long)]
+    pub resume: bool,
+    /// Write an MCAP recording (Foxglove schemas) of each recorded flight into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Flights to record, by index: `--record-flights 0,5,17`.
+    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
+    pub record_flights: Vec<usize>,
+    /// Record every flight that collided (flown again with the recorder attached).
+    #[arg(long)]
+    pub record_collisions: bool,
+    /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
+    /// costs the same CPU time as zstd for 25 % larger files.
+    #[arg(long, value_enum, default_value = "zstd")]
+    pub record_compression: RecordCompression,
+    /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn settings_of(a: &RunArgs) -> Result<Settings> {
+    let latency_ms = a
+        .latency_ms
+        .unwrap_or_else(|| simrun_methods::modelled_latency_ms(&a.method));
+    if !(latency_ms.is_finite() && latency_ms >= 0.0) {
+        bail!("--latency-ms must be >= 0, got {latency_ms}");
+    }
+    let rule = match a.planner {
+        PlannerRule::Paper => Rule::MaxSum,
+        PlannerRule::Perez => Rule::Threat {
+            threshold: a.threat_distance,
+            max_share: 0.15,
+        },
+    };
+    let renderer = match a.renderer {
+        RendererArg::Cpu => simrun_harness::RendererKind::Cpu,
+        RendererArg::Wgpu => simrun_harness::RendererKind::Wgpu,
+        RendererArg::Auto => {
+            if simrun_camera_wgpu::hardware_adapter_available() {
+                simrun_harness::RendererKind::Wgpu
+            } else {
+                simrun_harness::RendererKind::Cpu
+            }
+        }
+    };
+    if renderer == simrun_harness::RendererKind::Wgpu && !a.quiet {
+        match simrun_camera_wgpu::list_adapters().first() {
+            Some(ad) => eprintln!("renderer: wgpu on {ad}"),
+            None => bail!(
+                "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+            ),
+        }
+    }
+    Ok(Settings {
+        physics_hz: a.physics_hz,
+        latency: latency_ms / 1000.0,
+        planner: simrun_planner::PlannerConfig {
+            rule,
+            ..Default::default()
+        },
+        renderer,
+        ..Default::default()
+    })
+}
+
+/// The plan of a run's arguments: the suite with the command line's overrides.
+fn plan_from_args(a: &RunArgs) -> Result<Plan> {
+    let mut suite = load_suite(&a.suite)?;
+    if let Some(n) = a.flights {
+        suite.flights = n;
+    }
+    if let Some(s) = a.seed {
+        suite.seed = s;
+    }
+    if let Some(m) = a.altitude_mode {
+        suite.altitude_mode = m;
+    }
+    if let Some(c) = a.canopy {
+        suite.canopy = c;
+    }
+    let settings = settings_of(a)?;
+    let maps: Vec<String> = if a.map == "all" {
+        suite.maps.clone()
+    } else {
+        vec![a.map.clone()]
+    };
+    Plan::new(
+        suite,
+        settings,
+        (&a.method, a.weights.as_deref()),
+        &maps,
+        a.worlds.as_deref(),
+        a.threads,
+    )
+}
+
+pub fn run(a: RunArgs, bench: bool) -> Result<()> {
+    let plan = plan_from_args(&a)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&plan.suite, &a.map, &a.method));
+    let rec = record::RecordOpts {
+        dir: a.record.clone(),
+        frames: a.frames.clone(),
+        flights: a.record_flights.clone(),
+        collisions: a.record_collisions,
+        compression: match a.record_compression {
+            RecordCompression::Lz4 => simrun_record::Compression::Lz4,
+            RecordCompression::Zstd => simrun_record::Compression::Zstd,
+            RecordCompression::None => simrun_record::Compression::None,
+        },
+    };
+    rec.validate()?;
+    if out.is_dir() {
+        bail!(
+            "--out {} is a directory; give the result file's path (e.g. {}/run.json)",
+            out.display(),
+            out.display()
+        );
+    }
+    if let Some(&i) = rec.flights.iter().find(|&&i| i >= plan.suite.flights) {
+        bail!(
+            "--record-flights {i}: the run has flights 0 to {} only",
+            plan.suite.flights - 1
+        );
+    }
+    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
+    print!("{}", summary_table(&file.runs));
+    let rows = simrun_experiment::tables::rate_rows(file.runs.iter());
+    if let Err(e) = simrun_record::rate_plot(
+        &out.with_extension("svg"),
+        &out.with_extension("png"),
+        &rows,
+    ) {
+        eprintln!("simrun: cannot draw the rate plot: {e}");
+    }
+    if bench {
+        print_bench(&file.runs);
+    }
+    if !a.quiet {
+        eprintln!("results written to {}", out.display());
+    }
+    Ok(())
+}
+
+fn print_bench(runs: &[MapRun]) {
+    println!(
+        "\n{:<13} {:>7} {:>8} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "map",
+        "threads",
+        "wall s",
+        "sim s",
+        "RTF",
+        "render ms",
+        "method ms",
+        "plan ms",
+        "phys ms",
+        "step us",
+        "setup ms"
+    );
+    for r in runs {
+        let p = &r.perf;
+        println!(
+            "{:<13} {:>7} {:>8.1} {:>10.1} {:>8.1} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>9.1}",
+            r.map,
+            p.threads,
+            p.wall_s,
+            r.summary.simulated_time,
+            p.real_time_factor,
+            p.render_ms_per_tick,
+            p.method_ms_per_tick,
+            p.planner_ms_per_tick,
+            p.physics_ms_per_tick,
+            p.physics_us_per_step,
+            p.world_setup_ms_per_flight
+        );
+    }
+    println!(
+        "(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)"
+    );
+}
