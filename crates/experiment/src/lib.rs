@@ -9,6 +9,7 @@
 //! Modules: [`run`] (plans, execution, result files, reruns), [`gate`] (the regression gate), [`journal`] (the flight journal),
 //! [`record`] (recording options and the recording observer), [`worlds`] (embedded worlds).
 
+pub mod dataset;
 pub mod gate;
 pub mod journal;
 pub mod record;

@@ -1,0 +1,528 @@
+//! Dataset generation (`simrun dataset`): fly the drone through all four maps with the ideal camera (`depth255`) and record
+//! training samples (previous RGB, RGB, planar depth) into a dataset directory (format: the
+//! `simrun-dataset` crate).
+//!
+//! What is recorded: flight `i` of a map belongs to split `val` when `i % 10 == 8`, `test` when
+//! `i % 10 == 9`, else `train`, so no flight has frames in two splits. Each split's count is shared
+//! equally by the maps (`count / 4`; the remainder goes to the maps at positions `(m + s) % 4 <
+//! count % 4` for split number `s`: train 0, val 1, test 2). A flight gives a sample every `--every`
+//! control ticks (ticks `every, 2 every, ...`; tick 0 has no previous frame), at most
+//! `--max-per-flight`. Flights are taken in index order until the map's quotas are full (the last
+//! flight of a split may give only some of its samples, its first ones; flights of a full split are
+//! passed over), so the dataset is a function of the recipe alone. To use the threads, the flights a
+//! map is expected to need are flown ahead in parallel batches (at least one flight per thread, at most
+//! four), and only what the in-order rule takes is kept: the dataset does not depend on the thread
+//! count or the batches. The manifest is committed after every batch, which makes `--resume` continue
+//! where a killed run stopped and end with the same bytes.
+
+use anyhow::{Context, Result, bail};
+use simrun_camera::{CameraPose, CpuRenderer, Frame, Renderer};
+use simrun_dataset::{EncodedSample, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer};
+use simrun_harness::{
+    FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Suite,
+};
+use simrun_physics::DroneState;
+use simrun_planner::Decision;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+/// The method that flies the drone while recording.
+const METHOD: &str = "depth255";
+/// Give up on a map after this many flights (a recipe that yields no samples).
+const MAX_FLIGHTS: usize = 100_000;
+
+/// What to record: the dataset's recipe (the manifest stores it) and how to run.
+#[derive(Clone, Debug)]
+pub struct Recipe {
+    /// Dataset directory (created; must be empty unless `resume`).
+    pub out: PathBuf,
+    /// Training, validation and test samples (each shared equally by the four maps).
+    pub train: usize,
+    pub val: usize,
+    pub test: usize,
+    /// A sample every this many control ticks (10 Hz).
+    pub every: usize,
+    /// At most this many samples from one flight.
+    pub max_per_flight: usize,
+    /// Route and world seed.
+    pub seed: u64,
+    /// Worker threads (default: all cores). The dataset does not depend on it.
+    pub threads: Option<usize>,
+    /// Continue an interrupted dataset in `out`.
+    pub resume: bool,
+    /// Test knob: stop with an error after this many committed batches, as if killed.
+    pub stop_after_batches: Option<usize>,
+}
+
+/// How dataset generation shows its progress (the command line draws a bar).
+pub trait DatasetProgress: Sync {
+    /// Generation starts with `done` of `total` samples present.
+    fn start(&self, _total: usize, _done: usize) {}
+    /// What is being flown now.
+    fn message(&self, _message: &str) {}
+    /// `done` samples are in the dataset.
+    fn position(&self, _done: usize) {}
+    /// Generation has ended (`ok`: complete).
+    fn finish(&self, _ok: bool) {}
+    /// Something the user should read (a warning, resuming).
+    fn note(&self, _message: &str) {}
+}
+
+/// What [`generate`] made.
+#[derive(Clone, Debug)]
+pub struct Generated {
+    pub manifest: Manifest,
+    /// Flights this call flew.
+    pub flown: usize,
+    /// The dataset was complete already: nothing was flown.
+    pub already_complete: bool,
+}
+
+/// The split of flight `i` (of any map).
+pub fn split_of(i: usize) -> Split {
+    match i % 10 {
+        8 => Split::Val,
+        9 => Split::Test,
+        _ => Split::Train,
+    }
+}
+
+/// Samples map number `m` of `maps` contributes to each split.
+fn quotas(requested: &SplitCounts, m: usize, maps: usize) -> SplitCounts {
+    let mut q = SplitCounts::default();
+    for (s, split) in Split::ALL.into_iter().enumerate() {
+        let n = requested.get(split);
+        *q.get_mut(split) = n / maps + usize::from((m + s) % maps < n % maps);
+    }
+    q
+}
+
+fn pose_of(p: &CameraPose) -> Pose {
+    Pose {
+        position: p.position.to_array(),
+        rotation: p.rotation.to_array(),
+    }
+}
+
+/// One recorded sample, encoded, before it is accepted.
+struct Captured {
+    tick: usize,
+    time: f64,
+    pose: Pose,
+    prev_pose: Pose,
+    files: EncodedSample,
+}
+
+/// Samples of each finished flight of a batch, by flight index.
+type Sink = Arc<Mutex<BTreeMap<usize, Result<Vec<Captured>, String>>>>;
+
+/// Observer that keeps the frames of every `every`-th control tick with the frame before it, PNG-encoded
+/// (in the worker thread).
+struct Collector {
+    index: usize,
+    every: usize,
+    max: usize,
+    tick: usize,
+    prev: Vec<u8>,
+    prev_pose: Pose,
+    prev_tick: Option<usize>,
+    samples: Vec<Captured>,
+    error: Option<String>,
+    sink: Sink,
+}
+
+impl Observer for Collector {
+    fn tick(
+        &mut self,
+        state: &DroneState,
+        pose: &CameraPose,
+        frame: &Frame,
+        _estimate: &[f32],
+        _decision: &Decision,
+    ) -> Result<(), ObserverError> {
+        let t = self.tick;
+        self.tick += 1;
+        if self.error.is_some() || self.samples.len() >= self.max {
+            return Ok(());
+        }
+        if !frame.has_rgb {
+            self.error = Some("the renderer gave no colour frame".into());
+            return Ok(());
+        }
+        let p = pose_of(pose);
+        if t > 0 && t.is_multiple_of(self.every) && self.prev_tick == Some(t - 1) {
+            match EncodedSample::encode(
+                frame.width,
+                frame.height,
+                &self.prev,
+                &frame.rgb,
+                &frame.depth,
+            ) {
+                Ok(files) => self.samples.push(Captured {
+                    tick: t,
+                    time: state.time,
+                    pose: p,
+                    prev_pose: self.prev_pose,
+                    files,
+                }),
+                Err(e) => {
+                    self.error = Some(e.to_string());
+                    return Ok(());
+                }
+            }
+        }
+        // Keep this frame only when the next tick is a sample tick.
+        if (t + 1).is_multiple_of(self.every) {
+            self.prev.clear();
+            self.prev.extend_from_slice(&frame.rgb);
+            self.prev_pose = p;
+            self.prev_tick = Some(t);
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _record: &FlightRecord) -> Result<(), ObserverError> {
+        let result = match self.error.take() {
+            Some(e) => Err(e),
+            None => Ok(std::mem::take(&mut self.samples)),
+        };
+        self.sink.lock().unwrap().insert(self.index, result);
+        Ok(())
+    }
+
+    fn wants_rgb(&self) -> bool {
+        true
+    }
+
+    /// A flight ends once it has given its samples: the rest would be flown for nothing.
+    fn done(&self) -> bool {
+        self.samples.len() >= self.max || self.error.is_some()
+    }
+}
+
+/// The flights to fly next, in index order from `next`: those the splits' remaining quotas `left` are
+/// expected to need (`per_flight` samples each; `flown(i)` gives the samples of a flight flown
+/// already, which is not flown again), passing over full splits; then, while the batch has fewer than
+/// `threads` flights, more of unfinished splits; at most `4 * threads`.
+fn plan_batch(
+    next: usize,
+    left: &SplitCounts,
+    per_flight: f64,
+    threads: usize,
+    flown: impl Fn(usize) -> Option<usize>,
+) -> Vec<usize> {
+    let pos = |s: Split| Split::ALL.iter().position(|&x| x == s).unwrap_or(0);
+    let mut expect = Split::ALL.map(|s| left.get(s) as f64);
+    let mut batch = Vec::new();
+    for i in next..next.saturating_add(10 * MAX_FLIGHTS) {
+        let split = split_of(i);
+        if left.get(split) == 0 {
+            continue;
+        }
+        let met = expect.iter().all(|&e| e <= 0.0);
+        if met && batch.len() >= threads {
+            break;
+        }
+        if expect[pos(split)] > 0.0 || batch.len() < threads {
+            match flown(i) {
+                Some(n) => expect[pos(split)] -= n as f64,
+                None => {
+                    batch.push(i);
+                    expect[pos(split)] -= per_flight;
+                }
+            }
+        }
+        if batch.len() >= 4 * threads {
+            break;
+        }
+    }
+    batch
+}
+
+/// Record the dataset of `a` (or continue it with `resume`).
+pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated> {
+    if a.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    if a.max_per_flight == 0 {
+        bail!("--max-per-flight must be at least 1");
+    }
+    if [2023, 7].contains(&a.seed) {
+        progress.note(&format!(
+            "warning: seed {} is an evaluation suite's (paper 2023, ci 7): the training flights \
+             are then the flights the methods are evaluated on",
+            a.seed
+        ));
+    }
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    // The suite fixes routes and worlds by (seed, map, index); its flight count is not used: flights
+    // are flown in batches until the quotas are full.
+    // The flying settings stay those the committed weights' dataset was recorded with (the drone
+    // under a 3 m ceiling, crowns colliding, each world's altitude range), whatever the paper suite's
+    // settings are: the samples are the same as before those settings existed.
+    let suite = Suite {
+        name: "dataset".into(),
+        seed: a.seed,
+        flights: 0,
+        altitude_mode: simrun_harness::AltitudeMode::Ceiling,
+        canopy: true,
+        altitude: None,
+        ..Suite::paper()
+    };
+    let settings = Settings::default();
+    let maps = MAPS
+        .iter()
+        .map(|m| Ok((m.to_string(), crate::worlds::load(m, None)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let requested = SplitCounts {
+        train: a.train,
+        val: a.val,
+        test: a.test,
+    };
+    let provenance = serde_json::json!({
+        "suite": suite,
+        "settings": settings,
+        "splits": "flight index % 10: 8 val, 9 test, else train",
+        "quotas": "per map count / 4; remainder to map m of split s (train 0, val 1, test 2) when (m + s) % 4 < count % 4",
+    });
+    let recipe = Manifest::new(
+        settings.camera_width,
+        settings.camera_height,
+        settings.camera_hfov_deg,
+        a.seed,
+        a.every,
+        a.max_per_flight,
+        requested,
+        maps.iter().map(|(m, _)| m.clone()).collect(),
+        METHOD,
+        crate::GIT_REVISION,
+        &format!("simrun {}", env!("CARGO_PKG_VERSION")),
+        provenance,
+    );
+    let mut writer = if a.resume {
+        Writer::resume(&a.out, recipe)?
+    } else {
+        Writer::create(&a.out, recipe)?
+    };
+    let had = writer.manifest().samples.len();
+    if a.resume && writer.manifest().git_revision != crate::GIT_REVISION {
+        progress.note(&format!(
+            "warning: {} was begun by revision {}, this binary is {}",
+            a.out.display(),
+            writer.manifest().git_revision,
+            crate::GIT_REVISION
+        ));
+    }
+    if writer.manifest().complete {
+        progress.note(&format!("{} is already complete", a.out.display()));
+        return Ok(Generated {
+            manifest: writer.manifest().clone(),
+            flown: 0,
+            already_complete: true,
+        });
+    }
+    if had > 0 {
+        progress.note(&format!("resuming {} with {had} samples", a.out.display()));
+    }
+    progress.start(requested.total(), had);
+    let make_method = || simrun_methods::by_name(METHOD);
+    let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
+        Ok(Box::new(CpuRenderer::new()))
+    };
+    let (mut batches, mut flown) = (0usize, 0usize);
+    for (mi, (map, cfg)) in maps.iter().enumerate() {
+        let present = writer
+            .manifest()
+            .counts_by_map()
+            .remove(map)
+            .unwrap_or_default();
+        let want = quotas(&requested, mi, maps.len());
+        let mut left = SplitCounts::default();
+        for s in Split::ALL {
+            *left.get_mut(s) = want.get(s).saturating_sub(present.get(s));
+        }
+        let mut next = writer
+            .manifest()
+            .flights_decided
+            .get(map)
+            .copied()
+            .unwrap_or(0);
+        let (mut seen_flights, mut seen_samples) = (0usize, 0usize);
+        // Flights flown but not decided yet (they come after a flight still to be flown).
+        let mut flown_ahead: BTreeMap<usize, Vec<Captured>> = BTreeMap::new();
+        while left.total() > 0 {
+            if seen_flights >= 200 && seen_samples == 0 {
+                bail!(
+                    "map `{map}`: {seen_flights} flights gave no sample (--every {} too long for the flights?)",
+                    a.every
+                );
+            }
+            let per_flight = if seen_flights > 0 {
+                seen_samples as f64 / seen_flights as f64
+            } else {
+                a.max_per_flight as f64 / 2.0
+            }
+            .clamp(1.0, a.max_per_flight as f64);
+            let batch = plan_batch(next, &left, per_flight, threads, |i| {
+                flown_ahead.get(&i).map(|c| c.len())
+            });
+            let (Some(&first), Some(&last)) = (batch.first(), batch.last()) else {
+                bail!("map `{map}`: no flight to fly next (flight {next}; a bug)");
+            };
+            if last >= MAX_FLIGHTS {
+                bail!("map `{map}`: the quotas are still not full after {MAX_FLIGHTS} flights");
+            }
+
+            let sink: Sink = Arc::default();
+            let (every, max, to_sink) = (a.every, a.max_per_flight, sink.clone());
+            let observer = move |_: &simrun_world::World, r: &Route| {
+                Some(Box::new(Collector {
+                    index: r.index,
+                    every,
+                    max,
+                    tick: 0,
+                    prev: Vec::new(),
+                    prev_pose: Pose::default(),
+                    prev_tick: None,
+                    samples: Vec::new(),
+                    error: None,
+                    sink: to_sink.clone(),
+                }) as Box<dyn Observer>)
+            };
+            let report = |done: usize, total: usize| {
+                progress.message(&format!(
+                    "{map}: flights from {first}, {done}/{total} of this batch"
+                ));
+            };
+            let runner = Runner {
+                suite: &suite,
+                settings: &settings,
+                threads,
+                make_method: &make_method,
+                make_renderer: &make_renderer,
+                hooks: Hooks {
+                    progress: &report,
+                    observer: &observer,
+                    ..Hooks::none()
+                },
+            };
+            runner
+                .run_flights(map, cfg, &batch)
+                .map_err(|(e, _)| anyhow::Error::new(e))
+                .with_context(|| {
+                    format!(
+                        "dataset stopped; {} keeps what was finished (rerun with --resume to continue)",
+                        a.out.display()
+                    )
+                })?;
+            flown += batch.len();
+            let got = std::mem::take(&mut *sink.lock().unwrap());
+            for &i in &batch {
+                let caps = got
+                    .get(&i)
+                    .with_context(|| format!("map `{map}`, flight {i}: no samples came back"))?;
+                if let Err(e) = caps {
+                    bail!("map `{map}`, flight {i}: {e}");
+                }
+            }
+            for (i, caps) in got {
+                let caps = caps.unwrap_or_default();
+                seen_flights += 1;
+                seen_samples += caps.len();
+                flown_ahead.insert(i, caps);
+            }
+
+            // Take flights in index order as far as they have been flown; flights of full splits are
+            // passed over.
+            let mut decided = next;
+            while left.total() > 0 {
+                let split = split_of(decided);
+                if left.get(split) > 0 {
+                    let Some(caps) = flown_ahead.remove(&decided) else {
+                        break;
+                    };
+                    let take = left.get(split).min(caps.len());
+                    for c in caps.into_iter().take(take) {
+                        let info = SampleInfo {
+                            index: 0,
+                            split,
+                            map: map.clone(),
+                            flight: decided,
+                            tick: c.tick,
+                            time: c.time,
+                            stem: SampleInfo::stem_for(map, decided, c.tick),
+                            pose: c.pose,
+                            prev_pose: c.prev_pose,
+                        };
+                        writer.add(info, &c.files)?;
+                    }
+                    *left.get_mut(split) -= take;
+                }
+                decided += 1;
+            }
+            writer.set_flights_decided(map, decided);
+            writer.commit()?;
+            next = decided;
+            batches += 1;
+            progress.position(writer.manifest().samples.len());
+            if a.stop_after_batches == Some(batches) {
+                progress.finish(false);
+                bail!(
+                    "stopped after {batches} batches (--stop-after-batches); continue with --resume"
+                );
+            }
+        }
+        writer.set_flights_decided(map, next);
+    }
+    progress.finish(true);
+    let manifest = writer.finish()?;
+    Ok(Generated {
+        manifest,
+        flown,
+        already_complete: false,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quotas_share_every_split_among_the_maps() {
+        for (train, val, test) in [(9000, 1000, 1000), (8, 4, 4), (7, 3, 1), (0, 0, 2)] {
+            let req = SplitCounts { train, val, test };
+            let q: Vec<SplitCounts> = (0..4).map(|m| quotas(&req, m, 4)).collect();
+            for s in Split::ALL {
+                let per: Vec<usize> = q.iter().map(|c| c.get(s)).collect();
+                assert_eq!(per.iter().sum::<usize>(), req.get(s), "{s} {per:?}");
+                assert!(per.iter().max().unwrap() - per.iter().min().unwrap() <= 1);
+            }
+        }
+    }
+
+    #[test]
+    fn batches_start_at_the_first_open_flight_and_pass_over_full_splits() {
+        let left = SplitCounts {
+            train: 0,
+            val: 30,
+            test: 0,
+        };
+        let b = plan_batch(3, &left, 10.0, 2, |_| None);
+        assert_eq!(b, vec![8, 18, 28]);
+        // Flown flights count with their samples and are not flown again.
+        let b = plan_batch(3, &left, 10.0, 2, |i| (i == 8).then_some(25));
+        assert_eq!(b, vec![18, 28]);
+        let left = SplitCounts {
+            train: 5,
+            val: 0,
+            test: 1,
+        };
+        let b = plan_batch(0, &left, 20.0, 4, |_| None);
+        assert_eq!(b, vec![0, 1, 2, 3, 9]);
+        assert_eq!(plan_batch(0, &left, 20.0, 1, |_| None), vec![0, 9]);
+    }
+}
