@@ -1,17 +1,23 @@
-//! The experiment: everything between the simulator and a person at a terminal. Runs (what to fly,
-//! flying it with a journal so that it can be resumed, result files and their fingerprints, flying a
-//! result again to check it reproduces), the regression gate, the recording options, and the world files built into the
-//! binary.
+//! The experiment: everything between the simulator and a person at a terminal.
 //!
 //! It must not know about command lines or terminals: a caller (the `simrun` command line, a Python
-//! binding, a cluster job) chooses the settings and shows progress through [`run::Progress`].
+//! binding, a cluster job) chooses the settings and shows progress through the `Progress` traits.
 //!
-//! Modules: [`run`] (plans, execution, result files, reruns), [`gate`] (the regression gate), [`journal`] (the flight journal),
-//! [`record`] (recording options and the recording observer), [`worlds`] (embedded worlds).
+//! Modules:
+//! - [`run`]: what to fly ([`run::Plan`]), flying it with a journal so that it can be resumed, result
+//!   files and their fingerprints, flying a result again to check it reproduces;
+//! - [`journal`]: the flight journal;
+//! - [`gate`]: the regression gate;
+//! - [`tables`]: the paper's Table 6 from result files;
+//! - [`dataset`]: recording a training dataset;
+//! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
+//! - [`record`]: recording options and the recording observer;
+//! - [`worlds`]: the world files built into the binary.
 
 pub mod dataset;
 pub mod gate;
 pub mod journal;
+pub mod learn;
 pub mod record;
 pub mod run;
 pub mod tables;

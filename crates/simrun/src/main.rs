@@ -3,8 +3,7 @@
 //! The command line: `simrun --map city --method ours --flights 400` flies the suite and prints the
 //! collision rate. One module per subcommand under `cmd/` parses its arguments, calls
 //! `simrun-experiment` (runs, reruns, the gate, Table 6) and prints; `progress.rs` draws progress
-//! bars. Dataset generation, training and evaluation (`cmd/dataset.rs`, `cmd/learn.rs`) still hold
-//! their logic here. This crate is the only one that knows about terminals.
+//! bars. This crate is the only one that knows about terminals.
 
 mod cmd;
 mod progress;

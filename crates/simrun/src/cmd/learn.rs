@@ -1,25 +1,16 @@
-//! `simrun train` and `simrun eval`: the learned estimators trained on a `simrun dataset` directory and
-//! judged on its test split (paper eq. 7-9).
+//! `simrun train` and `simrun eval`: the arguments, progress bars and printing around
+//! `simrun_experiment::learn`.
 
 use std::io::{IsTerminal, Write};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
+use std::sync::Mutex;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use rayon::prelude::*;
-use simrun_dataset::{Dataset, SampleInfo, Split};
-use simrun_nets::burn::module::Module;
-use simrun_nets::input::{
-    Encoder, NetInput, depth_target, resize_depth_min, resize_nearest, resize_rgb, stack, to_metres,
+use simrun_dataset::Split;
+use simrun_experiment::learn::{
+    TableKind, TrainProgress, TrainSpec, evaluate_files, metrics_line, table_markdown,
 };
-use simrun_nets::io::Container;
-use simrun_nets::model::{Generator, load_generator, save_generator};
-use simrun_nets::train::{Schedule, TrainSet, Trainer, epoch_batches, pretrain_features};
-use simrun_nets::{DepthMetrics, MetricsAcc, ModelKind, NetConfig};
-
-/// The maps of the proxy task's classes, in class order.
-const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
@@ -74,12 +65,22 @@ pub struct TrainArgs {
     quiet: bool,
 }
 
+/// Which of the paper's tables `--table` writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum TableKind {
+pub enum TableArg {
     /// One row per weights file, labelled by method (the paper's Table 1).
     Table1,
     /// One row per weights file, labelled by its ablation switches (Table 5).
     Table5,
+}
+
+impl From<TableArg> for TableKind {
+    fn from(t: TableArg) -> TableKind {
+        match t {
+            TableArg::Table1 => TableKind::Table1,
+            TableArg::Table5 => TableKind::Table5,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -101,347 +102,88 @@ pub struct EvalArgs {
     markdown: Option<PathBuf>,
     /// Write a whole table laid out like the paper's, with the paper's numbers beside ours.
     #[arg(long, value_enum)]
-    table: Option<TableKind>,
+    table: Option<TableArg>,
     #[arg(long, short)]
     quiet: bool,
 }
 
-fn bar(total: usize, unit: &str, quiet: bool) -> indicatif::ProgressBar {
-    if quiet || !std::io::stdout().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let b = indicatif::ProgressBar::with_draw_target(
-        Some(total as u64),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
-    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
-        "{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"
-    )) {
-        b.set_style(style.progress_chars("=> "));
-    }
-    b
-}
-
-/// A sample encoded for a network, with its full-resolution ground truth for evaluation.
-struct Encoded {
-    input: NetInput,
-    target: Vec<f32>,
-    class: usize,
-    /// Full-resolution ground truth and its width (kept for evaluation only).
-    truth: Option<(Vec<f32>, usize)>,
-}
-
-/// Load and encode samples in parallel (PNG decoding and optical flow dominate).
-fn encode_samples(
-    data: &Dataset,
-    infos: &[&SampleInfo],
-    cfg: &NetConfig,
-    keep_truth: bool,
+/// Progress bars on stderr with rate and ETA, one per phase; hidden with --quiet or when stdout is not
+/// a terminal. Notes go to stderr unless --quiet.
+pub struct Bars {
     quiet: bool,
-    what: &str,
-) -> Result<Vec<Encoded>> {
-    let pb = bar(infos.len(), "samples", quiet);
-    pb.set_message(format!("loading {what}"));
-    let out: Result<Vec<Encoded>> = infos
-        .par_iter()
-        .map_init(
-            || Encoder::new(cfg),
-            |enc, info| {
-                let s = data.load(info)?;
-                let small = |rgb: &[u8]| resize_rgb(rgb, s.width, s.height, cfg.size);
-                let input = enc.encode(Some(&small(&s.prev_rgb)), &small(&s.rgb))?;
-                let target = depth_target(&resize_depth_min(&s.depth, s.width, s.height, cfg.size));
-                let class = MAPS.iter().position(|m| *m == info.map).unwrap_or(0);
-                pb.inc(1);
-                Ok(Encoded {
-                    input,
-                    target,
-                    class,
-                    truth: keep_truth.then_some((s.depth, s.width)),
-                })
-            },
-        )
-        .collect();
-    pb.finish_and_clear();
-    out
+    bar: Mutex<Option<indicatif::ProgressBar>>,
 }
 
-/// The samples of `split`; with a `limit`, that many spread evenly over the split (the manifest lists
-/// samples map by map, so its first N would all be Blocks).
-fn take(data: &Dataset, split: Split, limit: Option<usize>) -> Vec<&SampleInfo> {
-    let v = data.samples(split);
-    match limit {
-        Some(n) if n < v.len() => (0..n).map(|i| v[i * v.len() / n]).collect(),
-        _ => v,
-    }
-}
-
-/// Metrics of `net` on encoded samples, at the camera's full resolution (the estimate is resized back
-/// with nearest neighbour, as in the closed loop).
-fn evaluate(net: &Generator, cfg: &NetConfig, samples: &[Encoded]) -> DepthMetrics {
-    let device = simrun_nets::cpu();
-    let net = net.valid();
-    let s = cfg.size;
-    let mut acc = MetricsAcc::default();
-    let mut full = Vec::new();
-    for chunk in samples.chunks(8) {
-        let images: Vec<&[f32]> = chunk.iter().map(|e| e.input.image.as_slice()).collect();
-        let flows: Vec<&[f32]> = chunk.iter().map(|e| e.input.flow.as_slice()).collect();
-        let flow = (!chunk[0].input.flow.is_empty()).then(|| stack(&flows, 2, s, &device));
-        let out = net
-            .forward(stack(&images, 3, s, &device), flow)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32 output");
-        for (k, e) in chunk.iter().enumerate() {
-            let metres: Vec<f32> = out[k * s * s..(k + 1) * s * s]
-                .iter()
-                .map(|&v| to_metres(v))
-                .collect();
-            let (truth, width) = e
-                .truth
-                .as_ref()
-                .expect("evaluation samples keep their ground truth");
-            resize_nearest(&metres, s, *width, truth.len() / width, &mut full);
-            acc.add(&full, truth);
+impl Bars {
+    pub fn new(quiet: bool) -> Bars {
+        Bars {
+            quiet,
+            bar: Mutex::new(None),
         }
     }
-    acc.finish()
 }
 
-pub fn metrics_line(m: &DepthMetrics) -> String {
-    format!(
-        "RMSE {:.3} m  Rel {:.3}  d1 {:.3}  d2 {:.3}  d3 {:.3}  ({} px)",
-        m.rmse, m.rel, m.delta1, m.delta2, m.delta3, m.pixels
-    )
+impl TrainProgress for Bars {
+    fn phase(&self, label: &str, total: usize, unit: &str) {
+        let b = if self.quiet || !std::io::stdout().is_terminal() {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let b = indicatif::ProgressBar::with_draw_target(
+                Some(total as u64),
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+                "{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"
+            )) {
+                b.set_style(style.progress_chars("=> "));
+            }
+            b
+        };
+        b.set_message(label.to_string());
+        *self.bar.lock().unwrap() = Some(b);
+    }
+    fn advance(&self, message: Option<&str>) {
+        if let Some(b) = &*self.bar.lock().unwrap() {
+            if let Some(m) = message {
+                b.set_message(m.to_string());
+            }
+            b.inc(1);
+        }
+    }
+    fn end_phase(&self) {
+        if let Some(b) = self.bar.lock().unwrap().take() {
+            b.finish_and_clear();
+        }
+    }
+    fn note(&self, message: &str) {
+        if !self.quiet {
+            eprintln!("{message}");
+        }
+    }
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    let kind = ModelKind::from_name(&a.model).with_context(|| {
-        format!(
-            "unknown network `{}`: one of pix2pix, pix2pix-flow, cyclegan, ours",
-            a.model
-        )
-    })?;
-    let mut cfg = NetConfig::new(kind, a.size, a.ngf);
-    if a.no_attention || a.no_skips || a.no_perceptual {
-        if kind != ModelKind::Ours {
-            bail!("--no-attention, --no-skips and --no-perceptual are ablations of `ours`");
-        }
-        cfg.attention = !a.no_attention;
-        cfg.skips = !a.no_skips;
-        cfg.perceptual = !a.no_perceptual;
-    }
-    cfg.validate()?;
-    let schedule = Schedule {
+    let spec = TrainSpec {
+        model: a.model,
+        data: a.data,
+        out: a.out,
+        weights: a.weights,
+        size: a.size,
+        ngf: a.ngf,
         epochs: a.epochs,
         batch: a.batch,
         lr: a.lr,
         seed: a.seed,
+        limit: a.limit,
+        val_limit: a.val_limit,
         feature_epochs: a.feature_epochs,
-        ..Schedule::default()
+        no_attention: a.no_attention,
+        no_skips: a.no_skips,
+        no_perceptual: a.no_perceptual,
+        resume: a.resume,
     };
-    let out = a.out.clone().unwrap_or_else(|| {
-        let tag = if kind == ModelKind::Ours && cfg.ablation_label() != "P+A+S" {
-            format!("-{}", cfg.ablation_label().replace('+', ""))
-        } else {
-            String::new()
-        };
-        PathBuf::from(format!("runs/{}{tag}", kind.name()))
-    });
-    let ckpt_path = out.join("checkpoint.bin");
-    let log_path = out.join("log.jsonl");
-    if ckpt_path.exists() && !a.resume {
-        bail!(
-            "{} exists: pass --resume to continue that run, or choose another --out",
-            ckpt_path.display()
-        );
-    }
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let data = Dataset::open(&a.data)?;
-    let t0 = Instant::now();
-    let train_infos = take(&data, Split::Train, a.limit);
-    if train_infos.is_empty() {
-        bail!("{}: the train split is empty", a.data.display());
-    }
-    let val_infos = take(&data, Split::Val, Some(a.val_limit));
-    let encoded = encode_samples(&data, &train_infos, &cfg, false, a.quiet, "train")?;
-    let val = encode_samples(&data, &val_infos, &cfg, true, a.quiet, "val")?;
-    let mut set = TrainSet {
-        size: cfg.size,
-        ..TrainSet::default()
-    };
-    for e in encoded {
-        set.inputs.push(e.input);
-        set.targets.push(e.target);
-        set.classes.push(e.class);
-    }
-    if !a.quiet {
-        eprintln!(
-            "{}: {} training samples, {} validation samples at {}x{} (loaded in {:.1} s)",
-            cfg.kind,
-            set.len(),
-            val.len(),
-            cfg.size,
-            cfg.size,
-            t0.elapsed().as_secs_f64()
-        );
-    }
-    let device = simrun_nets::cpu().autodiff();
-    let (mut trainer, start_epoch, mut step, mut wall) = if a.resume && ckpt_path.exists() {
-        let file = Container::read(&ckpt_path)?;
-        if file.config != cfg {
-            bail!(
-                "{}: the checkpoint's network ({:?}) is not the one asked for ({:?})",
-                ckpt_path.display(),
-                file.config,
-                cfg
-            );
-        }
-        let saved: Schedule = serde_json::from_value(file.meta["schedule"].clone())
-            .with_context(|| format!("{}: no schedule in the checkpoint", ckpt_path.display()))?;
-        if (Schedule {
-            epochs: schedule.epochs,
-            ..saved.clone()
-        }) != schedule
-        {
-            bail!(
-                "{}: the checkpoint was trained with another schedule ({saved:?}); only --epochs may change on resume",
-                ckpt_path.display()
-            );
-        }
-        let epoch = file.meta["epoch"].as_u64().unwrap_or(0) as usize;
-        let step = file.meta["step"].as_u64().unwrap_or(0);
-        let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
-        if !a.quiet {
-            eprintln!("resuming {} after epoch {epoch}", ckpt_path.display());
-        }
-        (
-            Trainer::resume(&file, &schedule, &ckpt_path, &device)?,
-            epoch,
-            step,
-            wall,
-        )
-    } else {
-        let features = if kind == ModelKind::Ours && cfg.perceptual {
-            let t = Instant::now();
-            let pb = bar(
-                schedule.feature_epochs * set.len().div_ceil(schedule.batch),
-                "steps",
-                a.quiet,
-            );
-            pb.set_message("feature CNN (proxy task: which map)");
-            let (f, acc) = pretrain_features(&set, &schedule, &device, |_, _, _| pb.inc(1));
-            pb.finish_and_clear();
-            if !a.quiet {
-                eprintln!(
-                    "feature CNN pretrained: proxy-task accuracy {:.3} on the training set ({:.0} s)",
-                    acc,
-                    t.elapsed().as_secs_f64()
-                );
-            }
-            Some(f)
-        } else {
-            None
-        };
-        std::fs::write(&log_path, "")
-            .with_context(|| format!("cannot write {}", log_path.display()))?;
-        (Trainer::new(&cfg, &schedule, features, &device)?, 0, 0, 0.0)
-    };
-    let mut last_val = None;
-    for epoch in start_epoch..schedule.epochs {
-        let t = Instant::now();
-        let batches = epoch_batches(set.len(), schedule.batch, schedule.seed, epoch);
-        let pb = bar(batches.len(), "steps", a.quiet);
-        let mut sums: Vec<(&'static str, f64)> = vec![];
-        for idx in &batches {
-            let losses = trainer.step(&set, idx, step);
-            step += 1;
-            if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
-                bail!(
-                    "training diverged at epoch {} step {step}: loss `{name}` is {v}; the checkpoint of the last finished epoch is kept in {}",
-                    epoch + 1,
-                    ckpt_path.display()
-                );
-            }
-            if sums.is_empty() {
-                sums = losses.iter().map(|(n, _)| (*n, 0.0)).collect();
-            }
-            for (s, (_, v)) in sums.iter_mut().zip(&losses) {
-                s.1 += v;
-            }
-            let k = (pb.position() + 1) as f64;
-            pb.set_message(format!(
-                "epoch {}/{} {}",
-                epoch + 1,
-                schedule.epochs,
-                sums.iter()
-                    .map(|(n, v)| format!("{n} {:.3}", v / k))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            ));
-            pb.inc(1);
-        }
-        pb.finish_and_clear();
-        let n = batches.len().max(1) as f64;
-        let means: serde_json::Map<String, serde_json::Value> = sums
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::json!(v / n)))
-            .collect();
-        let val_m = (!val.is_empty()).then(|| evaluate(&trainer.generator(), &cfg, &val));
-        wall += t.elapsed().as_secs_f64();
-        let line = serde_json::json!({
-            "epoch": epoch + 1, "step": step, "losses": means, "val": val_m, "epoch_s": t.elapsed().as_secs_f64(),
-        });
-        let meta = serde_json::json!({
-            "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
-            "git_revision": simrun_experiment::GIT_REVISION,
-        });
-        trainer.checkpoint(meta)?.write(&ckpt_path)?;
-        let mut log = std::fs::OpenOptions::new()
-            .append(true)
-            .create(true)
-            .open(&log_path)
-            .with_context(|| format!("cannot append to {}", log_path.display()))?;
-        writeln!(log, "{line}")?;
-        if !a.quiet {
-            eprintln!(
-                "epoch {}/{}: {} | val {} ({:.0} s)",
-                epoch + 1,
-                schedule.epochs,
-                sums.iter()
-                    .map(|(k, v)| format!("{k} {:.4}", v / n))
-                    .collect::<Vec<_>>()
-                    .join(" "),
-                val_m.as_ref().map_or("-".into(), metrics_line),
-                t.elapsed().as_secs_f64()
-            );
-        }
-        last_val = val_m;
-    }
-    let manifest = &data.manifest;
-    let meta = serde_json::json!({
-        "dataset": {
-            "dir": a.data, "seed": manifest.seed, "train_samples_used": set.len(),
-            "counts": manifest.counts(), "camera": [manifest.width, manifest.height],
-        },
-        "schedule": schedule,
-        "epochs_done": schedule.epochs,
-        "steps": step,
-        "wall_s": wall,
-        "threads": rayon::current_num_threads(),
-        "git_revision": simrun_experiment::GIT_REVISION,
-        "val": last_val,
-    });
-    let weights = out.join("weights.bin");
-    save_generator(&weights, &cfg, &trainer.generator(), meta)?;
-    if let Some(dst) = &a.weights {
-        if let Some(dir) = dst.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
-        }
-        std::fs::copy(&weights, dst)
-            .with_context(|| format!("cannot copy the weights to {}", dst.display()))?;
-    }
+    let t = simrun_experiment::learn::train(&spec, &Bars::new(a.quiet))?;
+    let cfg = &t.config;
     println!(
         "trained {} ({}, {}x{}, ngf {}) for {} epochs, {} steps, {:.0} s of training: {}",
         cfg.kind,
@@ -449,175 +191,12 @@ pub fn train(a: TrainArgs) -> Result<()> {
         cfg.size,
         cfg.size,
         cfg.ngf,
-        schedule.epochs,
-        step,
-        wall,
-        a.weights.as_ref().unwrap_or(&weights).display()
+        t.epochs,
+        t.steps,
+        t.wall_s,
+        t.weights.display()
     );
     Ok(())
-}
-
-/// The paper's Table 1 and Table 5 (AirSim dataset): RMSE, Rel, delta1-3.
-pub const PAPER_TABLE1: [(&str, [f64; 5]); 4] = [
-    ("pix2pix", [5.924, 0.133, 0.882, 0.956, 0.977]),
-    ("pix2pix-flow", [5.917, 0.131, 0.886, 0.957, 0.982]),
-    ("cyclegan", [5.961, 0.135, 0.891, 0.960, 0.984]),
-    ("ours", [5.771, 0.131, 0.898, 0.970, 0.994]),
-];
-/// Table 5 rows keyed by (perceptual, attention, skips).
-pub const PAPER_TABLE5: [((bool, bool, bool), [f64; 5]); 8] = [
-    ((false, false, false), [6.721, 0.244, 0.774, 0.887, 0.928]),
-    ((true, false, false), [6.227, 0.237, 0.768, 0.883, 0.923]),
-    ((false, true, false), [6.290, 0.226, 0.771, 0.888, 0.929]),
-    ((false, false, true), [5.942, 0.134, 0.887, 0.956, 0.977]),
-    ((true, true, false), [6.287, 0.236, 0.768, 0.887, 0.930]),
-    ((true, false, true), [5.951, 0.206, 0.818, 0.915, 0.950]),
-    ((false, true, true), [5.929, 0.131, 0.887, 0.960, 0.986]),
-    ((true, true, true), [5.771, 0.131, 0.898, 0.970, 0.994]),
-];
-
-fn cells(m: &[f64; 5]) -> String {
-    format!(
-        "{:.3} | {:.3} | {:.3} | {:.3} | {:.3}",
-        m[0], m[1], m[2], m[3], m[4]
-    )
-}
-
-fn ours_cells(m: &DepthMetrics) -> String {
-    cells(&[m.rmse, m.rel, m.delta1, m.delta2, m.delta3])
-}
-
-/// Weights files evaluated on one split of a dataset, with the constant predictor as a floor.
-pub struct Evaluation {
-    pub split: Split,
-    pub samples: usize,
-    /// Each weights file's network, path, FNV-1a digest, header metadata and metrics.
-    pub rows: Vec<(NetConfig, PathBuf, u64, serde_json::Value, DepthMetrics)>,
-    pub constant: DepthMetrics,
-    /// The constant predictor's depth: the training split's median valid depth.
-    pub median: f32,
-}
-
-/// Evaluate weights files on `split` of the dataset in `data_dir` (eq. 7-9 at full camera resolution).
-pub fn evaluate_files(
-    data_dir: &Path,
-    split: Split,
-    limit: Option<usize>,
-    weights: &[PathBuf],
-    quiet: bool,
-) -> Result<Evaluation> {
-    let data = Dataset::open(data_dir)?;
-    let infos = take(&data, split, limit);
-    if infos.is_empty() {
-        bail!("{}: the {split} split is empty", data_dir.display());
-    }
-    // The constant predictor: the median of the training split's valid ground truth (up to 200
-    // samples), the best single depth under an absolute error.
-    let mut train_depths: Vec<f32> = vec![];
-    for info in take(&data, Split::Train, Some(200)) {
-        train_depths.extend(
-            data.load(info)?
-                .depth
-                .into_iter()
-                .filter(|&d| MetricsAcc::valid(d)),
-        );
-    }
-    train_depths.sort_by(f32::total_cmp);
-    let median = train_depths
-        .get(train_depths.len() / 2)
-        .copied()
-        .unwrap_or(10.0);
-    let mut constant = MetricsAcc::default();
-    let mut rows = vec![];
-    let device = simrun_nets::cpu();
-    let mut cached: Option<(NetConfig, Vec<Encoded>)> = None;
-    for path in weights {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let digest = simrun_nets::io::fnv1a64(&bytes);
-        let (cfg, net, meta) = load_generator(path, &device)?;
-        // Encodings depend only on the input side of the configuration.
-        let same_input = cached.as_ref().is_some_and(|(c, _)| {
-            c.size == cfg.size
-                && simrun_nets::input::needs_flow(c) == simrun_nets::input::needs_flow(&cfg)
-                && (c.kind == ModelKind::Pix2pixFlow) == (cfg.kind == ModelKind::Pix2pixFlow)
-        });
-        if !same_input {
-            cached = Some((
-                cfg.clone(),
-                encode_samples(&data, &infos, &cfg, true, quiet, &split.to_string())?,
-            ));
-        }
-        let samples = &cached.as_ref().unwrap().1;
-        if rows.is_empty() {
-            for e in samples {
-                let (truth, _) = e.truth.as_ref().unwrap();
-                constant.add(&vec![median; truth.len()], truth);
-            }
-        }
-        let m = evaluate(&net, &cfg, samples);
-        rows.push((cfg, path.clone(), digest, meta, m));
-    }
-    Ok(Evaluation {
-        split,
-        samples: infos.len(),
-        rows,
-        constant: constant.finish(),
-        median,
-    })
-}
-
-/// The paper's table `kind` (or bare rows) in Markdown, with the paper's numbers beside ours.
-pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
-    let (rows, c, median) = (&ev.rows, &ev.constant, ev.median);
-    match kind {
-        None => rows
-            .iter()
-            .map(|(cfg, _, _, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
-            .collect::<String>(),
-        Some(TableKind::Table1) => {
-            let mut t = String::from(
-                "| Method | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
-            );
-            for (cfg, _, _, _, m) in rows {
-                let paper = PAPER_TABLE1
-                    .iter()
-                    .find(|(n, _)| *n == cfg.kind.name())
-                    .map_or("- | - | - | - | -".into(), |(_, p)| cells(p));
-                t.push_str(&format!(
-                    "| {} | {} | {paper} |\n",
-                    cfg.kind.name(),
-                    ours_cells(m)
-                ));
-            }
-            t.push_str(&format!(
-                "| constant ({median:.1} m) | {} | | | | | |\n",
-                ours_cells(c)
-            ));
-            t
-        }
-        Some(TableKind::Table5) => {
-            let mut t = String::from(
-                "| Perceptual Discriminator | Optical Flow Attention | Skip Connection | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-            );
-            let tick = |b: bool| if b { "✓" } else { "" };
-            for (cfg, _, _, _, m) in rows {
-                let key = (cfg.perceptual, cfg.attention, cfg.skips);
-                let paper = PAPER_TABLE5
-                    .iter()
-                    .find(|(k, _)| *k == key)
-                    .map_or("- | - | - | - | -".into(), |(_, p)| cells(p));
-                t.push_str(&format!(
-                    "| {} | {} | {} | {} | {paper} |\n",
-                    tick(key.0),
-                    tick(key.1),
-                    tick(key.2),
-                    ours_cells(m)
-                ));
-            }
-            t
-        }
-    }
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {
@@ -625,7 +204,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         .split
         .parse()
         .map_err(|e| anyhow::anyhow!("--split: {e}"))?;
-    let ev = evaluate_files(&a.data, split, a.limit, &a.weights, a.quiet)?;
+    let ev = evaluate_files(&a.data, split, a.limit, &a.weights, &Bars::new(a.quiet))?;
     for (cfg, path, _, _, m) in &ev.rows {
         println!(
             "{:<14} {:<7} {}  {}",
@@ -652,7 +231,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let Some(md) = &a.markdown else {
         return Ok(());
     };
-    let text = table_markdown(a.table, &ev);
+    let text = table_markdown(a.table.map(TableKind::from), &ev);
     if a.table.is_some() {
         std::fs::write(md, &text)
     } else {

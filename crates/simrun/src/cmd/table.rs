@@ -15,7 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use simrun_dataset::Split;
 
-use crate::cmd::learn::{self, TableKind};
+use simrun_experiment::learn::{self, TableKind};
 use simrun_experiment::tables::*;
 
 #[derive(Args, Debug)]
@@ -230,7 +230,13 @@ fn paper(a: &TableArgs) -> Result<()> {
             println!("{} not written: no weights found", out.display());
             continue;
         }
-        let ev = learn::evaluate_files(data, Split::Test, None, &have, a.quiet)?;
+        let ev = learn::evaluate_files(
+            data,
+            Split::Test,
+            None,
+            &have,
+            &crate::cmd::learn::Bars::new(a.quiet),
+        )?;
         let mut md = format!(
             "{}\n\nOur {} split: {} samples of `{}` (dataset seed {}), valid pixels: finite ground truth in [{}, {}) m, \
              metrics at the camera's full 256x256 resolution. Paper columns: its AirSim dataset.\n\n",
