@@ -102,6 +102,33 @@ fn bn_affine(bn: &BatchNorm) -> (Vec<f32>, Vec<f32>) {
     (scale, shift)
 }
 
+/// Refuse layer shapes the fast path does not implement: non-square kernels, groups, dilation,
+/// unequal strides.
+fn check_layer(kh: usize, kw: usize, groups: usize, dilation: [usize; 2], stride: [usize; 2]) {
+    assert_eq!(kh, kw, "square kernels only");
+    assert_eq!(groups, 1, "grouped convolutions are not supported");
+    assert_eq!(dilation, [1, 1], "dilated convolutions are not supported");
+    assert_eq!(stride[0], stride[1], "equal strides only");
+}
+
+/// A layer's bias (zero without one), with the batch norm that follows it, if any, folded in; and
+/// that norm's per-output-channel scale, which the caller multiplies into the weights.
+fn fold_bias(
+    bias: Option<&Param<Tensor<1>>>,
+    cout: usize,
+    norm: Option<&BatchNorm>,
+) -> (Vec<f32>, Option<Vec<f32>>) {
+    let mut b = bias.map(param).unwrap_or_else(|| vec![0.0; cout]);
+    let scale = norm.map(|bn| {
+        let (scale, shift) = bn_affine(bn);
+        for co in 0..cout {
+            b[co] = b[co] * scale[co] + shift[co];
+        }
+        scale
+    });
+    (b, scale)
+}
+
 /// A 2-D convolution, weights `[cout][cin * k * k]`.
 #[derive(Clone, Debug)]
 struct Conv {
@@ -117,33 +144,20 @@ struct Conv {
 impl Conv {
     fn from_burn(conv: &Conv2d, norm: Option<&BatchNorm>) -> Conv {
         let [cout, cin, kh, kw] = conv.weight.val().dims();
-        assert_eq!(kh, kw, "square kernels only");
-        assert_eq!(conv.groups, 1, "grouped convolutions are not supported");
-        assert_eq!(
-            conv.dilation,
-            [1, 1],
-            "dilated convolutions are not supported"
-        );
-        assert_eq!(conv.stride[0], conv.stride[1], "equal strides only");
+        check_layer(kh, kw, conv.groups, conv.dilation, conv.stride);
         let pad = match &conv.padding {
             PaddingConfig2d::Explicit(a, b, c, d) if a == b && b == c && c == d => *a,
             PaddingConfig2d::Valid => 0,
             other => panic!("unsupported padding {other:?}"),
         };
         let mut w = param(&conv.weight);
-        let mut b = conv
-            .bias
-            .as_ref()
-            .map(param)
-            .unwrap_or_else(|| vec![0.0; cout]);
-        if let Some(bn) = norm {
-            let (scale, shift) = bn_affine(bn);
+        let (b, scale) = fold_bias(conv.bias.as_ref(), cout, norm);
+        if let Some(scale) = scale {
             let kk = cin * kh * kw;
-            for co in 0..cout {
-                for v in &mut w[co * kk..(co + 1) * kk] {
-                    *v *= scale[co];
+            for (row, s) in w.chunks_exact_mut(kk).zip(&scale) {
+                for v in row {
+                    *v *= s;
                 }
-                b[co] = b[co] * scale[co] + shift[co];
             }
         }
         Conv {
@@ -269,14 +283,7 @@ struct ConvT {
 impl ConvT {
     fn from_burn(conv: &ConvTranspose2d, norm: Option<&BatchNorm>) -> ConvT {
         let [cin, cout, kh, kw] = conv.weight.val().dims();
-        assert_eq!(kh, kw, "square kernels only");
-        assert_eq!(conv.groups, 1, "grouped convolutions are not supported");
-        assert_eq!(
-            conv.dilation,
-            [1, 1],
-            "dilated convolutions are not supported"
-        );
-        assert_eq!(conv.stride[0], conv.stride[1], "equal strides only");
+        check_layer(kh, kw, conv.groups, conv.dilation, conv.stride);
         assert_eq!(conv.padding[0], conv.padding[1], "equal padding only");
         assert_eq!(
             conv.padding_out[0], conv.padding_out[1],
@@ -284,15 +291,8 @@ impl ConvT {
         );
         let w = param(&conv.weight);
         let kk = kh * kw;
-        let mut b = conv
-            .bias
-            .as_ref()
-            .map(param)
-            .unwrap_or_else(|| vec![0.0; cout]);
-        let (scale, shift) = match norm {
-            Some(bn) => bn_affine(bn),
-            None => (vec![1.0; cout], vec![0.0; cout]),
-        };
+        let (b, scale) = fold_bias(conv.bias.as_ref(), cout, norm);
+        let scale = scale.unwrap_or_else(|| vec![1.0; cout]);
         let mut wt = vec![0.0; cout * kk * cin];
         for ci in 0..cin {
             for co in 0..cout {
@@ -300,9 +300,6 @@ impl ConvT {
                     wt[(co * kk + q) * cin + ci] = w[(ci * cout + co) * kk + q] * scale[co];
                 }
             }
-        }
-        for co in 0..cout {
-            b[co] = b[co] * scale[co] + shift[co];
         }
         ConvT {
             cin,

@@ -19,22 +19,30 @@ impl Bar {
     }
 }
 
+/// A progress bar on stderr drawn with indicatif `template`, of `total` units when known; hidden with
+/// `quiet` or when stdout is not a terminal (logs and pipes get only the results). Every bar of the
+/// command line is made here.
+pub fn bar(total: Option<usize>, template: &str, quiet: bool) -> indicatif::ProgressBar {
+    if quiet || !std::io::stdout().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::with_draw_target(
+        total.map(|t| t as u64),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
+        b.set_style(style.progress_chars("=> "));
+    }
+    b
+}
+
 impl Progress for Bar {
     fn start(&self, label: &str) {
-        let bar = if self.quiet || !std::io::stdout().is_terminal() {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let b = indicatif::ProgressBar::with_draw_target(
-                None,
-                indicatif::ProgressDrawTarget::stderr(),
-            );
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}",
-            ) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b
-        };
+        let bar = bar(
+            None,
+            "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}",
+            self.quiet,
+        );
         bar.set_message(label.to_string());
         *self.bar.lock().unwrap() = Some((bar, std::sync::Once::new()));
     }

@@ -6,7 +6,6 @@ use clap::Args;
 use simrun_dataset::{Image, Manifest, Split};
 use simrun_experiment::dataset::{DatasetProgress, Recipe};
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -58,20 +57,11 @@ struct Bar {
 
 impl DatasetProgress for Bar {
     fn start(&self, total: usize, done: usize) {
-        let bar = if self.quiet || !std::io::stdout().is_terminal() {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let b = indicatif::ProgressBar::with_draw_target(
-                Some(total as u64),
-                indicatif::ProgressDrawTarget::stderr(),
-            );
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "dataset [{bar:30}] {pos}/{len} samples, {per_sec}, ETA {eta} ({msg})",
-            ) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b
-        };
+        let bar = crate::progress::bar(
+            Some(total),
+            "dataset [{bar:30}] {pos}/{len} samples, {per_sec}, ETA {eta} ({msg})",
+            self.quiet,
+        );
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.reset_eta();

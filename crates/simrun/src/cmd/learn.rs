@@ -1,7 +1,7 @@
 //! `simrun train` and `simrun eval`: the arguments, progress bars and printing around
 //! `simrun_experiment::learn`.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -125,20 +125,11 @@ impl Bars {
 
 impl TrainProgress for Bars {
     fn phase(&self, label: &str, total: usize, unit: &str) {
-        let b = if self.quiet || !std::io::stdout().is_terminal() {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let b = indicatif::ProgressBar::with_draw_target(
-                Some(total as u64),
-                indicatif::ProgressDrawTarget::stderr(),
-            );
-            if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
-                "{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"
-            )) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b
-        };
+        let b = crate::progress::bar(
+            Some(total),
+            &format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"),
+            self.quiet,
+        );
         b.set_message(label.to_string());
         *self.bar.lock().unwrap() = Some(b);
     }
