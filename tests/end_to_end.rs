@@ -1142,3 +1142,120 @@ fn arguments_outside_their_limits_are_one_clear_error_before_any_flight() {
         assert!(!out.exists(), "{extra:?} wrote a result");
     }
 }
+
+fn without_perf(mut v: serde_json::Value) -> serde_json::Value {
+    for r in v["runs"].as_array_mut().unwrap() {
+        r.as_object_mut().unwrap().remove("perf");
+    }
+    v
+}
+
+#[test]
+fn a_killed_shard_resumes_and_the_merged_shards_are_the_whole_run() {
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "--map",
+            "coastline",
+            "--flights",
+            "40",
+            "--threads",
+            "1",
+            "-q",
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let whole = tmp("shard-whole.json");
+    let o = simrun(
+        &run(&["--out", whole.to_str().unwrap()])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (s0, s1) = (tmp("shard-0.json"), tmp("shard-1.json"));
+    let o = simrun(
+        &run(&["--shard", "0/2", "--out", s0.to_str().unwrap()])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Shard 1 killed with SIGKILL part way, then resumed.
+    let journal = s1.with_extension("jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(run(&["--shard", "1/2", "--out", s1.to_str().unwrap()]))
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while journal_lines(&journal) < 4 && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = journal_lines(&journal);
+    assert!((4..21).contains(&kept), "journal has {kept} lines");
+    // Another shard may not resume this shard's journal.
+    let o = simrun(
+        &run(&["--shard", "0/2", "--out", s1.to_str().unwrap(), "--resume"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("different run"), "{}", stderr(&o));
+    let o = simrun(
+        &run(&["--shard", "1/2", "--out", s1.to_str().unwrap(), "--resume"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shard1 = json(&s1);
+    assert_eq!(shard1["shard"]["index"], 1);
+    assert_eq!(shard1["runs"][0]["flights"].as_array().unwrap().len(), 20);
+    // Merged (in any order), the shards are the whole run apart from perf.
+    let merged = tmp("shard-merged.json");
+    let o = simrun(&[
+        "merge",
+        s1.to_str().unwrap(),
+        s0.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(without_perf(json(&merged)), without_perf(json(&whole)));
+    // One shard alone is a clear error naming the missing one.
+    let o = simrun(&[
+        "merge",
+        s0.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("missing shards 1 of 2"),
+        "{}",
+        stderr(&o)
+    );
+    // Without Slurm, `simrun slurm` says so before anything else.
+    let o = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args([
+            "slurm",
+            "--shards",
+            "2",
+            "--map",
+            "coastline",
+            "--flights",
+            "2",
+            "--out",
+            tmp("slurm.json").to_str().unwrap(),
+            "-q",
+        ])
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot run sbatch"), "{}", stderr(&o));
+}

@@ -7,6 +7,8 @@
 //! - [`run`]: what to fly ([`run::Plan`]), flying it with a journal so that it can be resumed, result
 //!   files and their fingerprints, flying a result again to check it reproduces;
 //! - [`journal`]: the flight journal;
+//! - [`shard`]: a run split into shards, and their files merged back into the run's file;
+//! - [`slurm`]: a run's shards as a Slurm job array;
 //! - [`gate`]: the regression gate;
 //! - [`tables`]: the paper's Table 6 from result files;
 //! - [`dataset`]: recording a training dataset;
@@ -20,6 +22,8 @@ pub mod journal;
 pub mod learn;
 pub mod record;
 pub mod run;
+pub mod shard;
+pub mod slurm;
 pub mod tables;
 pub mod worlds;
 

@@ -61,6 +61,8 @@ pub struct Plan {
     pub weights: Option<String>,
     pub maps: Vec<(String, simrun_world::WorldConfig)>,
     pub threads: usize,
+    /// Fly only one shard of the run (see [`Plan::sharded`]).
+    pub shard: Option<simrun_harness::ShardInfo>,
 }
 
 impl Plan {
@@ -132,7 +134,39 @@ impl Plan {
             weights,
             maps,
             threads,
+            shard: None,
         })
+    }
+
+    /// The plan of shard `index` of `count`: flights `i` with `i % count == index` of every map. Its
+    /// flights are identical to the same flights of the whole run, and [`crate::shard::merge`] puts
+    /// the shards' files back together into the whole run's file.
+    pub fn sharded(mut self, index: usize, count: usize) -> Result<Plan> {
+        if count == 0 || index >= count {
+            bail!(
+                "shard {index}/{count}: the index must be below the count (0/4 to 3/4 for 4 shards)"
+            );
+        }
+        if count > crate::shard::MAX_SHARDS {
+            bail!(
+                "shard count {count} exceeds the limit of {}",
+                crate::shard::MAX_SHARDS
+            );
+        }
+        self.shard = Some(simrun_harness::ShardInfo {
+            index,
+            count,
+            maps: self.maps.iter().map(|(m, _)| m.clone()).collect(),
+        });
+        Ok(self)
+    }
+
+    /// The flights of each map this plan flies, in order.
+    pub fn flight_indices(&self) -> Vec<usize> {
+        match &self.shard {
+            Some(s) => s.flights(self.suite.flights),
+            None => (0..self.suite.flights).collect(),
+        }
     }
 
     /// What defines the flights: the world, scenario and physics sources the binary was built from and
@@ -143,13 +177,17 @@ impl Plan {
 
     /// The part of a run that a resumed run must share with the interrupted one.
     pub fn identity(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut id = serde_json::json!({
             "suite": self.suite,
             "method": self.method,
             "weights": self.weights,
             "settings": self.settings,
             "maps": self.maps.iter().map(|(m, _)| m).collect::<Vec<_>>(),
-        })
+        });
+        if let Some(s) = &self.shard {
+            id["shard"] = serde_json::json!([s.index, s.count]);
+        }
+        id
     }
 
     /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
@@ -169,8 +207,10 @@ impl Plan {
             weights: self.weights.clone(),
             settings: self.settings.clone(),
             fingerprint: self.fingerprint(),
+            shard: self.shard.clone(),
             runs: vec![],
         };
+        let indices = self.flight_indices();
         let (journal, done) = match out {
             Some(out) => {
                 let (j, d) = crate::journal::Journal::open(
@@ -208,7 +248,7 @@ impl Plan {
                 }
             };
             let done_here = done.get(map).unwrap_or(&empty);
-            let resumed = done_here.range(..self.suite.flights).count();
+            let resumed = indices.iter().filter(|i| done_here.contains_key(i)).count();
             if resumed > 0 {
                 progress.note(&format!(
                     "{label}: resuming with {resumed} flights already flown"
@@ -246,7 +286,7 @@ impl Plan {
                     observer: &chosen,
                 },
             };
-            let result = runner.run_map(map, cfg);
+            let result = runner.run_flights(map, cfg, &indices);
             progress.finish();
             match result {
                 Ok(r) if rec.collisions => {
@@ -267,7 +307,7 @@ impl Plan {
                         },
                         ..runner
                     };
-                    let r2 = again.run_map(map, cfg).map_err(|(e, _)| e)?;
+                    let r2 = again.run_flights(map, cfg, &indices).map_err(|(e, _)| e)?;
                     if r2.flights != r.flights {
                         progress.note(&format!(
                             "warning: recorded flights of {map} differ from the first run"
@@ -385,6 +425,11 @@ pub fn rerun(
         worlds_dir,
         threads,
     )?;
+    // A shard file is flown again as that shard.
+    let plan = match &old.shard {
+        Some(s) => plan.sharded(s.index, s.count)?,
+        None => plan,
+    };
     if old.weights.is_some() && plan.weights != old.weights {
         bail!(
             "{}: made with weights {}, but {} now holds other weights (digest differs)",

@@ -20,7 +20,9 @@ pub mod step;
 pub mod suite;
 
 pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
-pub use run::{Hooks, MapRun, ResultFile, RunError, Runner, Summary, summary_table};
+pub use run::{
+    Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, summary_table,
+};
 pub use step::{Event, Flight, Observation, Pilot};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
 

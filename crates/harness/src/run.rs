@@ -84,6 +84,36 @@ pub struct Perf {
     pub world_setup_ms_per_flight: f64,
 }
 
+impl Perf {
+    /// The performance of several runs together (the shards of one run): wall time and stage costs
+    /// summed, per-tick and per-flight figures recomputed from the sums. `parts` are `(perf, flights
+    /// flown)`; `simulated_s` is the simulated time of all flights.
+    pub fn sum(parts: &[(&Perf, usize)], simulated_s: f64) -> Perf {
+        let mut stages = Timing::default();
+        let (mut wall, mut setup_ms, mut flights, mut threads) = (0.0, 0.0, 0usize, 0usize);
+        for (p, n) in parts {
+            stages.add(&p.stages);
+            wall += p.wall_s;
+            setup_ms += p.world_setup_ms_per_flight * *n as f64;
+            flights += n;
+            threads = threads.max(p.threads);
+        }
+        let ticks = stages.ticks.max(1) as f64;
+        Perf {
+            wall_s: wall,
+            threads,
+            real_time_factor: simulated_s / wall.max(1e-9),
+            stages,
+            render_ms_per_tick: stages.render_s * 1e3 / ticks,
+            method_ms_per_tick: stages.method_s * 1e3 / ticks,
+            planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
+            physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
+            physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
+            world_setup_ms_per_flight: setup_ms / flights.max(1) as f64,
+        }
+    }
+}
+
 /// One map flown by one method.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapRun {
@@ -111,7 +141,33 @@ pub struct ResultFile {
     /// built from, plus the suite. Equal fingerprints and settings mean outcomes must be identical.
     #[serde(default)]
     pub fingerprint: String,
+    /// Set on the file of one shard of a run (`--shard K/N`); absent on a whole run, and on the file
+    /// that merging the shards writes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardInfo>,
     pub runs: Vec<MapRun>,
+}
+
+/// Which part of a run a shard file holds: flights `i` with `i % count == index` of every map in
+/// `maps`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    pub index: usize,
+    pub count: usize,
+    /// Every map of the run, in order: a shard file is complete when it holds a run of each.
+    pub maps: Vec<String>,
+}
+
+impl ShardInfo {
+    /// Whether flight `i` belongs to this shard.
+    pub fn holds(&self, i: usize) -> bool {
+        i % self.count == self.index
+    }
+
+    /// The flights of `0..flights` this shard flies, in order.
+    pub fn flights(&self, flights: usize) -> Vec<usize> {
+        (self.index..flights).step_by(self.count.max(1)).collect()
+    }
 }
 
 /// A run failed: which flight and why. Flights finished before the failure are kept in `partial`.

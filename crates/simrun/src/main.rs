@@ -10,7 +10,7 @@ mod progress;
 
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
-use cmd::{compare, dataset, flow, gate, learn, rerun, run, table};
+use cmd::{compare, dataset, flow, gate, learn, merge, rerun, run, slurm, table};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -55,6 +55,10 @@ enum Cmd {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Join the files of a run's shards (`--shard K/N`) into the file the whole run would have written.
+    Merge(merge::MergeArgs),
+    /// Fly a run as a Slurm job array of shards, wait, and merge them into one result file.
+    Slurm(slurm::SlurmArgs),
     /// Regression gate: rerun a suite and fail if a method collides more than its committed baseline.
     Gate(gate::GateArgs),
     /// Summarise an MCAP recording: topics, message counts, duration, outcome.
@@ -88,6 +92,8 @@ fn main() {
             worlds,
             quiet,
         }) => rerun::rerun(&result, map.as_deref(), threads, worlds.as_deref(), quiet),
+        Some(Cmd::Merge(a)) => merge::run(a),
+        Some(Cmd::Slurm(a)) => slurm::run(a),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))

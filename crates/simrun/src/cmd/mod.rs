@@ -6,6 +6,8 @@ pub mod dataset;
 pub mod flow;
 pub mod gate;
 pub mod learn;
+pub mod merge;
 pub mod rerun;
 pub mod run;
+pub mod slurm;
 pub mod table;

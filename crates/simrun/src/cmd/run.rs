@@ -105,9 +105,74 @@ pub struct RunArgs {
     /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// Fly only shard K of N: the flights i with i % N == K of every map, into a shard file that
+    /// `simrun merge` joins with the others (see `simrun slurm`).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// A value's name on the command line.
+fn value_name<T: ValueEnum>(v: &T) -> String {
+    v.to_possible_value()
+        .map_or(String::new(), |p| p.get_name().to_string())
+}
+
+impl RunArgs {
+    /// The arguments that make this run again, without `--out`, `--shard`, `--threads`, `--resume`
+    /// and `--quiet` (what each task of a sharded job adds for itself).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v: Vec<String> = vec![];
+        let mut push = |k: &str, val: String| {
+            v.push(format!("--{k}"));
+            v.push(val);
+        };
+        push("map", self.map.clone());
+        push("method", self.method.clone());
+        push("suite", self.suite.clone());
+        if let Some(w) = &self.weights {
+            push("weights", w.display().to_string());
+        }
+        if let Some(n) = self.flights {
+            push("flights", n.to_string());
+        }
+        if let Some(s) = self.seed {
+            push("seed", s.to_string());
+        }
+        if let Some(w) = &self.worlds {
+            push("worlds", w.display().to_string());
+        }
+        if let Some(l) = self.latency_ms {
+            push("latency-ms", l.to_string());
+        }
+        push("renderer", value_name(&self.renderer));
+        push("planner", value_name(&self.planner));
+        push("threat-distance", self.threat_distance.to_string());
+        if let Some(m) = self.altitude_mode {
+            push("altitude-mode", m.name().to_string());
+        }
+        if let Some(c) = self.canopy {
+            push("canopy", c.to_string());
+        }
+        push("physics-hz", self.physics_hz.to_string());
+        if let Some(d) = &self.record {
+            push("record", d.display().to_string());
+        }
+        if !self.record_flights.is_empty() {
+            let list: Vec<String> = self.record_flights.iter().map(|i| i.to_string()).collect();
+            push("record-flights", list.join(","));
+        }
+        push("record-compression", value_name(&self.record_compression));
+        if let Some(d) = &self.frames {
+            push("frames", d.display().to_string());
+        }
+        if self.record_collisions {
+            v.push("--record-collisions".into());
+        }
+        v
+    }
 }
 
 fn settings_of(a: &RunArgs) -> Result<Settings> {
@@ -156,7 +221,7 @@ fn settings_of(a: &RunArgs) -> Result<Settings> {
 }
 
 /// The plan of a run's arguments: the suite with the command line's overrides.
-fn plan_from_args(a: &RunArgs) -> Result<Plan> {
+pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
     let mut suite = load_suite(&a.suite)?;
     if let Some(n) = a.flights {
         suite.flights = n;
@@ -187,11 +252,18 @@ fn plan_from_args(a: &RunArgs) -> Result<Plan> {
 }
 
 pub fn run(a: RunArgs, bench: bool) -> Result<()> {
-    let plan = plan_from_args(&a)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| default_out(&plan.suite, &a.map, &a.method));
+    let mut plan = plan_from_args(&a)?;
+    if let Some(spec) = &a.shard {
+        let (k, n) = simrun_experiment::shard::parse_spec(spec).map_err(anyhow::Error::msg)?;
+        plan = plan.sharded(k, n)?;
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        let whole = default_out(&plan.suite, &a.map, &a.method);
+        match &plan.shard {
+            Some(s) => whole.with_extension(format!("shard-{}-of-{}.json", s.index, s.count)),
+            None => whole,
+        }
+    });
     let rec = record::RecordOpts {
         dir: a.record.clone(),
         frames: a.frames.clone(),
@@ -271,4 +343,36 @@ fn print_bench(runs: &[MapRun]) {
     println!(
         "(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn parse(args: &[String]) -> RunArgs {
+        Cli::parse_from(std::iter::once("simrun".to_string()).chain(args.iter().cloned())).run
+    }
+
+    /// What a sharded job passes to each task makes the same run: every argument survives.
+    #[test]
+    fn to_args_reproduces_the_run_arguments() {
+        let words = "--map all --method ours --weights w.bin --flights 12 --seed 7 --suite ci \
+             --worlds my_worlds --latency-ms 3.5 --renderer auto --planner perez \
+             --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 --record rec \
+             --record-flights 1,2 --record-collisions --record-compression lz4 --frames fr";
+        let args: Vec<String> = words.split_whitespace().map(String::from).collect();
+        let a = parse(&args);
+        let again = parse(&a.to_args());
+        assert_eq!(format!("{:?}", again), format!("{:?}", a));
+        // And the defaults.
+        let d = parse(&[]);
+        assert_eq!(format!("{:?}", parse(&d.to_args())), format!("{d:?}"));
+    }
 }

@@ -1,0 +1,331 @@
+//! Slurm: a run flown as one job array of shards, then merged into the run's result file.
+//!
+//! A [`Job`] owns a folder beside the result file (`RUN.shards/`) holding, per shard `K`, its result
+//! file `shard-K.json`, its journal `shard-K.jsonl`, its log `shard-K.log` and the exit status its
+//! task wrote, `shard-K.status`. [`Job::submit`] writes the array's batch script and submits it with
+//! `sbatch --array`; only the shards whose file is not complete are submitted, so submitting the same
+//! job again continues a failed or cancelled run from the shards' journals. [`Job::wait`] polls
+//! `squeue` until the array has left the queue, [`Job::failures`] names each failed task by index
+//! with its log, and [`Job::merge`] writes the run's file (see [`crate::shard`]). It knows nothing of
+//! the command line: the caller gives the arguments each task passes to `simrun run`.
+
+use crate::run::Progress;
+use anyhow::{Context, Result, bail};
+use simrun_harness::ResultFile;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A run as a Slurm job array.
+#[derive(Clone, Debug)]
+pub struct Job {
+    /// The simrun binary every task runs (it must be reachable from the compute nodes).
+    pub simrun: PathBuf,
+    /// The arguments of `simrun run` for the whole run, without `--out`, `--shard`, `--threads` and
+    /// `--resume` (the job adds those).
+    pub run_args: Vec<String>,
+    pub shards: usize,
+    /// The merged result file.
+    pub out: PathBuf,
+    pub partition: Option<String>,
+    /// Each task's time limit, in Slurm's notation (`30`, `2:00:00`).
+    pub time: Option<String>,
+    pub cpus_per_task: usize,
+    /// The folder the tasks start in (relative paths in `run_args` are relative to it).
+    pub workdir: PathBuf,
+}
+
+/// A shard whose task did not finish its file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Failure {
+    pub index: usize,
+    /// The exit status the task wrote; `None` when it wrote none (cancelled, killed at its time
+    /// limit, or never started).
+    pub status: Option<i32>,
+    pub log: PathBuf,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.status {
+            Some(s) => write!(f, "shard {} failed with exit status {s}", self.index)?,
+            None => write!(
+                f,
+                "shard {} ended without an exit status (cancelled, out of time, or never started)",
+                self.index
+            )?,
+        }
+        write!(f, "; log: {}", self.log.display())
+    }
+}
+
+/// Quote a word for a POSIX shell.
+pub fn sh_quote(word: &str) -> String {
+    if !word.is_empty()
+        && word
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"-_./=:,+@%".contains(&b))
+    {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', "'\\''"))
+    }
+}
+
+/// Slurm's array notation for a set of indices: `0-3,5,7-9`.
+pub fn array_spec(indices: &[usize]) -> String {
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < indices.len() {
+        let mut j = i;
+        while j + 1 < indices.len() && indices[j + 1] == indices[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i {
+            format!("{}-{}", indices[i], indices[j])
+        } else {
+            indices[i].to_string()
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
+impl Job {
+    /// The folder of the shards' files: `RUN.shards/` beside `RUN.json`.
+    pub fn dir(&self) -> PathBuf {
+        self.out.with_extension("shards")
+    }
+    pub fn shard_file(&self, k: usize) -> PathBuf {
+        self.dir().join(format!("shard-{k}.json"))
+    }
+    pub fn log_file(&self, k: usize) -> PathBuf {
+        self.dir().join(format!("shard-{k}.log"))
+    }
+    pub fn status_file(&self, k: usize) -> PathBuf {
+        self.dir().join(format!("shard-{k}.status"))
+    }
+
+    /// The shard's file, when it is complete.
+    fn complete(&self, k: usize) -> Option<ResultFile> {
+        let f = crate::run::read_results(&self.shard_file(k)).ok()?;
+        let s = f.shard.as_ref()?;
+        (s.index == k && s.count == self.shards && crate::shard::incomplete(&f).is_none())
+            .then_some(f)
+    }
+
+    /// The shards whose file is missing or not complete.
+    pub fn pending(&self) -> Vec<usize> {
+        (0..self.shards)
+            .filter(|&k| self.complete(k).is_none())
+            .collect()
+    }
+
+    /// The batch script of the array: each task flies its shard and writes its exit status.
+    pub fn array_script(&self, pending: &[usize]) -> String {
+        let dir = self.dir();
+        let q = |p: &Path| sh_quote(&p.display().to_string());
+        let mut s = String::from("#!/bin/bash\n");
+        let stem = self
+            .out
+            .file_stem()
+            .map_or("run".into(), |s| s.to_string_lossy().to_string());
+        s += &format!(
+            "#SBATCH --job-name={}\n",
+            sh_quote(&format!("simrun-{stem}"))
+        );
+        s += &format!("#SBATCH --array={}\n", array_spec(pending));
+        s += &format!("#SBATCH --cpus-per-task={}\n", self.cpus_per_task.max(1));
+        s += &format!("#SBATCH --chdir={}\n", q(&self.workdir));
+        s += &format!("#SBATCH --output={}\n", q(&dir.join("shard-%a.log")));
+        if let Some(p) = &self.partition {
+            s += &format!("#SBATCH --partition={}\n", sh_quote(p));
+        }
+        if let Some(t) = &self.time {
+            s += &format!("#SBATCH --time={}\n", sh_quote(t));
+        }
+        s += "k=$SLURM_ARRAY_TASK_ID\n";
+        s += &format!("rm -f {}/shard-$k.status\n", q(&dir));
+        let args: Vec<String> = self.run_args.iter().map(|a| sh_quote(a)).collect();
+        s += &format!(
+            "{} run {} --shard $k/{} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --out {}/shard-$k.json --resume -q\n",
+            q(&self.simrun),
+            args.join(" "),
+            self.shards,
+            q(&dir)
+        );
+        s += "rc=$?\n";
+        s += &format!("echo $rc > {}/shard-$k.status\n", q(&dir));
+        s += "exit $rc\n";
+        s
+    }
+
+    /// Write the array's script and submit the pending shards; returns the job id and the shards
+    /// submitted, or `None` when every shard is already complete.
+    pub fn submit(&self) -> Result<Option<(String, Vec<usize>)>> {
+        let pending = self.pending();
+        if pending.is_empty() {
+            return Ok(None);
+        }
+        let dir = self.dir();
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let script = dir.join("array.sh");
+        std::fs::write(&script, self.array_script(&pending))
+            .with_context(|| format!("cannot write {}", script.display()))?;
+        let id = sbatch(&[script.display().to_string()])?;
+        Ok(Some((id, pending)))
+    }
+
+    /// Submit a job that merges the shards once every task of `array` has succeeded
+    /// (`--dependency=afterok`); returns its job id.
+    pub fn submit_merge(&self, array: &str) -> Result<String> {
+        let files: Vec<String> = (0..self.shards)
+            .map(|k| sh_quote(&self.shard_file(k).display().to_string()))
+            .collect();
+        let wrap = format!(
+            "{} merge {} --out {}",
+            sh_quote(&self.simrun.display().to_string()),
+            files.join(" "),
+            sh_quote(&self.out.display().to_string())
+        );
+        let mut args = vec![
+            format!("--dependency=afterok:{array}"),
+            "--job-name=simrun-merge".into(),
+            format!("--chdir={}", self.workdir.display()),
+            format!("--output={}", self.dir().join("merge.log").display()),
+        ];
+        if let Some(p) = &self.partition {
+            args.push(format!("--partition={p}"));
+        }
+        args.push(format!("--wrap={wrap}"));
+        sbatch(&args)
+    }
+
+    /// Wait until job `id` has left the queue, reporting how many shards are complete.
+    pub fn wait(&self, id: &str, progress: &dyn Progress, poll: std::time::Duration) -> Result<()> {
+        progress.start(&format!("slurm job {id}"));
+        loop {
+            let out = Command::new("squeue")
+                .args(["-h", "-j", id, "-o", "%i"])
+                .output()
+                .context("cannot run squeue (is Slurm installed and on PATH?)")?;
+            let listed = String::from_utf8_lossy(&out.stdout);
+            let gone = if out.status.success() {
+                listed.trim().is_empty()
+            } else {
+                // squeue forgets a finished job after MinJobAge and then calls its id invalid.
+                let err = String::from_utf8_lossy(&out.stderr);
+                if err.contains("Invalid job id") {
+                    true
+                } else {
+                    bail!("squeue -j {id} failed: {}", err.trim());
+                }
+            };
+            let done = self.shards - self.pending().len();
+            progress.update(done, self.shards);
+            if gone {
+                progress.finish();
+                return Ok(());
+            }
+            std::thread::sleep(poll);
+        }
+    }
+
+    /// The shards whose file is not complete, with the exit status their task wrote.
+    pub fn failures(&self) -> Vec<Failure> {
+        self.pending()
+            .into_iter()
+            .map(|k| Failure {
+                index: k,
+                status: std::fs::read_to_string(self.status_file(k))
+                    .ok()
+                    .and_then(|s| s.trim().parse().ok()),
+                log: self.log_file(k),
+            })
+            .collect()
+    }
+
+    /// Merge every shard's file into the run's result file and write it.
+    pub fn merge(&self) -> Result<ResultFile> {
+        let files: Vec<PathBuf> = (0..self.shards).map(|k| self.shard_file(k)).collect();
+        let merged = crate::shard::merge(&files)?;
+        crate::run::write_json(&self.out, &merged)?;
+        Ok(merged)
+    }
+}
+
+/// Run `sbatch --parsable ARGS`; returns the job id.
+fn sbatch(args: &[String]) -> Result<String> {
+    let out = Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .output()
+        .context("cannot run sbatch (is Slurm installed and on PATH?)")?;
+    if !out.status.success() {
+        bail!(
+            "sbatch {} failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    // `--parsable` prints `id` or `id;cluster`.
+    let text = String::from_utf8_lossy(&out.stdout);
+    let id = text.trim().split(';').next().unwrap_or("").to_string();
+    if id.is_empty() {
+        bail!("sbatch printed no job id");
+    }
+    Ok(id)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn array_specs_compress_runs_of_indices() {
+        assert_eq!(array_spec(&[0, 1, 2, 3]), "0-3");
+        assert_eq!(array_spec(&[0, 2, 3, 4, 7]), "0,2-4,7");
+        assert_eq!(array_spec(&[5]), "5");
+    }
+
+    #[test]
+    fn shell_quoting_keeps_words_whole() {
+        assert_eq!(sh_quote("depth255"), "depth255");
+        assert_eq!(sh_quote("a b"), "'a b'");
+        assert_eq!(sh_quote("it's"), "'it'\\''s'");
+        assert_eq!(sh_quote(""), "''");
+    }
+
+    #[test]
+    fn the_script_flies_each_pending_shard_and_records_its_status() {
+        let job = Job {
+            simrun: "/opt/simrun bin/simrun".into(),
+            run_args: vec![
+                "--map".into(),
+                "all".into(),
+                "--flights".into(),
+                "12".into(),
+            ],
+            shards: 4,
+            out: "/data/run.json".into(),
+            partition: Some("cpu".into()),
+            time: Some("30".into()),
+            cpus_per_task: 2,
+            workdir: "/data".into(),
+        };
+        let s = job.array_script(&[1, 3]);
+        assert!(s.contains("#SBATCH --array=1,3\n"), "{s}");
+        assert!(s.contains("#SBATCH --partition=cpu\n"));
+        assert!(s.contains("#SBATCH --output=/data/run.shards/shard-%a.log\n"));
+        assert!(s.contains(
+            "'/opt/simrun bin/simrun' run --map all --flights 12 --shard $k/4 --threads \"${SLURM_CPUS_PER_TASK:-1}\" --out /data/run.shards/shard-$k.json --resume -q\n"
+        ), "{s}");
+        assert!(s.contains("echo $rc > /data/run.shards/shard-$k.status\n"));
+        // Nothing on disk: every shard is pending, and each failure names its log.
+        assert_eq!(job.pending(), vec![0, 1, 2, 3]);
+        let f = job.failures();
+        assert_eq!(f[2].index, 2);
+        assert_eq!(f[2].status, None);
+        assert!(f[2].to_string().contains("/data/run.shards/shard-2.log"));
+    }
+}
