@@ -1259,3 +1259,48 @@ fn a_killed_shard_resumes_and_the_merged_shards_are_the_whole_run() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("cannot run sbatch"), "{}", stderr(&o));
 }
+
+#[test]
+fn worlds_that_cannot_hold_the_routes_are_errors_before_any_flight() {
+    let base = std::fs::read_to_string("../../worlds/blocks.toml").unwrap();
+    let cases = [
+        (
+            "half_extent = 120.0",
+            "half_extent = 20.0",
+            "cannot hold suite `paper`'s routes: starts and goals lie in a 30 m square, shorter than the shortest route distance 40 m",
+        ),
+        (
+            "half_extent = 120.0",
+            "half_extent = 1e6",
+            "half_extent 1000000 m exceeds the limit of 2000 m",
+        ),
+        (
+            "altitude = [2.0, 6.0]",
+            "altitude = [2.0, 1e30]",
+            "altitude up to 1000000000000000000000000000000 m exceeds the limit of 500 m",
+        ),
+    ];
+    for (i, (from, to, want)) in cases.iter().enumerate() {
+        assert!(base.contains(from));
+        let dir = tmp(&format!("geometry-{i}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("blocks.toml"), base.replace(from, to)).unwrap();
+        let out = dir.join("run.json");
+        let mut args = vec!["--worlds", dir.to_str().unwrap(), "--map", "blocks"];
+        args.extend(["--flights", "1", "--out", out.to_str().unwrap(), "-q"]);
+        // The world's own altitudes are flown only when the suite does not set them.
+        let suite = dir.join("own_altitude.toml");
+        std::fs::write(
+            &suite,
+            "name = \"own\"\nseed = 1\nflights = 1\nmaps = [\"blocks\"]\n",
+        )
+        .unwrap();
+        if to.starts_with("altitude") {
+            args.extend(["--suite", suite.to_str().unwrap()]);
+        }
+        let o = simrun(&args);
+        assert!(!o.status.success(), "{to}: succeeded");
+        assert!(stderr(&o).contains(want), "{to}: {}", stderr(&o));
+        assert!(!out.exists() && !out.with_extension("jsonl").exists());
+    }
+}

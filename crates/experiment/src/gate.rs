@@ -9,7 +9,7 @@
 //!
 //! `--update` rewrites the baselines on purpose.
 
-use crate::run::{Plan, Progress, read_results, write_json};
+use crate::run::{Plan, Progress, read_results, write_result};
 use anyhow::{Result, bail};
 use simrun_camera::Frame;
 use simrun_harness::{ResultFile, Settings, compare, stats};
@@ -78,7 +78,7 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
         let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
         let path = a.baseline.join(format!("{}_{method}.json", suite.name));
         if a.update {
-            write_json(&path, &new)?;
+            write_result(&path, &new)?;
             report.push_str(&format!(
                 "{method:<15} baseline written to {}\n",
                 path.display()

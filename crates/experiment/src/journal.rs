@@ -30,7 +30,14 @@ impl Journal {
     /// returned and new ones are appended after them.
     pub fn open(path: &Path, run: &Value, resume: bool) -> Result<(Journal, Done)> {
         let mut done = Done::new();
-        if path.exists() {
+        let header = format!("{}\n", json!({ "journal": TAG, "run": run }));
+        if path.exists() && resume && torn_header(path, &header)? {
+            // Killed while writing the header: nothing was journalled yet; start it again.
+            eprintln!(
+                "simrun: {}: the journal holds only part of its header (the run was killed as it started); starting it again",
+                path.display()
+            );
+        } else if path.exists() {
             if !resume {
                 bail!(
                     "{} exists: an interrupted run's journal. Pass --resume to continue it, or delete it",
@@ -61,7 +68,7 @@ impl Journal {
         let mut f = BufWriter::new(
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
         );
-        writeln!(f, "{}", json!({ "journal": TAG, "run": run }))?;
+        f.write_all(header.as_bytes())?;
         f.flush()?;
         Ok((
             Journal {
@@ -86,6 +93,19 @@ impl Journal {
         std::fs::remove_file(&self.path)
             .with_context(|| format!("cannot remove {}", self.path.display()))
     }
+}
+
+/// Whether the file holds a beginning of `header` and nothing else (empty included): a journal whose
+/// run was killed before its header was written out.
+fn torn_header(path: &Path, header: &str) -> Result<bool> {
+    let len = std::fs::metadata(path)
+        .with_context(|| format!("cannot read {}", path.display()))?
+        .len();
+    if len >= header.len() as u64 {
+        return Ok(false);
+    }
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(header.as_bytes().starts_with(&bytes))
 }
 
 /// Read a journal into `done`; returns the byte length of its complete lines.

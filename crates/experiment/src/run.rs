@@ -11,6 +11,13 @@ use std::path::{Path, PathBuf};
 /// done).
 pub const MAX_FLIGHTS: usize = 1_000_000;
 
+/// The largest world a run may fly, as half the side of its square region (m): beyond a few km, f32
+/// positions lose the millimetres the physics steps by.
+pub const MAX_HALF_EXTENT: f32 = 2_000.0;
+
+/// The highest route altitude a run may fly (m).
+pub const MAX_ALTITUDE: f32 = 500.0;
+
 /// The highest physics rate a run may use (20 kHz: 100x the default, still minutes per flight).
 pub const MAX_PHYSICS_HZ: f32 = 20_000.0;
 
@@ -124,6 +131,9 @@ impl Plan {
             .iter()
             .map(|m| Ok((m.clone(), crate::worlds::load(m, worlds_dir)?)))
             .collect::<Result<Vec<_>>>()?;
+        for (map, cfg) in &maps {
+            check_geometry(&suite, map, cfg)?;
+        }
         let threads =
             threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
         Ok(Plan {
@@ -315,13 +325,13 @@ impl Plan {
                     }
                     file.runs.push(r);
                     if let Some(out) = out {
-                        write_json(out, &file)?;
+                        write_result(out, &file)?;
                     }
                 }
                 Ok(r) => {
                     file.runs.push(r);
                     if let Some(out) = out {
-                        write_json(out, &file)?;
+                        write_result(out, &file)?;
                     }
                 }
                 Err((e, partial)) => {
@@ -347,6 +357,42 @@ impl Plan {
         }
         Ok(file)
     }
+}
+
+/// Whether the suite's routes can be flown in a world at all: the world inside the size f32 physics
+/// resolves, its altitudes below [`MAX_ALTITUDE`], and its region long enough for the suite's
+/// shortest route (starts and goals lie within 5 m of the region's edge; a route longer than the
+/// region's side fits only near a diagonal, and the route search would give up).
+fn check_geometry(suite: &Suite, map: &str, cfg: &simrun_world::WorldConfig) -> Result<()> {
+    if cfg.half_extent > MAX_HALF_EXTENT {
+        bail!(
+            "world `{map}`: half_extent {} m exceeds the limit of {MAX_HALF_EXTENT} m (f32 positions lose precision beyond it)",
+            cfg.half_extent
+        );
+    }
+    let (alt, whose) = match suite.altitude {
+        Some(a) => (a, format!("suite `{}`", suite.name)),
+        None => (cfg.altitude, format!("world `{map}`")),
+    };
+    if alt[1] > MAX_ALTITUDE {
+        bail!(
+            "{whose}: altitude up to {} m exceeds the limit of {MAX_ALTITUDE} m",
+            alt[1]
+        );
+    }
+    if suite.routes.is_empty() {
+        let side = 2.0 * (cfg.half_extent - 5.0);
+        if suite.distance[0] > side {
+            bail!(
+                "world `{map}` (half_extent {} m) cannot hold suite `{}`'s routes: starts and goals lie in a {side} m square, shorter than the shortest route distance {} m (raise half_extent to at least {} m, or lower the suite's distance)",
+                cfg.half_extent,
+                suite.name,
+                suite.distance[0],
+                suite.distance[0] / 2.0 + 5.0
+            );
+        }
+    }
+    Ok(())
 }
 
 /// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
@@ -475,15 +521,37 @@ pub fn rerun(
 
 /// Write `value` as pretty JSON to `path` atomically (beside, then renamed).
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    write_text(path, &serde_json::to_string_pretty(value)?)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     // Write beside and rename, so that a crash never leaves a truncated result file.
     let tmp = path.with_extension("json.tmp");
-    let text = serde_json::to_string_pretty(value)?;
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// Write a result file atomically, only if it reads back as written: JSON has no NaN or infinity
+/// (serde writes them as `null`), so a non-finite number would give a file that `compare`, `rerun` and
+/// `table` refuse. The check is a parse of the text about to be written.
+pub fn write_result(path: &Path, file: &ResultFile) -> Result<()> {
+    let text = serde_json::to_string_pretty(file)?;
+    match serde_json::from_str::<ResultFile>(&text) {
+        Ok(b) if b == *file => {}
+        Ok(_) => bail!(
+            "refusing to write {}: the result would not read back as it is (a non-finite number?)",
+            path.display()
+        ),
+        Err(e) => bail!(
+            "refusing to write {}: the result would not read back ({e}; a non-finite number?)",
+            path.display()
+        ),
+    }
+    write_text(path, &text)
 }
 
 /// Read a result file.

@@ -249,7 +249,7 @@ impl Job {
     pub fn merge(&self) -> Result<ResultFile> {
         let files: Vec<PathBuf> = (0..self.shards).map(|k| self.shard_file(k)).collect();
         let merged = crate::shard::merge(&files)?;
-        crate::run::write_json(&self.out, &merged)?;
+        crate::run::write_result(&self.out, &merged)?;
         Ok(merged)
     }
 }

@@ -78,3 +78,40 @@ fn a_plan_flies_writes_a_readable_result_and_reruns_identically() {
     assert!(e.to_string().contains("atlantis"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_result_that_would_not_read_back_is_not_written() {
+    use simrun_experiment::run::write_result;
+    let dir = std::env::temp_dir().join(format!("simrun-roundtrip-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run.json");
+    let mut suite = Suite::paper();
+    suite.flights = 1;
+    let plan = Plan::new(
+        suite,
+        Settings::default(),
+        ("depth255", None),
+        &["coastline".to_string()],
+        None,
+        Some(1),
+    )
+    .unwrap();
+    let good = plan
+        .execute(Some(&out), false, &RecordOpts::default(), &Silent)
+        .unwrap();
+    let before = std::fs::read(&out).unwrap();
+    for poison in [f64::NAN, f64::INFINITY] {
+        let mut bad = good.clone();
+        bad.runs[0].flights[0].time = poison;
+        let e = write_result(&out, &bad).unwrap_err().to_string();
+        assert!(
+            e.contains("refusing to write") && e.contains("run.json"),
+            "{e}"
+        );
+        // The result already there is untouched.
+        assert_eq!(std::fs::read(&out).unwrap(), before);
+    }
+    write_result(&out, &good).unwrap();
+    assert_eq!(read_results(&out).unwrap(), good);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -19,13 +19,36 @@ pub fn read_png_gray(path: impl AsRef<Path>) -> Result<GrayImage, FlowError> {
         path: path.to_path_buf(),
         source,
     })?;
+    decode_png_gray(std::io::BufReader::new(file), path)
+}
+
+/// The largest image [`read_png_gray`] decodes, in pixels (4096 x 4096): dense flow needs about
+/// 140 bytes per pixel, so this keeps a pair inside about 5 GB. Checked from the PNG header, before
+/// any pixel is decoded; downscale larger images first.
+pub const MAX_PIXELS: u64 = 4096 * 4096;
+
+/// [`read_png_gray`] from any reader; `path` names the image in errors.
+pub fn decode_png_gray(
+    input: impl std::io::BufRead + std::io::Seek,
+    path: &Path,
+) -> Result<GrayImage, FlowError> {
     let dec_err = |source| FlowError::PngDecode {
         path: path.to_path_buf(),
         source,
     };
-    let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+    let mut dec = png::Decoder::new(input);
     dec.set_transformations(png::Transformations::EXPAND);
     let mut reader = dec.read_info().map_err(dec_err)?;
+    let (w, h) = (reader.info().width, reader.info().height);
+    if w as u64 * h as u64 > MAX_PIXELS {
+        return Err(FlowError::Format {
+            path: path.to_path_buf(),
+            msg: format!(
+                "the PNG header says {w}x{h}, {} pixels: over the limit of {MAX_PIXELS} (4096x4096); downscale the images",
+                w as u64 * h as u64
+            ),
+        });
+    }
     let size = reader
         .output_buffer_size()
         .ok_or_else(|| FlowError::Format {

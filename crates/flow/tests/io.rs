@@ -83,3 +83,37 @@ fn colour_wheel_and_magnitude() {
     vis::write_magnitude_png(tmp("m.png"), &f, None).unwrap();
     assert!(std::fs::metadata(&p).unwrap().len() > 0);
 }
+
+/// A tiny PNG whose header claims 60000 x 60000 pixels is refused from the header, before any
+/// allocation of its size.
+#[test]
+fn an_oversized_png_header_is_refused_before_decoding() {
+    let mut header = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut header, 60_000, 60_000);
+        // 16-bit RGBA: decoding would need 28.8 GB, more than the machine has.
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Sixteen);
+        drop(enc.write_header().unwrap());
+    }
+    // Signature and IHDR, then an IDAT of a few bytes and IEND.
+    let mut bytes = header[..33].to_vec();
+    let chunk = |bytes: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]| {
+        bytes.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut h = crc32fast::Hasher::new();
+        h.update(kind);
+        h.update(data);
+        bytes.extend_from_slice(kind);
+        bytes.extend_from_slice(data);
+        bytes.extend_from_slice(&h.finalize().to_be_bytes());
+    };
+    chunk(&mut bytes, b"IDAT", &[0x78, 0x9c, 0x03, 0x00]);
+    chunk(&mut bytes, b"IEND", &[]);
+    assert!(bytes.len() < 100, "{} bytes", bytes.len());
+    let p = std::env::temp_dir().join(format!("simrun-huge-{}.png", std::process::id()));
+    std::fs::write(&p, &bytes).unwrap();
+    let e = vis::read_png_gray(&p).unwrap_err().to_string();
+    assert!(e.contains(&p.display().to_string()), "{e}");
+    assert!(e.contains("60000x60000") && e.contains("limit"), "{e}");
+    let _ = std::fs::remove_file(&p);
+}

@@ -122,11 +122,15 @@ impl Container {
         }
         let header: Header = serde_json::from_slice(&bytes[16..16 + header_len])
             .map_err(|e| bad(format!("header is not valid (truncated or corrupt?): {e}")))?;
-        let total: u64 = header.blobs.iter().map(|b| b.len).sum();
-        let expected = 16 + header_len as u64 + total + 8;
-        if expected != bytes.len() as u64 {
+        // Checked sums: a forged header's lengths must not wrap around to the file's size.
+        let expected = header
+            .blobs
+            .iter()
+            .try_fold(16 + header_len as u64 + 8, |a, b| a.checked_add(b.len));
+        if expected != Some(bytes.len() as u64) {
             return Err(bad(format!(
-                "truncated or padded: the header announces {expected} bytes, the file has {}",
+                "truncated or padded: the header announces {} bytes, the file has {}",
+                expected.map_or("more than 2^64".to_string(), |e| e.to_string()),
                 bytes.len()
             )));
         }
