@@ -1304,3 +1304,87 @@ fn worlds_that_cannot_hold_the_routes_are_errors_before_any_flight() {
         assert!(!out.exists() && !out.with_extension("jsonl").exists());
     }
 }
+
+#[test]
+fn an_onnx_model_flies_deterministically_and_reruns_with_its_stamped_latency() {
+    let model = "onnx:../../tests/onnx/flow_net.onnx";
+    let (a, b) = (tmp("onnx-1.json"), tmp("onnx-2.json"));
+    for (out, threads) in [(&a, "1"), (&b, "2")] {
+        let o = simrun(&[
+            "--map",
+            "coastline",
+            "--method",
+            model,
+            "--flights",
+            "3",
+            "--threads",
+            threads,
+            "--latency-ms",
+            "12",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (ja, jb) = (json(&a), json(&b));
+    assert_eq!(ja["runs"][0]["flights"], jb["runs"][0]["flights"]);
+    assert_eq!(ja["method"], model);
+    assert!(
+        ja["weights"]
+            .as_str()
+            .unwrap()
+            .starts_with("../../tests/onnx/flow_net.onnx#")
+    );
+    assert!((ja["settings"]["latency"].as_f64().unwrap() - 0.012).abs() < 1e-9);
+    // Without --latency-ms the measured median inference time is the latency, stamped, and a rerun
+    // flies with the stamped value.
+    let c = tmp("onnx-measured.json");
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--method",
+        "onnx:../../tests/onnx/mono_unet.onnx",
+        "--flights",
+        "2",
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("median inference"), "{}", stderr(&o));
+    assert!(json(&c)["settings"]["latency"].as_f64().unwrap() > 0.0);
+    let o = simrun(&["rerun", c.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("reproduced: all 2 flights"));
+    // A sharded ONNX run must be told its latency.
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--method",
+        model,
+        "--flights",
+        "2",
+        "--shard",
+        "0/2",
+        "--out",
+        tmp("onnx-shard.json").to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("needs --latency-ms"), "{}", stderr(&o));
+    // A model without its sidecar is an error naming the sidecar, before any flight.
+    let lone = tmp("lone.onnx");
+    std::fs::copy("../../tests/onnx/mono_unet.onnx", &lone).unwrap();
+    let spec = format!("onnx:{}", lone.display());
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--method",
+        &spec,
+        "--flights",
+        "1",
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lone.toml"), "{}", stderr(&o));
+}

@@ -70,6 +70,9 @@ pub struct Plan {
     pub threads: usize,
     /// Fly only one shard of the run (see [`Plan::sharded`]).
     pub shard: Option<simrun_harness::ShardInfo>,
+    /// An ONNX model's median inference time, measured when it loaded (ms): the latency a caller
+    /// uses unless told one (`settings.latency`, stamped into the result file).
+    pub measured_latency_ms: Option<f32>,
 }
 
 impl Plan {
@@ -126,6 +129,7 @@ impl Plan {
         // The method's own name: a ladder spec in its canonical form.
         let method = factory()?.name().to_string();
         let method = method.as_str();
+        let measured_latency_ms = model.as_ref().and_then(|m| m.measured_latency_ms);
         let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
         let maps = maps
             .iter()
@@ -145,6 +149,7 @@ impl Plan {
             maps,
             threads,
             shard: None,
+            measured_latency_ms,
         })
     }
 
@@ -459,9 +464,11 @@ pub fn rerun(
         bail!("{}: the result file has no runs", path.display());
     }
     // A learned run is flown again with the weights it recorded, and they must be the same file.
+    // (An ONNX model's path is in its method name; its digest is checked below all the same.)
     let weights = old
         .weights
         .as_deref()
+        .filter(|_| simrun_methods::is_learned(&old.method))
         .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)));
     let plan = Plan::new(
         old.suite.clone(),

@@ -25,6 +25,7 @@
 
 pub mod ladder;
 pub mod learned;
+pub mod onnx;
 pub mod registry;
 
 pub use simrun_flow::FlowField;
@@ -143,7 +144,9 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
         }
         registry::Build::Constant => Ok(Box::new(ladder::Floor::constant())),
         registry::Build::Straight => Ok(Box::new(ladder::Floor::straight())),
-        registry::Build::Learned(_) => Err(MethodError::NotBuilt(name.into())),
+        registry::Build::Learned(_) | registry::Build::Onnx => {
+            Err(MethodError::NotBuilt(name.into()))
+        }
         registry::Build::Ladder => match ladder::parse(name) {
             Some(d) => Ok(Box::new(ladder::RelCamera::new(d?))),
             None => Err(MethodError::Unknown(name.into())),
@@ -166,21 +169,46 @@ pub fn is_learned(name: &str) -> bool {
     registry::info(name).is_some_and(|m| matches!(m.build, registry::Build::Learned(_)))
 }
 
+/// The file a method was loaded from: a learned method's weights or an ONNX model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelFile {
+    pub path: std::path::PathBuf,
+    /// FNV-1a 64 of the file: identifies it in results and journals.
+    pub digest: u64,
+    /// The median inference time measured at load (ONNX models), in ms.
+    pub measured_latency_ms: Option<f32>,
+}
+
 /// A factory for method `name`. Learned methods load their weights here, once (from `weights`, or
-/// [`learned::default_weights`]); a missing or corrupt file is an error naming it. Also returns the
-/// loaded model, whose digest identifies the weights in results.
+/// [`learned::default_weights`]), and ONNX models (`onnx:MODEL.onnx`) their model and sidecar; a
+/// missing or corrupt file is an error naming it. Also returns the file loaded, whose digest
+/// identifies it in results.
 pub fn factory(
     name: &str,
     weights: Option<&Path>,
-) -> Result<(Factory, Option<Arc<learned::LearnedModel>>), MethodError> {
+) -> Result<(Factory, Option<ModelFile>), MethodError> {
     if is_learned(name) {
         let path = weights
             .map(Path::to_path_buf)
             .unwrap_or_else(|| learned::default_weights(name));
         let model = Arc::new(learned::LearnedModel::load(name, &path)?);
-        let m = model.clone();
-        let f: Factory = Arc::new(move || Ok(Box::new(m.method()) as Box<dyn DepthMethod>));
-        return Ok((f, Some(model)));
+        let file = ModelFile {
+            path: model.path.clone(),
+            digest: model.digest,
+            measured_latency_ms: None,
+        };
+        let f: Factory = Arc::new(move || Ok(Box::new(model.method()) as Box<dyn DepthMethod>));
+        return Ok((f, Some(file)));
+    }
+    if registry::info(name).is_some_and(|m| m.build == registry::Build::Onnx) {
+        let model = Arc::new(onnx::OnnxModel::load(name)?);
+        let file = ModelFile {
+            path: model.path.clone(),
+            digest: model.digest,
+            measured_latency_ms: Some(model.latency_ms),
+        };
+        let f: Factory = Arc::new(move || Ok(Box::new(model.method()) as Box<dyn DepthMethod>));
+        return Ok((f, Some(file)));
     }
     by_name(name)?;
     let name = name.to_string();

@@ -18,6 +18,8 @@ pub enum Build {
     Learned(ModelKind),
     /// The ladder of known-bad depth: `name` alone, or `name:KEY=VALUE,...` (see [`crate::ladder`]).
     Ladder,
+    /// A model exported to ONNX: `onnx:MODEL.onnx` with its sidecar `MODEL.toml` (see [`crate::onnx`]).
+    Onnx,
     /// A uniform image (`constant`).
     Constant,
     /// Ignores the image and flies at the goal (`straight`).
@@ -182,13 +184,24 @@ pub const METHODS: &[MethodInfo] = &[
         table6: None,
         gated: false,
     },
+    // Its latency is measured when the model loads (the median inference time), not modelled.
+    MethodInfo {
+        name: "onnx",
+        usage: "onnx:MODEL.onnx",
+        build: Build::Onnx,
+        needs_rgb: true,
+        latency_ms: 0.0,
+        table6: None,
+        gated: false,
+    },
 ];
 
-/// The registry entry of a method name (a ladder spec `depth255-rel:...` is its family's entry).
+/// The registry entry of a method name (a ladder spec `depth255-rel:...` and an ONNX model
+/// `onnx:MODEL.onnx` are their family's entry).
 pub fn info(name: &str) -> Option<&'static MethodInfo> {
     METHODS.iter().find(|m| {
         m.name == name
-            || (m.build == Build::Ladder
+            || (matches!(m.build, Build::Ladder | Build::Onnx)
                 && name
                     .strip_prefix(m.name)
                     .is_some_and(|rest| rest.starts_with(':')))
@@ -227,11 +240,21 @@ mod tests {
         for m in METHODS {
             let weights = root.join(format!("results/models/{}.bin", m.name));
             let learned = matches!(m.build, Build::Learned(_));
+            // An ONNX entry is built from a committed test model.
+            let spec = match m.build {
+                Build::Onnx => format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display()),
+                _ => m.name.to_string(),
+            };
             let (factory, model) =
-                crate::factory(m.name, learned.then_some(weights.as_path())).unwrap();
-            assert_eq!(model.is_some(), learned, "{}", m.name);
+                crate::factory(&spec, learned.then_some(weights.as_path())).unwrap();
+            assert_eq!(
+                model.is_some(),
+                learned || m.build == Build::Onnx,
+                "{}",
+                m.name
+            );
             let method = factory().unwrap();
-            assert_eq!(method.name(), m.name);
+            assert_eq!(method.name(), spec);
             assert_eq!(method.needs_rgb(), m.needs_rgb, "{}", m.name);
             assert_eq!(
                 method.flies_straight(),
@@ -239,14 +262,14 @@ mod tests {
                 "{}",
                 m.name
             );
-            assert_eq!(crate::is_learned(m.name), learned, "{}", m.name);
+            assert_eq!(crate::is_learned(&spec), learned, "{}", m.name);
             assert_eq!(
-                crate::modelled_latency_ms(m.name),
+                crate::modelled_latency_ms(&spec),
                 m.latency_ms,
                 "{}",
                 m.name
             );
-            assert_eq!(info(m.name), Some(m));
+            assert_eq!(info(&spec), Some(m));
             assert!(
                 refused.contains(m.usage),
                 "{} missing from: {refused}",

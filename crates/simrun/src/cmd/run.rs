@@ -37,8 +37,9 @@ pub struct RunArgs {
     /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
     #[arg(long, default_value = "city")]
     pub map: String,
-    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, or a learned estimator:
-    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin).
+    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, a learned estimator:
+    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin),
+    /// or onnx:MODEL.onnx (any ONNX depth model, described by its sidecar MODEL.toml).
     #[arg(long, default_value = "depth255")]
     pub method: String,
     /// Weights file of a learned method (default: results/models/<method>.bin).
@@ -241,14 +242,30 @@ pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
     } else {
         vec![a.map.clone()]
     };
-    Plan::new(
+    let mut plan = Plan::new(
         suite,
         settings,
         (&a.method, a.weights.as_deref()),
         &maps,
         a.worlds.as_deref(),
         a.threads,
-    )
+    )?;
+    // An ONNX model flies with its measured inference time as latency unless told one.
+    if let (Some(ms), None) = (plan.measured_latency_ms, a.latency_ms) {
+        if a.shard.is_some() {
+            bail!(
+                "--shard with an ONNX model needs --latency-ms: the measured inference time differs between machines, and every shard must fly with the same"
+            );
+        }
+        plan.settings.latency = ms / 1000.0;
+        if !a.quiet {
+            eprintln!(
+                "simrun: {}: median inference {ms:.2} ms, flown as the latency (stamped into the result; --latency-ms sets one)",
+                plan.method
+            );
+        }
+    }
+    Ok(plan)
 }
 
 pub fn run(a: RunArgs, bench: bool) -> Result<()> {

@@ -50,12 +50,19 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     if !(a.poll.is_finite() && a.poll > 0.0) {
         bail!("--poll must be a positive number of seconds");
     }
-    // Every run argument is checked here, before anything is submitted.
-    plan_from_args(r)?.sharded(0, a.shards)?;
+    // Every run argument is checked here, before anything is submitted. An ONNX model's latency is
+    // measured once, here, so that every shard flies with the same.
+    let mut run_args = r.to_args();
+    if let (Some(ms), None) = (
+        plan_from_args(r)?.sharded(0, a.shards)?.measured_latency_ms,
+        r.latency_ms,
+    ) {
+        run_args.extend(["--latency-ms".to_string(), ms.to_string()]);
+    }
     let cwd = std::env::current_dir().context("cannot read the current folder")?;
     let job = Job {
         simrun: std::env::current_exe().context("cannot find the simrun binary")?,
-        run_args: r.to_args(),
+        run_args,
         shards: a.shards,
         out: if out.is_absolute() {
             out

@@ -1,0 +1,547 @@
+//! Depth estimators exported to ONNX, flown at run time: `--method onnx:MODEL.onnx`.
+//!
+//! The model runs with tract (pure Rust, on the CPU, on the calling thread, so outcomes do not
+//! depend on `--threads`). A sidecar `MODEL.toml` beside the model says what the model takes and
+//! gives ([`Sidecar`]): the input size and layout, colour order, pixel scaling and normalisation,
+//! whether the previous frame and the Farnebäck flow are extra channels, and what the output is
+//! (metric, relative or inverse depth, or disparity). The output is turned into depth-like values
+//! (larger = farther), rescaled per frame to the planner's relative 0-255 map and resized to the
+//! camera's size, as the built-in learned methods are.
+//!
+//! Everything is checked when the model is loaded, before any flight: the files, every sidecar key,
+//! that tract can run the model at the sidecar's input shape, and the output's shape. Loading also
+//! measures the model's median inference time, the latency a run uses unless told otherwise.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Deserialize;
+use simrun_camera::Frame;
+use simrun_flow::{Farneback, FarnebackParams, FlowField};
+use tract_onnx::prelude::*;
+
+use crate::{DepthMethod, MethodError};
+
+/// The prefix of an ONNX method's name.
+pub const PREFIX: &str = "onnx:";
+
+/// The largest input side a sidecar may ask for.
+pub const MAX_SIDE: usize = 2048;
+
+/// How pixels are laid out in the input tensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    Nchw,
+    Nhwc,
+}
+
+/// The order of the colour channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Channels {
+    Rgb,
+    Bgr,
+}
+
+/// How pixel values are scaled before `mean` and `std`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelScale {
+    /// 0 to 1.
+    Unit,
+    /// 0 to 255.
+    Byte,
+}
+
+/// A group of input channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Group {
+    /// The current frame: 3 colour channels.
+    Image,
+    /// The previous frame: 3 colour channels, scaled like the image (the first frame of a flight
+    /// repeats the current one).
+    Previous,
+    /// Farnebäck flow from the previous frame to this one at the model's size: 2 channels (x, y)
+    /// in pixels times `flow_scale` (zero on a flight's first frame).
+    Flow,
+}
+
+impl Group {
+    fn channels(self) -> usize {
+        match self {
+            Group::Image | Group::Previous => 3,
+            Group::Flow => 2,
+        }
+    }
+}
+
+/// What the model's output means.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputKind {
+    /// Depth in metres (times `scale`).
+    Metric,
+    /// Depth up to an unknown scale: larger is farther.
+    Relative,
+    /// Inverse depth: larger is nearer (depth = 1 / (scale * value)).
+    Inverse,
+    /// Disparity: larger is nearer, as inverse depth.
+    Disparity,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputSpec {
+    /// `[height, width]` of the model's input.
+    pub size: [usize; 2],
+    #[serde(default = "nchw")]
+    pub layout: Layout,
+    #[serde(default = "rgb")]
+    pub channels: Channels,
+    #[serde(default = "unit")]
+    pub scale: PixelScale,
+    #[serde(default)]
+    pub mean: [f32; 3],
+    #[serde(default = "ones")]
+    pub std: [f32; 3],
+    /// The channel groups, in order along the channel axis.
+    #[serde(default = "image_only")]
+    pub order: Vec<Group>,
+    #[serde(default = "one")]
+    pub flow_scale: f32,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    pub kind: OutputKind,
+    #[serde(default = "one")]
+    pub scale: f32,
+}
+
+/// The sidecar `MODEL.toml`: what the model takes and gives.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sidecar {
+    pub input: InputSpec,
+    pub output: OutputSpec,
+}
+
+fn nchw() -> Layout {
+    Layout::Nchw
+}
+fn rgb() -> Channels {
+    Channels::Rgb
+}
+fn unit() -> PixelScale {
+    PixelScale::Unit
+}
+fn ones() -> [f32; 3] {
+    [1.0; 3]
+}
+fn one() -> f32 {
+    1.0
+}
+fn image_only() -> Vec<Group> {
+    vec![Group::Image]
+}
+
+impl Sidecar {
+    /// Parse a sidecar's text; errors name `path` and the bad key or value.
+    pub fn parse(text: &str, path: &Path) -> Result<Sidecar, String> {
+        let s: Sidecar =
+            toml::from_str(text).map_err(|e| format!("{}: bad sidecar: {e}", path.display()))?;
+        let bad = |m: String| Err(format!("{}: {m}", path.display()));
+        let [h, w] = s.input.size;
+        if h == 0 || w == 0 || h > MAX_SIDE || w > MAX_SIDE {
+            return bad(format!(
+                "input.size [{h}, {w}] must be 1 to {MAX_SIDE} on each side"
+            ));
+        }
+        if s.input.std.iter().any(|v| !(v.is_finite() && *v != 0.0))
+            || s.input.mean.iter().any(|v| !v.is_finite())
+        {
+            return bad("input.mean must be finite and input.std finite and non-zero".into());
+        }
+        if !s.input.order.contains(&Group::Image) {
+            return bad("input.order must contain \"image\"".into());
+        }
+        for (i, g) in s.input.order.iter().enumerate() {
+            if s.input.order[..i].contains(g) {
+                return bad(format!("input.order names {g:?} twice"));
+            }
+        }
+        if !(s.input.flow_scale.is_finite() && s.output.scale.is_finite() && s.output.scale > 0.0) {
+            return bad("input.flow_scale must be finite and output.scale finite and > 0".into());
+        }
+        Ok(s)
+    }
+
+    /// Channels of the input tensor.
+    pub fn in_channels(&self) -> usize {
+        self.input.order.iter().map(|g| g.channels()).sum()
+    }
+
+    /// The input tensor's shape.
+    pub fn input_shape(&self) -> [usize; 4] {
+        let ([h, w], c) = (self.input.size, self.in_channels());
+        match self.input.layout {
+            Layout::Nchw => [1, c, h, w],
+            Layout::Nhwc => [1, h, w, c],
+        }
+    }
+}
+
+/// A loaded ONNX model, shared by every flight of a run.
+pub struct OnnxModel {
+    /// The method's name: `onnx:PATH`.
+    pub name: String,
+    pub path: PathBuf,
+    /// FNV-1a 64 of the model file: identifies it in results and journals.
+    pub digest: u64,
+    pub sidecar: Sidecar,
+    /// `[height, width]` of the output depth map.
+    pub output_size: [usize; 2],
+    /// Median wall time of one inference, measured at load (ms).
+    pub latency_ms: f32,
+    plan: Arc<TypedRunnableModel>,
+}
+
+impl std::fmt::Debug for OnnxModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnnxModel")
+            .field("name", &self.name)
+            .field("output_size", &self.output_size)
+            .finish()
+    }
+}
+
+/// The output's depth map size, from its shape: one map (every other dimension 1).
+fn map_size(shape: &[usize]) -> Option<[usize; 2]> {
+    match shape {
+        [h, w] | [1, h, w] | [1, 1, h, w] | [1, h, w, 1] if *h > 0 && *w > 0 => Some([*h, *w]),
+        _ => None,
+    }
+}
+
+impl OnnxModel {
+    /// Load `onnx:PATH` (or a bare path) with its sidecar `PATH.toml`.
+    pub fn load(spec: &str) -> Result<OnnxModel, MethodError> {
+        let path = PathBuf::from(spec.strip_prefix(PREFIX).unwrap_or(spec));
+        let name = format!("{PREFIX}{}", path.display());
+        let fail = |message: String| MethodError::Failed {
+            method: name.clone(),
+            message,
+        };
+        let bytes = std::fs::read(&path)
+            .map_err(|e| fail(format!("cannot read model file {}: {e}", path.display())))?;
+        let side = path.with_extension("toml");
+        let text = std::fs::read_to_string(&side).map_err(|e| {
+            fail(format!(
+                "cannot read the sidecar {} ({e}); it says what the model takes and gives (see the README, \"Bring your own estimator\")",
+                side.display()
+            ))
+        })?;
+        let sidecar = Sidecar::parse(&text, &side).map_err(fail)?;
+        let shape = sidecar.input_shape();
+        let model = tract_onnx::onnx()
+            .model_for_read(&mut &bytes[..])
+            .map_err(|e| {
+                fail(format!(
+                    "{}: not an ONNX model tract can read: {e}",
+                    path.display()
+                ))
+            })?;
+        if model.inputs.len() != 1 || model.outputs.is_empty() {
+            return Err(fail(format!(
+                "{}: the model has {} inputs and {} outputs; simrun feeds one input (the channel groups of the sidecar's input.order, concatenated) and reads the first output",
+                path.display(),
+                model.inputs.len(),
+                model.outputs.len()
+            )));
+        }
+        // A model that states its input shape must be given that shape (a fully convolutional one
+        // would run at another size, but not as the exporter meant).
+        let declared = model
+            .input_fact(0)
+            .ok()
+            .and_then(|f| f.shape.as_concrete_finite().ok().flatten());
+        if let Some(d) = declared
+            && d.as_slice() != shape
+        {
+            return Err(fail(format!(
+                "{}: the model's input is {:?}, but the sidecar {} describes {shape:?} (input.size, layout and order)",
+                path.display(),
+                d.as_slice(),
+                side.display()
+            )));
+        }
+        let plan = model
+            .with_input_fact(0, f32::fact(shape).into())
+            .and_then(|m| m.into_optimized())
+            .and_then(|m| m.into_runnable())
+            .map_err(|e| {
+                fail(format!(
+                    "{}: tract cannot run the model on input {shape:?} (the sidecar's input.size, layout and order): {e:#}",
+                    path.display()
+                ))
+            })?;
+        let zeros = vec![0f32; shape.iter().product()];
+        let run_once = |plan: &Arc<TypedRunnableModel>| -> Result<Vec<usize>, String> {
+            let t = Tensor::from_shape(&shape, &zeros).map_err(|e| e.to_string())?;
+            let out = plan.run(tvec![t.into()]).map_err(|e| format!("{e:#}"))?;
+            let first = out.first().ok_or("no output")?;
+            if first.datum_type() != f32::datum_type() {
+                return Err(format!("output is {:?}, not f32", first.datum_type()));
+            }
+            Ok(first.shape().to_vec())
+        };
+        let out_shape = run_once(&plan).map_err(|e| {
+            fail(format!(
+                "{}: the model fails on input {shape:?}: {e}",
+                path.display()
+            ))
+        })?;
+        let output_size = map_size(&out_shape).ok_or_else(|| {
+            fail(format!(
+                "{}: output shape {out_shape:?} is not one depth map (HxW, 1xHxW, 1x1xHxW or 1xHxWx1)",
+                path.display()
+            ))
+        })?;
+        // The latency: the median of a few timed runs after the one above.
+        let mut times: Vec<f64> = (0..9)
+            .map(|_| {
+                let t0 = Instant::now();
+                let _ = run_once(&plan);
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        Ok(OnnxModel {
+            name,
+            path,
+            digest: simrun_nets::io::fnv1a64(&bytes),
+            sidecar,
+            output_size,
+            latency_ms: times[times.len() / 2] as f32,
+            plan,
+        })
+    }
+
+    /// Run the model on one input tensor (the sidecar's shape, flattened); returns the output
+    /// flattened. The raw door, used to compare with other runtimes.
+    pub fn infer(&self, input: &[f32]) -> Result<Vec<f32>, String> {
+        let t =
+            Tensor::from_shape(&self.sidecar.input_shape(), input).map_err(|e| e.to_string())?;
+        let out = self
+            .plan
+            .run(tvec![t.into()])
+            .map_err(|e| format!("{e:#}"))?;
+        let view = out[0]
+            .to_plain_array_view::<f32>()
+            .map_err(|e| e.to_string())?;
+        Ok(view.iter().copied().collect())
+    }
+
+    /// A fresh per-flight method (its own previous frame and flow state).
+    pub fn method(self: &Arc<Self>) -> OnnxMethod {
+        OnnxMethod {
+            model: self.clone(),
+            prev: None,
+            farneback: Farneback::new(FarnebackParams::default()).expect("default flow parameters"),
+            field: FlowField::new(0, 0),
+            have_flow: false,
+            input: Vec::new(),
+        }
+    }
+}
+
+/// One flight's ONNX method.
+pub struct OnnxMethod {
+    model: Arc<OnnxModel>,
+    /// The previous frame at the model's size.
+    prev: Option<Vec<u8>>,
+    farneback: Farneback,
+    field: FlowField,
+    have_flow: bool,
+    input: Vec<f32>,
+}
+
+/// Resize interleaved RGB `w x h` to `ow x oh`: the mean of each source block when the sizes divide,
+/// the nearest pixel otherwise.
+pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, ow: usize, oh: usize) -> Vec<u8> {
+    if (w, h) == (ow, oh) {
+        return rgb.to_vec();
+    }
+    let mut out = vec![0u8; ow * oh * 3];
+    if w.is_multiple_of(ow) && h.is_multiple_of(oh) {
+        let (kx, ky) = (w / ow, h / oh);
+        let area = (kx * ky) as u32;
+        for y in 0..oh {
+            for x in 0..ow {
+                let mut acc = [0u32; 3];
+                for yy in y * ky..(y + 1) * ky {
+                    for xx in x * kx..(x + 1) * kx {
+                        for (c, a) in acc.iter_mut().enumerate() {
+                            *a += rgb[(yy * w + xx) * 3 + c] as u32;
+                        }
+                    }
+                }
+                for (c, a) in acc.iter().enumerate() {
+                    out[(y * ow + x) * 3 + c] = ((a + area / 2) / area) as u8;
+                }
+            }
+        }
+    } else {
+        for y in 0..oh {
+            let sy = y * h / oh;
+            for x in 0..ow {
+                let sx = x * w / ow;
+                out[(y * ow + x) * 3..][..3].copy_from_slice(&rgb[(sy * w + sx) * 3..][..3]);
+            }
+        }
+    }
+    out
+}
+
+impl OnnxMethod {
+    /// Fill `self.input` from the current frame (already at the model's size).
+    fn encode(&mut self, cur: &[u8]) -> Result<(), String> {
+        let s = &self.model.sidecar;
+        let [h, w] = s.input.size;
+        let n = h * w;
+        let wants_flow = s.input.order.contains(&Group::Flow);
+        self.have_flow = false;
+        if wants_flow {
+            match &self.prev {
+                Some(prev) => {
+                    let gray = |img: &[u8]| -> Vec<u8> {
+                        img.chunks_exact(3)
+                            .map(|p| simrun_flow::rgb_to_gray_u8(p[0], p[1], p[2]))
+                            .collect()
+                    };
+                    self.farneback
+                        .calc_slices(w, h, &gray(prev), &gray(cur), &mut self.field)
+                        .map_err(|e| format!("optical flow: {e}"))?;
+                    self.have_flow = true;
+                }
+                None => {
+                    self.field.resize(w, h);
+                    self.field.fill_zero();
+                }
+            }
+        }
+        let c_total = s.in_channels();
+        self.input.clear();
+        self.input.resize(c_total * n, 0.0);
+        let layout = s.input.layout;
+        let mut put = |c: usize, i: usize, v: f32| match layout {
+            Layout::Nchw => self.input[c * n + i] = v,
+            Layout::Nhwc => self.input[i * c_total + c] = v,
+        };
+        let k = match s.input.scale {
+            PixelScale::Unit => 1.0 / 255.0,
+            PixelScale::Byte => 1.0,
+        };
+        let mut c0 = 0;
+        for g in &s.input.order {
+            match g {
+                Group::Image | Group::Previous => {
+                    let img = match g {
+                        Group::Previous => self.prev.as_deref().unwrap_or(cur),
+                        _ => cur,
+                    };
+                    for (i, px) in img.chunks_exact(3).enumerate() {
+                        for c in 0..3 {
+                            let src = match s.input.channels {
+                                Channels::Rgb => c,
+                                Channels::Bgr => 2 - c,
+                            };
+                            let v = (px[src] as f32 * k - s.input.mean[c]) / s.input.std[c];
+                            put(c0 + c, i, v);
+                        }
+                    }
+                }
+                Group::Flow => {
+                    for i in 0..n {
+                        let (u, v) = self.field.get(i % w, i / w);
+                        let f = |x: f32| {
+                            if x.is_finite() {
+                                x * s.input.flow_scale
+                            } else {
+                                0.0
+                            }
+                        };
+                        put(c0, i, f(u));
+                        put(c0 + 1, i, f(v));
+                    }
+                }
+            }
+            c0 += g.channels();
+        }
+        Ok(())
+    }
+}
+
+impl DepthMethod for OnnxMethod {
+    fn name(&self) -> &str {
+        &self.model.name
+    }
+    fn needs_rgb(&self) -> bool {
+        true
+    }
+    fn needs_previous(&self) -> bool {
+        let o = &self.model.sidecar.input.order;
+        o.contains(&Group::Previous) || o.contains(&Group::Flow)
+    }
+    fn flow(&self) -> Option<&FlowField> {
+        self.have_flow.then_some(&self.field)
+    }
+    fn begin_flight(&mut self, _seed: u64) {
+        self.prev = None;
+        self.have_flow = false;
+    }
+    fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
+        let name = self.model.name.clone();
+        let fail = |message: String| MethodError::Failed {
+            method: name.clone(),
+            message,
+        };
+        if !frame.has_rgb {
+            return Err(fail("the renderer gave no colour frame".into()));
+        }
+        let [h, w] = self.model.sidecar.input.size;
+        let cur = resize_rgb(&frame.rgb, frame.width, frame.height, w, h);
+        self.encode(&cur).map_err(fail)?;
+        let mut values = self.model.infer(&self.input).map_err(fail)?;
+        self.prev = Some(cur);
+        let out_spec = &self.model.sidecar.output;
+        for v in values.iter_mut() {
+            if !v.is_finite() {
+                return Err(fail(format!(
+                    "the model's output holds a non-finite value ({v})"
+                )));
+            }
+            *v = match out_spec.kind {
+                OutputKind::Metric | OutputKind::Relative => *v * out_spec.scale,
+                OutputKind::Inverse | OutputKind::Disparity => {
+                    1.0 / (*v * out_spec.scale).max(1e-6)
+                }
+            };
+        }
+        crate::learned::relative_0_255(&mut values);
+        let [oh, ow] = self.model.output_size;
+        out.clear();
+        out.reserve(frame.width * frame.height);
+        for y in 0..frame.height {
+            let sy = y * oh / frame.height;
+            for x in 0..frame.width {
+                out.push(values[sy * ow + x * ow / frame.width]);
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,170 @@
+//! ONNX models through tract: outputs equal onnxruntime's on the committed reference inputs, the
+//! method turns a frame into the planner's 0-255 map, and every bad file or sidecar is an error naming
+//! it, before any flight.
+
+use simrun_camera::Frame;
+use simrun_methods::DepthMethod;
+use simrun_methods::onnx::OnnxModel;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/onnx")
+}
+
+#[derive(serde::Deserialize)]
+struct Reference {
+    input_shape: Vec<usize>,
+    input: Vec<f32>,
+    output_shape: Vec<usize>,
+    output: Vec<f32>,
+}
+
+#[test]
+fn tract_matches_onnxruntime_on_the_committed_models() {
+    for name in ["mono_unet", "flow_net"] {
+        let model = OnnxModel::load(&format!(
+            "onnx:{}",
+            dir().join(format!("{name}.onnx")).display()
+        ))
+        .unwrap();
+        let r: Reference = serde_json::from_str(
+            &std::fs::read_to_string(dir().join(format!("{name}.ref.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(r.input_shape, model.sidecar.input_shape().to_vec());
+        let got = model.infer(&r.input).unwrap();
+        assert_eq!(got.len(), r.output_shape.iter().product::<usize>());
+        let scale = r.output.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let worst = got
+            .iter()
+            .zip(&r.output)
+            .fold(0f32, |m, (a, b)| m.max((a - b).abs()))
+            / scale;
+        println!("{name}: worst relative difference to onnxruntime {worst:.2e}");
+        assert!(worst <= 1e-4, "{name}: {worst}");
+        assert!(model.latency_ms > 0.0);
+    }
+}
+
+fn frame(w: usize, h: usize, t: usize) -> Frame {
+    let rgb = (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = (i % w + t, i / w);
+            [
+                (x * 5 % 256) as u8,
+                (y * 3 % 256) as u8,
+                ((x + y) % 256) as u8,
+            ]
+        })
+        .collect();
+    Frame {
+        width: w,
+        height: h,
+        rgb,
+        depth: vec![1.0; w * h],
+        has_rgb: true,
+    }
+}
+
+#[test]
+fn an_onnx_method_gives_the_planner_a_relative_map_at_the_camera_size() {
+    for name in ["mono_unet", "flow_net"] {
+        let model = Arc::new(
+            OnnxModel::load(dir().join(format!("{name}.onnx")).to_str().unwrap()).unwrap(),
+        );
+        let mut m = model.method();
+        assert_eq!(m.needs_previous(), name == "flow_net");
+        m.begin_flight(0);
+        let mut out = Vec::new();
+        for t in 0..3 {
+            m.estimate(&frame(64, 48, t), &mut out).unwrap();
+            assert_eq!(out.len(), 64 * 48);
+            let (lo, hi) = out
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+            assert_eq!((lo, hi), (0.0, 255.0), "{name}");
+        }
+        // The flow method saw flow from the second frame on.
+        assert_eq!(m.flow().is_some(), name == "flow_net");
+        // Deterministic: a new flight on the same frames gives the same maps.
+        let mut again = model.method();
+        let mut out2 = Vec::new();
+        for t in 0..3 {
+            again.estimate(&frame(64, 48, t), &mut out2).unwrap();
+        }
+        assert_eq!(out, out2);
+    }
+}
+
+#[test]
+fn bad_models_and_sidecars_are_errors_naming_the_file() {
+    let tmp = std::env::temp_dir().join(format!("simrun-onnx-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let model = std::fs::read(dir().join("mono_unet.onnx")).unwrap();
+    let sidecar = std::fs::read_to_string(dir().join("mono_unet.toml")).unwrap();
+    let case = |name: &str, onnx: Option<&[u8]>, side: Option<&str>| -> String {
+        let p = tmp.join(format!("{name}.onnx"));
+        if let Some(b) = onnx {
+            std::fs::write(&p, b).unwrap();
+        }
+        if let Some(t) = side {
+            std::fs::write(p.with_extension("toml"), t).unwrap();
+        }
+        OnnxModel::load(&format!("onnx:{}", p.display()))
+            .unwrap_err()
+            .to_string()
+    };
+    let e = case("missing", None, None);
+    assert!(
+        e.contains("missing.onnx") && e.contains("cannot read model file"),
+        "{e}"
+    );
+    let e = case("no_sidecar", Some(&model), None);
+    assert!(
+        e.contains("no_sidecar.toml") && e.contains("sidecar"),
+        "{e}"
+    );
+    let e = case(
+        "bad_key",
+        Some(&model),
+        Some(&sidecar.replace("layout", "layuot")),
+    );
+    assert!(e.contains("bad_key.toml") && e.contains("layuot"), "{e}");
+    let e = case(
+        "bad_kind",
+        Some(&model),
+        Some(&sidecar.replace("\"metric\"", "\"depthish\"")),
+    );
+    assert!(e.contains("bad_kind.toml") && e.contains("depthish"), "{e}");
+    let e = case(
+        "no_image",
+        Some(&model),
+        Some(&sidecar.replace("[\"image\"]", "[\"flow\"]")),
+    );
+    assert!(e.contains("must contain \"image\""), "{e}");
+    // The sidecar's size or layout does not fit the model: tract says so, with the shape.
+    let e = case(
+        "wrong_size",
+        Some(&model),
+        Some(&sidecar.replace("[32, 32]", "[32, 31]")),
+    );
+    assert!(
+        e.contains("wrong_size.onnx") && e.contains("[1, 3, 32, 31]"),
+        "{e}"
+    );
+    let e = case(
+        "wrong_layout",
+        Some(&model),
+        Some(&sidecar.replace("\"nchw\"", "\"nhwc\"")),
+    );
+    assert!(e.contains("wrong_layout.onnx"), "{e}");
+    let e = case("not_onnx", Some(b"this is not a model"), Some(&sidecar));
+    assert!(
+        e.contains("not_onnx.onnx") && e.contains("not an ONNX model"),
+        "{e}"
+    );
+    let e = case("truncated", Some(&model[..model.len() / 2]), Some(&sidecar));
+    assert!(e.contains("truncated.onnx"), "{e}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
