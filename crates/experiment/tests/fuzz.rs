@@ -4,8 +4,8 @@
 //! journals torn at any byte, inside multi-byte characters included.
 //!
 //! Not yet covered: the world generator on fuzzed world files (empty or NaN parameter ranges of the
-//! generator tables still panic there). A longer run: `PROPTEST_CASES=100000 cargo test --release -p
-//! simrun-experiment --test fuzz`.
+//! generator tables still panic there). A longer run: `PROPTEST_CASES=100000 cargo test --release
+//! --workspace --test fuzz` (with `--workspace`, the build shares the workspace's dependency builds).
 
 use proptest::prelude::*;
 use simrun_experiment::journal::Journal;
