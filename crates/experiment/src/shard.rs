@@ -208,6 +208,22 @@ pub fn merge_files(mut files: Vec<(PathBuf, ResultFile)>) -> Result<ResultFile, 
         });
     }
     let count = first.shard.as_ref().map_or(1, |s| s.count);
+    let out_of_range: Vec<(PathBuf, String)> = files
+        .iter()
+        .filter(|(_, f)| key(f) >= count)
+        .map(|(p, f)| {
+            (
+                p.clone(),
+                format!("shard index {} of {count} shards", key(f)),
+            )
+        })
+        .collect();
+    if !out_of_range.is_empty() {
+        return Err(MergeError::Foreign {
+            first: first_name,
+            files: out_of_range,
+        });
+    }
     let mut by_index: Vec<Vec<PathBuf>> = vec![vec![]; count];
     for (p, f) in &files {
         by_index[key(f)].push(p.clone());

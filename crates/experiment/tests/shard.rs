@@ -162,6 +162,23 @@ fn every_merge_error_names_what_is_wrong() {
     ])
     .unwrap_err();
     assert!(e.to_string().contains("of-three.json"), "{e}");
+    // A shard whose index is not below its count (a hand-edited file).
+    let mut f = shards[3].1.clone();
+    f.shard.as_mut().unwrap().index = 9;
+    let p = dir.join("index-9.json");
+    write_json(&p, &f).unwrap();
+    let e = merge(&[
+        paths[0].clone(),
+        paths[1].clone(),
+        paths[2].clone(),
+        p.clone(),
+    ])
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("index-9.json (shard index 9 of 4 shards)"),
+        "{e}"
+    );
     // A whole run's file is not a shard.
     let whole = four()
         .execute(None, false, &RecordOpts::default(), &Silent)
