@@ -85,6 +85,31 @@ pub struct Perf {
 }
 
 impl Perf {
+    /// Per-tick and per-flight figures from the summed stage times: `simulated_s` flown in `wall_s`,
+    /// `setup_ms` of world setup in all over `flights` flights.
+    pub fn from_stages(
+        stages: Timing,
+        wall_s: f64,
+        threads: usize,
+        simulated_s: f64,
+        setup_ms: f64,
+        flights: usize,
+    ) -> Perf {
+        let ticks = stages.ticks.max(1) as f64;
+        Perf {
+            wall_s,
+            threads,
+            real_time_factor: simulated_s / wall_s.max(1e-9),
+            stages,
+            render_ms_per_tick: stages.render_s * 1e3 / ticks,
+            method_ms_per_tick: stages.method_s * 1e3 / ticks,
+            planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
+            physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
+            physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
+            world_setup_ms_per_flight: setup_ms / flights.max(1) as f64,
+        }
+    }
+
     /// The performance of several runs together (the shards of one run): wall time and stage costs
     /// summed, per-tick and per-flight figures recomputed from the sums. `parts` are `(perf, flights
     /// flown)`; `simulated_s` is the simulated time of all flights.
@@ -98,19 +123,7 @@ impl Perf {
             flights += n;
             threads = threads.max(p.threads);
         }
-        let ticks = stages.ticks.max(1) as f64;
-        Perf {
-            wall_s: wall,
-            threads,
-            real_time_factor: simulated_s / wall.max(1e-9),
-            stages,
-            render_ms_per_tick: stages.render_s * 1e3 / ticks,
-            method_ms_per_tick: stages.method_s * 1e3 / ticks,
-            planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
-            physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
-            physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
-            world_setup_ms_per_flight: setup_ms / flights.max(1) as f64,
-        }
+        Perf::from_stages(stages, wall, threads, simulated_s, setup_ms, flights)
     }
 }
 
@@ -356,19 +369,7 @@ impl Runner<'_> {
         let summary = Summary::of(&flights);
         let (stages, setup, flown_time) = perf.into_inner().unwrap();
         let flown = flights.len() - resumed;
-        let ticks = stages.ticks.max(1) as f64;
-        let perf = Perf {
-            wall_s: wall,
-            threads: threads.max(1),
-            real_time_factor: flown_time / wall.max(1e-9),
-            stages,
-            render_ms_per_tick: stages.render_s * 1e3 / ticks,
-            method_ms_per_tick: stages.method_s * 1e3 / ticks,
-            planner_ms_per_tick: stages.planner_s * 1e3 / ticks,
-            physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
-            physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
-            world_setup_ms_per_flight: setup * 1e3 / flown.max(1) as f64,
-        };
+        let perf = Perf::from_stages(stages, wall, threads.max(1), flown_time, setup * 1e3, flown);
         Ok(MapRun {
             map: map.into(),
             method: method_name,

@@ -370,43 +370,6 @@ pub struct OnnxMethod {
     input: Vec<f32>,
 }
 
-/// Resize interleaved RGB `w x h` to `ow x oh`: the mean of each source block when the sizes divide,
-/// the nearest pixel otherwise.
-pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, ow: usize, oh: usize) -> Vec<u8> {
-    if (w, h) == (ow, oh) {
-        return rgb.to_vec();
-    }
-    let mut out = vec![0u8; ow * oh * 3];
-    if w.is_multiple_of(ow) && h.is_multiple_of(oh) {
-        let (kx, ky) = (w / ow, h / oh);
-        let area = (kx * ky) as u32;
-        for y in 0..oh {
-            for x in 0..ow {
-                let mut acc = [0u32; 3];
-                for yy in y * ky..(y + 1) * ky {
-                    for xx in x * kx..(x + 1) * kx {
-                        for (c, a) in acc.iter_mut().enumerate() {
-                            *a += rgb[(yy * w + xx) * 3 + c] as u32;
-                        }
-                    }
-                }
-                for (c, a) in acc.iter().enumerate() {
-                    out[(y * ow + x) * 3 + c] = ((a + area / 2) / area) as u8;
-                }
-            }
-        }
-    } else {
-        for y in 0..oh {
-            let sy = y * h / oh;
-            for x in 0..ow {
-                let sx = x * w / ow;
-                out[(y * ow + x) * 3..][..3].copy_from_slice(&rgb[(sy * w + sx) * 3..][..3]);
-            }
-        }
-    }
-    out
-}
-
 impl OnnxMethod {
     /// Fill `self.input` from the current frame (already at the model's size).
     fn encode(&mut self, cur: &[u8]) -> Result<(), String> {
@@ -514,7 +477,7 @@ impl DepthMethod for OnnxMethod {
             return Err(fail("the renderer gave no colour frame".into()));
         }
         let [h, w] = self.model.sidecar.input.size;
-        let cur = resize_rgb(&frame.rgb, frame.width, frame.height, w, h);
+        let cur = simrun_nets::input::resize_rgb_to(&frame.rgb, frame.width, frame.height, w, h);
         self.encode(&cur).map_err(fail)?;
         let mut values = self.model.infer(&self.input).map_err(fail)?;
         self.prev = Some(cur);
@@ -534,14 +497,7 @@ impl DepthMethod for OnnxMethod {
         }
         crate::learned::relative_0_255(&mut values);
         let [oh, ow] = self.model.output_size;
-        out.clear();
-        out.reserve(frame.width * frame.height);
-        for y in 0..frame.height {
-            let sy = y * oh / frame.height;
-            for x in 0..frame.width {
-                out.push(values[sy * ow + x * ow / frame.width]);
-            }
-        }
+        simrun_nets::input::resize_nearest_from(&values, ow, oh, frame.width, frame.height, out);
         Ok(())
     }
 }

@@ -22,16 +22,22 @@ use crate::config::{ModelKind, NetConfig};
 
 /// Resize interleaved RGB `w x h` to `size x size`.
 pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, size: usize) -> Vec<u8> {
+    resize_rgb_to(rgb, w, h, size, size)
+}
+
+/// Resize interleaved RGB `w x h` to `ow x oh`: the mean of each source block when the sizes divide,
+/// the nearest pixel otherwise.
+pub fn resize_rgb_to(rgb: &[u8], w: usize, h: usize, ow: usize, oh: usize) -> Vec<u8> {
     assert_eq!(rgb.len(), w * h * 3, "rgb buffer size");
-    if w == size && h == size {
+    if (w, h) == (ow, oh) {
         return rgb.to_vec();
     }
-    let mut out = vec![0u8; size * size * 3];
-    if w.is_multiple_of(size) && h.is_multiple_of(size) {
-        let (kx, ky) = (w / size, h / size);
+    let mut out = vec![0u8; ow * oh * 3];
+    if w.is_multiple_of(ow) && h.is_multiple_of(oh) {
+        let (kx, ky) = (w / ow, h / oh);
         let area = (kx * ky) as u32;
-        for y in 0..size {
-            for x in 0..size {
+        for y in 0..oh {
+            for x in 0..ow {
                 let mut acc = [0u32; 3];
                 for yy in y * ky..(y + 1) * ky {
                     for xx in x * kx..(x + 1) * kx {
@@ -42,16 +48,16 @@ pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, size: usize) -> Vec<u8> {
                     }
                 }
                 for c in 0..3 {
-                    out[(y * size + x) * 3 + c] = ((acc[c] + area / 2) / area) as u8;
+                    out[(y * ow + x) * 3 + c] = ((acc[c] + area / 2) / area) as u8;
                 }
             }
         }
     } else {
-        for y in 0..size {
-            let sy = (y * h) / size;
-            for x in 0..size {
-                let sx = (x * w) / size;
-                out[(y * size + x) * 3..][..3].copy_from_slice(&rgb[(sy * w + sx) * 3..][..3]);
+        for y in 0..oh {
+            let sy = (y * h) / oh;
+            for x in 0..ow {
+                let sx = (x * w) / ow;
+                out[(y * ow + x) * 3..][..3].copy_from_slice(&rgb[(sy * w + sx) * 3..][..3]);
             }
         }
     }
@@ -83,12 +89,24 @@ pub fn resize_depth_min(depth: &[f32], w: usize, h: usize, size: usize) -> Vec<f
 
 /// Nearest-neighbour upsampling of a `size x size` map to `w x h`.
 pub fn resize_nearest(src: &[f32], size: usize, w: usize, h: usize, out: &mut Vec<f32>) {
+    resize_nearest_from(src, size, size, w, h, out)
+}
+
+/// Nearest-neighbour resampling of a `sw x sh` map to `w x h`.
+pub fn resize_nearest_from(
+    src: &[f32],
+    sw: usize,
+    sh: usize,
+    w: usize,
+    h: usize,
+    out: &mut Vec<f32>,
+) {
     out.clear();
     out.reserve(w * h);
     for y in 0..h {
-        let sy = y * size / h;
+        let sy = y * sh / h;
         for x in 0..w {
-            out.push(src[sy * size + x * size / w]);
+            out.push(src[sy * sw + x * sw / w]);
         }
     }
 }
