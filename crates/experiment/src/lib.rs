@@ -7,8 +7,10 @@
 //! - [`run`]: what to fly ([`run::Plan`]), flying it with a journal so that it can be resumed, result
 //!   files and their fingerprints, flying a result again to check it reproduces;
 //! - [`journal`]: the flight journal;
+//! - [`spec`]: a run as its caller states it (names, files, overrides), turned into a plan;
 //! - [`shard`]: a run split into shards, and their files merged back into the run's file;
 //! - [`slurm`]: a run's shards as a Slurm job array;
+//! - [`gym`]: one flight at a time, stepped by an outside agent (the Python package's environment);
 //! - [`gate`]: the regression gate;
 //! - [`tables`]: the paper's Table 6 from result files;
 //! - [`dataset`]: recording a training dataset;
@@ -18,12 +20,14 @@
 
 pub mod dataset;
 pub mod gate;
+pub mod gym;
 pub mod journal;
 pub mod learn;
 pub mod record;
 pub mod run;
 pub mod shard;
 pub mod slurm;
+pub mod spec;
 pub mod tables;
 pub mod worlds;
 

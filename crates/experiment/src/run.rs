@@ -153,6 +153,17 @@ impl Plan {
         })
     }
 
+    /// This plan with another method: an estimator built outside simrun (a Python callable; see
+    /// [`simrun_methods::external`]), named `name` in the result file and the journal. The latency
+    /// stays the plan's settings'.
+    pub fn with_method(mut self, name: &str, factory: simrun_methods::Factory) -> Plan {
+        self.method = name.into();
+        self.factory = factory;
+        self.weights = None;
+        self.measured_latency_ms = None;
+        self
+    }
+
     /// The plan of shard `index` of `count`: flights `i` with `i % count == index` of every map. Its
     /// flights are identical to the same flights of the whole run, and [`crate::shard::merge`] puts
     /// the shards' files back together into the whole run's file.

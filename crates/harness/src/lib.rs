@@ -23,7 +23,7 @@ pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, S
 pub use run::{
     Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, summary_table,
 };
-pub use step::{Event, Flight, Observation, Pilot};
+pub use step::{Event, Flight, Observation, Pilot, Steering};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
 
 use serde::{Deserialize, Serialize};

@@ -313,14 +313,21 @@ pub struct Pilot<'a> {
     method: &'a mut dyn DepthMethod,
     planner: &'a mut Planner,
     estimate: &'a mut Vec<f32>,
+    steering: Steering,
+    /// Wall-clock cost of the method and the planner.
+    pub timing: Timing,
+}
+
+/// The rule from a planner decision to a velocity command, under the suite's altitude mode: the
+/// paper's pilot uses it, and so can any agent that chooses sections itself.
+#[derive(Clone, Debug)]
+pub struct Steering {
     k: Intrinsics,
     goal: Vec3,
     altitude: f32,
     ceiling: f32,
     cruise_speed: f32,
     mode: AltitudeMode,
-    /// Wall-clock cost of the method and the planner.
-    pub timing: Timing,
 }
 
 impl<'a> Pilot<'a> {
@@ -340,16 +347,7 @@ impl<'a> Pilot<'a> {
             method,
             planner,
             estimate,
-            k: Intrinsics::from_hfov(
-                settings.camera_width,
-                settings.camera_height,
-                settings.camera_hfov_deg,
-            ),
-            goal: Vec3::from_array(route.goal),
-            altitude: route.altitude,
-            ceiling: route.altitude + settings.altitude_band,
-            cruise_speed: suite.cruise_speed,
-            mode: suite.altitude_mode,
+            steering: Steering::new(route, settings, suite),
             timing: Timing::default(),
         }
     }
@@ -370,9 +368,8 @@ impl<'a> Pilot<'a> {
         let t1 = Instant::now();
         self.method.estimate(obs.frame, self.estimate)?;
         let t2 = Instant::now();
-        let mut d = self
-            .planner
-            .decide(self.estimate, self.k.width, self.k.height);
+        let k = &self.steering.k;
+        let mut d = self.planner.decide(self.estimate, k.width, k.height);
         if self.method.flies_straight() {
             d.centre = true;
             d.hover = false;
@@ -384,6 +381,31 @@ impl<'a> Pilot<'a> {
     }
 
     /// The velocity command of decision `d` at observation `obs`.
+    pub fn command(&self, obs: &Observation, d: &Decision) -> Command {
+        self.steering.command(obs, d)
+    }
+}
+
+impl Steering {
+    /// The steering of `route`'s flight.
+    pub fn new(route: &Route, settings: &Settings, suite: &Suite) -> Steering {
+        Steering {
+            k: Intrinsics::from_hfov(
+                settings.camera_width,
+                settings.camera_height,
+                settings.camera_hfov_deg,
+            ),
+            goal: Vec3::from_array(route.goal),
+            altitude: route.altitude,
+            ceiling: route.altitude + settings.altitude_band,
+            cruise_speed: suite.cruise_speed,
+            mode: suite.altitude_mode,
+        }
+    }
+
+    /// The velocity command of decision `d` at observation `obs`: the centre section flies at the
+    /// goal at cruise speed; another flies along its ray through the camera (horizontally only
+    /// under `hold`, under the ceiling under `ceiling`); Perez's hover stops and turns.
     pub fn command(&self, obs: &Observation, d: &Decision) -> Command {
         let s = &obs.state;
         let horiz = (self.goal - s.position).truncate();

@@ -15,6 +15,8 @@
 //! - The ladder of known-bad depth ([`ladder`]): `depth255-rel` (the ideal camera through the learned
 //!   methods' relative 0-255 normalisation), its degradations `depth255-rel:noise=S,blur=R,...`, and
 //!   the floors `constant` and `straight`. They measure how much the collision rate responds to depth.
+//! - Estimators outside simrun ([`external`]): a Python callable or a closure, read as metric or
+//!   relative depth.
 //!
 //! Every method has a latency: the simulated time between the frame and the moment the command computed
 //! from it takes effect. [`modelled_latency_ms`] gives each method's default: 0 for the depth cameras,
@@ -23,6 +25,7 @@
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
+pub mod external;
 pub mod ladder;
 pub mod learned;
 pub mod onnx;
@@ -117,20 +120,23 @@ impl DepthMethod for DepthCamera {
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         out.clear();
         let (r, beyond) = (self.range, self.beyond);
-        out.extend(frame.depth.iter().map(|&d| {
-            if d.is_nan() {
-                // Never produced by the renderers; "no information" must not read as "far".
-                0.0
-            } else if d <= r {
-                d.max(0.0)
-            } else {
-                match beyond {
-                    BeyondRange::Clamp => r,
-                    BeyondRange::Zero => 0.0,
-                }
-            }
-        }));
+        out.extend(frame.depth.iter().map(|&d| read_camera(d, r, beyond)));
         Ok(())
+    }
+}
+
+/// What a depth camera of range `range` reads for a true depth `d` (m).
+pub fn read_camera(d: f32, range: f32, beyond: BeyondRange) -> f32 {
+    if d.is_nan() {
+        // Never produced by the renderers; "no information" must not read as "far".
+        0.0
+    } else if d <= range {
+        d.max(0.0)
+    } else {
+        match beyond {
+            BeyondRange::Clamp => range,
+            BeyondRange::Zero => 0.0,
+        }
     }
 }
 

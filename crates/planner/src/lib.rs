@@ -100,6 +100,33 @@ impl PlannerConfig {
     }
 }
 
+impl PlannerConfig {
+    /// The decision for section `(row, col)` chosen by someone other than the planner (an agent
+    /// that picks sections itself): its centre pixel, whether it is the centre section, no score and
+    /// no hover. `None` if the section is outside the grid.
+    pub fn decision(
+        &self,
+        row: usize,
+        col: usize,
+        width: usize,
+        height: usize,
+    ) -> Option<Decision> {
+        if row >= self.rows || col >= self.cols || width == 0 || height == 0 {
+            return None;
+        }
+        let r = self.section(row, col, width, height);
+        Some(Decision {
+            row,
+            col,
+            u: (r.x0 + r.x1) as f32 * 0.5,
+            v: (r.y0 + r.y1) as f32 * 0.5,
+            score: 0.0,
+            centre: row == self.rows / 2 && col == self.cols / 2,
+            hover: false,
+        })
+    }
+}
+
 fn offset(i: usize, n: usize, span: usize) -> usize {
     if n <= 1 {
         span / 2
@@ -206,6 +233,26 @@ mod tests {
 
     fn image(f: impl Fn(usize, usize) -> f32) -> Vec<f32> {
         (0..W * H).map(|i| f(i % W, i / W)).collect()
+    }
+
+    #[test]
+    fn a_chosen_section_gives_the_decision_the_planner_would_give() {
+        let c = PlannerConfig::default();
+        let mut p = Planner::new(c);
+        // Far only in section (3, 12)'s own pixels beyond its neighbours: the planner picks it.
+        let r = c.section(3, 12, W, H);
+        let img = image(|x, y| {
+            if x >= r.x0 && x < r.x1 && y >= r.y0 && y < r.y1 {
+                10.0
+            } else {
+                1.0
+            }
+        });
+        let d = p.decide(&img, W, H);
+        let mine = c.decision(d.row, d.col, W, H).unwrap();
+        assert_eq!((mine.u, mine.v, mine.centre), (d.u, d.v, d.centre));
+        assert!(c.decision(8, 8, W, H).unwrap().centre);
+        assert!(c.decision(17, 0, W, H).is_none());
     }
 
     #[test]

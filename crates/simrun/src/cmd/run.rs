@@ -5,8 +5,9 @@ use crate::progress::Bar;
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use simrun_experiment::record;
-use simrun_experiment::run::{Plan, default_out, load_suite};
-use simrun_harness::{MapRun, Settings, summary_table};
+use simrun_experiment::run::{Plan, default_out};
+use simrun_experiment::spec::RunSpec;
+use simrun_harness::{MapRun, RendererKind, summary_table};
 use simrun_planner::Rule;
 use std::path::PathBuf;
 
@@ -176,80 +177,54 @@ impl RunArgs {
     }
 }
 
-fn settings_of(a: &RunArgs) -> Result<Settings> {
-    let latency_ms = a
-        .latency_ms
-        .unwrap_or_else(|| simrun_methods::modelled_latency_ms(&a.method));
-    if !(latency_ms.is_finite() && latency_ms >= 0.0) {
-        bail!("--latency-ms must be >= 0, got {latency_ms}");
-    }
-    let rule = match a.planner {
-        PlannerRule::Paper => Rule::MaxSum,
-        PlannerRule::Perez => Rule::Threat {
-            threshold: a.threat_distance,
-            max_share: 0.15,
-        },
-    };
-    let renderer = match a.renderer {
-        RendererArg::Cpu => simrun_harness::RendererKind::Cpu,
-        RendererArg::Wgpu => simrun_harness::RendererKind::Wgpu,
-        RendererArg::Auto => {
-            if simrun_camera_wgpu::hardware_adapter_available() {
-                simrun_harness::RendererKind::Wgpu
-            } else {
-                simrun_harness::RendererKind::Cpu
+impl RunArgs {
+    /// The run as the library states it. `auto` becomes wgpu where a hardware adapter exists.
+    pub fn spec(&self) -> Result<RunSpec> {
+        let rule = match self.planner {
+            PlannerRule::Paper => Rule::MaxSum,
+            PlannerRule::Perez => Rule::Threat {
+                threshold: self.threat_distance,
+                max_share: 0.15,
+            },
+        };
+        let renderer = match self.renderer {
+            RendererArg::Cpu => RendererKind::Cpu,
+            RendererArg::Wgpu => RendererKind::Wgpu,
+            RendererArg::Auto if simrun_camera_wgpu::hardware_adapter_available() => {
+                RendererKind::Wgpu
+            }
+            RendererArg::Auto => RendererKind::Cpu,
+        };
+        if renderer == RendererKind::Wgpu && !self.quiet {
+            match simrun_camera_wgpu::list_adapters().first() {
+                Some(ad) => eprintln!("renderer: wgpu on {ad}"),
+                None => bail!(
+                    "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+                ),
             }
         }
-    };
-    if renderer == simrun_harness::RendererKind::Wgpu && !a.quiet {
-        match simrun_camera_wgpu::list_adapters().first() {
-            Some(ad) => eprintln!("renderer: wgpu on {ad}"),
-            None => bail!(
-                "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
-            ),
-        }
-    }
-    Ok(Settings {
-        physics_hz: a.physics_hz,
-        latency: latency_ms / 1000.0,
-        planner: simrun_planner::PlannerConfig {
+        Ok(RunSpec {
+            map: self.map.clone(),
+            method: self.method.clone(),
+            weights: self.weights.clone(),
+            suite: self.suite.clone(),
+            flights: self.flights,
+            seed: self.seed,
+            threads: self.threads,
+            worlds: self.worlds.clone(),
+            latency_ms: self.latency_ms,
+            renderer,
             rule,
-            ..Default::default()
-        },
-        renderer,
-        ..Default::default()
-    })
+            altitude_mode: self.altitude_mode,
+            canopy: self.canopy,
+            physics_hz: self.physics_hz,
+        })
+    }
 }
 
 /// The plan of a run's arguments: the suite with the command line's overrides.
 pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
-    let mut suite = load_suite(&a.suite)?;
-    if let Some(n) = a.flights {
-        suite.flights = n;
-    }
-    if let Some(s) = a.seed {
-        suite.seed = s;
-    }
-    if let Some(m) = a.altitude_mode {
-        suite.altitude_mode = m;
-    }
-    if let Some(c) = a.canopy {
-        suite.canopy = c;
-    }
-    let settings = settings_of(a)?;
-    let maps: Vec<String> = if a.map == "all" {
-        suite.maps.clone()
-    } else {
-        vec![a.map.clone()]
-    };
-    let mut plan = Plan::new(
-        suite,
-        settings,
-        (&a.method, a.weights.as_deref()),
-        &maps,
-        a.worlds.as_deref(),
-        a.threads,
-    )?;
+    let plan = a.spec()?.plan()?;
     // An ONNX model flies with its measured inference time as latency unless told one.
     if let (Some(ms), None) = (plan.measured_latency_ms, a.latency_ms) {
         if a.shard.is_some() {
@@ -257,7 +232,6 @@ pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
                 "--shard with an ONNX model needs --latency-ms: the measured inference time differs between machines, and every shard must fly with the same"
             );
         }
-        plan.settings.latency = ms / 1000.0;
         if !a.quiet {
             eprintln!(
                 "simrun: {}: median inference {ms:.2} ms, flown as the latency (stamped into the result; --latency-ms sets one)",

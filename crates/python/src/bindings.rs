@@ -1,0 +1,348 @@
+//! The Python bindings (`simrun._simrun`); the package's Python side documents the API.
+
+use crate::Lines;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use simrun_experiment::gym::{Action, Obs, Session};
+use simrun_experiment::record::RecordOpts;
+use simrun_experiment::run::{Progress, Silent};
+use simrun_experiment::spec::RunSpec;
+use simrun_harness::AltitudeMode;
+use simrun_methods::external::{Estimator, External, ExternalOutput, Input};
+use simrun_methods::{DepthMethod, Factory};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+fn value_error(e: anyhow::Error) -> PyErr {
+    PyValueError::new_err(format!("{e:#}"))
+}
+
+fn altitude(mode: Option<&str>) -> PyResult<Option<AltitudeMode>> {
+    mode.map(|m| {
+        m.parse::<AltitudeMode>()
+            .map_err(|e| PyValueError::new_err(format!("altitude_mode: {e}")))
+    })
+    .transpose()
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+}
+
+fn obs_dict<'py>(py: Python<'py>, o: &Obs) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("flight", o.flight)?;
+    d.set_item("width", o.width)?;
+    d.set_item("height", o.height)?;
+    d.set_item("rgb", PyBytes::new(py, &o.rgb))?;
+    d.set_item("depth", PyBytes::new(py, &f32_bytes(&o.depth)))?;
+    d.set_item("position", o.position.to_vec())?;
+    d.set_item("rotation", o.rotation.to_vec())?;
+    d.set_item("velocity", o.velocity.to_vec())?;
+    d.set_item("goal", o.goal.to_vec())?;
+    d.set_item("time", o.time)?;
+    d.set_item("status", o.status.name())?;
+    let record = match &o.record {
+        Some(r) => {
+            Some(serde_json::to_string(r).map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
+        }
+        None => None,
+    };
+    d.set_item("record", record)?;
+    Ok(d)
+}
+
+/// One map of a suite, flown a flight at a time.
+#[pyclass(name = "Session", module = "simrun._simrun")]
+struct PySession {
+    inner: Session,
+}
+
+#[pymethods]
+impl PySession {
+    #[new]
+    #[pyo3(signature = (map, suite="paper".to_string(), worlds=None, flights=None, seed=None, altitude_mode=None, canopy=None, physics_hz=200.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        map: String,
+        suite: String,
+        worlds: Option<PathBuf>,
+        flights: Option<usize>,
+        seed: Option<u64>,
+        altitude_mode: Option<String>,
+        canopy: Option<bool>,
+        physics_hz: f32,
+    ) -> PyResult<Self> {
+        let spec = RunSpec {
+            map,
+            suite,
+            worlds,
+            flights,
+            seed,
+            altitude_mode: altitude(altitude_mode.as_deref())?,
+            canopy,
+            physics_hz,
+            latency_ms: Some(0.0),
+            ..Default::default()
+        };
+        let inner = py.detach(|| Session::new(&spec)).map_err(value_error)?;
+        Ok(PySession { inner })
+    }
+
+    /// Flights in the suite.
+    #[getter]
+    fn flights(&self) -> usize {
+        self.inner.suite.flights
+    }
+
+    /// Planner sections: (rows, columns).
+    #[getter]
+    fn sections(&self) -> (usize, usize) {
+        self.inner.sections()
+    }
+
+    /// Camera image size: (height, width).
+    #[getter]
+    fn image_size(&self) -> (usize, usize) {
+        let s = &self.inner.settings;
+        (s.camera_height, s.camera_width)
+    }
+
+    /// Control period (s).
+    #[getter]
+    fn period(&self) -> f32 {
+        self.inner.period()
+    }
+
+    #[getter]
+    fn map(&self) -> String {
+        self.inner.map.clone()
+    }
+
+    /// The suite, as JSON.
+    #[getter]
+    fn suite_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.inner.suite).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    fn reset<'py>(&self, py: Python<'py>, flight: usize) -> PyResult<Bound<'py, PyDict>> {
+        let o = py
+            .detach(|| self.inner.reset(flight))
+            .map_err(value_error)?;
+        obs_dict(py, &o)
+    }
+
+    fn step_section<'py>(&self, py: Python<'py>, section: usize) -> PyResult<Bound<'py, PyDict>> {
+        let o = py
+            .detach(|| self.inner.step(Action::Section(section)))
+            .map_err(value_error)?;
+        obs_dict(py, &o)
+    }
+
+    fn step_velocity<'py>(
+        &self,
+        py: Python<'py>,
+        velocity: [f32; 3],
+        yaw_rate: f32,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let o = py
+            .detach(|| self.inner.step(Action::Velocity { velocity, yaw_rate }))
+            .map_err(value_error)?;
+        obs_dict(py, &o)
+    }
+}
+
+/// A Python callable as an estimator: called with the GIL held as
+/// `call(previous_rgb: bytes, rgb: bytes, depth: bytes, width, height, tick) -> bytes` (float32).
+struct PyEstimator {
+    call: Py<PyAny>,
+    /// The first exception raised, re-raised to the caller of `evaluate`.
+    failure: Arc<Mutex<Option<PyErr>>>,
+    /// Set on the first failure or on Ctrl-C: every flight stops at its next tick.
+    stop: Arc<AtomicBool>,
+}
+
+impl Estimator for PyEstimator {
+    fn estimate(&mut self, i: &Input, out: &mut Vec<f32>) -> Result<(), String> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err("stopped: the run was interrupted or another flight failed".into());
+        }
+        Python::attach(|py| {
+            let r = self
+                .call
+                .bind(py)
+                .call1((
+                    PyBytes::new(py, i.previous),
+                    PyBytes::new(py, i.rgb),
+                    PyBytes::new(py, &f32_bytes(i.depth)),
+                    i.width,
+                    i.height,
+                    i.tick,
+                ))
+                .and_then(|obj| {
+                    let b = obj.cast::<PyBytes>()?;
+                    let bytes = b.as_bytes();
+                    if bytes.len() % 4 != 0 {
+                        return Err(PyValueError::new_err(
+                            "the estimator adapter returned bytes that are not float32",
+                        ));
+                    }
+                    out.clear();
+                    out.extend(
+                        bytes
+                            .chunks_exact(4)
+                            .map(|c| f32::from_ne_bytes([c[0], c[1], c[2], c[3]])),
+                    );
+                    Ok(())
+                });
+            r.map_err(|e| {
+                let message = e.to_string();
+                self.stop.store(true, Ordering::Relaxed);
+                let mut f = self.failure.lock().unwrap_or_else(|p| p.into_inner());
+                if f.is_none() {
+                    *f = Some(e);
+                }
+                message
+            })
+        })
+    }
+}
+
+/// Fly a run and return its result file as JSON (and write it to `out` when given).
+#[pyfunction]
+#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    py: Python<'_>,
+    estimator: Option<Py<PyAny>>,
+    method: String,
+    name: Option<String>,
+    output: String,
+    map: String,
+    suite: String,
+    flights: Option<usize>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    worlds: Option<PathBuf>,
+    latency_ms: Option<f32>,
+    weights: Option<PathBuf>,
+    out: Option<PathBuf>,
+    resume: bool,
+    progress: bool,
+    altitude_mode: Option<String>,
+    canopy: Option<bool>,
+) -> PyResult<String> {
+    let external = estimator.is_some();
+    let spec = RunSpec {
+        map,
+        // A Python estimator replaces the method once the plan is checked.
+        method: if external { "depth255".into() } else { method },
+        weights,
+        suite,
+        flights,
+        seed,
+        threads: Some(threads.unwrap_or(1)),
+        worlds,
+        latency_ms: if external {
+            Some(latency_ms.unwrap_or(0.0))
+        } else {
+            latency_ms
+        },
+        altitude_mode: altitude(altitude_mode.as_deref())?,
+        canopy,
+        ..Default::default()
+    };
+    let mut plan = py.detach(|| spec.plan()).map_err(value_error)?;
+    let failure = Arc::new(Mutex::new(None));
+    let stop = Arc::new(AtomicBool::new(false));
+    if let Some(call) = estimator {
+        let kind = ExternalOutput::parse(&output).map_err(PyValueError::new_err)?;
+        let label = format!("python:{}", name.as_deref().unwrap_or("estimator"));
+        let (f, s, l) = (failure.clone(), stop.clone(), label.clone());
+        let factory: Factory = Arc::new(move || {
+            let call = Python::attach(|py| call.clone_ref(py));
+            let e = PyEstimator {
+                call,
+                failure: f.clone(),
+                stop: s.clone(),
+            };
+            Ok(Box::new(External::new(&l, Box::new(e), kind)) as Box<dyn DepthMethod>)
+        });
+        plan = plan.with_method(&label, factory);
+    }
+    let lines = Lines::new((plan.suite.flights / 10).max(1));
+    let shown: &dyn Progress = if progress { &lines } else { &Silent };
+    let rec = RecordOpts::default();
+    let ran = py.detach(|| {
+        std::thread::scope(|scope| {
+            let run = scope.spawn(|| plan.execute(out.as_deref(), resume, &rec, shown));
+            // The main thread waits here, attached now and then to let Python run its signal
+            // handlers: Ctrl-C stops every flight at its next tick.
+            while !run.is_finished() {
+                std::thread::sleep(Duration::from_millis(50));
+                Python::attach(|py| {
+                    if let Err(e) = py.check_signals() {
+                        stop.store(true, Ordering::Relaxed);
+                        let mut f = failure.lock().unwrap_or_else(|p| p.into_inner());
+                        if f.is_none() {
+                            *f = Some(e);
+                        }
+                    }
+                });
+            }
+            run.join()
+        })
+    });
+    let ran = ran.map_err(|_| PyRuntimeError::new_err("simrun: the run panicked"))?;
+    match ran {
+        Ok(file) => {
+            serde_json::to_string(&file).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        }
+        Err(e) => {
+            if let Some(raised) = failure.lock().unwrap_or_else(|p| p.into_inner()).take() {
+                return Err(raised);
+            }
+            Err(PyRuntimeError::new_err(format!("{e:#}")))
+        }
+    }
+}
+
+/// A result file, read and checked by simrun's reader, as JSON.
+#[pyfunction]
+fn read_results(path: PathBuf) -> PyResult<String> {
+    let f = simrun_experiment::run::read_results(&path).map_err(value_error)?;
+    serde_json::to_string(&f).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// The command line's summary table of a result file's JSON.
+#[pyfunction]
+fn summary_table(json: &str) -> PyResult<String> {
+    let f: simrun_harness::ResultFile = serde_json::from_str(json)
+        .map_err(|e| PyValueError::new_err(format!("not a simrun result: {e}")))?;
+    Ok(simrun_harness::summary_table(&f.runs))
+}
+
+/// The names and specs of the built-in methods.
+#[pyfunction]
+fn methods() -> Vec<String> {
+    simrun_methods::registry::usages()
+        .into_iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+#[pymodule]
+fn _simrun(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PySession>()?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(read_results, m)?)?;
+    m.add_function(wrap_pyfunction!(summary_table, m)?)?;
+    m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("GIT_REVISION", simrun_experiment::GIT_REVISION)?;
+    Ok(())
+}

@@ -1,0 +1,33 @@
+"""simrun: closed-loop quadcopter flights through procedural worlds, measuring how often a depth
+estimator lets the drone crash.
+
+- ``Env``: a ``gymnasium.Env`` flying one flight of a suite per episode.
+- ``evaluate``: fly a suite with a Python depth estimator (or any built-in or ONNX method) and get
+  the same result structure the command line writes.
+- ``load_results``: read a result file written by ``simrun`` or ``evaluate``.
+
+The flights are the command line's: the same suite, seed and flight index give the same world,
+route and outcome.
+"""
+
+from ._simrun import GIT_REVISION, __version__, methods
+from .env import Env
+from .evaluate import evaluate
+from .results import Results, load_results, table
+
+import gymnasium as _gymnasium
+
+#: ``gymnasium.make("simrun/Flight-v0", map="city")`` makes an ``Env``.
+if "simrun/Flight-v0" not in _gymnasium.registry:
+    _gymnasium.register(id="simrun/Flight-v0", entry_point="simrun.env:Env")
+
+__all__ = [
+    "Env",
+    "evaluate",
+    "load_results",
+    "Results",
+    "table",
+    "methods",
+    "__version__",
+    "GIT_REVISION",
+]

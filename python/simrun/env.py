@@ -1,0 +1,174 @@
+"""``simrun.Env``: one flight of a simrun suite per episode, as a ``gymnasium.Env``."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _simrun
+
+#: Bounds of the ``velocity`` action: world-frame vx, vy, vz (m/s) and yaw rate (rad/s).
+VELOCITY_LOW = np.array([-5.0, -5.0, -2.0, -1.0], dtype=np.float32)
+VELOCITY_HIGH = -VELOCITY_LOW
+
+
+class Env(gym.Env):
+    """Flight ``i`` of a suite on one map, one control period (0.1 s) per step.
+
+    Parameters
+    ----------
+    map:
+        ``blocks``, ``city``, ``coastline`` or ``neighborhood`` (or a map of ``worlds``).
+    suite:
+        ``paper`` (400 flights per map) or a suite TOML file, as ``simrun --suite``.
+    worlds:
+        A directory of world files to use instead of the embedded ones, as ``simrun --worlds``.
+    action:
+        ``"section"``: ``Discrete(289)``, a planner section ``row * 17 + col`` (144 is the centre:
+        fly at the goal), turned into a velocity command exactly as the paper's pilot turns the
+        planner's choice into one. ``"velocity"``: ``Box(4)``, world-frame velocity (m/s) and yaw
+        rate (rad/s), clipped to ``VELOCITY_LOW``/``VELOCITY_HIGH``.
+    flights, seed, altitude_mode, canopy:
+        Overrides of the suite's, as the command line's flags.
+    collision_penalty:
+        Subtracted from the reward of the step that collides.
+
+    Observations are a ``Dict``: ``rgb`` (uint8, HxWx3), ``depth`` (float32 metres along the optical
+    axis, ``inf`` where nothing is hit), ``pose`` (float32: position x, y, z in metres, world frame z
+    up, then the body-to-world quaternion x, y, z, w), ``velocity`` (float32, m/s, world frame) and
+    ``goal`` (float32, the route's goal, world frame).
+
+    The reward is the step's progress towards the goal (the decrease of the horizontal distance, in
+    metres), minus ``collision_penalty`` on a collision. ``terminated`` on a collision or on
+    reaching the goal (within the suite's reach radius), ``truncated`` when the route's time limit
+    passes. ``info`` has ``flight``, ``time`` and ``status``; at the end also ``record``, the
+    flight's record as in result files.
+
+    ``reset(seed=s)`` picks a flight with the environment's random generator;
+    ``reset(options={"flight": i})`` starts flight ``i``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        map: str = "city",
+        suite: str = "paper",
+        worlds: Optional[str] = None,
+        action: str = "section",
+        flights: Optional[int] = None,
+        seed: Optional[int] = None,
+        altitude_mode: Optional[str] = None,
+        canopy: Optional[bool] = None,
+        collision_penalty: float = 10.0,
+        render_mode: Optional[str] = None,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: use None or 'rgb_array'")
+        self.render_mode = render_mode
+        self._session = _simrun.Session(
+            map,
+            suite,
+            None if worlds is None else str(worlds),
+            flights,
+            seed,
+            altitude_mode,
+            canopy,
+        )
+        h, w = self._session.image_size
+        rows, cols = self._session.sections
+        self.collision_penalty = float(collision_penalty)
+        if action == "section":
+            self.action_space = spaces.Discrete(rows * cols)
+        elif action == "velocity":
+            self.action_space = spaces.Box(VELOCITY_LOW, VELOCITY_HIGH, dtype=np.float32)
+        else:
+            raise ValueError(f"action {action!r}: use 'section' or 'velocity'")
+        self._action = action
+        inf = np.float32(np.inf)
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (h, w, 3), dtype=np.uint8),
+                "depth": spaces.Box(0.0, inf, (h, w), dtype=np.float32),
+                "pose": spaces.Box(-inf, inf, (7,), dtype=np.float32),
+                "velocity": spaces.Box(-inf, inf, (3,), dtype=np.float32),
+                "goal": spaces.Box(-inf, inf, (3,), dtype=np.float32),
+            }
+        )
+        self._raw: Optional[dict] = None
+        self._distance = 0.0
+
+    @property
+    def flights(self) -> int:
+        """The number of flights in the suite (valid ``options["flight"]`` values)."""
+        return self._session.flights
+
+    def _obs(self, raw: dict) -> dict:
+        h, w = raw["height"], raw["width"]
+        return {
+            "rgb": np.frombuffer(raw["rgb"], dtype=np.uint8).reshape(h, w, 3).copy(),
+            "depth": np.frombuffer(raw["depth"], dtype=np.float32).reshape(h, w).copy(),
+            "pose": np.array(raw["position"] + raw["rotation"], dtype=np.float32),
+            "velocity": np.array(raw["velocity"], dtype=np.float32),
+            "goal": np.array(raw["goal"], dtype=np.float32),
+        }
+
+    @staticmethod
+    def _goal_distance(raw: dict) -> float:
+        p, g = raw["position"], raw["goal"]
+        return float(np.hypot(g[0] - p[0], g[1] - p[1]))
+
+    def _info(self, raw: dict) -> dict:
+        info: dict[str, Any] = {
+            "flight": raw["flight"],
+            "time": raw["time"],
+            "status": raw["status"],
+        }
+        if raw["record"] is not None:
+            info["record"] = json.loads(raw["record"])
+        return info
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "flight" in options:
+            flight = int(options["flight"])
+            if not 0 <= flight < self.flights:
+                raise ValueError(f"flight {flight}: the suite has flights 0 to {self.flights - 1}")
+        else:
+            flight = int(self.np_random.integers(self.flights))
+        raw = self._session.reset(flight)
+        self._raw = raw
+        self._distance = self._goal_distance(raw)
+        return self._obs(raw), self._info(raw)
+
+    def step(self, action):
+        if self._raw is None:
+            raise RuntimeError("call reset() before step()")
+        if self._action == "section":
+            raw = self._session.step_section(int(action))
+        else:
+            a = np.clip(np.asarray(action, dtype=np.float32).reshape(4), VELOCITY_LOW, VELOCITY_HIGH)
+            raw = self._session.step_velocity([float(a[0]), float(a[1]), float(a[2])], float(a[3]))
+        self._raw = raw
+        distance = self._goal_distance(raw)
+        reward = self._distance - distance
+        self._distance = distance
+        status = raw["status"]
+        if status == "collision":
+            reward -= self.collision_penalty
+        terminated = status in ("collision", "reached")
+        truncated = status == "timeout"
+        return self._obs(raw), float(reward), terminated, truncated, self._info(raw)
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._raw is not None:
+            return self._obs(self._raw)["rgb"]
+        return None
+
+    def close(self):
+        self._raw = None

@@ -1,0 +1,147 @@
+"""``simrun.evaluate``: fly a suite with a Python depth estimator, a built-in method or an ONNX model."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from . import _simrun
+from .results import Results
+
+
+def _accepts_depth(f: Callable) -> bool:
+    try:
+        params = inspect.signature(f).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == "depth" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def _name_of(f: Callable) -> str:
+    name = getattr(f, "__qualname__", None) or getattr(type(f), "__qualname__", "estimator")
+    return name.replace("<", "").replace(">", "").replace(" ", "_") or "estimator"
+
+
+class _Adapter:
+    """What the native module calls each control tick: bytes in, float32 bytes out, with the
+    estimator's output checked here so that a mistake is a Python exception naming it."""
+
+    def __init__(self, estimator: Callable):
+        self.estimator = estimator
+        self.wants_depth = _accepts_depth(estimator)
+
+    def __call__(self, previous: bytes, rgb: bytes, depth: bytes, width: int, height: int, tick: int):
+        prev_img = np.frombuffer(previous, dtype=np.uint8).reshape(height, width, 3)
+        img = np.frombuffer(rgb, dtype=np.uint8).reshape(height, width, 3)
+        if self.wants_depth:
+            truth = np.frombuffer(depth, dtype=np.float32).reshape(height, width)
+            out = self.estimator(prev_img, img, depth=truth)
+        else:
+            out = self.estimator(prev_img, img)
+        a = np.asarray(out)
+        if a.ndim == 3 and a.shape[2] == 1:
+            a = a[..., 0]
+        if a.shape != (height, width):
+            raise ValueError(
+                f"the estimator returned an array of shape {a.shape}; "
+                f"it must be ({height}, {width}), one depth per pixel"
+            )
+        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+            raise TypeError(f"the estimator returned an array of dtype {a.dtype}; it must be numeric")
+        a = np.ascontiguousarray(a, dtype=np.float32)
+        bad = np.isnan(a) | (a < 0)
+        if bad.any():
+            y, x = np.argwhere(bad)[0]
+            raise ValueError(
+                f"the estimator returned {a[y, x]} at pixel (x {x}, y {y}) of tick {tick}: "
+                "depth must be >= 0 (inf for the sky), never NaN"
+            )
+        return a.tobytes()
+
+
+def evaluate(
+    estimator: Union[Callable, str],
+    map: str = "city",
+    flights: Optional[int] = None,
+    suite: str = "paper",
+    threads: int = 1,
+    *,
+    seed: Optional[int] = None,
+    worlds: Optional[Union[str, os.PathLike]] = None,
+    output: str = "metric",
+    name: Optional[str] = None,
+    latency_ms: Optional[float] = None,
+    weights: Optional[Union[str, os.PathLike]] = None,
+    out: Optional[Union[str, os.PathLike]] = None,
+    resume: bool = False,
+    progress: bool = True,
+    altitude_mode: Optional[str] = None,
+    canopy: Optional[bool] = None,
+) -> Results:
+    """Fly ``flights`` flights of ``suite`` on ``map`` (or ``"all"``) and return the result, the
+    structure the command line writes (``Results``, a ``dict``; ``.table()`` prints it).
+
+    ``estimator`` is either a method name as the command line takes it (``"depth255"``, ``"ours"``,
+    ``"onnx:model.onnx"``, ``"depth255-rel:noise=0.3"``) or a callable
+    ``estimator(prev_rgb, rgb) -> depth``: ``prev_rgb`` and ``rgb`` are read-only uint8 arrays
+    (H x W x 3) of the previous and the current frame (on a flight's first tick both are the
+    current frame), and ``depth`` is an H x W array. A callable with a ``depth`` keyword parameter
+    is also given the ground-truth depth (float32 metres, ``inf`` for the sky), for oracles and tests.
+
+    ``output="metric"``: the values are metres, read as the ideal 255 m camera reads them (clipped
+    to 255 m; returning the ground truth flies exactly as ``depth255``). ``output="relative"``:
+    larger is farther up to an unknown scale, normalised per frame to 0-255 as the learned methods'
+    output is.
+
+    The callable runs with the GIL held, on ``threads`` worker threads (default 1; the outcomes do
+    not depend on it). ``latency_ms`` is the simulated time between a frame and its command
+    (default 0 for a callable; a method's own default otherwise). A callable is named
+    ``python:<name>`` in the result (default: its ``__qualname__``).
+
+    With ``out``, finished flights are journalled to ``<out>.jsonl`` and the result file is written
+    as the command line writes it; ``resume=True`` continues an interrupted run. An exception raised
+    by the estimator, or a wrong output (shape, NaN, negative depth), stops the run and is raised
+    here; no result file is written. Ctrl-C stops every flight at its next tick and raises
+    ``KeyboardInterrupt``.
+    """
+    common = dict(
+        map=map,
+        suite=str(suite),
+        flights=flights,
+        seed=seed,
+        threads=threads,
+        worlds=None if worlds is None else os.fspath(worlds),
+        latency_ms=latency_ms,
+        out=None if out is None else os.fspath(out),
+        resume=resume,
+        progress=progress,
+        altitude_mode=altitude_mode,
+        canopy=canopy,
+    )
+    if isinstance(estimator, str):
+        if name is not None or output != "metric":
+            raise ValueError("name and output apply to a callable estimator, not to a method name")
+        text = _simrun.evaluate(
+            None,
+            method=estimator,
+            weights=None if weights is None else os.fspath(weights),
+            **common,
+        )
+    elif callable(estimator):
+        if weights is not None:
+            raise ValueError("weights apply to a learned built-in method, not to a callable")
+        text = _simrun.evaluate(
+            _Adapter(estimator),
+            name=name or _name_of(estimator),
+            output=output,
+            **common,
+        )
+    else:
+        raise TypeError(
+            f"estimator must be a callable or a method name, not {type(estimator).__name__}"
+        )
+    return Results(json.loads(text))

@@ -1,0 +1,67 @@
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import simrun
+from conftest import CI_SUITE
+
+
+@pytest.mark.parametrize("action", ["section", "velocity"])
+def test_check_env_passes(action):
+    check_env(simrun.Env(map="blocks", suite=CI_SUITE, action=action), skip_render_check=True)
+
+
+def test_registered_with_gymnasium():
+    env = gymnasium.make("simrun/Flight-v0", map="coastline", suite=CI_SUITE)
+    obs, info = env.reset(options={"flight": 3})
+    assert info["flight"] == 3
+    assert obs["rgb"].shape == (256, 256, 3)
+    env.close()
+
+
+def test_a_flight_is_the_suites_flight_and_ends_with_its_record():
+    env = simrun.Env(map="blocks", suite=CI_SUITE)
+    obs, info = env.reset(options={"flight": 0})
+    assert info == {"flight": 0, "time": 0.0, "status": "flying"}
+    assert obs["rgb"].dtype == np.uint8 and obs["depth"].dtype == np.float32
+    assert np.isinf(obs["depth"]).any(), "the sky reads inf"
+    assert np.linalg.norm(obs["pose"][3:]) == pytest.approx(1.0, abs=1e-5)
+    start = obs["pose"][:3].copy()
+    goal = obs["goal"]
+    total, steps = 0.0, 0
+    while True:
+        # Always the centre section: fly at the goal, as the pilot does with nothing in the way.
+        obs, reward, terminated, truncated, info = env.step(144)
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            break
+    rec = info["record"]
+    assert rec["index"] == 0 and rec["outcome"] == info["status"]
+    assert rec["decisions"] == steps and rec["avoidance_decisions"] == 0
+    gone = np.hypot(*(goal[:2] - start[:2])) - np.hypot(*(goal[:2] - obs["pose"][:2]))
+    penalty = 10.0 if rec["outcome"] == "collision" else 0.0
+    assert total == pytest.approx(gone - penalty, abs=1e-3)
+    with pytest.raises(ValueError, match="call reset"):
+        env.step(144)
+    # The same flight again is the same flight.
+    env.reset(options={"flight": 0})
+    for _ in range(steps):
+        obs2, _, terminated, truncated, info2 = env.step(144)
+    assert info2["record"] == rec and np.array_equal(obs2["pose"], obs["pose"])
+
+
+def test_bad_arguments_are_clear_errors():
+    with pytest.raises(ValueError, match="unknown map `moon`"):
+        simrun.Env(map="moon")
+    with pytest.raises(ValueError, match="action"):
+        simrun.Env(map="blocks", action="teleport")
+    env = simrun.Env(map="blocks", suite=CI_SUITE)
+    with pytest.raises(ValueError, match="flights 0 to 149"):
+        env.reset(options={"flight": 150})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+    env.reset(options={"flight": 1})
+    with pytest.raises(ValueError, match="289 sections"):
+        env.step(289)

@@ -1,0 +1,37 @@
+import json
+
+import pytest
+
+import simrun
+
+
+def test_committed_results_load_with_their_rates(repo):
+    path = repo / "results" / "table6" / "depth255.json"
+    r = simrun.load_results(path)
+    raw = json.loads(path.read_text())
+    assert r["method"] == raw["method"] == "depth255"
+    assert r.rates() == {run["map"]: run["summary"]["collision_rate"] for run in raw["runs"]}
+    flights = r.flights()
+    assert len(flights) == sum(run["summary"]["flights"] for run in raw["runs"])
+    collided = sum(f["outcome"] == "collision" for f in flights)
+    assert collided == sum(run["summary"]["collisions"] for run in raw["runs"])
+    assert "depth255" in r.table() and "depth255" in simrun.table(r)
+
+
+def test_results_as_a_data_frame(repo):
+    pd = pytest.importorskip("pandas")
+    df = simrun.load_results(repo / "results" / "table6" / "depth255.json", frame=True)
+    assert isinstance(df, pd.DataFrame)
+    rates = df.groupby("map")["outcome"].apply(lambda s: (s == "collision").mean())
+    r = simrun.load_results(repo / "results" / "table6" / "depth255.json").rates()
+    for m, v in rates.items():
+        assert v == pytest.approx(r[m])
+
+
+def test_bad_result_files_are_errors_naming_the_file(tmp_path):
+    torn = tmp_path / "torn.json"
+    torn.write_text('{"simrun_version": "0.1.0", "runs": [')
+    with pytest.raises(ValueError, match="torn.json"):
+        simrun.load_results(torn)
+    with pytest.raises(ValueError, match="missing.json"):
+        simrun.load_results(tmp_path / "missing.json")
