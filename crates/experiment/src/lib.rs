@@ -13,12 +13,14 @@
 //! - [`gym`]: one flight at a time, stepped by an outside agent (the Python package's environment);
 //! - [`gate`]: the regression gate;
 //! - [`tables`]: the paper's Table 6 from result files;
+//! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
 //! - [`dataset`]: recording a training dataset;
 //! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
 //! - [`record`]: recording options and the recording observer;
 //! - [`worlds`]: the world files built into the binary.
 
 pub mod dataset;
+pub mod estimate;
 pub mod gate;
 pub mod gym;
 pub mod journal;

@@ -184,7 +184,8 @@ proptest! {
             png[29..33].copy_from_slice(&crc.to_be_bytes());
         }
         let bytes = if e.len() > 2 { apply(&png, &e) } else { png };
-        let _ = simrun_flow::vis::decode_png_gray(std::io::Cursor::new(bytes), Path::new("fuzz.png"));
+        let _ = simrun_flow::vis::decode_png_gray(std::io::Cursor::new(bytes.clone()), Path::new("fuzz.png"));
+        let _ = simrun_flow::vis::decode_png_rgb(std::io::Cursor::new(bytes), Path::new("fuzz.png"));
     }
 
     /// Weights files: a small valid file with bytes changed and, half the time, the checksum

@@ -32,6 +32,87 @@ pub fn decode_png_gray(
     input: impl std::io::BufRead + std::io::Seek,
     path: &Path,
 ) -> Result<GrayImage, FlowError> {
+    let mut data = Vec::new();
+    let (w, h) = decode_pixels(input, path, |px, channels, sixteen| {
+        let s = |c: usize| -> f32 {
+            if sixteen {
+                f32::from(u16::from_be_bytes([px[2 * c], px[2 * c + 1]])) / 257.0
+            } else {
+                f32::from(px[c])
+            }
+        };
+        let v = if channels >= 3 {
+            if sixteen {
+                0.299 * s(0) + 0.587 * s(1) + 0.114 * s(2)
+            } else {
+                f32::from(rgb_to_gray_u8(px[0], px[1], px[2]))
+            }
+        } else {
+            s(0)
+        };
+        data.push(v);
+    })?;
+    GrayImage::from_f32(w, h, data)
+}
+
+/// A colour image: `width * height * 3` bytes, row-major RGB.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RgbImage {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// `width * height * 3` bytes, row-major RGB.
+    pub data: Vec<u8>,
+}
+
+/// Reads a PNG as 8-bit RGB: grey images are repeated into the three channels, alpha is ignored,
+/// 16-bit samples are rounded to 8 bits, palette and low-bit-depth images are expanded. The size
+/// limit is [`MAX_PIXELS`], as for [`read_png_gray`].
+pub fn read_png_rgb(path: impl AsRef<Path>) -> Result<RgbImage, FlowError> {
+    let path = path.as_ref();
+    let file = std::fs::File::open(path).map_err(|source| FlowError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    decode_png_rgb(std::io::BufReader::new(file), path)
+}
+
+/// [`read_png_rgb`] from any reader; `path` names the image in errors.
+pub fn decode_png_rgb(
+    input: impl std::io::BufRead + std::io::Seek,
+    path: &Path,
+) -> Result<RgbImage, FlowError> {
+    let mut data = Vec::new();
+    let (width, height) = decode_pixels(input, path, |px, channels, sixteen| {
+        let s = |c: usize| -> u8 {
+            if sixteen {
+                ((u32::from(u16::from_be_bytes([px[2 * c], px[2 * c + 1]])) + 128) / 257) as u8
+            } else {
+                px[c]
+            }
+        };
+        if channels >= 3 {
+            data.extend([s(0), s(1), s(2)]);
+        } else {
+            data.extend([s(0); 3]);
+        }
+    })?;
+    Ok(RgbImage {
+        width,
+        height,
+        data,
+    })
+}
+
+/// Decode a PNG and hand each pixel's samples (`channels` of them, two bytes each when `sixteen`)
+/// to `each`, row by row; returns the size. The header's size is checked against [`MAX_PIXELS`]
+/// before any pixel is decoded.
+fn decode_pixels(
+    input: impl std::io::BufRead + std::io::Seek,
+    path: &Path,
+    mut each: impl FnMut(&[u8], usize, bool),
+) -> Result<(usize, usize), FlowError> {
     let dec_err = |source| FlowError::PngDecode {
         path: path.to_path_buf(),
         source,
@@ -72,29 +153,12 @@ pub fn decode_png_gray(
     };
     let sixteen = info.bit_depth == png::BitDepth::Sixteen;
     let bps = if sixteen { 2 } else { 1 };
-    let mut data = Vec::with_capacity(w * h);
     for row in buf.chunks_exact(info.line_size).take(h) {
         for px in row.chunks_exact(channels * bps).take(w) {
-            let s = |c: usize| -> f32 {
-                if sixteen {
-                    f32::from(u16::from_be_bytes([px[2 * c], px[2 * c + 1]])) / 257.0
-                } else {
-                    f32::from(px[c])
-                }
-            };
-            let v = if channels >= 3 {
-                if sixteen {
-                    0.299 * s(0) + 0.587 * s(1) + 0.114 * s(2)
-                } else {
-                    f32::from(rgb_to_gray_u8(px[0], px[1], px[2]))
-                }
-            } else {
-                s(0)
-            };
-            data.push(v);
+            each(px, channels, sixteen);
         }
     }
-    GrayImage::from_f32(w, h, data)
+    Ok((w, h))
 }
 
 fn write_png(

@@ -77,6 +77,9 @@ pub struct External {
     output: ExternalOutput,
     previous: Option<Vec<u8>>,
     tick: usize,
+    /// The estimator's last values, as it returned them.
+    raw: Vec<f32>,
+    width: usize,
 }
 
 impl External {
@@ -87,6 +90,8 @@ impl External {
             output,
             previous: None,
             tick: 0,
+            raw: Vec::new(),
+            width: 0,
         }
     }
 }
@@ -104,6 +109,14 @@ impl DepthMethod for External {
     fn begin_flight(&mut self, _seed: u64) {
         self.previous = None;
         self.tick = 0;
+    }
+    fn raw_output(&self) -> Option<crate::RawOutput<'_>> {
+        (self.width > 0).then_some(crate::RawOutput {
+            values: &self.raw,
+            width: self.width,
+            height: self.raw.len() / self.width,
+            units: "the estimator's values, as it returned them",
+        })
     }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         let fail = |message: String| MethodError::Failed {
@@ -140,6 +153,9 @@ impl DepthMethod for External {
                 self.tick
             )));
         }
+        self.raw.clear();
+        self.raw.extend_from_slice(out);
+        self.width = w;
         match self.output {
             ExternalOutput::Metric => {
                 for v in out.iter_mut() {

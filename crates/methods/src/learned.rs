@@ -85,6 +85,7 @@ impl LearnedModel {
                 self.fast.clone(),
                 simrun_nets::cpu(),
             ),
+            raw: Vec::new(),
         }
     }
 }
@@ -93,6 +94,8 @@ impl LearnedModel {
 pub struct LearnedMethod {
     model: Arc<LearnedModel>,
     estimator: Estimator,
+    /// The network's last output (m, at its own size).
+    raw: Vec<f32>,
 }
 
 /// Rescale `metres` to span 0..=255 (nearest pixel 0, farthest 255); a constant map reads 255.
@@ -128,6 +131,15 @@ impl DepthMethod for LearnedMethod {
     fn begin_flight(&mut self, _seed: u64) {
         self.estimator.reset();
     }
+    fn raw_output(&self) -> Option<crate::RawOutput<'_>> {
+        let n = self.model.config.size;
+        (self.raw.len() == n * n).then_some(crate::RawOutput {
+            values: &self.raw,
+            width: n,
+            height: n,
+            units: "metres (the network's depth at its own size)",
+        })
+    }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         if !frame.has_rgb {
             return Err(MethodError::Failed {
@@ -142,6 +154,8 @@ impl DepthMethod for LearnedMethod {
                 method: self.model.name.clone(),
                 message: e.to_string(),
             })?;
+        self.raw.clear();
+        self.raw.extend_from_slice(&metres);
         relative_0_255(&mut metres);
         simrun_nets::input::resize_nearest(
             &metres,

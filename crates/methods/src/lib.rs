@@ -66,6 +66,23 @@ pub trait DepthMethod: Send {
     fn flies_straight(&self) -> bool {
         false
     }
+    /// The last `estimate`'s output in the method's own units, before it became the planner's
+    /// image: a network's depth at its own size, an ONNX model's raw output, an external
+    /// estimator's values (`simrun estimate` writes it). `None` for methods without one.
+    fn raw_output(&self) -> Option<RawOutput<'_>> {
+        None
+    }
+}
+
+/// A method's output in its own units (see [`DepthMethod::raw_output`]).
+#[derive(Clone, Copy, Debug)]
+pub struct RawOutput<'a> {
+    /// Row-major, `width * height`.
+    pub values: &'a [f32],
+    pub width: usize,
+    pub height: usize,
+    /// What the values are, in words (e.g. "metres", "the model's output (kind inverse)").
+    pub units: &'static str,
 }
 
 /// A method failed or cannot be built.

@@ -228,17 +228,25 @@ fn map_size(shape: &[usize]) -> Option<[usize; 2]> {
 }
 
 impl OnnxModel {
-    /// Load `onnx:PATH` (or a bare path) with its sidecar `PATH.toml`.
+    /// Load `onnx:PATH` (or a bare path) with its sidecar `PATH.toml`, or
+    /// `onnx:PATH,config=SIDECAR.toml` with a sidecar from elsewhere (`--onnx-config`).
     pub fn load(spec: &str) -> Result<OnnxModel, MethodError> {
-        let path = PathBuf::from(spec.strip_prefix(PREFIX).unwrap_or(spec));
-        let name = format!("{PREFIX}{}", path.display());
+        let bare = spec.strip_prefix(PREFIX).unwrap_or(spec);
+        let (path, side) = match bare.rsplit_once(",config=") {
+            Some((p, c)) => (PathBuf::from(p), Some(PathBuf::from(c))),
+            None => (PathBuf::from(bare), None),
+        };
+        let name = match &side {
+            Some(c) => format!("{PREFIX}{},config={}", path.display(), c.display()),
+            None => format!("{PREFIX}{}", path.display()),
+        };
         let fail = |message: String| MethodError::Failed {
             method: name.clone(),
             message,
         };
         let bytes = std::fs::read(&path)
             .map_err(|e| fail(format!("cannot read model file {}: {e}", path.display())))?;
-        let side = path.with_extension("toml");
+        let side = side.unwrap_or_else(|| path.with_extension("toml"));
         let text = std::fs::read_to_string(&side).map_err(|e| {
             fail(format!(
                 "cannot read the sidecar {} ({e}); it says what the model takes and gives (see the README, \"Bring your own estimator\")",
@@ -355,6 +363,7 @@ impl OnnxModel {
             field: FlowField::new(0, 0),
             have_flow: false,
             input: Vec::new(),
+            raw: Vec::new(),
         }
     }
 }
@@ -368,6 +377,8 @@ pub struct OnnxMethod {
     field: FlowField,
     have_flow: bool,
     input: Vec<f32>,
+    /// The model's last raw output.
+    raw: Vec<f32>,
 }
 
 impl OnnxMethod {
@@ -467,6 +478,15 @@ impl DepthMethod for OnnxMethod {
         self.prev = None;
         self.have_flow = false;
     }
+    fn raw_output(&self) -> Option<crate::RawOutput<'_>> {
+        let [h, w] = self.model.output_size;
+        (self.raw.len() == w * h).then_some(crate::RawOutput {
+            values: &self.raw,
+            width: w,
+            height: h,
+            units: "the model's raw output (see the sidecar's [output] kind and scale)",
+        })
+    }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         let name = self.model.name.clone();
         let fail = |message: String| MethodError::Failed {
@@ -481,6 +501,8 @@ impl DepthMethod for OnnxMethod {
         self.encode(&cur).map_err(fail)?;
         let mut values = self.model.infer(&self.input).map_err(fail)?;
         self.prev = Some(cur);
+        self.raw.clear();
+        self.raw.extend_from_slice(&values);
         let out_spec = &self.model.sidecar.output;
         for v in values.iter_mut() {
             if !v.is_finite() {

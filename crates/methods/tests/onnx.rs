@@ -168,3 +168,33 @@ fn bad_models_and_sidecars_are_errors_naming_the_file() {
     assert!(e.contains("truncated.onnx"), "{e}");
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// `onnx:MODEL.onnx,config=FILE` (`--onnx-config`) reads the sidecar from FILE instead of beside
+/// the model, and names both in the method.
+#[test]
+fn a_sidecar_from_elsewhere_is_read_and_named() {
+    let tmp = std::env::temp_dir().join(format!("simrun-onnx-config-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let lone = tmp.join("lone.onnx");
+    std::fs::copy(dir().join("mono_unet.onnx"), &lone).unwrap();
+    let side = tmp.join("elsewhere.toml");
+    std::fs::copy(dir().join("mono_unet.toml"), &side).unwrap();
+    let spec = format!("onnx:{},config={}", lone.display(), side.display());
+    let m = OnnxModel::load(&spec).unwrap();
+    assert_eq!(m.name, spec);
+    assert_eq!(
+        m.sidecar.input_shape(),
+        OnnxModel::load(&format!("onnx:{}", dir().join("mono_unet.onnx").display()))
+            .unwrap()
+            .sidecar
+            .input_shape()
+    );
+    let missing = format!(
+        "onnx:{},config={}",
+        lone.display(),
+        tmp.join("nope.toml").display()
+    );
+    let e = OnnxModel::load(&missing).unwrap_err().to_string();
+    assert!(e.contains("nope.toml") && e.contains("sidecar"), "{e}");
+    std::fs::remove_dir_all(&tmp).unwrap();
+}

@@ -10,7 +10,7 @@ mod progress;
 
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
-use cmd::{compare, dataset, flow, gate, learn, merge, rerun, run, slurm, table};
+use cmd::{compare, dataset, estimate, flow, gate, learn, merge, rerun, run, slurm, table};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -68,6 +68,8 @@ enum Cmd {
     },
     /// Dense Farnebäck optical flow between two PNG images.
     Flow(flow::FlowArgs),
+    /// One frame through a method: its raw output (.npy) and the planner's image (.png).
+    Estimate(estimate::EstimateArgs),
     /// Record a training dataset (previous RGB, RGB, depth) from depth255 flights through all maps.
     Dataset(dataset::DatasetArgs),
     /// Train a learned estimator on a dataset (checkpoints every epoch, --resume).
@@ -99,6 +101,7 @@ fn main() {
             .map(|s| print!("{s}"))
             .map_err(anyhow::Error::from),
         Some(Cmd::Flow(a)) => flow::run(a),
+        Some(Cmd::Estimate(a)) => estimate::run(a),
         Some(Cmd::Dataset(a)) => dataset::run(a),
         Some(Cmd::Train(a)) => learn::train(a),
         Some(Cmd::Eval(a)) => learn::eval(a),

@@ -3,6 +3,7 @@
 
 pub mod compare;
 pub mod dataset;
+pub mod estimate;
 pub mod flow;
 pub mod gate;
 pub mod learn;

@@ -46,6 +46,10 @@ pub struct RunArgs {
     /// Weights file of a learned method (default: results/models/<method>.bin).
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// The sidecar of an onnx: method, if not MODEL.toml beside the model (the method becomes
+    /// `onnx:MODEL.onnx,config=FILE`).
+    #[arg(long, value_name = "FILE")]
+    pub onnx_config: Option<PathBuf>,
     /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
     #[arg(long, allow_negative_numbers = true)]
     pub flights: Option<usize>,
@@ -137,6 +141,9 @@ impl RunArgs {
         if let Some(w) = &self.weights {
             push("weights", w.display().to_string());
         }
+        if let Some(c) = &self.onnx_config {
+            push("onnx-config", c.display().to_string());
+        }
         if let Some(n) = self.flights {
             push("flights", n.to_string());
         }
@@ -203,9 +210,19 @@ impl RunArgs {
                 ),
             }
         }
+        let method = match &self.onnx_config {
+            Some(c) if self.method.starts_with("onnx:") => {
+                format!("{},config={}", self.method, c.display())
+            }
+            Some(_) => bail!(
+                "--onnx-config applies to onnx: methods, not `{}`",
+                self.method
+            ),
+            None => self.method.clone(),
+        };
         Ok(RunSpec {
             map: self.map.clone(),
-            method: self.method.clone(),
+            method,
             weights: self.weights.clone(),
             suite: self.suite.clone(),
             flights: self.flights,
@@ -354,7 +371,7 @@ mod tests {
     /// What a sharded job passes to each task makes the same run: every argument survives.
     #[test]
     fn to_args_reproduces_the_run_arguments() {
-        let words = "--map all --method ours --weights w.bin --flights 12 --seed 7 --suite ci \
+        let words = "--map all --method ours --weights w.bin --onnx-config m.toml --flights 12 --seed 7 --suite ci \
              --worlds my_worlds --latency-ms 3.5 --renderer auto --planner perez \
              --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 --record rec \
              --record-flights 1,2 --record-collisions --record-compression lz4 --frames fr";

@@ -1,0 +1,46 @@
+//! `simrun estimate --method M [--weights F] PREV.png RGB.png --out DEPTH [--png]`: one frame
+//! through a method; writes `DEPTH.npy` (the raw output, float32), `DEPTH.png` (the planner's 0-255
+//! image) and with `--png` `DEPTH.color.png`.
+
+use anyhow::Result;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct EstimateArgs {
+    /// A learned method (pix2pix, pix2pix-flow, cyclegan, ours) or onnx:MODEL.onnx.
+    #[arg(long)]
+    pub method: String,
+    /// Weights file of a learned method (default: results/models/<method>.bin).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// The previous frame (PNG; used by methods that read two frames).
+    pub prev: PathBuf,
+    /// The current frame (PNG, the same size).
+    pub rgb: PathBuf,
+    /// Output stem: writes DEPTH.npy, DEPTH.png (and DEPTH.color.png with --png).
+    #[arg(long, value_name = "DEPTH")]
+    pub out: PathBuf,
+    /// Also write the planner's image in colour (near red, far blue), as recordings show it.
+    #[arg(long)]
+    pub png: bool,
+}
+
+pub fn run(a: EstimateArgs) -> Result<()> {
+    use simrun_experiment::estimate;
+    let e = estimate::estimate(&a.method, a.weights.as_deref(), &a.prev, &a.rgb)?;
+    let files = estimate::write(&e, &a.out, a.png)?;
+    let units = e.raw.as_ref().map_or("the planner's image", |r| r.3);
+    let (w, h) = e.raw.as_ref().map_or((e.width, e.height), |r| (r.0, r.1));
+    println!("{}: {w}x{h} {units} -> {}", e.method, files.npy.display());
+    println!(
+        "{}: the planner's image, {}x{}, 0 nearest to 255 farthest -> {}",
+        e.method,
+        e.width,
+        e.height,
+        files.png.display()
+    );
+    if let Some(c) = files.color {
+        println!("{}: in colour -> {}", e.method, c.display());
+    }
+    Ok(())
+}
