@@ -29,7 +29,13 @@ fn fingerprint() -> String {
     let root = std::path::Path::new("../..");
     let mut files = Vec::new();
     for dir in ["crates/world/src", "crates/physics/src", "worlds"] {
+        let before = files.len();
         collect(&root.join(dir), &mut files);
+        // A moved or renamed folder must fail the build, not quietly change what the gate means.
+        assert!(
+            files.len() > before,
+            "the simulator fingerprint hashes {dir}, which has no files: update crates/experiment/build.rs"
+        );
     }
     files.push(root.join("crates/harness/src/suite.rs"));
     files.sort();
@@ -41,7 +47,13 @@ fn fingerprint() -> String {
             .unwrap_or(f)
             .to_string_lossy()
             .replace('\\', "/");
-        for b in rel.bytes().chain(std::fs::read(f).unwrap_or_default()) {
+        let bytes = std::fs::read(f).unwrap_or_else(|e| {
+            panic!(
+                "the simulator fingerprint cannot read {}: {e}; update crates/experiment/build.rs",
+                f.display()
+            )
+        });
+        for b in rel.bytes().chain(bytes) {
             h = (h ^ b as u64).wrapping_mul(0x100_0000_01b3);
         }
     }
@@ -49,9 +61,12 @@ fn fingerprint() -> String {
 }
 
 fn collect(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
+    let rd = std::fs::read_dir(dir).unwrap_or_else(|e| {
+        panic!(
+            "the simulator fingerprint cannot read the folder {}: {e}; update crates/experiment/build.rs",
+            dir.display()
+        )
+    });
     println!("cargo:rerun-if-changed={}", dir.display());
     for e in rd.flatten() {
         let p = e.path();
