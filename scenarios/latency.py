@@ -1,0 +1,211 @@
+#!/usr/bin/env python3
+"""Latency as the paper means it: the collision rate against the time between a frame and its command.
+
+    python3 scenarios/latency.py [--simrun target/release/simrun] [--threads N] [--report-only]
+
+Flies `depth255` and `depth255-rel` on all four maps of the `ci` suite (150 flights per map, the same
+flights at every latency) with `--latency-ms` 0, 25, 50, 100, 200 and 400, and writes
+- `results/latency/<method>_<L>ms.json`: simrun's result file of each point (all four maps);
+- `results/latency.md` and `results/latency.svg`: rates with 95 % Wilson intervals and timeouts, the
+  one-sided paired McNemar exact test of each latency against 0 ms (per map and pooled), a plot of
+  the rate against latency, and what latency alone would explain of Table 6.
+
+Resumable: a finished point is kept, an interrupted one continues from its journal.
+
+How much of Table 6's gaps latency alone explains, fixed before any point was flown: for each
+learned method m with modelled latency L_m (its registry latency), the latency-only effect E_m is
+`depth255`'s pooled rate at L_m, linearly interpolated between the sweep's neighbouring points,
+minus its pooled rate at 0 ms; the gap G_m is m's pooled Table 6 rate (paper suite, 1600 flights)
+minus `depth255`'s. E_m is reported beside G_m. (The sweep flies the `ci` suite and Table 6 the
+`paper` suite, so E_m is an estimate of the effect, not a paired difference.)
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ladder import collided, complete, wilson  # noqa: E402
+from power import p_one_sided  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MAPS = ["blocks", "city", "coastline", "neighborhood"]
+METHODS = ["depth255", "depth255-rel"]
+LATENCIES = [0, 25, 50, 100, 200, 400]
+FLIGHTS = 150
+# The learned methods' modelled latencies (ms; crates/methods/src/registry.rs) and Table 6's files.
+LEARNED = {"pix2pix": 8, "pix2pix-flow": 10, "ours": 12, "cyclegan": 20}
+
+
+def path_of(m, lat):
+    return os.path.join(ROOT, "results", "latency", f"{m}_{lat}ms.json")
+
+
+def fly(args):
+    os.makedirs(os.path.join(ROOT, "results", "latency"), exist_ok=True)
+    for m in METHODS:
+        for lat in LATENCIES:
+            out = path_of(m, lat)
+            if complete(out, FLIGHTS):
+                continue
+            cmd = [args.simrun, "--suite", "ci", "--map", "all", "--method", m,
+                   "--latency-ms", str(lat), "--out", out, "-q"]
+            if os.path.exists(out[: -len(".json")] + ".jsonl"):
+                cmd.append("--resume")
+            if args.threads:
+                cmd += ["--threads", str(args.threads)]
+            print(f"[latency] {m} {lat} ms", flush=True)
+            subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def load(path):
+    with open(path) as f:
+        return {x["map"]: x for x in json.load(f)["runs"]}
+
+
+def pooled_table6(method):
+    """Pooled Table 6 rate (%) of a method over the four maps, or None if a cell is missing."""
+    k = n = 0
+    for m in MAPS:
+        name = "depth255.json" if method == "depth255" else f"{method}_{m}.json"
+        p = os.path.join(ROOT, "results", "table6", name)
+        if not os.path.exists(p):
+            return None
+        run = load(p)[m]
+        k += run["summary"]["collisions"]
+        n += run["summary"]["flights"]
+    return 100 * k / n
+
+
+def report():
+    res = {}
+    for m in METHODS:
+        for lat in LATENCIES:
+            if complete(path_of(m, lat), FLIGHTS):
+                res[(m, lat)] = load(path_of(m, lat))
+    lines = [
+        "# Latency: the collision rate against the time from frame to command",
+        "",
+        "Written by `python3 scenarios/latency.py` (see its header). Each point flies the same 150",
+        "flights per map of the `ci` suite with `--latency-ms L`; the command computed from a frame takes",
+        "effect L ms of simulated time after it. p: one-sided paired McNemar exact test that the point",
+        "collides more than the same method at 0 ms (only-0-ms / only-this-point collisions in brackets).",
+        "",
+        "| method | latency | " + " | ".join(MAPS) + " | pooled (600) |",
+        "|---|---|" + "---|" * (len(MAPS) + 1),
+    ]
+    pooled = {}
+    for m in METHODS:
+        if (m, 0) not in res:
+            continue
+        base = {k: collided(res[(m, 0)][k]) for k in MAPS}
+        for lat in LATENCIES:
+            if (m, lat) not in res:
+                continue
+            cells = []
+            pb = pc = pk = pn = 0
+            for k in MAPS:
+                run = res[(m, lat)][k]
+                c = collided(run)
+                b_ = sum(1 for x, y in zip(base[k], c) if x and not y)
+                c_ = sum(1 for x, y in zip(base[k], c) if y and not x)
+                n, kk = len(c), sum(c)
+                lo, hi = wilson(kk, n)
+                p = "" if lat == 0 else f"<br>p {p_one_sided(b_, c_):.2g} ({b_}/{c_})"
+                cells.append(f"{100 * kk / n:.2f} [{100 * lo:.1f}, {100 * hi:.1f}], {run['summary']['timeouts']} t/o{p}")
+                pb, pc, pk, pn = pb + b_, pc + c_, pk + kk, pn + n
+            lo, hi = wilson(pk, pn)
+            p = "" if lat == 0 else f"<br>p {p_one_sided(pb, pc):.2g} ({pb}/{pc})"
+            cells.append(f"{100 * pk / pn:.2f} [{100 * lo:.1f}, {100 * hi:.1f}]{p}")
+            pooled[(m, lat)] = (100 * pk / pn, 100 * lo, 100 * hi)
+            lines.append(f"| `{m}` | {lat} ms | " + " | ".join(cells) + " |")
+
+    lines += ["", "## What latency alone would explain of Table 6", ""]
+    have = [lat for lat in LATENCIES if ("depth255", lat) in pooled]
+    t6_cam = pooled_table6("depth255")
+    if 0 in have and 25 in have and t6_cam is not None:
+        lines += [
+            "| method | modelled latency | latency-only effect E (pp, `depth255` on `ci`) | Table 6 gap G to `depth255` (pp, pooled over 1600) |",
+            "|---|---|---|---|",
+        ]
+        r0, r25 = pooled[("depth255", 0)][0], pooled[("depth255", 25)][0]
+        for m, lat in LEARNED.items():
+            e = (r25 - r0) * lat / 25
+            g = pooled_table6(m)
+            gs = "not flown" if g is None else f"{g - t6_cam:+.2f}"
+            lines.append(f"| `{m}` | {lat} ms | {e:+.2f} | {gs} |")
+    else:
+        lines.append("Not yet: the 0 and 25 ms points of `depth255` and Table 6 are needed.")
+    lines += ["", "![rate against latency](latency.svg)", ""]
+    with open(os.path.join(ROOT, "results", "latency.md"), "w") as f:
+        f.write("\n".join(lines))
+    svg(res, pooled, os.path.join(ROOT, "results", "latency.svg"))
+    print("\n".join(lines))
+
+
+def svg(res, pooled, path):
+    pts = [lat for lat in LATENCIES if ("depth255", lat) in res]
+    if not pts:
+        return
+    w, h, l, t, b, r = 640, 380, 60, 40, 50, 170
+    ymax = 10.0
+    for (m, lat), runs in res.items():
+        for k in MAPS:
+            s = runs[k]["summary"]
+            ymax = max(ymax, 100 * s["collisions"] / s["flights"])
+    ymax = (int(ymax / 10) + 1) * 10
+    X = lambda s: l + (w - l - r) * s / LATENCIES[-1]
+    Y = lambda v: h - b - (h - t - b) * v / ymax
+    colours = {"blocks": "#d95f02", "city": "#7570b3", "coastline": "#1b9e77", "neighborhood": "#e7298a", "pooled": "#000"}
+    o = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">',
+        f'<rect width="{w}" height="{h}" fill="white"/>',
+        f'<text x="{(w - r + l) / 2}" y="20" text-anchor="middle" font-size="13">Collision rate against latency (ci suite; solid depth255, dashed depth255-rel)</text>',
+        f'<line x1="{l}" y1="{h - b}" x2="{w - r}" y2="{h - b}" stroke="#000"/>',
+        f'<line x1="{l}" y1="{t}" x2="{l}" y2="{h - b}" stroke="#000"/>',
+        f'<text x="{(w - r + l) / 2}" y="{h - 12}" text-anchor="middle">latency (ms of simulated time)</text>',
+        f'<text x="16" y="{(h - b + t) / 2}" transform="rotate(-90 16 {(h - b + t) / 2})" text-anchor="middle">collision rate %</text>',
+    ]
+    for s in LATENCIES:
+        o.append(f'<text x="{X(s):.1f}" y="{h - b + 15}" text-anchor="middle">{s}</text>')
+    for v in range(0, int(ymax) + 1, 10):
+        o.append(f'<text x="{l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
+        o.append(f'<line x1="{l}" y1="{Y(v):.1f}" x2="{w - r}" y2="{Y(v):.1f}" stroke="#eee"/>')
+    for i, k in enumerate(MAPS + ["pooled"]):
+        c = colours[k]
+        for m, dash in (("depth255", ""), ("depth255-rel", ' stroke-dasharray="4 3"')):
+            xy = []
+            for lat in LATENCIES:
+                if (m, lat) not in res:
+                    continue
+                if k == "pooled":
+                    v = pooled[(m, lat)][0]
+                else:
+                    s = res[(m, lat)][k]["summary"]
+                    v = 100 * s["collisions"] / s["flights"]
+                xy.append((X(lat), Y(v)))
+            if xy:
+                o.append(f'<polyline fill="none" stroke="{c}"{dash} stroke-width="{2.5 if k == "pooled" else 1.5}" points="' + " ".join(f"{x:.1f},{y:.1f}" for x, y in xy) + '"/>')
+                for x, y in xy:
+                    o.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2.5" fill="{c}"/>')
+        o.append(f'<text x="{w - r + 10}" y="{t + 16 * i + 10}" fill="{c}">{k}</text>')
+    o.append("</svg>")
+    with open(path, "w") as f:
+        f.write("\n".join(o) + "\n")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--simrun", default=os.path.join(ROOT, "target", "release", "simrun"))
+    ap.add_argument("--threads", type=int)
+    ap.add_argument("--report-only", action="store_true")
+    args = ap.parse_args()
+    if not args.report_only:
+        fly(args)
+    report()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
