@@ -28,6 +28,8 @@ pub struct RunSpec {
     pub worlds: Option<PathBuf>,
     /// The method's latency in ms (default: its modelled latency, or an ONNX model's measured one).
     pub latency_ms: Option<f32>,
+    /// Fly with the paper's inference time of the method on this device as its latency.
+    pub latency_profile: Option<simrun_methods::registry::Device>,
     pub renderer: RendererKind,
     pub rule: Rule,
     /// Default: the suite's.
@@ -49,6 +51,7 @@ impl Default for RunSpec {
             threads: None,
             worlds: None,
             latency_ms: None,
+            latency_profile: None,
             renderer: RendererKind::Cpu,
             rule: Rule::MaxSum,
             altitude_mode: None,
@@ -79,9 +82,16 @@ impl RunSpec {
 
     /// The flight settings: the method's latency, the planner rule, the renderer, the physics rate.
     pub fn settings(&self) -> Result<Settings> {
-        let latency_ms = self
-            .latency_ms
-            .unwrap_or_else(|| simrun_methods::modelled_latency_ms(&self.method));
+        let (latency_ms, latency_profile) = match (self.latency_ms, self.latency_profile) {
+            (Some(_), Some(_)) => bail!("give a latency or a latency profile, not both"),
+            (Some(ms), None) => (ms, None),
+            (None, Some(d)) => (
+                simrun_methods::registry::paper_latency_ms(&self.method, d)
+                    .map_err(anyhow::Error::msg)?,
+                Some(d.name().to_string()),
+            ),
+            (None, None) => (simrun_methods::modelled_latency_ms(&self.method), None),
+        };
         if !(latency_ms.is_finite() && latency_ms >= 0.0) {
             bail!("latency must be >= 0 ms, got {latency_ms}");
         }
@@ -93,6 +103,7 @@ impl RunSpec {
                 ..Default::default()
             },
             renderer: self.renderer,
+            latency_profile,
             ..Default::default()
         })
     }
@@ -120,9 +131,58 @@ impl RunSpec {
             self.worlds.as_deref(),
             self.threads,
         )?;
-        if let (Some(ms), None) = (plan.measured_latency_ms, self.latency_ms) {
+        if let (Some(ms), None, None) = (
+            plan.measured_latency_ms,
+            self.latency_ms,
+            self.latency_profile,
+        ) {
             plan.settings.latency = ms / 1000.0;
         }
         Ok(plan)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use simrun_methods::registry::Device;
+
+    #[test]
+    fn a_latency_profile_flies_the_papers_time_and_is_stamped() {
+        let spec = |method: &str, ms: Option<f32>, d: Option<Device>| RunSpec {
+            method: method.into(),
+            latency_ms: ms,
+            latency_profile: d,
+            ..Default::default()
+        };
+        let s = spec("ours", None, Some(Device::Nano)).settings().unwrap();
+        assert_eq!(
+            (s.latency, s.latency_profile.as_deref()),
+            (25.9 / 1000.0, Some("nano"))
+        );
+        let s = spec("pix2pix", None, Some(Device::Rtx2070))
+            .settings()
+            .unwrap();
+        assert!((s.latency - 0.0031).abs() < 1e-7);
+        let s = spec("depth255", None, Some(Device::Xavier))
+            .settings()
+            .unwrap();
+        assert_eq!(s.latency, 0.0);
+        // Without a profile: the modelled latency, and no stamp.
+        let s = spec("ours", None, None).settings().unwrap();
+        assert_eq!((s.latency, s.latency_profile), (12.0 / 1000.0, None));
+        let e = spec("ours", Some(5.0), Some(Device::Nano))
+            .settings()
+            .unwrap_err();
+        assert!(e.to_string().contains("not both"), "{e}");
+        let e = spec("onnx:m.onnx", None, Some(Device::Nano))
+            .settings()
+            .unwrap_err();
+        assert!(e.to_string().contains("no inference time"), "{e}");
+        assert!(
+            Device::parse("tx2")
+                .unwrap_err()
+                .contains("nano, xavier or rtx2070")
+        );
     }
 }

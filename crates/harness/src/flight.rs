@@ -26,6 +26,10 @@ pub struct Settings {
     pub camera_hfov_deg: f32,
     pub planner: PlannerConfig,
     pub renderer: RendererKind,
+    /// Where `latency` came from when it is the paper's inference time on one of its devices
+    /// (`--latency-profile nano|xavier|rtx2070`); provenance only, absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_profile: Option<String>,
 }
 
 /// Which renderer a run's flights use (recorded in result files as `"cpu"` or `"wgpu"`).
@@ -50,6 +54,7 @@ impl Default for Settings {
             camera_hfov_deg: 90.0,
             planner: PlannerConfig::default(),
             renderer: RendererKind::Cpu,
+            latency_profile: None,
         }
     }
 }

@@ -54,9 +54,53 @@ pub struct MethodInfo {
     /// for the resizing around the network. Constants, so that outcomes never depend on the machine's
     /// speed; an experiment setting, not a measurement of today's code (`--latency-ms` overrides it).
     pub latency_ms: f32,
+    /// The paper's inference time of the method (ms) on its three devices, in [`Device`] order, for
+    /// `--latency-profile`; 0 for the depth cameras and the ladder (a sensor's reading, no
+    /// inference); `None` where the paper has no time (an ONNX model).
+    pub paper_ms: Option<[f32; 3]>,
     pub table6: Option<Table6>,
     /// Whether `simrun gate` covers it by default.
     pub gated: bool,
+}
+
+/// The devices the paper times its networks on (its inference-time table).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Device {
+    /// NVIDIA Jetson Nano.
+    Nano,
+    /// NVIDIA Jetson Xavier NX.
+    Xavier,
+    /// NVIDIA GeForce RTX 2070 SUPER.
+    Rtx2070,
+}
+
+impl Device {
+    pub const ALL: [Device; 3] = [Device::Nano, Device::Xavier, Device::Rtx2070];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Device::Nano => "nano",
+            Device::Xavier => "xavier",
+            Device::Rtx2070 => "rtx2070",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Device, String> {
+        Device::ALL
+            .into_iter()
+            .find(|d| d.name() == s)
+            .ok_or_else(|| format!("unknown latency profile `{s}`: use nano, xavier or rtx2070"))
+    }
+}
+
+/// Method `name`'s inference time on `device` in the paper (ms): what `--latency-profile` flies
+/// with. An error for a method the paper does not time.
+pub fn paper_latency_ms(name: &str, device: Device) -> Result<f32, String> {
+    let m = info(name).ok_or_else(|| format!("unknown method `{name}`"))?;
+    let t = m.paper_ms.ok_or_else(|| {
+        format!("the paper has no inference time for `{name}`; give --latency-ms instead of --latency-profile")
+    })?;
+    Ok(t[device as usize])
 }
 
 const fn camera(
@@ -71,6 +115,7 @@ const fn camera(
         build: Build::Camera { range, beyond },
         needs_rgb: false,
         latency_ms: 0.0,
+        paper_ms: Some([0.0; 3]),
         table6,
         gated: true,
     }
@@ -80,6 +125,7 @@ const fn learned(
     kind: ModelKind,
     name: &'static str,
     latency_ms: f32,
+    paper_ms: [f32; 3],
     header: &'static str,
     paper: [f64; 4],
 ) -> MethodInfo {
@@ -89,6 +135,7 @@ const fn learned(
         build: Build::Learned(kind),
         needs_rgb: true,
         latency_ms,
+        paper_ms: Some(paper_ms),
         table6: Some(Table6 {
             header,
             paper: Some(paper),
@@ -121,6 +168,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pix,
         "pix2pix",
         8.0,
+        [18.4, 12.9, 3.1],
         "Shimada [33] (pix2pix)",
         [17.5, 34.75, 1.5, 2.5],
     ),
@@ -128,6 +176,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pixFlow,
         "pix2pix-flow",
         10.0,
+        [17.7, 13.4, 3.0],
         "Shimada [34] (pix2pix-flow)",
         [14.5, 34.0, 1.25, 1.0],
     ),
@@ -135,6 +184,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Cyclegan,
         "cyclegan",
         20.0,
+        [34.5, 24.6, 5.7],
         "CycleGAN [46]",
         [15.0, 36.5, 1.5, 5.5],
     ),
@@ -142,6 +192,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Ours,
         "ours",
         12.0,
+        [25.9, 16.4, 4.3],
         "Ours",
         [5.5, 26.5, 0.0, 0.25],
     ),
@@ -160,6 +211,7 @@ pub const METHODS: &[MethodInfo] = &[
         build: Build::Ladder,
         needs_rgb: false,
         latency_ms: 0.0,
+        paper_ms: Some([0.0; 3]),
         table6: Some(Table6 {
             header: "255 m, relative 0-255 (extra)",
             paper: None,
@@ -172,6 +224,7 @@ pub const METHODS: &[MethodInfo] = &[
         build: Build::Constant,
         needs_rgb: false,
         latency_ms: 0.0,
+        paper_ms: Some([0.0; 3]),
         table6: None,
         gated: false,
     },
@@ -181,6 +234,7 @@ pub const METHODS: &[MethodInfo] = &[
         build: Build::Straight,
         needs_rgb: false,
         latency_ms: 0.0,
+        paper_ms: Some([0.0; 3]),
         table6: None,
         gated: false,
     },
@@ -191,6 +245,7 @@ pub const METHODS: &[MethodInfo] = &[
         build: Build::Onnx,
         needs_rgb: true,
         latency_ms: 0.0,
+        paper_ms: None,
         table6: None,
         gated: false,
     },

@@ -72,6 +72,10 @@ pub struct RunArgs {
     /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
     #[arg(long)]
     pub latency_ms: Option<f32>,
+    /// Latency from the paper's inference-time table instead: the method's time on the Jetson
+    /// Nano, the Xavier NX or the RTX 2070 SUPER (depth cameras 0; stamped into the result file).
+    #[arg(long, value_name = "DEVICE", value_parser = ["nano", "xavier", "rtx2070"], conflicts_with = "latency_ms")]
+    pub latency_profile: Option<String>,
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
     pub renderer: RendererArg,
@@ -156,6 +160,9 @@ impl RunArgs {
         if let Some(l) = self.latency_ms {
             push("latency-ms", l.to_string());
         }
+        if let Some(p) = &self.latency_profile {
+            push("latency-profile", p.clone());
+        }
         push("renderer", value_name(&self.renderer));
         push("planner", value_name(&self.planner));
         push("threat-distance", self.threat_distance.to_string());
@@ -230,6 +237,12 @@ impl RunArgs {
             threads: self.threads,
             worlds: self.worlds.clone(),
             latency_ms: self.latency_ms,
+            latency_profile: self
+                .latency_profile
+                .as_deref()
+                .map(simrun_methods::registry::Device::parse)
+                .transpose()
+                .map_err(anyhow::Error::msg)?,
             renderer,
             rule,
             altitude_mode: self.altitude_mode,
@@ -372,7 +385,7 @@ mod tests {
     #[test]
     fn to_args_reproduces_the_run_arguments() {
         let words = "--map all --method ours --weights w.bin --onnx-config m.toml --flights 12 --seed 7 --suite ci \
-             --worlds my_worlds --latency-ms 3.5 --renderer auto --planner perez \
+             --worlds my_worlds --latency-profile xavier --renderer auto --planner perez \
              --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 --record rec \
              --record-flights 1,2 --record-collisions --record-compression lz4 --frames fr";
         let args: Vec<String> = words.split_whitespace().map(String::from).collect();
