@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Latency as the paper means it: the collision rate against the time between a frame and its command.
 
-    python3 scenarios/latency.py [--simrun target/release/simrun] [--threads N] [--report-only]
+    python3 scenarios/latency.py [--simrun target/release/simrun] [--threads N] [--with-rel]
+                                 [--report-only]
 
-Flies `depth255` and `depth255-rel` on all four maps of the `ci` suite (150 flights per map, the same
+Flies `depth255` (and with `--with-rel` its relative twin `depth255-rel`, which under max-sum has
+`depth255`'s outcome on all 1600 flights of the paper suite) on all four maps of the `ci` suite (150 flights per map, the same
 flights at every latency) with `--latency-ms` 0, 25, 50, 100, 200 and 400, and writes
 - `results/latency/<method>_<L>ms.json`: simrun's result file of each point (all four maps);
 - `results/latency.md` and `results/latency.svg`: rates with 95 % Wilson intervals and timeouts, the
@@ -32,7 +34,7 @@ from power import p_one_sided  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MAPS = ["blocks", "city", "coastline", "neighborhood"]
-METHODS = ["depth255", "depth255-rel"]
+METHODS = ["depth255"]
 LATENCIES = [0, 25, 50, 100, 200, 400]
 FLIGHTS = 150
 # The learned methods' modelled latencies (ms; crates/methods/src/registry.rs) and Table 6's files.
@@ -201,7 +203,10 @@ def main():
     ap.add_argument("--simrun", default=os.path.join(ROOT, "target", "release", "simrun"))
     ap.add_argument("--threads", type=int)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--with-rel", action="store_true", help="also fly depth255-rel")
     args = ap.parse_args()
+    if args.with_rel:
+        METHODS.append("depth255-rel")
     if not args.report_only:
         fly(args)
     report()
