@@ -200,7 +200,8 @@ pub struct OnnxModel {
     /// The method's name: `onnx:PATH`.
     pub name: String,
     pub path: PathBuf,
-    /// FNV-1a 64 of the model file: identifies it in results and journals.
+    /// FNV-1a 64 of the model file, a zero byte and the sidecar's text: identifies both in results
+    /// and journals, so that a rerun refuses a changed model or a changed sidecar.
     pub digest: u64,
     pub sidecar: Sidecar,
     /// `[height, width]` of the output depth map.
@@ -331,7 +332,12 @@ impl OnnxModel {
         Ok(OnnxModel {
             name,
             path,
-            digest: simrun_nets::io::fnv1a64(&bytes),
+            digest: {
+                let mut both = bytes;
+                both.push(0);
+                both.extend_from_slice(text.as_bytes());
+                simrun_nets::io::fnv1a64(&both)
+            },
             sidecar,
             output_size,
             latency_ms: times[times.len() / 2] as f32,

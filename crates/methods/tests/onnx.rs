@@ -189,6 +189,22 @@ fn a_sidecar_from_elsewhere_is_read_and_named() {
             .sidecar
             .input_shape()
     );
+    // The digest covers the sidecar: the same model with an edited sidecar is another model.
+    let edited = tmp.join("edited.toml");
+    let text = std::fs::read_to_string(&side).unwrap();
+    std::fs::write(&edited, text.replace("scale = 1.0", "scale = 2.0")).unwrap();
+    assert_ne!(
+        text,
+        std::fs::read_to_string(&edited).unwrap(),
+        "the edit took"
+    );
+    let other = OnnxModel::load(&format!(
+        "onnx:{},config={}",
+        lone.display(),
+        edited.display()
+    ))
+    .unwrap();
+    assert_ne!(other.digest, m.digest);
     let missing = format!(
         "onnx:{},config={}",
         lone.display(),
