@@ -75,6 +75,7 @@ def evaluate(
     output: str = "metric",
     name: Optional[str] = None,
     latency_ms: Optional[float] = None,
+    latency_profile: Optional[str] = None,
     weights: Optional[Union[str, os.PathLike]] = None,
     out: Optional[Union[str, os.PathLike]] = None,
     resume: bool = False,
@@ -99,7 +100,9 @@ def evaluate(
 
     The callable runs with the GIL held, on ``threads`` worker threads (default 1; the outcomes do
     not depend on it). ``latency_ms`` is the simulated time between a frame and its command
-    (default 0 for a callable; a method's own default otherwise). A callable is named
+    (default 0 for a callable; a method's own default otherwise); ``latency_profile`` (``"nano"``,
+    ``"xavier"``, ``"rtx2070"``) flies a built-in method with the paper's inference time on that
+    device instead. A callable is named
     ``python:<name>`` in the result (default: its ``__qualname__``).
 
     With ``out``, finished flights are journalled to ``<out>.jsonl`` and the result file is written
@@ -128,12 +131,15 @@ def evaluate(
         text = _simrun.evaluate(
             None,
             method=estimator,
+            latency_profile=latency_profile,
             weights=None if weights is None else os.fspath(weights),
             **common,
         )
     elif callable(estimator):
-        if weights is not None:
-            raise ValueError("weights apply to a learned built-in method, not to a callable")
+        if weights is not None or latency_profile is not None:
+            raise ValueError(
+                "weights and latency_profile apply to built-in methods, not to a callable"
+            )
         text = _simrun.evaluate(
             _Adapter(estimator),
             name=name or _name_of(estimator),

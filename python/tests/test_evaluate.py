@@ -47,6 +47,15 @@ def test_an_onnx_model_flies_through_evaluate():
     assert "mono_unet.onnx#" in r["weights"]
 
 
+def test_a_latency_profile_is_the_papers_time_and_is_stamped():
+    r = simrun.evaluate("ours", map="blocks", flights=1, suite=CI_SUITE, latency_profile="nano",
+                        weights=REPO / "results" / "models" / "ours.bin", progress=False)
+    assert r["settings"]["latency_profile"] == "nano"
+    assert r["settings"]["latency"] == pytest.approx(0.0259)
+    with pytest.raises(ValueError, match="unknown latency profile"):
+        simrun.evaluate("depth255", map="blocks", flights=1, latency_profile="tx2")
+
+
 def test_relative_output_of_the_truth_flies_as_depth255_rel():
     truth = simrun.evaluate(lambda p, c, depth: np.minimum(depth, 255.0), output="relative",
                             map="blocks", flights=4, suite=CI_SUITE, progress=False)

@@ -214,7 +214,7 @@ impl Estimator for PyEstimator {
 
 /// Fly a run and return its result file as JSON (and write it to `out` when given).
 #[pyfunction]
-#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None))]
+#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, latency_profile=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     py: Python<'_>,
@@ -229,6 +229,7 @@ fn evaluate(
     threads: Option<usize>,
     worlds: Option<PathBuf>,
     latency_ms: Option<f32>,
+    latency_profile: Option<String>,
     weights: Option<PathBuf>,
     out: Option<PathBuf>,
     resume: bool,
@@ -252,6 +253,11 @@ fn evaluate(
         } else {
             latency_ms
         },
+        latency_profile: latency_profile
+            .as_deref()
+            .map(simrun_methods::registry::Device::parse)
+            .transpose()
+            .map_err(PyValueError::new_err)?,
         altitude_mode: altitude(altitude_mode.as_deref())?,
         canopy,
         ..Default::default()
