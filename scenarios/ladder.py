@@ -31,6 +31,7 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from chart import line_chart  # noqa: E402
 from power import p_one_sided  # noqa: E402  (McNemar exact, one-sided)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -90,6 +91,11 @@ def collided(run):
     return [f["outcome"] == "collision" for f in run["flights"]]
 
 
+def discordant(a, b):
+    """Flights (paired lists of collided flags) where only `a` collided, and where only `b` did."""
+    return sum(1 for x, y in zip(a, b) if x and not y), sum(1 for x, y in zip(a, b) if y and not x)
+
+
 def report(flights, planner):
     res = {}
     for m in RUNGS:
@@ -110,8 +116,7 @@ def report(flights, planner):
         for k in MAPS:
             run = res[m][k]
             c = collided(run)
-            b_ = sum(1 for x, y in zip(base[k], c) if x and not y)
-            c_ = sum(1 for x, y in zip(base[k], c) if y and not x)
+            b_, c_ = discordant(base[k], c)
             n, kk = len(c), sum(c)
             row["maps"][k] = {
                 "rate": 100 * kk / n,
@@ -205,42 +210,25 @@ def svg(by, path):
     chain = [(s, m) for s, m in chain if m in by]
     if not chain:
         return
-    w, h, l, t, b, r = 640, 380, 60, 40, 50, 150
     xs = [s for s, _ in chain]
-    xmax = max(xs) or 1.0
     ymax = max(max(v["rate"] for v in by[m]["maps"].values()) for _, m in chain)
     ymax = max(10.0, math.ceil(ymax / 10) * 10)
-    X = lambda s: l + (w - l - r) * s / xmax
-    Y = lambda v: h - b - (h - t - b) * v / ymax
-    colours = {"blocks": "#d95f02", "city": "#7570b3", "coastline": "#1b9e77", "neighborhood": "#e7298a", "pooled": "#000"}
-    o = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">',
-        f'<rect width="{w}" height="{h}" fill="white"/>',
-        f'<text x="{(w - r + l) / 2}" y="20" text-anchor="middle" font-size="13">Collision rate against log-normal depth noise (paper suite)</text>',
-        f'<line x1="{l}" y1="{h - b}" x2="{w - r}" y2="{h - b}" stroke="#000"/>',
-        f'<line x1="{l}" y1="{t}" x2="{l}" y2="{h - b}" stroke="#000"/>',
-        f'<text x="{(w - r + l) / 2}" y="{h - 12}" text-anchor="middle">noise S (depth times exp(S z))</text>',
-        f'<text x="16" y="{(h - b + t) / 2}" transform="rotate(-90 16 {(h - b + t) / 2})" text-anchor="middle">collision rate %</text>',
-    ]
-    for s in xs:
-        o.append(f'<text x="{X(s):.1f}" y="{h - b + 15}" text-anchor="middle">{s:g}</text>')
-    for v in range(0, int(ymax) + 1, 10):
-        o.append(f'<text x="{l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
-        o.append(f'<line x1="{l}" y1="{Y(v):.1f}" x2="{w - r}" y2="{Y(v):.1f}" stroke="#eee"/>')
-    for i, k in enumerate(MAPS + ["pooled"]):
+    groups = []
+    for k in MAPS + ["pooled"]:
         pts = []
         for s, m in chain:
             x = by[m]["maps"][k] if k in by[m]["maps"] else by[m]["pooled"]
-            pts.append((X(s), Y(x["rate"]), Y(x["ci"][0]), Y(x["ci"][1])))
-        c = colours[k]
-        o.append(f'<polyline fill="none" stroke="{c}" stroke-width="{2.5 if k == "pooled" else 1.5}" points="' + " ".join(f"{x:.1f},{y:.1f}" for x, y, _, _ in pts) + '"/>')
-        for x, y, lo, hi in pts:
-            o.append(f'<line x1="{x:.1f}" y1="{lo:.1f}" x2="{x:.1f}" y2="{hi:.1f}" stroke="{c}" opacity="0.5"/>')
-            o.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2.5" fill="{c}"/>')
-        o.append(f'<text x="{w - r + 10}" y="{t + 16 * i + 10}" fill="{c}">{k}</text>')
-    o.append("</svg>")
-    with open(path, "w") as f:
-        f.write("\n".join(o) + "\n")
+            pts.append((s, x["rate"], x["ci"][0], x["ci"][1]))
+        groups.append((k, [{"width": 2.5 if k == "pooled" else 1.5, "dash": "", "points": pts}]))
+    line_chart(
+        path,
+        "Collision rate against log-normal depth noise (paper suite)",
+        "noise S (depth times exp(S z))",
+        xs,
+        max(xs) or 1.0,
+        ymax,
+        groups,
+    )
 
 
 def main():

@@ -29,7 +29,8 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ladder import collided, complete, wilson  # noqa: E402
+from chart import line_chart  # noqa: E402
+from ladder import collided, complete, discordant, wilson  # noqa: E402
 from power import p_one_sided  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -111,8 +112,7 @@ def report():
             for k in MAPS:
                 run = res[(m, lat)][k]
                 c = collided(run)
-                b_ = sum(1 for x, y in zip(base[k], c) if x and not y)
-                c_ = sum(1 for x, y in zip(base[k], c) if y and not x)
+                b_, c_ = discordant(base[k], c)
                 n, kk = len(c), sum(c)
                 lo, hi = wilson(kk, n)
                 p = "" if lat == 0 else f"<br>p {p_one_sided(b_, c_):.2g} ({b_}/{c_})"
@@ -148,37 +148,19 @@ def report():
 
 
 def svg(res, pooled, path):
-    pts = [lat for lat in LATENCIES if ("depth255", lat) in res]
-    if not pts:
+    if not any(("depth255", lat) in res for lat in LATENCIES):
         return
-    w, h, l, t, b, r = 640, 380, 60, 40, 50, 170
     ymax = 10.0
     for (m, lat), runs in res.items():
         for k in MAPS:
             s = runs[k]["summary"]
             ymax = max(ymax, 100 * s["collisions"] / s["flights"])
     ymax = (int(ymax / 10) + 1) * 10
-    X = lambda s: l + (w - l - r) * s / LATENCIES[-1]
-    Y = lambda v: h - b - (h - t - b) * v / ymax
-    colours = {"blocks": "#d95f02", "city": "#7570b3", "coastline": "#1b9e77", "neighborhood": "#e7298a", "pooled": "#000"}
-    o = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">',
-        f'<rect width="{w}" height="{h}" fill="white"/>',
-        f'<text x="{(w - r + l) / 2}" y="20" text-anchor="middle" font-size="13">Collision rate against latency (ci suite; solid depth255, dashed depth255-rel)</text>',
-        f'<line x1="{l}" y1="{h - b}" x2="{w - r}" y2="{h - b}" stroke="#000"/>',
-        f'<line x1="{l}" y1="{t}" x2="{l}" y2="{h - b}" stroke="#000"/>',
-        f'<text x="{(w - r + l) / 2}" y="{h - 12}" text-anchor="middle">latency (ms of simulated time)</text>',
-        f'<text x="16" y="{(h - b + t) / 2}" transform="rotate(-90 16 {(h - b + t) / 2})" text-anchor="middle">collision rate %</text>',
-    ]
-    for s in LATENCIES:
-        o.append(f'<text x="{X(s):.1f}" y="{h - b + 15}" text-anchor="middle">{s}</text>')
-    for v in range(0, int(ymax) + 1, 10):
-        o.append(f'<text x="{l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
-        o.append(f'<line x1="{l}" y1="{Y(v):.1f}" x2="{w - r}" y2="{Y(v):.1f}" stroke="#eee"/>')
-    for i, k in enumerate(MAPS + ["pooled"]):
-        c = colours[k]
+    groups = []
+    for k in MAPS + ["pooled"]:
+        lines = []
         for m, dash in (("depth255", ""), ("depth255-rel", ' stroke-dasharray="4 3"')):
-            xy = []
+            pts = []
             for lat in LATENCIES:
                 if (m, lat) not in res:
                     continue
@@ -187,15 +169,19 @@ def svg(res, pooled, path):
                 else:
                     s = res[(m, lat)][k]["summary"]
                     v = 100 * s["collisions"] / s["flights"]
-                xy.append((X(lat), Y(v)))
-            if xy:
-                o.append(f'<polyline fill="none" stroke="{c}"{dash} stroke-width="{2.5 if k == "pooled" else 1.5}" points="' + " ".join(f"{x:.1f},{y:.1f}" for x, y in xy) + '"/>')
-                for x, y in xy:
-                    o.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2.5" fill="{c}"/>')
-        o.append(f'<text x="{w - r + 10}" y="{t + 16 * i + 10}" fill="{c}">{k}</text>')
-    o.append("</svg>")
-    with open(path, "w") as f:
-        f.write("\n".join(o) + "\n")
+                pts.append((lat, v))
+            lines.append({"width": 2.5 if k == "pooled" else 1.5, "dash": dash, "points": pts})
+        groups.append((k, lines))
+    line_chart(
+        path,
+        "Collision rate against latency (ci suite; solid depth255, dashed depth255-rel)",
+        "latency (ms of simulated time)",
+        LATENCIES,
+        LATENCIES[-1],
+        ymax,
+        groups,
+        right=170,
+    )
 
 
 def main():
