@@ -229,18 +229,21 @@ fn serve(
     renderer.set_depth_limit(f32::INFINITY);
     let mut frame = Frame::default();
     let mut next = None;
+    // Why a step is refused while no flight is under way.
+    let mut idle = "no flight under way: call reset() first";
     loop {
         let i = match next.take() {
             Some(i) => i,
             None => match requests.recv() {
                 Ok(Request::Reset(i)) => i,
                 Ok(Request::Step(_)) => {
-                    let _ = replies.send(Err("no flight under way: call reset() first".into()));
+                    let _ = replies.send(Err(idle.into()));
                     continue;
                 }
                 Err(_) => return,
             },
         };
+        idle = "no flight under way: call reset() first";
         let world = simrun_world::generate(cfg, world_seed(suite, map, i));
         let scene = Scene::from_world(&world);
         let r = match route(suite, map, i, &world) {
@@ -270,6 +273,7 @@ fn serve(
         let (rows, cols) = (settings.planner.rows, settings.planner.cols);
         let (w, h) = (settings.camera_width, settings.camera_height);
         let dt = 1.0 / settings.control_hz;
+        idle = "the flight has ended (collision, goal or timeout): call reset()";
         let mut last = observe(i, &flight, r.goal, status_of(flight.event()));
         if last.status != Status::Flying {
             last.record = Some(flight.finish().0);
@@ -317,24 +321,6 @@ fn serve(
                 Err(e) => {
                     let _ = replies.send(Err(format!("flight {i} of {map}: {e}")));
                     break;
-                }
-            }
-        }
-        // Steps after the end are refused until the next reset.
-        if next.is_none() {
-            loop {
-                match requests.recv() {
-                    Ok(Request::Reset(j)) => {
-                        next = Some(j);
-                        break;
-                    }
-                    Ok(Request::Step(_)) => {
-                        let _ = replies.send(Err(
-                            "the flight has ended (collision, goal or timeout): call reset()"
-                                .into(),
-                        ));
-                    }
-                    Err(_) => return,
                 }
             }
         }

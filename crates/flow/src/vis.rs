@@ -15,11 +15,15 @@ use crate::image::{GrayImage, rgb_to_gray_u8};
 /// and low-bit-depth images are expanded.
 pub fn read_png_gray(path: impl AsRef<Path>) -> Result<GrayImage, FlowError> {
     let path = path.as_ref();
+    decode_png_gray(open(path)?, path)
+}
+
+fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, FlowError> {
     let file = std::fs::File::open(path).map_err(|source| FlowError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    decode_png_gray(std::io::BufReader::new(file), path)
+    Ok(std::io::BufReader::new(file))
 }
 
 /// The largest image [`read_png_gray`] decodes, in pixels (4096 x 4096): dense flow needs about
@@ -71,11 +75,7 @@ pub struct RgbImage {
 /// limit is [`MAX_PIXELS`], as for [`read_png_gray`].
 pub fn read_png_rgb(path: impl AsRef<Path>) -> Result<RgbImage, FlowError> {
     let path = path.as_ref();
-    let file = std::fs::File::open(path).map_err(|source| FlowError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    decode_png_rgb(std::io::BufReader::new(file), path)
+    decode_png_rgb(open(path)?, path)
 }
 
 /// [`read_png_rgb`] from any reader; `path` names the image in errors.

@@ -201,14 +201,20 @@ impl Estimator for PyEstimator {
                 });
             r.map_err(|e| {
                 let message = e.to_string();
-                self.stop.store(true, Ordering::Relaxed);
-                let mut f = self.failure.lock().unwrap_or_else(|p| p.into_inner());
-                if f.is_none() {
-                    *f = Some(e);
-                }
+                fail(&self.failure, &self.stop, e);
                 message
             })
         })
+    }
+}
+
+/// Stop every flight at its next tick, keeping `e` if it is the run's first failure (it is raised
+/// to the caller of `evaluate`).
+fn fail(failure: &Mutex<Option<PyErr>>, stop: &AtomicBool, e: PyErr) {
+    stop.store(true, Ordering::Relaxed);
+    let mut f = failure.lock().unwrap_or_else(|p| p.into_inner());
+    if f.is_none() {
+        *f = Some(e);
     }
 }
 
@@ -292,11 +298,7 @@ fn evaluate(
                 std::thread::sleep(Duration::from_millis(50));
                 Python::attach(|py| {
                     if let Err(e) = py.check_signals() {
-                        stop.store(true, Ordering::Relaxed);
-                        let mut f = failure.lock().unwrap_or_else(|p| p.into_inner());
-                        if f.is_none() {
-                            *f = Some(e);
-                        }
+                        fail(&failure, &stop, e);
                     }
                 });
             }
