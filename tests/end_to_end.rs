@@ -1388,3 +1388,59 @@ fn an_onnx_model_flies_deterministically_and_reruns_with_its_stamped_latency() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("lone.toml"), "{}", stderr(&o));
 }
+
+/// Run from any directory, the default weights and the named suites are found in the repository the
+/// binary was built from (or `$SIMRUN_HOME`), and the run is the one the repository root would fly.
+#[test]
+fn default_weights_and_suites_are_found_from_any_directory() {
+    let elsewhere = tmp("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let run = |cwd: &Path, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(["--map", "coastline", "--method", "ours", "--suite", "ci"])
+            .args(["--flights", "1", "--threads", "1", "-q", "--out"])
+            .arg(out)
+            .current_dir(cwd)
+            .env_remove("SIMRUN_HOME")
+            .output()
+            .unwrap()
+    };
+    let a = tmp("from-elsewhere.json");
+    let o = run(&elsewhere, &a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b = tmp("from-root.json");
+    let o = run(Path::new("../.."), &b);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (json(&a), json(&b));
+    assert_eq!(a["runs"][0]["flights"], b["runs"][0]["flights"]);
+    let digest = |v: &serde_json::Value| {
+        v["weights"]
+            .as_str()
+            .unwrap()
+            .rsplit('#')
+            .next()
+            .map(String::from)
+    };
+    assert_eq!(digest(&a), digest(&b));
+    // Weights that are nowhere: the error lists every place looked in.
+    let o = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args([
+            "--map",
+            "coastline",
+            "--suite",
+            "nonexistent-suite",
+            "--flights",
+            "1",
+            "-q",
+        ])
+        .current_dir(&elsewhere)
+        .env("SIMRUN_HOME", "/no/such/home")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("looked in scenarios/nonexistent-suite.toml, /no/such/home/scenarios/nonexistent-suite.toml"),
+        "{e}"
+    );
+}

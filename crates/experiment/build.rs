@@ -17,7 +17,20 @@ fn main() {
         .unwrap_or(false);
     let rev = if dirty { format!("{rev}-dirty") } else { rev };
     println!("cargo:rustc-env=SIMRUN_GIT_REVISION={rev}");
-    println!("cargo:rustc-env=SIMRUN_SIM_FINGERPRINT={}", fingerprint());
+    let root = std::path::Path::new("../..");
+    println!(
+        "cargo:rustc-env=SIMRUN_SIM_FINGERPRINT={}",
+        fingerprint(root)
+    );
+    // The physics part alone: restamping compares it, with each flight's world and route, between
+    // two binaries (see src/restamp.rs).
+    let mut physics = vec![];
+    collect(&root.join("crates/physics/src"), &mut physics);
+    physics.sort();
+    println!(
+        "cargo:rustc-env=SIMRUN_PHYSICS_FINGERPRINT={}",
+        digest(root, &physics)
+    );
     for p in ["../../.git/HEAD", "../../.git/index"] {
         println!("cargo:rerun-if-changed={p}");
     }
@@ -25,8 +38,7 @@ fn main() {
 
 /// FNV-1a over the sources and data that define the simulated flights (worlds, scenarios, physics),
 /// so that result files can tell whether outcomes must be identical to a baseline's.
-fn fingerprint() -> String {
-    let root = std::path::Path::new("../..");
+fn fingerprint(root: &std::path::Path) -> String {
     let mut files = Vec::new();
     for dir in ["crates/world/src", "crates/physics/src", "worlds"] {
         let before = files.len();
@@ -39,8 +51,13 @@ fn fingerprint() -> String {
     }
     files.push(root.join("crates/harness/src/suite.rs"));
     files.sort();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for f in &files {
+    digest(root, &files)
+}
+
+/// FNV-1a over each file's path (relative to `root`, with `/`) followed by its bytes.
+fn digest(root: &std::path::Path, files: &[std::path::PathBuf]) -> String {
+    let mut h = simrun_hash::Fnv1a::new();
+    for f in files {
         println!("cargo:rerun-if-changed={}", f.display());
         let rel = f
             .strip_prefix(root)
@@ -53,11 +70,10 @@ fn fingerprint() -> String {
                 f.display()
             )
         });
-        for b in rel.bytes().chain(bytes) {
-            h = (h ^ b as u64).wrapping_mul(0x100_0000_01b3);
-        }
+        h.write(rel.as_bytes());
+        h.write(&bytes);
     }
-    format!("{h:016x}")
+    format!("{:016x}", h.finish())
 }
 
 fn collect(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {

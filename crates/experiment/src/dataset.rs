@@ -487,6 +487,70 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
     })
 }
 
+/// What a dataset holds, as a table: samples and flights per map and split, and its size on disk.
+pub fn summary(m: &Manifest, out: &std::path::Path, flown: usize) -> String {
+    use simrun_dataset::Image;
+    use std::collections::BTreeSet;
+    use std::fmt::Write as _;
+    let mut t = String::new();
+    let mut flights: BTreeMap<(&str, Split), BTreeSet<usize>> = BTreeMap::new();
+    for s in &m.samples {
+        flights
+            .entry((s.map.as_str(), s.split))
+            .or_default()
+            .insert(s.flight);
+    }
+    let counts = m.counts_by_map();
+    let _ = writeln!(t, "{:<13} {:<23}   flights", "", "samples");
+    let _ = writeln!(
+        t,
+        "{:<13} {:>7} {:>7} {:>7}   {:>7} {:>7} {:>7}",
+        "map", "train", "val", "test", "train", "val", "test"
+    );
+    let n = |map: &str, s: Split| flights.get(&(map, s)).map_or(0, |f| f.len());
+    let mut total_flights = 0;
+    for map in &m.maps {
+        let c = counts.get(map).copied().unwrap_or_default();
+        let f = Split::ALL.map(|s| n(map, s));
+        total_flights += f.iter().sum::<usize>();
+        let _ = writeln!(
+            t,
+            "{:<13} {:>7} {:>7} {:>7}   {:>7} {:>7} {:>7}",
+            map, c.train, c.val, c.test, f[0], f[1], f[2]
+        );
+    }
+    let c = m.counts();
+    let f = Split::ALL.map(|s| {
+        flights
+            .iter()
+            .filter(|(k, _)| k.1 == s)
+            .map(|(_, v)| v.len())
+            .sum::<usize>()
+    });
+    let _ = writeln!(
+        t,
+        "{:<13} {:>7} {:>7} {:>7}   {:>7} {:>7} {:>7}",
+        "total", c.train, c.val, c.test, f[0], f[1], f[2]
+    );
+    let bytes: u64 = m
+        .samples
+        .iter()
+        .flat_map(|s| Image::ALL.map(|i| s.path(out, i)))
+        .chain([out.join(simrun_dataset::MANIFEST)])
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|md| md.len())
+        .sum();
+    let decided: usize = m.flights_decided.values().sum();
+    let _ = writeln!(
+        t,
+        "{} samples from {total_flights} flights (flights decided: {decided}; flown by this run: {flown}), {:.1} MB, in {}",
+        m.samples.len(),
+        bytes as f64 / 1e6,
+        out.display()
+    );
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -497,7 +497,7 @@ pub fn evaluate_files(
     for path in weights {
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let digest = simrun_nets::io::fnv1a64(&bytes);
+        let digest = simrun_hash::fnv1a64(&bytes);
         let (cfg, net, meta) = load_generator(path, &device)?;
         // Encodings depend only on the input side of the configuration.
         let same_input = cached.as_ref().is_some_and(|(c, _)| {
@@ -581,4 +581,73 @@ pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
             t
         }
     }
+}
+
+/// Write Table 1 or 5 to `out`: the `weights` files that exist evaluated on `data`'s test split, the
+/// missing ones listed as not trained yet. Returns a line saying what was written.
+pub fn write_table(
+    kind: TableKind,
+    data: &Path,
+    weights: &[PathBuf],
+    out: &Path,
+    progress: &dyn TrainProgress,
+) -> Result<String> {
+    use std::fmt::Write as _;
+    let (have, missing): (Vec<&PathBuf>, Vec<&PathBuf>) = weights.iter().partition(|p| p.exists());
+    if have.is_empty() {
+        return Ok(format!("{} not written: no weights found", out.display()));
+    }
+    let have: Vec<PathBuf> = have.into_iter().cloned().collect();
+    let ev = evaluate_files(data, Split::Test, None, &have, progress)?;
+    let mut md = format!(
+        "{}\n\nOur {} split: {} samples of `{}` (dataset seed {}), valid pixels: finite ground truth in [{}, {}) m, \
+         metrics at the camera's full 256x256 resolution. Paper columns: its AirSim dataset.\n\n",
+        if kind == TableKind::Table1 {
+            "# Table 1: depth estimation on the test split"
+        } else {
+            "# Table 5: ablations of ours (equal short schedule, see results/models/README.md)"
+        },
+        ev.split,
+        ev.samples,
+        data.display(),
+        Dataset::open(data)?.manifest.seed,
+        simrun_nets::metrics::EVAL_MIN_M,
+        simrun_nets::metrics::EVAL_MAX_M
+    );
+    md.push_str(&table_markdown(Some(kind), &ev));
+    md.push_str("\nWeights:\n\n");
+    for (cfg, p, digest, meta, m) in &ev.rows {
+        let sched = &meta["schedule"];
+        let _ = writeln!(
+            md,
+            "- `{}` ({}, {}, {}x{}, ngf {}; {} epochs, {} steps of batch {} on {} training samples, {:.0} min of training; git {}): digest {digest:016x}; {}",
+            p.display(),
+            cfg.kind.name(),
+            cfg.ablation_label(),
+            cfg.size,
+            cfg.size,
+            cfg.ngf,
+            meta["epochs_done"],
+            meta["steps"],
+            sched["batch"],
+            meta["dataset"]["train_samples_used"],
+            meta["wall_s"].as_f64().unwrap_or(f64::NAN) / 60.0,
+            meta["git_revision"].as_str().unwrap_or("?"),
+            metrics_line(m)
+        );
+    }
+    for p in &missing {
+        let _ = writeln!(md, "- `{}`: not trained yet", p.display());
+    }
+    std::fs::write(out, md).with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(format!(
+        "{} written: {} rows{}",
+        out.display(),
+        ev.rows.len(),
+        if missing.is_empty() {
+            String::new()
+        } else {
+            format!(", {} weights files missing", missing.len())
+        }
+    ))
 }

@@ -8,6 +8,7 @@
 //!   files and their fingerprints, flying a result again to check it reproduces;
 //! - [`journal`]: the flight journal;
 //! - [`spec`]: a run as its caller states it (names, files, overrides), turned into a plan;
+//! - [`restamp`]: a result file stamped with a new fingerprint once its flights are shown unchanged;
 //! - [`shard`]: a run split into shards, and their files merged back into the run's file;
 //! - [`slurm`]: a run's shards as a Slurm job array;
 //! - [`gym`]: one flight at a time, stepped by an outside agent (the Python package's environment);
@@ -26,6 +27,7 @@ pub mod gym;
 pub mod journal;
 pub mod learn;
 pub mod record;
+pub mod restamp;
 pub mod run;
 pub mod shard;
 pub mod slurm;
@@ -40,3 +42,7 @@ pub const GIT_REVISION: &str = env!("SIMRUN_GIT_REVISION");
 /// FNV-1a of the sources and data that define the simulated flights (world, physics, suites, world
 /// files): result files carry it, and equal fingerprints mean the same flights.
 pub const SIM_FINGERPRINT: &str = env!("SIMRUN_SIM_FINGERPRINT");
+
+/// FNV-1a of the physics sources alone (part of [`SIM_FINGERPRINT`]), which [`restamp`] compares
+/// between two binaries.
+pub const PHYSICS_FINGERPRINT: &str = env!("SIMRUN_PHYSICS_FINGERPRINT");

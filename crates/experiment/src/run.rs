@@ -38,20 +38,24 @@ pub struct Silent;
 
 impl Progress for Silent {}
 
-/// A suite by name: `paper`, a file, or `scenarios/<name>.toml`.
+/// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
+/// [`simrun_methods::learned::locate`]).
 pub fn load_suite(name: &str) -> Result<Suite> {
     if name == "paper" {
         return Ok(Suite::paper());
     }
+    use simrun_methods::learned::{locate, looked_in};
     let p = Path::new(name);
     let path = if p.exists() {
         p.to_path_buf()
     } else {
         let in_dir = Path::new("scenarios").join(format!("{name}.toml"));
-        if in_dir.exists() {
-            in_dir
-        } else {
-            bail!("unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml")
+        match locate(&in_dir) {
+            Some(found) => found,
+            None => bail!(
+                "unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml ({})",
+                looked_in(&in_dir)
+            ),
         }
     };
     Ok(Suite::load(&path)?)
@@ -418,7 +422,7 @@ pub fn fingerprint_of(suite: &Suite) -> String {
     format!(
         "{}-{:016x}",
         crate::SIM_FINGERPRINT,
-        simrun_nets::io::fnv1a64(text.as_bytes())
+        simrun_hash::fnv1a64(text.as_bytes())
     )
 }
 
@@ -480,7 +484,9 @@ pub fn rerun(
         .weights
         .as_deref()
         .filter(|_| simrun_methods::is_learned(&old.method))
-        .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)));
+        .map(|w| PathBuf::from(w.rsplit_once('#').map_or(w, |(p, _)| p)))
+        // Recorded relative to the repository: found from another directory as defaults are.
+        .map(|p| simrun_methods::learned::locate(&p).unwrap_or(p));
     let plan = Plan::new(
         old.suite.clone(),
         old.settings.clone(),
@@ -494,7 +500,12 @@ pub fn rerun(
         Some(s) => plan.sharded(s.index, s.count)?,
         None => plan,
     };
-    if old.weights.is_some() && plan.weights != old.weights {
+    let digest = |w: &Option<String>| {
+        w.as_deref()
+            .and_then(crate::tables::digest_of)
+            .map(String::from)
+    };
+    if old.weights.is_some() && digest(&plan.weights) != digest(&old.weights) {
         bail!(
             "{}: made with weights {}, but {} now holds other weights (digest differs)",
             path.display(),

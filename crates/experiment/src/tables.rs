@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use simrun_harness::{MapRun, ResultFile, compare};
 
 /// The paper's Table 6 columns: our method names and the paper's headers (from the method registry).
@@ -393,7 +393,7 @@ pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
                 let path = w.rsplit_once('#').map_or(w.as_str(), |(p, _)| p);
                 let now = std::fs::read(path)
                     .ok()
-                    .map(|b| format!("{:016x}", simrun_nets::io::fnv1a64(&b)));
+                    .map(|b| format!("{:016x}", simrun_hash::fnv1a64(&b)));
                 if now.as_deref() != digest_of(w) {
                     notes.push(format!("**stale: `{path}` now holds other weights**"));
                 }
@@ -429,6 +429,182 @@ pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
         }
     }
     md
+}
+
+/// A Markdown table of result files: collision rate per map (rows) and method (columns), with 95 %
+/// intervals and timeouts. With `plot`, the rate plot is drawn beside that Markdown file and
+/// embedded; without, the plots each run drew beside its result file are embedded.
+pub fn results_markdown(cells: &Cells, plot: Option<&Path>) -> Result<String> {
+    let mut methods: Vec<String> = vec![];
+    for (_, f) in &cells.files {
+        if !methods.contains(&f.method) {
+            methods.push(f.method.clone());
+        }
+    }
+    let mut md = String::from("Collision rate % [95 % Wilson interval]");
+    if let Some((_, f)) = cells.files.first() {
+        let _ = write!(
+            md,
+            ", suite `{}` seed {}, {} flights per map; every method flies the same flights.",
+            f.suite.name, f.suite.seed, f.suite.flights
+        );
+    }
+    md.push_str("\n\n| Map |");
+    for m in &methods {
+        let _ = write!(md, " {m} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(methods.len()));
+    md.push('\n');
+    for map in cells.maps() {
+        let _ = write!(md, "| {} |", map_title(&map));
+        for m in &methods {
+            let cell = cells.get(&map, m).map_or("-".into(), rate_timeout_cell);
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    match plot {
+        Some(md_path) => {
+            let svg = md_path.with_extension("svg");
+            simrun_record::rate_plot(
+                &svg,
+                &md_path.with_extension("png"),
+                &rate_rows(cells.runs.values().map(|(r, _)| r)),
+            )?;
+            let name = svg.file_name().map(|n| n.to_string_lossy().into_owned());
+            let _ = write!(
+                md,
+                "\n![Collision rate per map and method]({})\n",
+                name.unwrap_or_default()
+            );
+        }
+        None => {
+            for (p, _) in &cells.files {
+                let svg = p.with_extension("svg");
+                if svg.exists() {
+                    let _ = write!(
+                        md,
+                        "\n![Collision rate, {}]({})\n",
+                        p.display(),
+                        svg.display()
+                    );
+                }
+            }
+        }
+    }
+    Ok(md)
+}
+
+/// Write the paper's tables from what is under `results`: `<results>/<name>.md` (Table 6, with its
+/// plot) from `<results>/<name>/*.json`, the README's copy of it between the `<name>` markers, and
+/// with `data` (a dataset directory) Tables 1 and 5 from the weights in `<results>/models/` evaluated
+/// on its test split. Returns one line per file written or left, for the caller to print.
+pub fn write_paper(
+    results: &Path,
+    name: &str,
+    data: Option<&Path>,
+    progress: &dyn crate::learn::TrainProgress,
+) -> Result<Vec<String>> {
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        bail!(
+            "--runs `{name}`: give a directory name under {}",
+            results.display()
+        );
+    }
+    let dir = results.join(name);
+    let mut paths: Vec<PathBuf> = match std::fs::read_dir(&dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect(),
+        Err(e) => bail!("cannot read {}: {e}", dir.display()),
+    };
+    paths.sort();
+    let cells = Cells::read(&paths)?;
+    let md = table6_markdown(&cells, results, name);
+    let out = results.join(format!("{name}.md"));
+    let rows = rate_rows(
+        cells
+            .maps()
+            .iter()
+            .flat_map(|map| {
+                table6_columns()
+                    .iter()
+                    .chain(&table6_extra())
+                    .filter_map(|(m, _)| cells.get(map, m))
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+            .into_iter(),
+    );
+    if !rows.is_empty() {
+        simrun_record::rate_plot(
+            &out.with_extension("svg"),
+            &out.with_extension("png"),
+            &rows,
+        )?;
+    }
+    std::fs::write(&out, md).with_context(|| format!("cannot write {}", out.display()))?;
+    // The paper's 24 cells; extra columns (depth10-clamp) are counted apart.
+    let count = |cols: &[(&str, &str)]| {
+        paper_table6()
+            .iter()
+            .flat_map(|(map, _, _)| cols.iter().map(move |(m, _)| (*map, *m)))
+            .filter(|(map, m)| cells.get(map, m).is_some())
+            .count()
+    };
+    let mut report = vec![format!(
+        "{} written: {} of {} cells ({} extra) from {} result files in {}",
+        out.display(),
+        count(&table6_columns()),
+        paper_table6().len() * table6_columns().len(),
+        count(&table6_extra()),
+        cells.files.len(),
+        dir.display()
+    )];
+    // The README's copy of Table 6, between its markers, so that it cannot go stale.
+    let readme = results
+        .parent()
+        .map_or_else(|| PathBuf::from("README.md"), |p| p.join("README.md"));
+    if let Ok(text) = std::fs::read_to_string(&readme) {
+        match replace_block(&text, name, &readme_table6(&cells)) {
+            Ok(Some(new)) if new != text => {
+                std::fs::write(&readme, new)
+                    .with_context(|| format!("cannot write {}", readme.display()))?;
+                report.push(format!("{}: `{name}` block updated", readme.display()));
+            }
+            Ok(_) => {}
+            Err(e) => bail!("{}: {e}", readme.display()),
+        }
+    }
+    let Some(data) = data else {
+        report.push("tables 1 and 5 not rewritten: they need the dataset (--data DIR)".into());
+        return Ok(report);
+    };
+    let models = results.join("models");
+    let paper_methods = ["pix2pix", "pix2pix-flow", "cyclegan", "ours"];
+    for (kind, file, weights) in [
+        (
+            crate::learn::TableKind::Table1,
+            "table1.md",
+            paper_methods
+                .iter()
+                .map(|m| models.join(format!("{m}.bin")))
+                .collect::<Vec<_>>(),
+        ),
+        (
+            crate::learn::TableKind::Table5,
+            "table5.md",
+            ablation_files(&models),
+        ),
+    ] {
+        let out = results.join(file);
+        report.push(crate::learn::write_table(
+            kind, data, &weights, &out, progress,
+        )?);
+    }
+    Ok(report)
 }
 
 #[cfg(test)]

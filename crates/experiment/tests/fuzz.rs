@@ -195,7 +195,7 @@ proptest! {
         let mut bytes = apply(&small_weights(), &e);
         if fix_sum && bytes.len() >= 8 {
             let body = bytes.len() - 8;
-            let sum = simrun_nets::io::fnv1a64(&bytes[..body]);
+            let sum = simrun_hash::fnv1a64(&bytes[..body]);
             bytes[body..].copy_from_slice(&sum.to_le_bytes());
         }
         if let Ok(c) = simrun_nets::io::Container::from_bytes(&bytes, Path::new("fuzz.bin")) {

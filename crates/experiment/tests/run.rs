@@ -115,3 +115,85 @@ fn a_result_that_would_not_read_back_is_not_written() {
     assert_eq!(read_results(&out).unwrap(), good);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_file_is_restamped_only_when_its_flights_are_shown_unchanged() {
+    use simrun_experiment::restamp::{Cache, Restamped, after_rerun, definition, restamp};
+    let dir = std::env::temp_dir().join(format!("simrun-restamp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run.json");
+    let mut suite = Suite::paper();
+    suite.flights = 3;
+    let plan = Plan::new(
+        suite,
+        Settings::default(),
+        ("depth255", None),
+        &["blocks".to_string(), "coastline".to_string()],
+        None,
+        Some(2),
+    )
+    .unwrap();
+    plan.execute(Some(&out), false, &RecordOpts::default(), &Silent)
+        .unwrap();
+    let current = plan.fingerprint();
+    let mut cache = Cache::default();
+    let proof = definition(&out, None, &mut cache).unwrap();
+    assert_eq!(proof.flights, 6);
+    assert_eq!((&proof.recorded, &proof.binary), (&current, &current));
+    // Computed again without the cache, the digest is the same: it is a function of the code.
+    assert_eq!(
+        definition(&out, None, &mut Cache::default()).unwrap(),
+        proof
+    );
+    assert_eq!(
+        restamp(&out, &proof, None, &mut cache).unwrap(),
+        Restamped::AlreadyCurrent
+    );
+    // As if an older simulator had flown the file: its fingerprint differs from this binary's.
+    let old = format!("0123456789abcdef-{}", current.split('-').nth(1).unwrap());
+    let stamp = |fp: &str| {
+        let mut f = read_results(&out).unwrap();
+        f.fingerprint = fp.into();
+        simrun_experiment::run::write_result(&out, &f).unwrap();
+    };
+    stamp(&old);
+    let older = simrun_experiment::restamp::Definition {
+        binary: old.clone(),
+        recorded: old.clone(),
+        ..proof.clone()
+    };
+    // A proof from a binary the file does not name is refused, and so is another digest; the file
+    // keeps its fingerprint.
+    let e = restamp(&out, &proof, None, &mut cache).unwrap_err();
+    assert!(e.to_string().contains("was flown with"), "{e}");
+    let other = simrun_experiment::restamp::Definition {
+        digest: "ffffffffffffffff".into(),
+        ..older.clone()
+    };
+    let e = restamp(&out, &other, None, &mut cache).unwrap_err();
+    assert!(e.to_string().contains("defined differently"), "{e}");
+    assert_eq!(read_results(&out).unwrap().fingerprint, old);
+    assert_eq!(
+        restamp(&out, &older, None, &mut cache).unwrap(),
+        Restamped::Changed {
+            from: old.clone(),
+            to: current.clone()
+        }
+    );
+    let back = read_results(&out).unwrap();
+    assert_eq!(back.fingerprint, current);
+    // Flying every flight again is the other way.
+    stamp(&old);
+    let again = rerun(&out, None, Some(1), None, &Silent).unwrap();
+    assert!(matches!(
+        after_rerun(&out, &again).unwrap(),
+        Restamped::Changed { .. }
+    ));
+    assert_eq!(read_results(&out).unwrap().runs, back.runs);
+    // Not when only some of the flights were flown.
+    stamp(&old);
+    let part = rerun(&out, Some("blocks"), Some(1), None, &Silent).unwrap();
+    assert!(after_rerun(&out, &part).is_err());
+    assert_eq!(read_results(&out).unwrap().fingerprint, old);
+    let _ = std::fs::remove_dir_all(&dir);
+}

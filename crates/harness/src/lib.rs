@@ -21,7 +21,8 @@ pub mod suite;
 
 pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
 pub use run::{
-    Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, summary_table,
+    Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, bench_table,
+    summary_table,
 };
 pub use step::{Event, Flight, Observation, Pilot, Steering};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};

@@ -386,6 +386,43 @@ fn config_digest(config: &WorldConfig) -> u64 {
     generate(config, 0).digest()
 }
 
+/// The costs of a run, as `simrun bench` prints them: wall time, real-time factor and per-tick costs.
+pub fn bench_table(runs: &[MapRun]) -> String {
+    let mut s = format!(
+        "{:<13} {:>7} {:>8} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+        "map",
+        "threads",
+        "wall s",
+        "sim s",
+        "RTF",
+        "render ms",
+        "method ms",
+        "plan ms",
+        "phys ms",
+        "step us",
+        "setup ms"
+    );
+    for r in runs {
+        let p = &r.perf;
+        s.push_str(&format!(
+            "{:<13} {:>7} {:>8.1} {:>10.1} {:>8.1} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>9.1}\n",
+            r.map,
+            p.threads,
+            p.wall_s,
+            r.summary.simulated_time,
+            p.real_time_factor,
+            p.render_ms_per_tick,
+            p.method_ms_per_tick,
+            p.planner_ms_per_tick,
+            p.physics_ms_per_tick,
+            p.physics_us_per_step,
+            p.world_setup_ms_per_flight
+        ));
+    }
+    s.push_str("(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)\n");
+    s
+}
+
 /// The summary table printed after a run.
 pub fn summary_table(runs: &[MapRun]) -> String {
     let mut s = String::new();

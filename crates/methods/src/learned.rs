@@ -15,10 +15,49 @@ use simrun_nets::{Estimator, Generator, NetConfig};
 
 use crate::{DepthMethod, MethodError};
 
-/// Where `simrun` looks for a method's weights unless told otherwise (relative to the working
-/// directory, normally the repository root).
+/// Where `simrun` finds a method's weights unless told otherwise: `results/models/<name>.bin`, found
+/// by [`locate`]. When it is nowhere, the working directory's path (the error then lists every place
+/// looked in).
 pub fn default_weights(name: &str) -> PathBuf {
-    PathBuf::from(format!("results/models/{name}.bin"))
+    let rel = PathBuf::from(format!("results/models/{name}.bin"));
+    locate(&rel).unwrap_or(rel)
+}
+
+/// The places a path of the repository (`results/models/ours.bin`, `scenarios/ci.toml`) is looked
+/// for, in order: the working directory, `$SIMRUN_HOME`, and the repository this binary was built
+/// from. An absolute path is only itself.
+pub fn search_path(rel: &Path) -> Vec<PathBuf> {
+    if rel.is_absolute() {
+        return vec![rel.to_path_buf()];
+    }
+    let mut v = vec![rel.to_path_buf()];
+    if let Some(home) = std::env::var_os("SIMRUN_HOME").filter(|h| !h.is_empty()) {
+        v.push(Path::new(&home).join(rel));
+    }
+    v.push(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(rel),
+    );
+    v
+}
+
+/// The first place in [`search_path`] where `rel` exists. A path found in the working directory stays
+/// relative, as result files record it.
+pub fn locate(rel: &Path) -> Option<PathBuf> {
+    search_path(rel).into_iter().find(|p| p.exists())
+}
+
+/// "looked in A, B and C" for an error message.
+pub fn looked_in(rel: &Path) -> String {
+    let v: Vec<String> = search_path(rel)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    format!(
+        "looked in {} (set SIMRUN_HOME to the repository to find it from anywhere)",
+        v.join(", ")
+    )
 }
 
 /// A loaded network, shared by every flight of a run.
@@ -45,9 +84,14 @@ impl LearnedModel {
             _ => return Err(MethodError::Unknown(name.into())),
         };
         let bytes = std::fs::read(path).map_err(|e| {
+            let looked = if path == default_weights(name) && !path.exists() {
+                format!(" ({})", looked_in(path))
+            } else {
+                String::new()
+            };
             fail(format!(
-                "cannot read weights file {}: {e}; train one with `simrun train --model {name}` or \
-                 pass `--weights FILE`",
+                "cannot read weights file {}: {e}{looked}; train one with `simrun train --model \
+                 {name}` or pass `--weights FILE`",
                 path.display()
             ))
         })?;
@@ -68,7 +112,7 @@ impl LearnedModel {
             name: name.into(),
             path: path.to_path_buf(),
             config,
-            digest: simrun_nets::io::fnv1a64(&bytes),
+            digest: simrun_hash::fnv1a64(&bytes),
             meta,
             net,
             fast,

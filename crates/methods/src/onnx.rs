@@ -336,7 +336,7 @@ impl OnnxModel {
                 let mut both = bytes;
                 both.push(0);
                 both.extend_from_slice(text.as_bytes());
-                simrun_nets::io::fnv1a64(&both)
+                simrun_hash::fnv1a64(&both)
             },
             sidecar,
             output_size,

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::NetError;
 use crate::config::NetConfig;
+use simrun_hash::fnv1a64;
 
 const MAGIC: &[u8; 8] = b"SIMRUNNN";
 const VERSION: u32 = 1;
@@ -44,16 +45,6 @@ pub struct Container {
     pub config: NetConfig,
     pub meta: serde_json::Value,
     pub blobs: Vec<(String, Vec<u8>)>,
-}
-
-/// FNV-1a 64: the file checksum, also used to identify a weights file in results.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
 }
 
 impl Container {

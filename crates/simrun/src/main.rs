@@ -10,7 +10,9 @@ mod progress;
 
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
-use cmd::{compare, dataset, estimate, flow, gate, learn, merge, rerun, run, slurm, table};
+use cmd::{
+    compare, dataset, estimate, flow, gate, learn, merge, rerun, restamp, run, slurm, table,
+};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -52,9 +54,14 @@ enum Cmd {
         /// Directory of world files instead of the embedded ones.
         #[arg(long)]
         worlds: Option<PathBuf>,
+        /// Once every flight reproduces, give the file this binary's fingerprint.
+        #[arg(long, conflicts_with = "map")]
+        restamp: bool,
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Give result files this binary's fingerprint where an older binary shows their flights unchanged.
+    Restamp(restamp::RestampArgs),
     /// Join the files of a run's shards (`--shard K/N`) into the file the whole run would have written.
     Merge(merge::MergeArgs),
     /// Fly a run as a Slurm job array of shards, wait, and merge them into one result file.
@@ -92,8 +99,17 @@ fn main() {
             map,
             threads,
             worlds,
+            restamp,
             quiet,
-        }) => rerun::rerun(&result, map.as_deref(), threads, worlds.as_deref(), quiet),
+        }) => rerun::rerun(
+            &result,
+            map.as_deref(),
+            threads,
+            worlds.as_deref(),
+            restamp,
+            quiet,
+        ),
+        Some(Cmd::Restamp(a)) => restamp::run(a),
         Some(Cmd::Merge(a)) => merge::run(a),
         Some(Cmd::Slurm(a)) => slurm::run(a),
         Some(Cmd::Gate(a)) => gate::run(a),

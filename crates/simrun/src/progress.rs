@@ -1,73 +1,133 @@
-//! Progress on the terminal: the command line's [`Progress`] for runs.
+//! Progress on the terminal: one [`Bar`] for runs, dataset generation and training.
 
+use simrun_experiment::dataset::DatasetProgress;
+use simrun_experiment::learn::TrainProgress;
 use simrun_experiment::run::Progress;
 use std::io::IsTerminal;
+use std::sync::{Mutex, Once};
 
-/// Progress bar on stderr (indicatif) with rate and ETA; hidden with `--quiet` or when stdout is not a
-/// terminal (logs and pipes get only the results). Notes go to stderr unless `--quiet`.
+/// A progress bar on stderr (indicatif) with rate and ETA, one at a time; hidden with `--quiet` or
+/// when stdout is not a terminal (logs and pipes get only the results). Notes go to stderr unless
+/// `--quiet`; warnings always do.
 pub struct Bar {
     quiet: bool,
-    bar: std::sync::Mutex<Option<(indicatif::ProgressBar, std::sync::Once)>>,
+    bar: Mutex<Option<(indicatif::ProgressBar, Once)>>,
 }
 
 impl Bar {
     pub fn new(quiet: bool) -> Self {
         Bar {
             quiet,
-            bar: std::sync::Mutex::new(None),
+            bar: Mutex::new(None),
         }
     }
-}
 
-/// A progress bar on stderr drawn with indicatif `template`, of `total` units when known; hidden with
-/// `quiet` or when stdout is not a terminal (logs and pipes get only the results). Every bar of the
-/// command line is made here.
-pub fn bar(total: Option<usize>, template: &str, quiet: bool) -> indicatif::ProgressBar {
-    if quiet || !std::io::stdout().is_terminal() {
-        return indicatif::ProgressBar::hidden();
+    /// Show a new bar of `total` units (when known) drawn with indicatif `template`.
+    fn show(&self, total: Option<usize>, template: &str, label: &str) {
+        let b = if self.quiet || !std::io::stdout().is_terminal() {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::with_draw_target(
+                total.map(|t| t as u64),
+                indicatif::ProgressDrawTarget::stderr(),
+            )
+        };
+        if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
+            b.set_style(style.progress_chars("=> "));
+        }
+        b.set_message(label.to_string());
+        *self.bar.lock().unwrap() = Some((b, Once::new()));
     }
-    let b = indicatif::ProgressBar::with_draw_target(
-        total.map(|t| t as u64),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
-    if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
-        b.set_style(style.progress_chars("=> "));
+
+    fn with(&self, f: impl FnOnce(&indicatif::ProgressBar, &Once)) {
+        if let Some((b, first)) = &*self.bar.lock().unwrap() {
+            f(b, first);
+        }
     }
-    b
+
+    /// End the bar: kept on screen (`keep`), cleared, or abandoned where it stopped (`!ok`).
+    fn end(&self, keep: bool, ok: bool) {
+        if let Some((b, _)) = self.bar.lock().unwrap().take() {
+            match (ok, keep) {
+                (false, _) => b.abandon(),
+                (true, true) => b.finish(),
+                (true, false) => b.finish_and_clear(),
+            }
+        }
+    }
+
+    fn say(&self, message: &str) {
+        if !self.quiet || message.starts_with("warning") {
+            let line = || eprintln!("simrun: {message}");
+            match &*self.bar.lock().unwrap() {
+                Some((b, _)) => b.suspend(line),
+                None => line(),
+            }
+        }
+    }
 }
 
 impl Progress for Bar {
     fn start(&self, label: &str) {
-        let bar = bar(
-            None,
-            "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}",
-            self.quiet,
-        );
-        bar.set_message(label.to_string());
-        *self.bar.lock().unwrap() = Some((bar, std::sync::Once::new()));
+        let t = "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}";
+        self.show(None, t, label);
     }
-
     fn update(&self, done: usize, total: usize) {
-        if let Some((bar, first)) = &*self.bar.lock().unwrap() {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
+        self.with(|b, first| {
+            b.set_length(total as u64);
+            b.set_position(done as u64);
             // Flights taken over from a journal arrive at once: rate and ETA count from here on.
-            first.call_once(|| bar.reset_eta());
-        }
+            first.call_once(|| b.reset_eta());
+        });
     }
-
     fn finish(&self) {
-        if let Some((bar, _)) = self.bar.lock().unwrap().take() {
-            bar.finish();
-        }
+        self.end(true, true);
     }
-
     fn note(&self, message: &str) {
-        if !self.quiet {
-            match &*self.bar.lock().unwrap() {
-                Some((bar, _)) => bar.suspend(|| eprintln!("simrun: {message}")),
-                None => eprintln!("simrun: {message}"),
+        self.say(message);
+    }
+}
+
+impl DatasetProgress for Bar {
+    fn start(&self, total: usize, done: usize) {
+        let t = "dataset [{bar:30}] {pos}/{len} samples, {per_sec}, ETA {eta} ({msg})";
+        self.show(Some(total), t, "");
+        self.with(|b, _| {
+            b.set_position(done as u64);
+            b.reset_eta();
+        });
+    }
+    fn message(&self, message: &str) {
+        self.with(|b, _| b.set_message(message.to_string()));
+    }
+    fn position(&self, done: usize) {
+        self.with(|b, _| b.set_position(done as u64));
+    }
+    fn finish(&self, ok: bool) {
+        self.end(false, ok);
+    }
+    fn note(&self, message: &str) {
+        self.say(message);
+    }
+}
+
+impl TrainProgress for Bar {
+    fn phase(&self, label: &str, total: usize, unit: &str) {
+        let t = format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}");
+        self.show(Some(total), &t, label);
+    }
+    fn advance(&self, message: Option<&str>) {
+        self.with(|b, _| {
+            if let Some(m) = message {
+                b.set_message(m.to_string());
             }
-        }
+            b.inc(1);
+        });
+    }
+    fn end_phase(&self) {
+        self.end(false, true);
+    }
+    fn note(&self, message: &str) {
+        self.say(message);
     }
 }

@@ -3,13 +3,13 @@
 
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::Mutex;
 
+use crate::progress::Bar;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use simrun_dataset::Split;
 use simrun_experiment::learn::{
-    TableKind, TrainProgress, TrainSpec, evaluate_files, metrics_line, table_markdown,
+    TableKind, TrainSpec, evaluate_files, metrics_line, table_markdown,
 };
 
 #[derive(Args, Debug)]
@@ -107,52 +107,6 @@ pub struct EvalArgs {
     quiet: bool,
 }
 
-/// Progress bars on stderr with rate and ETA, one per phase; hidden with --quiet or when stdout is not
-/// a terminal. Notes go to stderr unless --quiet.
-pub struct Bars {
-    quiet: bool,
-    bar: Mutex<Option<indicatif::ProgressBar>>,
-}
-
-impl Bars {
-    pub fn new(quiet: bool) -> Bars {
-        Bars {
-            quiet,
-            bar: Mutex::new(None),
-        }
-    }
-}
-
-impl TrainProgress for Bars {
-    fn phase(&self, label: &str, total: usize, unit: &str) {
-        let b = crate::progress::bar(
-            Some(total),
-            &format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}"),
-            self.quiet,
-        );
-        b.set_message(label.to_string());
-        *self.bar.lock().unwrap() = Some(b);
-    }
-    fn advance(&self, message: Option<&str>) {
-        if let Some(b) = &*self.bar.lock().unwrap() {
-            if let Some(m) = message {
-                b.set_message(m.to_string());
-            }
-            b.inc(1);
-        }
-    }
-    fn end_phase(&self) {
-        if let Some(b) = self.bar.lock().unwrap().take() {
-            b.finish_and_clear();
-        }
-    }
-    fn note(&self, message: &str) {
-        if !self.quiet {
-            eprintln!("{message}");
-        }
-    }
-}
-
 pub fn train(a: TrainArgs) -> Result<()> {
     let spec = TrainSpec {
         model: a.model,
@@ -173,7 +127,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         no_perceptual: a.no_perceptual,
         resume: a.resume,
     };
-    let t = simrun_experiment::learn::train(&spec, &Bars::new(a.quiet))?;
+    let t = simrun_experiment::learn::train(&spec, &Bar::new(a.quiet))?;
     let cfg = &t.config;
     println!(
         "trained {} ({}, {}x{}, ngf {}) for {} epochs, {} steps, {:.0} s of training: {}",
@@ -195,7 +149,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         .split
         .parse()
         .map_err(|e| anyhow::anyhow!("--split: {e}"))?;
-    let ev = evaluate_files(&a.data, split, a.limit, &a.weights, &Bars::new(a.quiet))?;
+    let ev = evaluate_files(&a.data, split, a.limit, &a.weights, &Bar::new(a.quiet))?;
     for (cfg, path, _, _, m) in &ev.rows {
         println!(
             "{:<14} {:<7} {}  {}",

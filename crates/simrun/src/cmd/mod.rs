@@ -9,6 +9,7 @@ pub mod gate;
 pub mod learn;
 pub mod merge;
 pub mod rerun;
+pub mod restamp;
 pub mod run;
 pub mod slurm;
 pub mod table;

@@ -1,4 +1,5 @@
-//! `simrun rerun RESULT.json [--map M]`: fly a result file's runs again and check every flight.
+//! `simrun rerun RESULT.json [--map M] [--restamp]`: fly a result file's runs again and check every
+//! flight.
 
 use crate::progress::Bar;
 use anyhow::{Result, bail};
@@ -11,6 +12,7 @@ pub fn rerun(
     map: Option<&str>,
     threads: Option<usize>,
     worlds_dir: Option<&Path>,
+    restamp: bool,
     quiet: bool,
 ) -> Result<()> {
     let r = simrun_experiment::run::rerun(path, map, threads, worlds_dir, &Bar::new(quiet))?;
@@ -34,5 +36,12 @@ pub fn rerun(
         r.flights,
         path.display()
     );
+    if restamp {
+        use simrun_experiment::restamp::{Restamped, after_rerun};
+        match after_rerun(path, &r)? {
+            Restamped::AlreadyCurrent => println!("the file already carries this fingerprint"),
+            Restamped::Changed { from, to } => println!("restamped: {from} -> {to}"),
+        }
+    }
     Ok(())
 }

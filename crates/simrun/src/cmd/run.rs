@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use simrun_experiment::record;
 use simrun_experiment::run::{Plan, default_out};
 use simrun_experiment::spec::RunSpec;
-use simrun_harness::{MapRun, RendererKind, summary_table};
+use simrun_harness::{RendererKind, summary_table};
 use simrun_planner::Rule;
 use std::path::PathBuf;
 
@@ -321,49 +321,12 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
         eprintln!("simrun: cannot draw the rate plot: {e}");
     }
     if bench {
-        print_bench(&file.runs);
+        print!("\n{}", simrun_harness::bench_table(&file.runs));
     }
     if !a.quiet {
         eprintln!("results written to {}", out.display());
     }
     Ok(())
-}
-
-fn print_bench(runs: &[MapRun]) {
-    println!(
-        "\n{:<13} {:>7} {:>8} {:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "map",
-        "threads",
-        "wall s",
-        "sim s",
-        "RTF",
-        "render ms",
-        "method ms",
-        "plan ms",
-        "phys ms",
-        "step us",
-        "setup ms"
-    );
-    for r in runs {
-        let p = &r.perf;
-        println!(
-            "{:<13} {:>7} {:>8.1} {:>10.1} {:>8.1} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>9.1}",
-            r.map,
-            p.threads,
-            p.wall_s,
-            r.summary.simulated_time,
-            p.real_time_factor,
-            p.render_ms_per_tick,
-            p.method_ms_per_tick,
-            p.planner_ms_per_tick,
-            p.physics_ms_per_tick,
-            p.physics_us_per_step,
-            p.world_setup_ms_per_flight
-        );
-    }
-    println!(
-        "(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)"
-    );
 }
 
 #[cfg(test)]
