@@ -1272,7 +1272,7 @@ fn worlds_that_cannot_hold_the_routes_are_errors_before_any_flight() {
         (
             "half_extent = 120.0",
             "half_extent = 1e6",
-            "half_extent 1000000 m exceeds the limit of 2000 m",
+            "half_extent must be a finite number from 20 to 2000 m, got 1000000",
         ),
         (
             "altitude = [2.0, 6.0]",

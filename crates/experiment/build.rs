@@ -36,20 +36,30 @@ fn main() {
     }
 }
 
-/// FNV-1a over the sources and data that define the simulated flights (worlds, scenarios, physics),
-/// so that result files can tell whether outcomes must be identical to a baseline's.
+/// The crates whose sources define the simulated flights, and the world files. Whatever else a flight
+/// goes through (camera, method, planner, harness) is left out on purpose: the gate's check "outcomes
+/// changed although the definition is the same" is what catches a change there.
+const DEFINING: [&str; 5] = [
+    "crates/world/src",
+    "crates/scenario/src",
+    "crates/physics/src",
+    "crates/hash/src",
+    "worlds",
+];
+
+/// FNV-1a over every file under [`DEFINING`], so that result files can tell whether outcomes must be
+/// identical to a baseline's. A folder that is missing or empty fails the build: moving a crate must
+/// not quietly change what the gate means.
 fn fingerprint(root: &std::path::Path) -> String {
     let mut files = Vec::new();
-    for dir in ["crates/world/src", "crates/physics/src", "worlds"] {
+    for dir in DEFINING {
         let before = files.len();
         collect(&root.join(dir), &mut files);
-        // A moved or renamed folder must fail the build, not quietly change what the gate means.
         assert!(
             files.len() > before,
             "the simulator fingerprint hashes {dir}, which has no files: update crates/experiment/build.rs"
         );
     }
-    files.push(root.join("crates/harness/src/suite.rs"));
     files.sort();
     digest(root, &files)
 }

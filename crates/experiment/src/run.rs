@@ -11,10 +11,6 @@ use std::path::{Path, PathBuf};
 /// done).
 pub const MAX_FLIGHTS: usize = 1_000_000;
 
-/// The largest world a run may fly, as half the side of its square region (m): beyond a few km, f32
-/// positions lose the millimetres the physics steps by.
-pub const MAX_HALF_EXTENT: f32 = 2_000.0;
-
 /// The highest route altitude a run may fly (m).
 pub const MAX_ALTITUDE: f32 = 500.0;
 
@@ -379,17 +375,12 @@ impl Plan {
     }
 }
 
-/// Whether the suite's routes can be flown in a world at all: the world inside the size f32 physics
-/// resolves, its altitudes below [`MAX_ALTITUDE`], and its region long enough for the suite's
+/// Whether the suite's routes can be flown in a world at all (the world file's own limits, its size
+/// among them, were checked when it was parsed: [`simrun_world::limits`]): its altitudes below
+/// [`MAX_ALTITUDE`], and its region long enough for the suite's
 /// shortest route (starts and goals lie within 5 m of the region's edge; a route longer than the
 /// region's side fits only near a diagonal, and the route search would give up).
 fn check_geometry(suite: &Suite, map: &str, cfg: &simrun_world::WorldConfig) -> Result<()> {
-    if cfg.half_extent > MAX_HALF_EXTENT {
-        bail!(
-            "world `{map}`: half_extent {} m exceeds the limit of {MAX_HALF_EXTENT} m (f32 positions lose precision beyond it)",
-            cfg.half_extent
-        );
-    }
     let (alt, whose) = match suite.altitude {
         Some(a) => (a, format!("suite `{}`", suite.name)),
         None => (cfg.altitude, format!("world `{map}`")),

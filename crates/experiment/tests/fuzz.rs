@@ -1,11 +1,10 @@
 //! Hostile input: every parser on mutated and random input ends in `Ok` or a typed error, never a
 //! panic, and within bounded time and memory. Covered: suites (parsed, then planned and their first
-//! route drawn), world files (parsed and validated), OBJ text, PNG headers, weights-file headers, and
-//! journals torn at any byte, inside multi-byte characters included.
+//! route drawn), world files (parsed, validated, and generated when accepted), OBJ text, PNG headers,
+//! weights-file headers, and journals torn at any byte, inside multi-byte characters included.
 //!
-//! Not yet covered: the world generator on fuzzed world files (empty or NaN parameter ranges of the
-//! generator tables still panic there). A longer run: `PROPTEST_CASES=100000 cargo test --release
-//! --workspace --test fuzz` (with `--workspace`, the build shares the workspace's dependency builds).
+//! A longer run: `PROPTEST_CASES=100000 cargo test --release --workspace --test fuzz` (with
+//! `--workspace`, the build shares the workspace's dependency builds).
 
 use proptest::prelude::*;
 use simrun_experiment::journal::Journal;
@@ -82,6 +81,19 @@ fn numbers(text: &[u8]) -> Vec<(usize, usize)> {
     v
 }
 
+/// Numbers a world file could plausibly hold, at and around the edges of the limits.
+fn plausible() -> impl Strategy<Value = String> {
+    prop_oneof![
+        (-300.0f64..3000.0).prop_map(|v| format!("{v:.3}")),
+        (0.0f64..20.0).prop_map(|v| format!("{v:.3}")),
+        (0u64..300).prop_map(|v| v.to_string()),
+        prop::sample::select(vec![
+            "0", "0.0", "1", "1.0", "10.0", "1e-3", "2000.0", "100000"
+        ])
+        .prop_map(String::from),
+    ]
+}
+
 fn apply(base: &[u8], edits: &[Edit]) -> Vec<u8> {
     let mut t = base.to_vec();
     for e in edits {
@@ -146,16 +158,50 @@ proptest! {
         }
     }
 
-    /// World files: parsed and validated (meshes come from a small cube).
+    /// World files: parsed and validated (meshes come from a small cube), and every file that is
+    /// accepted generates, within the obstacle limit and with finite positions only.
     #[test]
-    fn world_files(which in 0..4usize, e in edits()) {
+    fn world_files(which in 0..4usize, e in edits(), seed in any::<u64>()) {
         let name = ["blocks", "city", "coastline", "neighborhood"][which];
         let base = std::fs::read(repo(&format!("worlds/{name}.toml"))).unwrap();
         let text = String::from_utf8_lossy(&apply(&base, &e)).into_owned();
-        let _ = simrun_world::WorldConfig::parse_with(
+        let parsed = simrun_world::WorldConfig::parse_with(
             &text, Path::new("fuzz.toml"), PathBuf::new(),
             &|p, scale, y_up| simrun_world::parse_obj(CUBE_OBJ.as_bytes(), p, scale, y_up),
         );
+        if let Ok(cfg) = parsed {
+            let world = simrun_world::generate(&cfg, seed);
+            prop_assert!(world.obstacles.len() as f64 <= simrun_world::limits::MAX_OBSTACLES);
+            for o in &world.obstacles {
+                prop_assert!(o.position.is_finite(), "{:?} at {:?}", o.kind, o.position);
+            }
+        }
+    }
+
+    /// The generator: world files whose numbers are replaced by plausible ones (so that most still
+    /// parse), generated when accepted, within the obstacle limit and with finite positions only.
+    #[test]
+    fn world_generator(which in 0..4usize, seed in any::<u64>(),
+                       nums in prop::collection::vec((any::<usize>(), plausible()), 1..5)) {
+        let name = ["blocks", "city", "coastline", "neighborhood"][which];
+        let mut text = std::fs::read(repo(&format!("worlds/{name}.toml"))).unwrap();
+        for (i, v) in &nums {
+            let at = numbers(&text);
+            let (a, b) = at[i % at.len()];
+            text.splice(a..b, v.bytes());
+        }
+        let text = String::from_utf8_lossy(&text).into_owned();
+        let parsed = simrun_world::WorldConfig::parse_with(
+            &text, Path::new("fuzz.toml"), PathBuf::new(),
+            &|p, scale, y_up| simrun_world::parse_obj(CUBE_OBJ.as_bytes(), p, scale, y_up),
+        );
+        if let Ok(cfg) = parsed {
+            let world = simrun_world::generate(&cfg, seed);
+            prop_assert!(world.obstacles.len() as f64 <= simrun_world::limits::MAX_OBSTACLES);
+            for o in &world.obstacles {
+                prop_assert!(o.position.is_finite(), "{:?} at {:?}", o.kind, o.position);
+            }
+        }
     }
 
     /// OBJ text, mutated from a small valid file or random, at any scale.

@@ -1,14 +1,14 @@
 //! # simrun-harness
 //!
 //! Wires the pieces into the experiment: for flight `i` of a suite on a map it generates the world
-//! instance, picks the route ([`suite`]), and flies it closed-loop ([`flight::fly`], the loop of the step
-//! API in [`step`]: a [`Flight`] environment and the paper's [`Pilot`]): each control tick
-//! the camera renders, the depth method estimates, the planner decides, the command (after the method's
-//! latency) drives the controller, and physics runs until the next tick. It runs many flights in
-//! parallel with rayon ([`run::Runner::run_map`], or any set of flights with
-//! [`run::Runner::run_flights`]) with results independent of the thread count, summarises
-//! them (collision rate with Wilson intervals), compares methods flight by flight (McNemar's exact
-//! test, [`compare`]) and defines the JSON result files.
+//! instance, picks the route ([`suite`], the `simrun-scenario` crate re-exported), and flies it
+//! closed-loop ([`flight::fly`], the loop of the step API in [`step`]: a [`Flight`] environment and
+//! the paper's [`Pilot`]): each control tick the camera renders, the depth method estimates, the
+//! planner decides, the command (after the method's latency) drives the controller, and physics runs
+//! until the next tick. It runs many flights in parallel with rayon ([`run::Runner::run_map`], or
+//! any set of flights with [`run::Runner::run_flights`]) with results independent of the thread
+//! count, summarises them (collision rate with Wilson intervals), compares methods flight by flight
+//! (McNemar's exact test, [`compare`]) and defines the JSON result files.
 //!
 //! Nothing below this crate knows it exists. It must not know about command lines or terminals: the
 //! `simrun` binary does the talking.
@@ -17,7 +17,7 @@ pub mod flight;
 pub mod run;
 pub mod stats;
 pub mod step;
-pub mod suite;
+pub use simrun_scenario as suite;
 
 pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
 pub use run::{

@@ -310,12 +310,7 @@ impl WorldConfig {
     }
 
     fn validate(&self) -> Result<(), String> {
-        if !(self.half_extent.is_finite() && self.half_extent >= 20.0) {
-            return Err(format!(
-                "half_extent must be a finite number >= 20 m, got {}",
-                self.half_extent
-            ));
-        }
+        crate::limits::check(self)?;
         let [lo, hi] = self.altitude;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.5 && hi >= lo) {
             return Err(format!(

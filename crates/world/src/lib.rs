@@ -16,6 +16,7 @@
 
 mod config;
 mod generate;
+pub mod limits;
 mod mesh;
 
 pub use config::{
@@ -241,13 +242,8 @@ impl World {
     /// A stable 64-bit digest of the world's content (FNV-1a over a canonical text dump), used to show
     /// determinism and to stamp results.
     pub fn digest(&self) -> u64 {
-        let mut h: u64 = 0xcbf29ce484222325;
-        let mut eat = |bytes: &[u8]| {
-            for b in bytes {
-                h ^= *b as u64;
-                h = h.wrapping_mul(0x100000001b3);
-            }
-        };
+        let mut h = simrun_hash::Fnv1a::new();
+        let mut eat = |bytes: &[u8]| h.write(bytes);
         eat(self.name.as_bytes());
         eat(&self.seed.to_le_bytes());
         for f in [self.half_extent, self.max_altitude, self.min_altitude] {
@@ -275,7 +271,7 @@ impl World {
             }
             eat(format!("{:?}", o.material).as_bytes());
         }
-        h
+        h.finish()
     }
 
     /// Distance from `p` to the nearest obstacle's bounding box, the ground plane excluded (a cheap

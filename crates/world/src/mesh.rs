@@ -20,8 +20,14 @@ pub enum MeshError {
     },
     #[error("{path}: OBJ has no triangles")]
     Empty { path: PathBuf },
-    #[error("{path}: OBJ vertex {index} is not finite")]
+    #[error("{path}: OBJ vertex {index} is not finite (after scaling)")]
     NonFinite { path: PathBuf, index: usize },
+    #[error("{path}: {what} exceeds the limit of {limit} (simplify the model)")]
+    TooLarge {
+        path: PathBuf,
+        what: String,
+        limit: String,
+    },
     #[error("{path}: OBJ face refers to vertex {index}, but the model has {count} vertices")]
     BadIndex {
         path: PathBuf,
@@ -57,6 +63,16 @@ impl TriMesh {
 /// Load every model of an OBJ file into one mesh, triangulated, scaled by `scale`. OBJ files are usually
 /// `y` up; with `y_up` the mesh is rotated so that its `y` axis becomes our `z`.
 pub fn load_obj(path: &Path, scale: f32, y_up: bool) -> Result<TriMesh, MeshError> {
+    // The file's size bounds what the OBJ reader allocates.
+    if let Ok(md) = std::fs::metadata(path)
+        && md.len() > crate::limits::MAX_MESH_BYTES
+    {
+        return Err(MeshError::TooLarge {
+            path: path.to_owned(),
+            what: format!("the OBJ file's size, {} bytes,", md.len()),
+            limit: format!("{} bytes", crate::limits::MAX_MESH_BYTES),
+        });
+    }
     let (models, _materials) = tobj::load_obj(path, &OPTS).map_err(|source| MeshError::Load {
         path: path.to_owned(),
         source,
@@ -100,17 +116,17 @@ fn build(
         let base = mesh.vertices.len() as u32;
         let count = m.positions.len() / 3;
         for (i, p) in m.positions.chunks_exact(3).enumerate() {
-            if !p.iter().all(|c| c.is_finite()) {
-                return Err(MeshError::NonFinite {
-                    path: path.to_owned(),
-                    index: mesh.vertices.len() + i,
-                });
-            }
             let v = if y_up {
                 [p[0] * scale, -p[2] * scale, p[1] * scale]
             } else {
                 [p[0] * scale, p[1] * scale, p[2] * scale]
             };
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(MeshError::NonFinite {
+                    path: path.to_owned(),
+                    index: base as usize + i,
+                });
+            }
             mesh.vertices.push(v);
         }
         for t in m.indices.chunks_exact(3) {
@@ -125,6 +141,13 @@ fn build(
             }
             mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
         }
+    }
+    if mesh.triangles.len() > crate::limits::MAX_MESH_TRIANGLES {
+        return Err(MeshError::TooLarge {
+            path: path.to_owned(),
+            what: format!("the OBJ's {} triangles", mesh.triangles.len()),
+            limit: format!("{} triangles", crate::limits::MAX_MESH_TRIANGLES),
+        });
     }
     if mesh.triangles.is_empty() {
         return Err(MeshError::Empty {

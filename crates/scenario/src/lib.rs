@@ -1,6 +1,10 @@
 //! Flight suites (`scenarios/*.toml`) and the pure function from `(suite seed, map, flight index)` to a
 //! flight: world instance, start, goal and altitude.
-
+//!
+//! It owns what a suite says and how a flight's world seed and route follow from it. With the world
+//! generator and the physics it defines the flights, so its sources are part of the simulator
+//! fingerprint that result files carry. It must not know how a flight is flown: no camera, method,
+//! planner or harness.
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use simrun_world::World;
@@ -253,15 +257,13 @@ pub fn splitmix64(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
-fn fnv(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
-    })
-}
-
 /// Seed of stream `stream` of flight `index` of `map` in a suite with `seed`.
 pub fn flight_seed(seed: u64, map: &str, index: usize, stream: &str) -> u64 {
-    splitmix64(splitmix64(splitmix64(seed ^ fnv(map)) ^ index as u64) ^ fnv(stream))
+    use simrun_hash::fnv1a64;
+    splitmix64(
+        splitmix64(splitmix64(seed ^ fnv1a64(map.as_bytes())) ^ index as u64)
+            ^ fnv1a64(stream.as_bytes()),
+    )
 }
 
 /// Deterministic uniform numbers from a 64-bit state (SplitMix64): avoids depending on a crate's
