@@ -43,23 +43,7 @@ enum Cmd {
         b: PathBuf,
     },
     /// Fly a result file's suite again and check every flight comes out identical.
-    Rerun {
-        /// A result file written by simrun.
-        result: PathBuf,
-        /// Fly only this map's flights of the file (e.g. one cell of Table 6).
-        #[arg(long)]
-        map: Option<String>,
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Directory of world files instead of the embedded ones.
-        #[arg(long)]
-        worlds: Option<PathBuf>,
-        /// Once every flight reproduces, give the file this binary's fingerprint.
-        #[arg(long, conflicts_with = "map")]
-        restamp: bool,
-        #[arg(long, short)]
-        quiet: bool,
-    },
+    Rerun(rerun::RerunArgs),
     /// Give result files this binary's fingerprint where an older binary shows their flights unchanged.
     Restamp(restamp::RestampArgs),
     /// Join the files of a run's shards (`--shard K/N`) into the file the whole run would have written.
@@ -94,21 +78,7 @@ fn main() {
         Some(Cmd::Run(a)) => run::run(a, false),
         Some(Cmd::Bench(a)) => run::run(a, true),
         Some(Cmd::Compare { a, b }) => compare::compare_files(&a, &b),
-        Some(Cmd::Rerun {
-            result,
-            map,
-            threads,
-            worlds,
-            restamp,
-            quiet,
-        }) => rerun::rerun(
-            &result,
-            map.as_deref(),
-            threads,
-            worlds.as_deref(),
-            restamp,
-            quiet,
-        ),
+        Some(Cmd::Rerun(a)) => rerun::run(a),
         Some(Cmd::Restamp(a)) => restamp::run(a),
         Some(Cmd::Merge(a)) => merge::run(a),
         Some(Cmd::Slurm(a)) => slurm::run(a),

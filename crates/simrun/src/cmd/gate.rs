@@ -31,16 +31,11 @@ pub struct GateArgs {
     /// Outcome changes are intended (a planner or method change): gate on McNemar only.
     #[arg(long)]
     pub accept_changes: bool,
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Directory of world files instead of the embedded ones.
-    #[arg(long)]
-    pub worlds: Option<PathBuf>,
     /// Test-only: make the planner worse (every k-th decision ignored), to show the gate catches it.
     #[arg(long, hide = true, default_value_t = 0)]
     pub test_worsen_planner: u32,
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub common: super::Common,
 }
 
 pub fn run(a: GateArgs) -> Result<()> {
@@ -57,11 +52,11 @@ pub fn run(a: GateArgs) -> Result<()> {
         baseline: a.baseline.clone(),
         update: a.update,
         accept_changes: a.accept_changes,
-        threads: a.threads,
-        worlds: a.worlds.clone(),
+        threads: a.common.threads,
+        worlds: a.common.worlds.clone(),
         test_worsen_planner: a.test_worsen_planner,
     };
-    let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.quiet))?;
+    let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
     print!("{}", v.report);
     if a.update {
         return Ok(());

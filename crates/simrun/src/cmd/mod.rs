@@ -13,3 +13,17 @@ pub mod restamp;
 pub mod run;
 pub mod slurm;
 pub mod table;
+
+/// The arguments every command that flies shares, flattened into each.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct Common {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Directory of world files to use instead of the embedded ones (worlds/<map>.toml).
+    #[arg(long)]
+    pub worlds: Option<std::path::PathBuf>,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+}

@@ -3,19 +3,35 @@
 
 use crate::progress::Bar;
 use anyhow::{Result, bail};
+use clap::Args;
 use simrun_harness::summary_table;
-use std::path::Path;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RerunArgs {
+    /// A result file written by simrun.
+    pub result: PathBuf,
+    /// Fly only this map's flights of the file (e.g. one cell of Table 6).
+    #[arg(long)]
+    pub map: Option<String>,
+    /// Once every flight reproduces, give the file this binary's fingerprint.
+    #[arg(long, conflicts_with = "map")]
+    pub restamp: bool,
+    #[command(flatten)]
+    pub common: super::Common,
+}
 
 /// Fly a result file's runs again and check that every flight comes out the same.
-pub fn rerun(
-    path: &Path,
-    map: Option<&str>,
-    threads: Option<usize>,
-    worlds_dir: Option<&Path>,
-    restamp: bool,
-    quiet: bool,
-) -> Result<()> {
-    let r = simrun_experiment::run::rerun(path, map, threads, worlds_dir, &Bar::new(quiet))?;
+pub fn run(a: RerunArgs) -> Result<()> {
+    let path = a.result.as_path();
+    let c = &a.common;
+    let r = simrun_experiment::run::rerun(
+        path,
+        a.map.as_deref(),
+        c.threads,
+        c.worlds.as_deref(),
+        &Bar::new(c.quiet),
+    )?;
     print!("{}", summary_table(&r.new.runs));
     for d in r.differences.iter().take(10) {
         println!(
@@ -36,7 +52,7 @@ pub fn rerun(
         r.flights,
         path.display()
     );
-    if restamp {
+    if a.restamp {
         use simrun_experiment::restamp::{Restamped, after_rerun};
         match after_rerun(path, &r)? {
             Restamped::AlreadyCurrent => println!("the file already carries this fingerprint"),

@@ -56,18 +56,12 @@ pub struct RunArgs {
     /// Suite seed (default: the suite's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
     /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Suite: `paper` (built in) or a suite TOML file (see scenarios/).
     #[arg(long, default_value = "paper")]
     pub suite: String,
-    /// Directory of world files to use instead of the embedded ones (worlds/<map>.toml).
-    #[arg(long)]
-    pub worlds: Option<PathBuf>,
     /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
     /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
     #[arg(long)]
@@ -119,9 +113,8 @@ pub struct RunArgs {
     /// `simrun merge` joins with the others (see `simrun slurm`).
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
-    /// No progress output.
-    #[arg(long, short)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub common: super::Common,
 }
 
 /// A value's name on the command line.
@@ -154,7 +147,7 @@ impl RunArgs {
         if let Some(s) = self.seed {
             push("seed", s.to_string());
         }
-        if let Some(w) = &self.worlds {
+        if let Some(w) = &self.common.worlds {
             push("worlds", w.display().to_string());
         }
         if let Some(l) = self.latency_ms {
@@ -209,7 +202,7 @@ impl RunArgs {
             }
             RendererArg::Auto => RendererKind::Cpu,
         };
-        if renderer == RendererKind::Wgpu && !self.quiet {
+        if renderer == RendererKind::Wgpu && !self.common.quiet {
             match simrun_camera_wgpu::list_adapters().first() {
                 Some(ad) => eprintln!("renderer: wgpu on {ad}"),
                 None => bail!(
@@ -234,8 +227,8 @@ impl RunArgs {
             suite: self.suite.clone(),
             flights: self.flights,
             seed: self.seed,
-            threads: self.threads,
-            worlds: self.worlds.clone(),
+            threads: self.common.threads,
+            worlds: self.common.worlds.clone(),
             latency_ms: self.latency_ms,
             latency_profile: self
                 .latency_profile
@@ -262,7 +255,7 @@ pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
                 "--shard with an ONNX model needs --latency-ms: the measured inference time differs between machines, and every shard must fly with the same"
             );
         }
-        if !a.quiet {
+        if !a.common.quiet {
             eprintln!(
                 "simrun: {}: median inference {ms:.2} ms, flown as the latency (stamped into the result; --latency-ms sets one)",
                 plan.method
@@ -310,7 +303,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
             plan.suite.flights - 1
         );
     }
-    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.quiet))?;
+    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.common.quiet))?;
     print!("{}", summary_table(&file.runs));
     let rows = simrun_experiment::tables::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(
@@ -323,7 +316,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
     if bench {
         print!("\n{}", simrun_harness::bench_table(&file.runs));
     }
-    if !a.quiet {
+    if !a.common.quiet {
         eprintln!("results written to {}", out.display());
     }
     Ok(())

@@ -39,7 +39,7 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     let Some(out) = r.out.clone() else {
         bail!("simrun slurm needs --out RUN.json: the merged result file");
     };
-    if r.shard.is_some() || r.resume || r.threads.is_some() {
+    if r.shard.is_some() || r.resume || r.common.threads.is_some() {
         bail!(
             "--shard, --resume and --threads are set per task by simrun slurm (threads: --cpus-per-task)"
         );
@@ -74,7 +74,7 @@ pub fn run(a: SlurmArgs) -> Result<()> {
         cpus_per_task: a.cpus_per_task,
         workdir: cwd,
     };
-    let bar = Bar::new(r.quiet);
+    let bar = Bar::new(r.common.quiet);
     let Some((id, submitted)) = job.submit()? else {
         bar.note("every shard is already complete; merging");
         return merge(&job);
