@@ -5,9 +5,9 @@
 //! - `depth10`: a 10 m depth camera (a cheap real sensor). Within 10 m it reads ground truth; beyond its
 //!   range a real time-of-flight or stereo sensor has no return and reports 0, and so does this one (sky
 //!   included). The max-sum planner reads 0 as "nearest", so the drone is drawn towards whatever is
-//!   within 10 m. This is our choice over design.md's clamp: it is what real sensors do, and only it
+//!   within 10 m. This is our choice over clamping the range: it is what real sensors do, and only it
 //!   explains the paper's 70.5 % collisions with a 10 m camera on the nearly empty Coastline.
-//! - `depth10-clamp`: design.md's variant: ground truth clipped to 10 m, anything farther reads 10 m.
+//! - `depth10-clamp`: the clamping variant: ground truth clipped to 10 m, anything farther reads 10 m.
 //! - `depth255`: the ideal 255 m camera, ground truth clipped to 255 m.
 //! - The learned monocular estimators (`pix2pix`, `pix2pix-flow`, `cyclegan`, `ours`): a trained network
 //!   from a weights file ([`learned`]), giving the planner a per-frame relative 0-255 map as the paper's
@@ -100,7 +100,7 @@ pub enum MethodError {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BeyondRange {
-    /// Read the maximum range (design.md's wording; `depth10-clamp`).
+    /// Read the maximum range (the clamping camera, `depth10-clamp`).
     Clamp,
     /// No return: read 0, as real time-of-flight and stereo sensors do (`depth10`).
     Zero,

@@ -4,7 +4,7 @@
 //!
 //! - RGB: resized to `size x size` (box filter when the frame is an integer multiple of it, nearest
 //!   sample otherwise), then `v / 127.5 - 1` into `[-1, 1]`, planar `CHW`.
-//! - Flow (`ours`): Farnebäck with OpenCV's usual parameters (design.md section 6) between the
+//! - Flow (`ours`): Farnebäck with OpenCV's usual parameters (`FarnebackParams::default()`) between the
 //!   previous and the current resized frame (grey), each component divided by
 //!   [`NetConfig::flow_max_px`] and clamped to `[-1, 1]`, planar `[u, v]`. With no previous frame
 //!   (the first tick) the flow is zero.

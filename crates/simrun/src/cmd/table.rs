@@ -26,7 +26,7 @@ pub struct TableArgs {
     #[arg(long, default_value = "results")]
     results: PathBuf,
     /// Which Table 6 (with --paper): `table6` (the paper suite as it is now) or another directory of
-    /// runs under the results directory, e.g. `table6-ceiling` (the runs before issue 14's settings).
+    /// runs under the results directory, e.g. `table6-ceiling` (the runs under the old 3 m ceiling).
     /// Reads `<results>/<NAME>/*.json`, writes `<results>/<NAME>.md` and the README block `<NAME>`.
     #[arg(long, default_value = "table6", value_name = "NAME")]
     runs: String,
