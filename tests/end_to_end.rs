@@ -255,9 +255,15 @@ fn unknown_map_method_and_suite_are_clear_errors() {
             "unknown suite `nope`",
         ),
         (
-            // Tests run in crates/simrun, where there is no results/models/ours.bin.
-            vec!["--method", "ours", "--flights", "1"],
-            "cannot read weights file results/models/ours.bin",
+            vec![
+                "--method",
+                "ours",
+                "--weights",
+                "/no/such/ours.bin",
+                "--flights",
+                "1",
+            ],
+            "cannot read weights file /no/such/ours.bin",
         ),
     ] {
         let o = simrun(&args);
@@ -1442,5 +1448,44 @@ fn default_weights_and_suites_are_found_from_any_directory() {
     assert!(
         e.contains("looked in scenarios/nonexistent-suite.toml, /no/such/home/scenarios/nonexistent-suite.toml"),
         "{e}"
+    );
+}
+
+/// A suite may list worlds of a `--worlds` directory, as `--map` may; a map that is nowhere is an
+/// error naming the suite and the map, before any flight.
+#[test]
+fn a_suite_may_list_maps_of_a_worlds_directory() {
+    let dir = tmp("suite-maps");
+    std::fs::create_dir_all(&dir).unwrap();
+    let blocks = std::fs::read_to_string("../../worlds/blocks.toml").unwrap();
+    std::fs::write(
+        dir.join("myworld.toml"),
+        blocks.replace("name = \"blocks\"", "name = \"myworld\""),
+    )
+    .unwrap();
+    let suite = dir.join("mine.toml");
+    std::fs::write(
+        &suite,
+        "name = \"mine\"\nseed = 1\nflights = 1\nmaps = [\"myworld\"]\n",
+    )
+    .unwrap();
+    let out = dir.join("r.json");
+    let (d, s, o) = (
+        dir.to_str().unwrap(),
+        suite.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let r = simrun(&[
+        "--worlds", d, "--map", "all", "--suite", s, "--out", o, "-q",
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_eq!(json(&out)["runs"][0]["map"], "myworld");
+    // Without the directory the map is nowhere.
+    let r = simrun(&["--map", "all", "--suite", s, "--out", o, "-q"]);
+    assert!(!r.status.success());
+    assert!(
+        stderr(&r).contains("suite `mine` lists map `myworld`: unknown map `myworld`"),
+        "{}",
+        stderr(&r)
     );
 }

@@ -2,7 +2,7 @@
 //! the Python package take), turned into a [`Plan`] with every check made before any flight.
 
 use crate::run::{Plan, load_suite};
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use simrun_harness::{AltitudeMode, RendererKind, Settings};
 use simrun_planner::Rule;
 use std::path::PathBuf;
@@ -123,6 +123,13 @@ impl RunSpec {
     pub fn plan(&self) -> Result<Plan> {
         let suite = self.suite()?;
         let maps = self.maps(&suite);
+        if self.map == "all" {
+            // The suite's maps: built in, or in the --worlds directory.
+            for m in &maps {
+                crate::worlds::load(m, self.worlds.as_deref())
+                    .with_context(|| format!("suite `{}` lists map `{m}`", suite.name))?;
+            }
+        }
         let mut plan = Plan::new(
             suite,
             self.settings()?,

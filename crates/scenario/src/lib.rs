@@ -240,11 +240,8 @@ impl Suite {
                 "altitude must be [min, max] with 0 < min <= max, got [{lo}, {hi}]"
             ));
         }
-        for m in &self.maps {
-            if !MAPS.contains(&m.as_str()) {
-                return Err(format!("unknown map `{m}` (known: {})", MAPS.join(", ")));
-            }
-        }
+        // Map names are not checked here: a suite may name worlds of a `--worlds` directory, and the
+        // run checks each name when it loads the world.
         Ok(())
     }
 }
