@@ -88,7 +88,12 @@ pub(crate) fn check(c: &WorldConfig) -> Result<(), String> {
                     "[city] buildings_per_side must be [lo, hi] with 1 <= lo <= hi <= 100, got [{lo}, {hi}]"
                 ));
             }
-            k.range("[city] lamp_spacing", [p.lamp_spacing; 2], 1.0, f32::MAX)?;
+            k.range(
+                "[city] lamp_spacing",
+                [p.lamp_spacing; 2],
+                1.0,
+                4.0 * MAX_HALF_EXTENT,
+            )?;
             for (key, v) in [
                 ("tree_probability", p.tree_probability),
                 ("car_probability", p.car_probability),
@@ -158,7 +163,7 @@ pub(crate) fn check(c: &WorldConfig) -> Result<(), String> {
                 "[neighborhood] power_pole_spacing",
                 [p.power_pole_spacing; 2],
                 1.0,
-                f32::MAX,
+                4.0 * MAX_HALF_EXTENT,
             )?;
             for (key, v) in [
                 ("fence_probability", p.fence_probability),
