@@ -367,8 +367,8 @@ mod tests {
         assert_eq!(s.distance, [40.0, 150.0]);
         let e = Suite::parse("name = \"x\"\nflights = 3\nflihgts = 4\n", "x.toml").unwrap_err();
         assert!(e.to_string().contains("x.toml"), "{e}");
-        let e =
-            Suite::parse("name = \"x\"\nflights = 3\nmaps = [\"mars\"]\n", "x.toml").unwrap_err();
-        assert!(e.to_string().contains("mars"), "{e}");
+        // Map names are the run's to check (a suite may name worlds of a --worlds directory).
+        let s = Suite::parse("name = \"x\"\nflights = 3\nmaps = [\"mars\"]\n", "x.toml").unwrap();
+        assert_eq!(s.maps, ["mars"]);
     }
 }
