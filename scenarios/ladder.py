@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The harness's resolving power (issue 14, part 4): how much worse must depth be before the collision
+"""The harness's resolving power: how much worse must depth be before the collision
 rate shows it?
 
     python3 scenarios/ladder.py [--simrun target/release/simrun] [--suite paper] [--threads N]
@@ -14,7 +14,7 @@ suite (the `paper` suite: 400 flights per map, the same flights for every rung) 
 
 Resumable: a finished rung is kept, an interrupted one continues from its journal.
 
-The acceptance criteria, fixed before any rung was flown (issue 14):
+The acceptance criteria, fixed before any rung was flown:
 - pooled over the maps, the rate does not fall as noise grows: each noise rung's pooled rate is at
   least the lower end of the previous rung's 95 % Wilson interval;
 - the worst noise rung, `holes`, `constant` and `straight` each collide more than `depth255-rel`

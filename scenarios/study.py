@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The calibration study (issue 14, part 3): which setting of the paper's unstated choices brings the
+"""The calibration study: which setting of the paper's unstated choices brings the
 depth-camera rows of Table 6 closest to the paper's, with the learned methods taking no part.
 
     python3 scenarios/study.py [--simrun target/release/simrun] [--threads N] [--report-only]

@@ -1045,13 +1045,39 @@ fn a_recording_that_cannot_be_written_fails_the_run() {
     let file = tmp("not_a_directory");
     std::fs::write(&file, "x").unwrap();
     let out = tmp("failed_recording.json");
+    let _ = std::fs::remove_file(out.with_extension("jsonl"));
+    let o = simrun(&[
+        "--map",
+        "coastline",
+        "--flights",
+        "3",
+        "--record",
+        file.to_str().unwrap(),
+        "--record-flights",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("--record")
+            && e.contains(file.to_str().unwrap())
+            && e.contains("not a directory"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "one line: {e}");
+    // Refused before any flight: no journal was started.
+    assert!(!out.with_extension("jsonl").exists(), "{e}");
+    // A recording directory that cannot be created is refused the same way.
     let o = simrun(&[
         "--map",
         "coastline",
         "--flights",
         "1",
-        "--record",
-        file.to_str().unwrap(),
+        "--frames",
+        file.join("sub").to_str().unwrap(),
         "--record-flights",
         "0",
         "--out",
@@ -1061,10 +1087,10 @@ fn a_recording_that_cannot_be_written_fails_the_run() {
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(
-        e.contains("recording") && e.contains(file.to_str().unwrap()),
+        e.contains("--frames") && e.contains("cannot create the directory"),
         "{e}"
     );
-    assert_eq!(e.matches("cannot create").count(), 1, "said once: {e}");
+    assert!(!out.with_extension("jsonl").exists(), "{e}");
 }
 
 #[test]
@@ -1283,7 +1309,7 @@ fn worlds_that_cannot_hold_the_routes_are_errors_before_any_flight() {
         (
             "altitude = [2.0, 6.0]",
             "altitude = [2.0, 1e30]",
-            "altitude up to 1000000000000000000000000000000 m exceeds the limit of 500 m",
+            "blocks.toml: altitude must be [min, max] with 0.5 <= min <= max <= 500 m, got [2, 1000000000000000000000000000000]",
         ),
     ];
     for (i, (from, to, want)) in cases.iter().enumerate() {
@@ -1294,16 +1320,7 @@ fn worlds_that_cannot_hold_the_routes_are_errors_before_any_flight() {
         let out = dir.join("run.json");
         let mut args = vec!["--worlds", dir.to_str().unwrap(), "--map", "blocks"];
         args.extend(["--flights", "1", "--out", out.to_str().unwrap(), "-q"]);
-        // The world's own altitudes are flown only when the suite does not set them.
-        let suite = dir.join("own_altitude.toml");
-        std::fs::write(
-            &suite,
-            "name = \"own\"\nseed = 1\nflights = 1\nmaps = [\"blocks\"]\n",
-        )
-        .unwrap();
-        if to.starts_with("altitude") {
-            args.extend(["--suite", suite.to_str().unwrap()]);
-        }
+        // Refused when the world is read, even where the suite's altitudes would be flown.
         let o = simrun(&args);
         assert!(!o.status.success(), "{to}: succeeded");
         assert!(stderr(&o).contains(want), "{to}: {}", stderr(&o));

@@ -32,26 +32,41 @@ const METHOD: &str = "depth255";
 /// Give up on a map after this many flights (a recipe that yields no samples).
 const MAX_FLIGHTS: usize = 100_000;
 
-/// What to record: the dataset's recipe (the manifest stores it) and how to run.
+/// What to record: the dataset's recipe (the manifest stores it) and how to run. With the `cli`
+/// feature it is also `simrun dataset`'s arguments (the doc comments are their help).
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct Recipe {
-    /// Dataset directory (created; must be empty unless `resume`).
+    /// Dataset directory (created; must be empty unless --resume).
+    #[cfg_attr(feature = "cli", arg(long))]
     pub out: PathBuf,
-    /// Training, validation and test samples (each shared equally by the four maps).
+    /// Training samples (shared equally by the four maps).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 9000))]
     pub train: usize,
+    /// Validation samples.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1000))]
     pub val: usize,
+    /// Test samples.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1000))]
     pub test: usize,
     /// A sample every this many control ticks (10 Hz).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 5))]
     pub every: usize,
     /// At most this many samples from one flight.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 40))]
     pub max_per_flight: usize,
-    /// Route and world seed.
+    /// Route and world seed (not the paper suite's 2023 or the ci suite's 7: training routes must
+    /// not be the evaluation routes).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 4242))]
     pub seed: u64,
     /// Worker threads (default: all cores). The dataset does not depend on it.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub threads: Option<usize>,
-    /// Continue an interrupted dataset in `out`.
+    /// Continue an interrupted dataset in --out.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
     /// Test knob: stop with an error after this many committed batches, as if killed.
+    #[cfg_attr(feature = "cli", arg(long, hide = true))]
     pub stop_after_batches: Option<usize>,
 }
 

@@ -21,42 +21,62 @@ use simrun_nets::{DepthMetrics, MetricsAcc, ModelKind, NetConfig};
 /// The maps of the proxy task's classes, in class order.
 const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
 
-/// What to train, and how.
+/// What to train, and how. With the `cli` feature it is also the command line's `simrun train`
+/// arguments (the doc comments are their help).
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct TrainSpec {
     /// Network: ours, pix2pix, pix2pix-flow or cyclegan.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub model: String,
     /// Dataset directory written by `simrun dataset`.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub data: PathBuf,
     /// Run directory: checkpoint.bin (every epoch), log.jsonl, and the final weights.bin.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub out: Option<PathBuf>,
     /// Also copy the final weights here (e.g. results/models/ours.bin).
+    #[cfg_attr(feature = "cli", arg(long))]
     pub weights: Option<PathBuf>,
     /// Network input size (square, power of two). Camera frames are resized to it.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 128))]
     pub size: usize,
     /// Generator base width.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 16))]
     pub ngf: usize,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 10))]
     pub epochs: usize,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 8))]
     pub batch: usize,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 2e-4))]
     pub lr: f64,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
     pub seed: u64,
     /// Use only N training samples, spread evenly over the split (all maps).
+    #[cfg_attr(feature = "cli", arg(long))]
     pub limit: Option<usize>,
     /// Validation samples evaluated after each epoch (0: none).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 200))]
     pub val_limit: usize,
     /// Epochs of the perceptual discriminator's feature-CNN pretraining.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 2))]
     pub feature_epochs: usize,
     /// `ours` ablation: without the optical-flow attention block.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub no_attention: bool,
     /// `ours` ablation: without skip connections.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub no_skips: bool,
     /// `ours` ablation: without the perceptual discriminator.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub no_perceptual: bool,
     /// Continue from the run directory's checkpoint.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum TableKind {
     /// One row per weights file, labelled by method (the paper's Table 1).
     Table1,
@@ -461,6 +481,38 @@ pub struct Evaluation {
     pub median: f32,
 }
 
+impl Evaluation {
+    /// The text `simrun eval` prints: one line per weights file, the constant predictor's, and what
+    /// was evaluated.
+    pub fn report(&self) -> String {
+        let mut s = String::new();
+        for (cfg, path, _, _, m) in &self.rows {
+            s += &format!(
+                "{:<14} {:<7} {}  {}\n",
+                cfg.kind.name(),
+                cfg.ablation_label(),
+                metrics_line(m),
+                path.display()
+            );
+        }
+        s += &format!(
+            "{:<14} {:<7} {}  (the training median, {:.2} m, everywhere)\n",
+            "constant",
+            "-",
+            metrics_line(&self.constant),
+            self.median
+        );
+        s += &format!(
+            "{} split: {} samples, valid pixels: finite ground truth in [{}, {}) m\n",
+            self.split,
+            self.samples,
+            simrun_nets::metrics::EVAL_MIN_M,
+            simrun_nets::metrics::EVAL_MAX_M
+        );
+        s
+    }
+}
+
 /// Evaluate weights files on `split` of the dataset in `data_dir` (eq. 7-9 at full camera resolution).
 pub fn evaluate_files(
     data_dir: &Path,
@@ -528,6 +580,22 @@ pub fn evaluate_files(
         constant: constant.finish(),
         median,
     })
+}
+
+/// `simrun eval --markdown FILE`: with `kind`, FILE becomes the whole table; without, the rows are
+/// appended to it.
+pub fn write_markdown(path: &Path, kind: Option<TableKind>, ev: &Evaluation) -> Result<()> {
+    let text = table_markdown(kind, ev);
+    if kind.is_some() {
+        std::fs::write(path, &text)
+    } else {
+        std::fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(path)
+            .and_then(|mut f| f.write_all(text.as_bytes()))
+    }
+    .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// The paper's table `kind` (or bare rows) in Markdown, with the paper's numbers beside ours.

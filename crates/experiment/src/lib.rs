@@ -46,3 +46,36 @@ pub const SIM_FINGERPRINT: &str = env!("SIMRUN_SIM_FINGERPRINT");
 /// FNV-1a of the physics sources alone (part of [`SIM_FINGERPRINT`]), which [`restamp`] compares
 /// between two binaries.
 pub const PHYSICS_FINGERPRINT: &str = env!("SIMRUN_PHYSICS_FINGERPRINT");
+
+/// An error and its causes on one line, each cause left out when the message before it already says
+/// it (many errors print their source inside their own message): what the command line and the
+/// Python package show.
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if out.contains(&s) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&s);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_error_line_says_each_cause_once() {
+        let inner = anyhow::anyhow!("open file failed");
+        let e = inner.context("open file failed").context("reading w.bin");
+        assert_eq!(super::error_line(&e), "reading w.bin: open file failed");
+        let e = anyhow::anyhow!("no such file").context("cannot read suite.toml");
+        assert_eq!(
+            super::error_line(&e),
+            "cannot read suite.toml: no such file"
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! Wiring `simrun-record` into runs: `--record DIR` (MCAP per flight), `--record-flights`,
 //! `--record-collisions`, `--frames DIR` (contact sheet and top-down map per recorded flight).
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use simrun_camera::{CameraPose, Frame};
 use simrun_harness::{FlightRecord, Observer, ObserverError, Route};
@@ -49,6 +49,22 @@ impl RecordOpts {
         }
         if self.active() && !self.collisions && self.flights.is_empty() {
             bail!("--record/--frames need --record-flights I,J,... or --record-collisions");
+        }
+        Ok(())
+    }
+
+    /// [`RecordOpts::validate`], and the output directories created, so that a recording that
+    /// cannot be made is an error before any flight (not at the first recorded flight's first tick).
+    pub fn prepare(&self) -> Result<()> {
+        self.validate()?;
+        for (flag, dir) in [("--record", &self.dir), ("--frames", &self.frames)] {
+            let Some(dir) = dir else { continue };
+            if dir.exists() && !dir.is_dir() {
+                bail!("{flag} {}: is a file, not a directory", dir.display());
+            }
+            std::fs::create_dir_all(dir).with_context(|| {
+                format!("{flag} {}: cannot create the directory", dir.display())
+            })?;
         }
         Ok(())
     }

@@ -11,9 +11,6 @@ use std::path::{Path, PathBuf};
 /// done).
 pub const MAX_FLIGHTS: usize = 1_000_000;
 
-/// The highest route altitude a run may fly (m).
-pub const MAX_ALTITUDE: f32 = 500.0;
-
 /// The highest physics rate a run may use (20 kHz: 100x the default, still minutes per flight).
 pub const MAX_PHYSICS_HZ: f32 = 20_000.0;
 
@@ -376,21 +373,11 @@ impl Plan {
 }
 
 /// Whether the suite's routes can be flown in a world at all (the world file's own limits, its size
-/// among them, were checked when it was parsed: [`simrun_world::limits`]): its altitudes below
-/// [`MAX_ALTITUDE`], and its region long enough for the suite's
-/// shortest route (starts and goals lie within 5 m of the region's edge; a route longer than the
-/// region's side fits only near a diagonal, and the route search would give up).
+/// and altitudes among them, were checked when it was parsed: [`simrun_world::limits`]): its region
+/// long enough for the suite's shortest route (starts and goals lie within 5 m of the region's edge;
+/// a route longer than the region's side fits only near a diagonal, and the route search would give
+/// up).
 fn check_geometry(suite: &Suite, map: &str, cfg: &simrun_world::WorldConfig) -> Result<()> {
-    let (alt, whose) = match suite.altitude {
-        Some(a) => (a, format!("suite `{}`", suite.name)),
-        None => (cfg.altitude, format!("world `{map}`")),
-    };
-    if alt[1] > MAX_ALTITUDE {
-        bail!(
-            "{whose}: altitude up to {} m exceeds the limit of {MAX_ALTITUDE} m",
-            alt[1]
-        );
-    }
     if suite.routes.is_empty() {
         let side = 2.0 * (cfg.half_extent - 5.0);
         if suite.distance[0] > side {

@@ -7,6 +7,62 @@ use simrun_harness::{AltitudeMode, RendererKind, Settings};
 use simrun_planner::Rule;
 use std::path::PathBuf;
 
+/// The renderer as a user picks it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+pub enum RendererChoice {
+    #[default]
+    Cpu,
+    Wgpu,
+    /// wgpu where a hardware adapter exists, the CPU renderer otherwise.
+    Auto,
+}
+
+impl RendererChoice {
+    /// The renderer to fly with and, for wgpu, the adapter it will run on. Asking for wgpu where
+    /// there is no adapter at all is an error.
+    pub fn resolve(self) -> Result<(RendererKind, Option<String>)> {
+        let wgpu = match self {
+            RendererChoice::Cpu => false,
+            RendererChoice::Wgpu => true,
+            RendererChoice::Auto => simrun_camera_wgpu::hardware_adapter_available(),
+        };
+        if !wgpu {
+            return Ok((RendererKind::Cpu, None));
+        }
+        match simrun_camera_wgpu::list_adapters().first() {
+            Some(ad) => Ok((RendererKind::Wgpu, Some(ad.to_string()))),
+            None => bail!(
+                "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+            ),
+        }
+    }
+}
+
+/// The planner rule as a user picks it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+pub enum PlannerChoice {
+    /// The paper's rule: the section with the largest total depth.
+    #[default]
+    Paper,
+    /// Perez's rule: the least share of threat pixels; hover when none is safe.
+    Perez,
+}
+
+impl PlannerChoice {
+    /// The rule; `threat_distance` (in the method's units) is Perez's threat threshold.
+    pub fn rule(self, threat_distance: f32) -> Rule {
+        match self {
+            PlannerChoice::Paper => Rule::MaxSum,
+            PlannerChoice::Perez => Rule::Threat {
+                threshold: threat_distance,
+                max_share: 0.15,
+            },
+        }
+    }
+}
+
 /// What to fly, before anything is loaded.
 #[derive(Clone, Debug)]
 pub struct RunSpec {

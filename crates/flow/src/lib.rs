@@ -8,7 +8,7 @@
 //!   parameters and results, with reusable buffers.
 //! * [`ground_truth_flow`]: the true flow of every pixel from a planar depth
 //!   image and two pinhole camera poses.
-//! * Tools: Middlebury `.flo` read/write ([`flo`]), colour-wheel and
+//! * Tools: the flow of two PNG files ([`files`]), Middlebury `.flo` read/write ([`flo`]), colour-wheel and
 //!   magnitude visualisation to PNG and grey PNG reading ([`vis`]), and the
 //!   scaling of a field to a network's `[-1, 1]` input
 //!   ([`FlowField::normalized_planar_into`]).
@@ -18,6 +18,7 @@
 mod error;
 mod farneback;
 mod field;
+pub mod files;
 pub mod flo;
 mod ground_truth;
 mod image;

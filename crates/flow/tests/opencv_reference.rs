@@ -3,7 +3,7 @@
 //!
 //! Tolerances (see README "Accuracy"):
 //! * per pair class, our mean endpoint error against the exact motion is
-//!   within 5 % of OpenCV's (the acceptance bound), and on every
+//!   within 5 % of OpenCV's (the bound this port is held to), and on every
 //!   single pair within 1 %;
 //! * against OpenCV's field, on every pair: mean endpoint difference
 //!   <= 0.002 px, 99th percentile <= 0.01 px, maximum <= 0.1 px.

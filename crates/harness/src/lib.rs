@@ -94,3 +94,46 @@ pub fn compare(a: &MapRun, b: &MapRun) -> Result<Paired, String> {
         p_b_worse: stats::mcnemar_exact_one_sided(oa, ob),
     })
 }
+
+/// `simrun compare`'s table: every map that both `a` and `b` flew, paired flight by flight with
+/// McNemar's exact test. Errors if the runs share no map or a shared map's flights differ.
+pub fn compare_table(a: &[MapRun], b: &[MapRun]) -> Result<String, String> {
+    let mut s = format!(
+        "{:<13} {:<17} {:<17} {:>7} {:>8} {:>8} {:>6} {:>6} {:>12} {:>12}\n",
+        "map",
+        "a",
+        "b",
+        "flights",
+        "a rate%",
+        "b rate%",
+        "only a",
+        "only b",
+        "McNemar p",
+        "p(b worse)"
+    );
+    let mut paired = 0;
+    for ra in a {
+        let Some(rb) = b.iter().find(|r| r.map == ra.map) else {
+            continue;
+        };
+        let p = compare(ra, rb)?;
+        paired += 1;
+        s += &format!(
+            "{:<13} {:<17} {:<17} {:>7} {:>8.2} {:>8.2} {:>6} {:>6} {:>12.3e} {:>12.3e}\n",
+            p.map,
+            p.a,
+            p.b,
+            p.flights,
+            100.0 * ra.summary.collision_rate,
+            100.0 * rb.summary.collision_rate,
+            p.only_a,
+            p.only_b,
+            p.p_two_sided,
+            p.p_b_worse
+        );
+    }
+    if paired == 0 {
+        return Err("the two files share no map".into());
+    }
+    Ok(s)
+}

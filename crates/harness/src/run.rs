@@ -10,7 +10,7 @@ use simrun_methods::{DepthMethod, MethodError};
 use simrun_world::{World, WorldConfig, generate};
 use std::collections::BTreeMap;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Summary of one map x method.
@@ -253,7 +253,8 @@ pub struct Runner<'a> {
 impl Runner<'_> {
     /// Fly flights `0..suite.flights` of one map in parallel on `threads` threads. The result does not
     /// depend on `threads`, on the order flights finish or on how often the run was resumed: each flight
-    /// is a pure function of its index. On a failure the flights finished so far come with the error.
+    /// is a pure function of its index. A failure ends the run: flights not yet begun are not flown, and
+    /// the flights finished so far come with the error.
     pub fn run_map(
         &self,
         map: &str,
@@ -288,8 +289,11 @@ impl Runner<'_> {
             .count();
         let done = AtomicUsize::new(resumed);
         let perf = Mutex::new((Timing::default(), 0.0f64, 0.0f64));
+        // Set by the first flight that fails: flights not yet started are then skipped, so that an
+        // error (or an interrupted method) ends the run at once rather than after every flight.
+        let failed = AtomicBool::new(false);
         let t0 = Instant::now();
-        let results: Vec<Result<FlightRecord, RunError>> = pool.install(|| {
+        let results: Vec<Result<Option<FlightRecord>, RunError>> = pool.install(|| {
             indices
                 .par_iter()
                 .copied()
@@ -302,7 +306,10 @@ impl Runner<'_> {
                     },
                     |tools, i| {
                         if let Some(f) = hooks.done.get(&i) {
-                            return Ok(f.clone());
+                            return Ok(Some(f.clone()));
+                        }
+                        if failed.load(Ordering::Relaxed) {
+                            return Ok(None);
                         }
                         let tools = tools.as_mut().map_err(|e| RunError::Setup(e.clone()))?;
                         let ts = Instant::now();
@@ -344,9 +351,14 @@ impl Runner<'_> {
                         }
                         let k = done.fetch_add(1, Ordering::Relaxed) + 1;
                         (hooks.progress)(k, n);
-                        Ok(rec)
+                        Ok(Some(rec))
                     },
                 )
+                .inspect(|r| {
+                    if r.is_err() {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                })
                 .collect()
         });
         let threads = self.threads;
@@ -355,7 +367,8 @@ impl Runner<'_> {
         let mut first_err = None;
         for r in results {
             match r {
-                Ok(f) => flights.push(f),
+                Ok(Some(f)) => flights.push(f),
+                Ok(None) => {}
                 Err(e) => {
                     if first_err.is_none() {
                         first_err = Some(e);

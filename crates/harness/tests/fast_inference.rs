@@ -2,8 +2,8 @@
 //! committed weights of every learned method and on frame sequences the closed loop renders: camera
 //! frames of all four maps, with the drone moving, so that the flow networks see real flow.
 //!
-//! Issue 18's tolerance: every estimate within 1e-4 relative (of the value, or of 1 m for values
-//! below 1 m) of the reference, and the planner's relative 0-255 map within 0.05.
+//! The tolerance that keeps outcomes unchanged: every estimate within 1e-4 relative (of the value, or
+//! of 1 m for values below 1 m) of the reference, and the planner's relative 0-255 map within 0.05.
 
 use std::path::PathBuf;
 

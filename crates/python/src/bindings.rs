@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 fn value_error(e: anyhow::Error) -> PyErr {
-    PyValueError::new_err(format!("{e:#}"))
+    PyValueError::new_err(simrun_experiment::error_line(&e))
 }
 
 fn altitude(mode: Option<&str>) -> PyResult<Option<AltitudeMode>> {
@@ -314,7 +314,7 @@ fn evaluate(
             if let Some(raised) = failure.lock().unwrap_or_else(|p| p.into_inner()).take() {
                 return Err(raised);
             }
-            Err(PyRuntimeError::new_err(format!("{e:#}")))
+            Err(PyRuntimeError::new_err(simrun_experiment::error_line(&e)))
         }
     }
 }

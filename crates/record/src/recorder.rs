@@ -65,6 +65,7 @@ pub mod topics {
 
 /// Chunk compression.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Compression {
     Zstd,
     Lz4,

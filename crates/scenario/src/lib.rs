@@ -233,11 +233,12 @@ impl Suite {
                 self.cruise_speed
             ));
         }
+        let top = simrun_world::limits::MAX_ALTITUDE;
         if let Some([lo, hi]) = self.altitude
-            && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo)
+            && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo && hi <= top)
         {
             return Err(format!(
-                "altitude must be [min, max] with 0 < min <= max, got [{lo}, {hi}]"
+                "altitude must be [min, max] with 0 < min <= max <= {top} m, got [{lo}, {hi}]"
             ));
         }
         // Map names are not checked here: a suite may name worlds of a `--worlds` directory, and the
@@ -370,5 +371,12 @@ mod tests {
         // Map names are the run's to check (a suite may name worlds of a --worlds directory).
         let s = Suite::parse("name = \"x\"\nflights = 3\nmaps = [\"mars\"]\n", "x.toml").unwrap();
         assert_eq!(s.maps, ["mars"]);
+        // Route altitudes are bounded where they are parsed.
+        let e = Suite::parse(
+            "name = \"x\"\nflights = 3\naltitude = [2.0, 1e30]\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("<= 500 m"), "{e}");
     }
 }

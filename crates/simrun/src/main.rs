@@ -94,24 +94,7 @@ fn main() {
         Some(Cmd::Table(a)) => table::run(a),
     };
     if let Err(e) = result {
-        eprintln!("simrun: error: {}", message(&e));
+        eprintln!("simrun: error: {}", simrun_experiment::error_line(&e));
         std::process::exit(1);
     }
-}
-
-/// An error and its causes on one line, each cause left out when the message before it already says
-/// it (many errors print their source inside their own message).
-fn message(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let s = cause.to_string();
-        if out.contains(&s) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&s);
-    }
-    out
 }

@@ -312,9 +312,10 @@ impl WorldConfig {
     fn validate(&self) -> Result<(), String> {
         crate::limits::check(self)?;
         let [lo, hi] = self.altitude;
-        if !(lo.is_finite() && hi.is_finite() && lo >= 0.5 && hi >= lo) {
+        let top = crate::limits::MAX_ALTITUDE;
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.5 && hi >= lo && hi <= top) {
             return Err(format!(
-                "altitude must be [min, max] with 0.5 <= min <= max, got [{lo}, {hi}]"
+                "altitude must be [min, max] with 0.5 <= min <= max <= {top} m, got [{lo}, {hi}]"
             ));
         }
         let present = [

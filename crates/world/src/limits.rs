@@ -14,6 +14,8 @@ pub const MAX_HALF_EXTENT: f32 = 2000.0;
 pub const MAX_OBSTACLES: f64 = 200_000.0;
 /// Largest count of one kind of obstacle (`cubes`, `rocks`, a placement's `count`, ...).
 pub const MAX_COUNT: usize = 100_000;
+/// Highest route altitude a world file or a suite may give (m above the ground).
+pub const MAX_ALTITUDE: f32 = 500.0;
 /// Tallest obstacle, wall or tree (m).
 pub const MAX_HEIGHT: f32 = 1000.0;
 /// Most triangles in one OBJ mesh, and the largest OBJ file read (bytes).

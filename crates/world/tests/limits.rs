@@ -136,6 +136,13 @@ fn bad_generator_keys_are_errors_naming_file_key_and_limit() {
             "1e6",
             "half_extent must be a finite number from 20 to 2000 m",
         ),
+        // A route altitude of 1e30 m used to be flown (and "reached") unless a suite overrode it.
+        (
+            "blocks",
+            "altitude",
+            "[2.0, 1e30]",
+            "altitude must be [min, max] with 0.5 <= min <= max <= 500 m",
+        ),
     ];
     for (map, key, value, want) in cases {
         let text = with(&world(map), key, value);

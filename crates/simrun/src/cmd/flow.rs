@@ -5,10 +5,10 @@
 //! in one process and prints the time of each, for timing from outside.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
-use anyhow::{Context, Result, ensure};
-use simrun_flow::{Farneback, FarnebackParams, FlowField, flo, vis};
+use anyhow::Result;
+use simrun_flow::files::flow_files;
+use simrun_flow::{FarnebackParams, flo, vis};
 
 /// Arguments of the `flow` subcommand.
 #[derive(clap::Args, Debug)]
@@ -62,34 +62,6 @@ pub struct FlowArgs {
 
 /// Runs the `flow` subcommand.
 pub fn run(args: FlowArgs) -> Result<()> {
-    ensure!(args.repeat >= 1, "--repeat must be at least 1");
-    let prev = vis::read_png_gray(&args.prev)
-        .with_context(|| format!("reading {}", args.prev.display()))?;
-    let next = vis::read_png_gray(&args.next)
-        .with_context(|| format!("reading {}", args.next.display()))?;
-    ensure!(
-        (prev.width, prev.height) == (next.width, next.height),
-        "PREV is {}x{} but NEXT is {}x{}: the frames must have the same size",
-        prev.width,
-        prev.height,
-        next.width,
-        next.height
-    );
-    let init = match &args.init {
-        Some(p) => {
-            let f = flo::read_flo(p).with_context(|| format!("reading {}", p.display()))?;
-            ensure!(
-                (f.width, f.height) == (prev.width, prev.height),
-                "initial flow is {}x{} but the frames are {}x{}",
-                f.width,
-                f.height,
-                prev.width,
-                prev.height
-            );
-            Some(f)
-        }
-        None => None,
-    };
     let params = FarnebackParams {
         pyr_scale: args.pyr_scale,
         levels: args.levels,
@@ -98,48 +70,25 @@ pub fn run(args: FlowArgs) -> Result<()> {
         poly_n: args.poly_n,
         poly_sigma: args.poly_sigma,
         gaussian: args.gaussian,
-        use_initial_flow: init.is_some(),
+        use_initial_flow: false,
     };
-    let mut fb = Farneback::new(params)?;
-    let mut flow = FlowField::new(prev.width, prev.height);
-    let mut times = Vec::with_capacity(args.repeat);
-    for i in 0..args.repeat {
-        if let Some(f) = &init {
-            flow.data.copy_from_slice(&f.data);
-        }
-        let t0 = Instant::now();
-        fb.calc(&prev, &next, &mut flow)?;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
-        times.push(ms);
-        println!("repeat {i}: {ms:.3} ms");
-    }
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
-    println!(
-        "flow {}x{} repeats={} mean_ms={:.3} median_ms={:.3} min_ms={:.3}",
-        prev.width,
-        prev.height,
-        times.len(),
-        times.iter().sum::<f64>() / times.len() as f64,
-        sorted[sorted.len() / 2],
-        sorted[0]
-    );
-    let mags = flow.magnitude();
-    let mean_mag = mags.iter().map(|&m| f64::from(m)).sum::<f64>() / mags.len() as f64;
-    println!(
-        "mean |flow| {mean_mag:.4} px, max |flow| {:.4} px",
-        flow.max_magnitude()
-    );
+    let r = flow_files(
+        &args.prev,
+        &args.next,
+        args.init.as_deref(),
+        params,
+        args.repeat,
+        &mut |i, ms| println!("repeat {i}: {ms:.3} ms"),
+    )?;
+    print!("{}", r.summary());
     if let Some(p) = &args.out {
-        flo::write_flo(p, &flow).with_context(|| format!("writing {}", p.display()))?;
+        flo::write_flo(p, &r.flow)?;
     }
     if let Some(p) = &args.png {
-        vis::write_flow_png(p, &flow, args.vis_max)
-            .with_context(|| format!("writing {}", p.display()))?;
+        vis::write_flow_png(p, &r.flow, args.vis_max)?;
     }
     if let Some(p) = &args.magnitude_png {
-        vis::write_magnitude_png(p, &flow, args.vis_max)
-            .with_context(|| format!("writing {}", p.display()))?;
+        vis::write_magnitude_png(p, &r.flow, args.vis_max)?;
     }
     Ok(())
 }

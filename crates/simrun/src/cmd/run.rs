@@ -3,35 +3,12 @@
 
 use crate::progress::Bar;
 use anyhow::{Result, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use simrun_experiment::record;
 use simrun_experiment::run::{Plan, default_out};
-use simrun_experiment::spec::RunSpec;
-use simrun_harness::{RendererKind, summary_table};
-use simrun_planner::Rule;
+use simrun_experiment::spec::{PlannerChoice, RendererChoice, RunSpec};
+use simrun_harness::summary_table;
 use std::path::PathBuf;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum RendererArg {
-    Cpu,
-    Wgpu,
-    Auto,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum RecordCompression {
-    Zstd,
-    Lz4,
-    None,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum PlannerRule {
-    /// The paper's rule: the section with the largest total depth.
-    Paper,
-    /// Perez's rule: the least share of threat pixels; hover when none is safe.
-    Perez,
-}
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -72,10 +49,10 @@ pub struct RunArgs {
     pub latency_profile: Option<String>,
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
-    pub renderer: RendererArg,
+    pub renderer: RendererChoice,
     /// Planner rule.
     #[arg(long, value_enum, default_value = "paper")]
-    pub planner: PlannerRule,
+    pub planner: PlannerChoice,
     /// Perez's rule: pixels nearer than this (in the method's units) are threats.
     #[arg(long, default_value_t = 5.0)]
     pub threat_distance: f32,
@@ -105,7 +82,7 @@ pub struct RunArgs {
     /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
     /// costs the same CPU time as zstd for 25 % larger files.
     #[arg(long, value_enum, default_value = "zstd")]
-    pub record_compression: RecordCompression,
+    pub record_compression: simrun_record::Compression,
     /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
@@ -117,98 +94,12 @@ pub struct RunArgs {
     pub common: super::Common,
 }
 
-/// A value's name on the command line.
-fn value_name<T: ValueEnum>(v: &T) -> String {
-    v.to_possible_value()
-        .map_or(String::new(), |p| p.get_name().to_string())
-}
-
-impl RunArgs {
-    /// The arguments that make this run again, without `--out`, `--shard`, `--threads`, `--resume`
-    /// and `--quiet` (what each task of a sharded job adds for itself).
-    pub fn to_args(&self) -> Vec<String> {
-        let mut v: Vec<String> = vec![];
-        let mut push = |k: &str, val: String| {
-            v.push(format!("--{k}"));
-            v.push(val);
-        };
-        push("map", self.map.clone());
-        push("method", self.method.clone());
-        push("suite", self.suite.clone());
-        if let Some(w) = &self.weights {
-            push("weights", w.display().to_string());
-        }
-        if let Some(c) = &self.onnx_config {
-            push("onnx-config", c.display().to_string());
-        }
-        if let Some(n) = self.flights {
-            push("flights", n.to_string());
-        }
-        if let Some(s) = self.seed {
-            push("seed", s.to_string());
-        }
-        if let Some(w) = &self.common.worlds {
-            push("worlds", w.display().to_string());
-        }
-        if let Some(l) = self.latency_ms {
-            push("latency-ms", l.to_string());
-        }
-        if let Some(p) = &self.latency_profile {
-            push("latency-profile", p.clone());
-        }
-        push("renderer", value_name(&self.renderer));
-        push("planner", value_name(&self.planner));
-        push("threat-distance", self.threat_distance.to_string());
-        if let Some(m) = self.altitude_mode {
-            push("altitude-mode", m.name().to_string());
-        }
-        if let Some(c) = self.canopy {
-            push("canopy", c.to_string());
-        }
-        push("physics-hz", self.physics_hz.to_string());
-        if let Some(d) = &self.record {
-            push("record", d.display().to_string());
-        }
-        if !self.record_flights.is_empty() {
-            let list: Vec<String> = self.record_flights.iter().map(|i| i.to_string()).collect();
-            push("record-flights", list.join(","));
-        }
-        push("record-compression", value_name(&self.record_compression));
-        if let Some(d) = &self.frames {
-            push("frames", d.display().to_string());
-        }
-        if self.record_collisions {
-            v.push("--record-collisions".into());
-        }
-        v
-    }
-}
-
 impl RunArgs {
     /// The run as the library states it. `auto` becomes wgpu where a hardware adapter exists.
     pub fn spec(&self) -> Result<RunSpec> {
-        let rule = match self.planner {
-            PlannerRule::Paper => Rule::MaxSum,
-            PlannerRule::Perez => Rule::Threat {
-                threshold: self.threat_distance,
-                max_share: 0.15,
-            },
-        };
-        let renderer = match self.renderer {
-            RendererArg::Cpu => RendererKind::Cpu,
-            RendererArg::Wgpu => RendererKind::Wgpu,
-            RendererArg::Auto if simrun_camera_wgpu::hardware_adapter_available() => {
-                RendererKind::Wgpu
-            }
-            RendererArg::Auto => RendererKind::Cpu,
-        };
-        if renderer == RendererKind::Wgpu && !self.common.quiet {
-            match simrun_camera_wgpu::list_adapters().first() {
-                Some(ad) => eprintln!("renderer: wgpu on {ad}"),
-                None => bail!(
-                    "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
-                ),
-            }
+        let (renderer, adapter) = self.renderer.resolve()?;
+        if let (Some(ad), false) = (adapter, self.common.quiet) {
+            eprintln!("renderer: wgpu on {ad}");
         }
         let method = match &self.onnx_config {
             Some(c) if self.method.starts_with("onnx:") => {
@@ -237,7 +128,7 @@ impl RunArgs {
                 .transpose()
                 .map_err(anyhow::Error::msg)?,
             renderer,
-            rule,
+            rule: self.planner.rule(self.threat_distance),
             altitude_mode: self.altitude_mode,
             canopy: self.canopy,
             physics_hz: self.physics_hz,
@@ -283,13 +174,9 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
         frames: a.frames.clone(),
         flights: a.record_flights.clone(),
         collisions: a.record_collisions,
-        compression: match a.record_compression {
-            RecordCompression::Lz4 => simrun_record::Compression::Lz4,
-            RecordCompression::Zstd => simrun_record::Compression::Zstd,
-            RecordCompression::None => simrun_record::Compression::None,
-        },
+        compression: a.record_compression,
     };
-    rec.validate()?;
+    rec.prepare()?;
     if out.is_dir() {
         bail!(
             "--out {} is a directory; give the result file's path (e.g. {}/run.json)",
@@ -320,36 +207,4 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
         eprintln!("results written to {}", out.display());
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        run: RunArgs,
-    }
-
-    fn parse(args: &[String]) -> RunArgs {
-        Cli::parse_from(std::iter::once("simrun".to_string()).chain(args.iter().cloned())).run
-    }
-
-    /// What a sharded job passes to each task makes the same run: every argument survives.
-    #[test]
-    fn to_args_reproduces_the_run_arguments() {
-        let words = "--map all --method ours --weights w.bin --onnx-config m.toml --flights 12 --seed 7 --suite ci \
-             --worlds my_worlds --latency-profile xavier --renderer auto --planner perez \
-             --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 --record rec \
-             --record-flights 1,2 --record-collisions --record-compression lz4 --frames fr";
-        let args: Vec<String> = words.split_whitespace().map(String::from).collect();
-        let a = parse(&args);
-        let again = parse(&a.to_args());
-        assert_eq!(format!("{:?}", again), format!("{:?}", a));
-        // And the defaults.
-        let d = parse(&[]);
-        assert_eq!(format!("{:?}", parse(&d.to_args())), format!("{d:?}"));
-    }
 }

@@ -52,7 +52,11 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     }
     // Every run argument is checked here, before anything is submitted. An ONNX model's latency is
     // measured once, here, so that every shard flies with the same.
-    let mut run_args = r.to_args();
+    let words: Vec<String> = std::env::args()
+        .skip_while(|w| w != "slurm")
+        .skip(1)
+        .collect();
+    let mut run_args = task_args(&words);
     if let (Some(ms), None) = (
         plan_from_args(r)?.sharded(0, a.shards)?.measured_latency_ms,
         r.latency_ms,
@@ -110,4 +114,75 @@ fn merge(job: &Job) -> Result<()> {
     print!("{}", summary_table(&merged.runs));
     eprintln!("merged {} shards into {}", job.shards, job.out.display());
     Ok(())
+}
+
+/// What each task passes to `simrun run`: the words after `simrun slurm` without the options of
+/// `slurm` itself and without those the job sets per task (`--out`, `--shard`, `--threads`,
+/// `--resume`, `--quiet`).
+fn task_args(words: &[String]) -> Vec<String> {
+    const WITH_VALUE: [&str; 8] = [
+        "--shards",
+        "--partition",
+        "--time",
+        "--cpus-per-task",
+        "--poll",
+        "--out",
+        "--shard",
+        "--threads",
+    ];
+    const FLAGS: [&str; 4] = ["--no-wait", "--resume", "--quiet", "-q"];
+    let mut out = vec![];
+    let mut it = words.iter();
+    while let Some(w) = it.next() {
+        let (name, inline) = w
+            .split_once('=')
+            .map_or((w.as_str(), false), |(n, _)| (n, true));
+        if WITH_VALUE.contains(&name) {
+            if !inline {
+                it.next();
+            }
+        } else if !FLAGS.contains(&w.as_str()) {
+            out.push(w.clone());
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    #[derive(Parser)]
+    struct SlurmCli {
+        #[command(flatten)]
+        slurm: SlurmArgs,
+    }
+
+    /// Every task flies the run the `simrun slurm` command line describes.
+    #[test]
+    fn each_task_gets_the_run_arguments_and_nothing_else() {
+        let words: Vec<String> =
+            "--shards 4 --partition=cpu --time 30 --cpus-per-task 2 --no-wait \
+             --poll 0.5 --map all --method ours --weights w.bin --flights 12 --seed 7 --suite ci \
+             --worlds my_worlds --latency-profile xavier --renderer auto --planner perez \
+             --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 \
+             --record-flights 1,2 --record-collisions --out=run.json -q"
+                .split_whitespace()
+                .map(String::from)
+                .collect();
+        let slurm = SlurmCli::parse_from(std::iter::once("simrun".into()).chain(words.clone()));
+        let mut whole = slurm.slurm.run;
+        let task = Cli::parse_from(std::iter::once("simrun".into()).chain(task_args(&words))).run;
+        assert_eq!(task.out, None);
+        assert!(!task.common.quiet);
+        (whole.out, whole.common.quiet) = (None, false);
+        assert_eq!(format!("{task:?}"), format!("{whole:?}"));
+    }
 }

@@ -1,0 +1,73 @@
+//! A run ends at its first failing flight: flights that have not started are not flown, and the
+//! flights finished before the failure still reach the journal hook.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use simrun_camera::{CameraPose, CpuRenderer, Frame, Renderer};
+use simrun_harness::{
+    FlightRecord, Hooks, Observer, ObserverError, RunError, Runner, Settings, Suite,
+};
+use simrun_physics::DroneState;
+use simrun_planner::Decision;
+use simrun_world::WorldConfig;
+
+/// Fails at the first tick of its flight.
+struct Failing;
+
+impl Observer for Failing {
+    fn tick(
+        &mut self,
+        _: &DroneState,
+        _: &CameraPose,
+        _: &Frame,
+        _: &[f32],
+        _: &Decision,
+    ) -> Result<(), ObserverError> {
+        Err(ObserverError::new("this flight fails on purpose"))
+    }
+    fn finish(&mut self, _: &FlightRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_run_stops_at_its_first_failing_flight() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let cfg = WorldConfig::load(&repo.join("worlds/blocks.toml")).unwrap();
+    let mut suite = Suite::paper();
+    suite.flights = 12;
+    let settings = Settings::default();
+    let flown = Mutex::new(Vec::new());
+    let on_flight = |f: &FlightRecord| flown.lock().unwrap().push(f.index);
+    let observer = |_: &simrun_world::World, r: &simrun_harness::Route| {
+        (r.index == 1).then(|| Box::new(Failing) as Box<dyn Observer>)
+    };
+    let make_method = || simrun_methods::by_name("depth255");
+    let make_renderer =
+        || Ok::<_, simrun_camera::RenderError>(Box::new(CpuRenderer::new()) as Box<dyn Renderer>);
+    let runner = Runner {
+        suite: &suite,
+        settings: &settings,
+        threads: 1,
+        make_method: &make_method,
+        make_renderer: &make_renderer,
+        hooks: Hooks {
+            on_flight: &on_flight,
+            observer: &observer,
+            ..Hooks::none()
+        },
+    };
+    let (err, finished) = runner.run_map("blocks", &cfg).unwrap_err();
+    assert!(
+        matches!(&err, RunError::Flight { index: 1, .. }),
+        "the error names flight 1: {err}"
+    );
+    assert!(err.to_string().contains("fails on purpose"), "{err}");
+    // On one thread the flights go in order: flight 0 finished, flight 1 failed, 2..12 never began.
+    assert_eq!(*flown.lock().unwrap(), vec![0]);
+    assert_eq!(
+        finished.iter().map(|f| f.index).collect::<Vec<_>>(),
+        vec![0]
+    );
+}
