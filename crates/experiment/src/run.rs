@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 /// The most flights per map a run may have (each flight's record is kept in memory until its map is
 /// done).
-pub const MAX_FLIGHTS: usize = 1_000_000;
+pub use simrun_harness::suite::MAX_FLIGHTS;
 
 /// The highest physics rate a run may use (20 kHz: 100x the default, still minutes per flight).
 pub const MAX_PHYSICS_HZ: f32 = 20_000.0;

@@ -10,6 +10,9 @@ use serde::{Deserialize, Serialize};
 use simrun_world::World;
 use std::path::Path;
 
+/// Most flights per map a suite (or a run's `--flights`) may ask for.
+pub const MAX_FLIGHTS: usize = 1_000_000;
+
 /// A suite of flights. Unknown keys are errors.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,6 +215,34 @@ impl Suite {
     }
 
     pub fn validate(&self) -> Result<(), String> {
+        if self.flights == 0 {
+            return Err(
+                "flights must be at least 1 (a run of no flights would write an empty result)"
+                    .into(),
+            );
+        }
+        if self.flights > MAX_FLIGHTS {
+            return Err(format!(
+                "flights {} exceeds the limit of {MAX_FLIGHTS} per map (split a larger run by seed)",
+                self.flights
+            ));
+        }
+        // A result file holds the suite, and JSON has no NaN or infinity: such a file could not be
+        // read back.
+        if !(self.start_clearance.is_finite() && self.start_clearance >= 0.0) {
+            return Err(format!(
+                "start_clearance must be a finite number >= 0, got {}",
+                self.start_clearance
+            ));
+        }
+        for (i, r) in self.routes.iter().enumerate() {
+            if r.start.iter().chain(&r.goal).any(|v| !v.is_finite()) {
+                return Err(format!(
+                    "route {i} has a non-finite coordinate (start {:?}, goal {:?})",
+                    r.start, r.goal
+                ));
+            }
+        }
         let [lo, hi] = self.distance;
         if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
             return Err(format!(
@@ -378,5 +409,23 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("<= 500 m"), "{e}");
+        // Numbers a result file could not hold, and counts a run could not allocate, name the file.
+        for (line, want) in [
+            (
+                "start_clearance = nan",
+                "start_clearance must be a finite number",
+            ),
+            ("flights = 1000000000000", "exceeds the limit of 1000000"),
+            ("flights = 0", "flights must be at least 1"),
+            (
+                "[[routes]]\nstart = [0.0, 0.0, 3.0]\ngoal = [inf, 0.0, 3.0]",
+                "route 0 has a non-finite coordinate",
+            ),
+        ] {
+            let text = format!("name = \"x\"\nflights = 3\n{line}\n")
+                .replace("flights = 3\nflights", "flights");
+            let e = Suite::parse(&text, "x.toml").unwrap_err().to_string();
+            assert!(e.contains("x.toml") && e.contains(want), "{line}: {e}");
+        }
     }
 }
