@@ -15,6 +15,9 @@ const GROUND: u32 = u32::MAX - 1;
 /// per visible pixel (deferred), only when asked for.
 #[derive(Debug)]
 pub struct CpuRenderer {
+    /// How triangles are scanned ([`RasterPath::Fast`] by default). Every path gives the same frame,
+    /// bit for bit.
+    pub path: RasterPath,
     /// Skip objects whose bounding sphere lies behind everything drawn so far (conservative: the
     /// depth image is the same either way). On by default.
     pub occlusion_culling: bool,
@@ -31,11 +34,14 @@ pub struct CpuRenderer {
     /// Per-pixel camera-frame rays (forward component 1), cached for one intrinsics.
     rays: Vec<Vec3>,
     rays_for: Option<Intrinsics>,
+    /// `rays` turned into the world frame for this frame's pose.
+    world_rays: Vec<Vec3>,
 }
 
 impl Default for CpuRenderer {
     fn default() -> Self {
         CpuRenderer {
+            path: RasterPath::default(),
             occlusion_culling: true,
             depth_limit: f32::INFINITY,
             ids: Vec::new(),
@@ -46,6 +52,7 @@ impl Default for CpuRenderer {
             dirty_list: Vec::new(),
             rays: Vec::new(),
             rays_for: None,
+            world_rays: Vec::new(),
         }
     }
 }
@@ -53,6 +60,52 @@ impl Default for CpuRenderer {
 impl CpuRenderer {
     pub fn new() -> Self {
         Self::default()
+    }
+}
+
+/// How [`CpuRenderer`] scans a triangle's bounding box. Both paths evaluate the same edge functions
+/// with the same floating-point operations in the same order for every pixel, so they give the same
+/// frame bit for bit (tested on all four worlds); only the speed differs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RasterPath {
+    /// One pixel at a time, row by row: the reference.
+    Scalar,
+    /// Eight rows at a time, one per SIMD lane (AVX2 where the CPU has it, found at run time;
+    /// otherwise the same code for the target's baseline vectors).
+    #[default]
+    Fast,
+}
+
+impl RasterPath {
+    pub fn name(self) -> &'static str {
+        match self {
+            RasterPath::Scalar => "scalar",
+            RasterPath::Fast => "fast",
+        }
+    }
+}
+
+/// The scan actually run: [`RasterPath`] resolved against the CPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Scan {
+    Scalar,
+    Lanes,
+    #[cfg(target_arch = "x86_64")]
+    LanesAvx2,
+}
+
+impl Scan {
+    fn resolve(path: RasterPath) -> Scan {
+        match path {
+            RasterPath::Scalar => Scan::Scalar,
+            RasterPath::Fast => {
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    return Scan::LanesAvx2;
+                }
+                Scan::Lanes
+            }
+        }
     }
 }
 
@@ -65,6 +118,7 @@ struct Target<'a> {
     tiles_w: usize,
     dirty: &'a mut [bool],
     dirty_list: &'a mut Vec<u32>,
+    scan: Scan,
 }
 
 /// Screen-space vertex: pixel coordinates and inverse planar depth.
@@ -118,20 +172,19 @@ impl Renderer for CpuRenderer {
 
         // Ground plane z = 0: planar depth t where pos.z + t * (R ray).z = 0.
         let down = Vec3::new(rot.x_axis_z(), rot.y_axis_z(), rot.z_axis_z());
-        for (i, r) in self.rays.iter().enumerate() {
+        let ground = pos.z > 0.0;
+        for ((r, d), id) in self.rays.iter().zip(&mut out.depth).zip(&mut self.ids) {
             let dz = down.dot(*r);
-            let t = if pos.z > 0.0 && dz < 0.0 {
+            let t = if ground && dz < 0.0 {
                 -pos.z / dz
             } else {
                 f32::INFINITY
             };
-            if t < FAR_PLANE {
-                out.depth[i] = t;
-                self.ids[i] = GROUND;
+            (*d, *id) = if t < FAR_PLANE {
+                (t, GROUND)
             } else {
-                out.depth[i] = f32::INFINITY;
-                self.ids[i] = SKY;
-            }
+                (f32::INFINITY, SKY)
+            };
         }
 
         // Frustum side planes (camera frame), inward normals, through the origin.
@@ -182,6 +235,7 @@ impl Renderer for CpuRenderer {
             tiles_w: tw,
             dirty: &mut self.dirty,
             dirty_list: &mut self.dirty_list,
+            scan: Scan::resolve(self.path),
         };
         for &(dmin, oi) in &self.order {
             let obj = &scene.objects[oi as usize];
@@ -256,17 +310,27 @@ impl Renderer for CpuRenderer {
             target.dirty_list.clear();
         }
 
+        // World-frame rays of this pose, for the exact depths and the colour.
+        self.world_rays.clear();
+        self.world_rays.extend(self.rays.iter().map(|r| rot * *r));
+
         // Exact depth of each visible triangle pixel from its plane: the interpolated 1/depth loses
-        // precision on large triangles clipped by the near plane.
+        // precision on large triangles clipped by the near plane. Neighbouring pixels mostly share a
+        // triangle, whose plane terms are looked up once per run of pixels (the same floats).
+        let mut last = u32::MAX;
+        let (mut n, mut num) = (Vec3::ZERO, 0.0f32);
         for i in 0..w * h {
             let id = self.ids[i];
             if id >= GROUND {
                 continue;
             }
-            let n = scene.normals[id as usize];
-            let a = scene.positions[scene.triangles[id as usize][0] as usize];
-            let denom = n.dot(rot * self.rays[i]);
-            let t = n.dot(a - pos) / denom;
+            if id != last {
+                last = id;
+                n = scene.normals[id as usize];
+                let a = scene.positions[scene.triangles[id as usize][0] as usize];
+                num = n.dot(a - pos);
+            }
+            let t = num / n.dot(self.world_rays[i]);
             let d = out.depth[i];
             if t.is_finite() && t > 0.0 && (t - d).abs() <= 0.01 * d {
                 out.depth[i] = t;
@@ -279,7 +343,7 @@ impl Renderer for CpuRenderer {
             let atm = &scene.atmosphere;
             let sun = sun_direction(atm);
             for i in 0..w * h {
-                let ray = rot * self.rays[i];
+                let ray = self.world_rays[i];
                 let id = self.ids[i];
                 let c = if id == SKY {
                     sky_color(atm, ray)
@@ -311,9 +375,25 @@ impl Renderer for CpuRenderer {
 const TILE: usize = 16;
 
 fn tile_max(depth: &[f32], w: usize, h: usize, tx: usize, ty: usize) -> f32 {
+    let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
     let mut m: f32 = 0.0;
+    if x1 - x0 == TILE {
+        // Lane-wise maxima of whole tile rows, then across the lanes: the same maximum (depths are
+        // never NaN; a NaN would be skipped here as `f32::max` skips it), but vectorised.
+        let mut acc = [0.0f32; TILE];
+        for y in ty * TILE..((ty + 1) * TILE).min(h) {
+            let row = &depth[y * w + x0..y * w + x1];
+            for (a, &d) in acc.iter_mut().zip(row) {
+                *a = if d > *a { d } else { *a };
+            }
+        }
+        for a in acc {
+            m = m.max(a);
+        }
+        return m;
+    }
     for y in ty * TILE..((ty + 1) * TILE).min(h) {
-        for d in &depth[y * w + tx * TILE..y * w + ((tx + 1) * TILE).min(w)] {
+        for d in &depth[y * w + x0..y * w + x1] {
             m = m.max(*d);
         }
     }
@@ -417,37 +497,139 @@ fn raster(t: &mut Target, v: [SV; 3], id: u32) {
     let (c1, r1) = (c1 as usize, r1 as usize);
     let inv_area = 1.0 / area;
     // Edge functions are affine: e(p) = e(p0) + dx * (x - x0) + dy * (y - y0).
-    let e_dx = [b.y - c.y, c.y - a.y, a.y - b.y];
-    let e_dy = [c.x - b.x, a.x - c.x, b.x - a.x];
     let p0 = Vec2::new(c0 as f32 + 0.5, r0 as f32 + 0.5);
-    let mut row_e = [edge(b, c, p0), edge(c, a, p0), edge(a, b, p0)];
-    for row in r0..=r1 {
+    let s = Setup {
+        c0,
+        c1,
+        r0,
+        r1,
+        inv_area,
+        e_dx: [b.y - c.y, c.y - a.y, a.y - b.y],
+        e_dy: [c.x - b.x, a.x - c.x, b.x - a.x],
+        row_e: [edge(b, c, p0), edge(c, a, p0), edge(a, b, p0)],
+        iz: [v[0].iz, v[1].iz, v[2].iz],
+    };
+    match t.scan {
+        Scan::Scalar => scan_scalar(t, &s, id),
+        Scan::Lanes => scan_lanes(t, &s, id),
+        // SAFETY: `Scan::LanesAvx2` is chosen only when the CPU reports AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Scan::LanesAvx2 => unsafe { scan_lanes_avx2(t, &s, id) },
+    }
+}
+
+/// A triangle's scan: its pixel box, edge functions at the first pixel centre and their steps.
+struct Setup {
+    c0: usize,
+    c1: usize,
+    r0: usize,
+    r1: usize,
+    inv_area: f32,
+    e_dx: [f32; 3],
+    e_dy: [f32; 3],
+    row_e: [f32; 3],
+    /// Inverse depth at the three vertices.
+    iz: [f32; 3],
+}
+
+/// Depth-test pixel `(row, col)` at depth `d` and write it.
+#[inline(always)]
+fn plot(t: &mut Target, row: usize, col: usize, d: f32, id: u32) {
+    let i = row * t.w + col;
+    if d < t.depth[i] && (NEAR_PLANE * 0.999..=FAR_PLANE).contains(&d) {
+        t.depth[i] = d;
+        t.ids[i] = id;
+        let tile = (row / TILE) * t.tiles_w + col / TILE;
+        if !t.dirty[tile] {
+            t.dirty[tile] = true;
+            t.dirty_list.push(tile as u32);
+        }
+    }
+}
+
+/// The reference scan: row by row, each row's edge values stepped along by additions.
+fn scan_scalar(t: &mut Target, s: &Setup, id: u32) {
+    let mut row_e = s.row_e;
+    for row in s.r0..=s.r1 {
         let mut e = row_e;
-        let base = row * t.w;
-        for col in c0..=c1 {
-            let w0 = e[0] * inv_area;
-            let w1 = e[1] * inv_area;
-            let w2 = e[2] * inv_area;
+        for col in s.c0..=s.c1 {
+            let w0 = e[0] * s.inv_area;
+            let w1 = e[1] * s.inv_area;
+            let w2 = e[2] * s.inv_area;
             if w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0 {
-                let iz = w0 * v[0].iz + w1 * v[1].iz + w2 * v[2].iz;
-                let d = 1.0 / iz;
-                let i = base + col;
-                if d < t.depth[i] && (NEAR_PLANE * 0.999..=FAR_PLANE).contains(&d) {
-                    t.depth[i] = d;
-                    t.ids[i] = id;
-                    let tile = (row / TILE) * t.tiles_w + col / TILE;
-                    if !t.dirty[tile] {
-                        t.dirty[tile] = true;
-                        t.dirty_list.push(tile as u32);
+                let iz = w0 * s.iz[0] + w1 * s.iz[1] + w2 * s.iz[2];
+                plot(t, row, col, 1.0 / iz, id);
+            }
+            e[0] += s.e_dx[0];
+            e[1] += s.e_dx[1];
+            e[2] += s.e_dx[2];
+        }
+        row_e[0] += s.e_dy[0];
+        row_e[1] += s.e_dy[1];
+        row_e[2] += s.e_dy[2];
+    }
+}
+
+/// Rows scanned together, one per lane.
+const LANES: usize = 8;
+
+/// [`scan_scalar`] with [`LANES`] rows side by side: lane `j` holds row `r + j`'s edge values, which
+/// start from the same chain of row steps and take the same column steps, so every pixel sees the
+/// very floats the scalar scan computes. The per-lane loops are written for the compiler to vectorise.
+// Lane-indexed loops are the point: each is one vector operation.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn scan_lanes(t: &mut Target, s: &Setup, id: u32) {
+    let mut row_e = s.row_e;
+    let mut row = s.r0;
+    while row <= s.r1 {
+        let n = (s.r1 + 1 - row).min(LANES);
+        let mut e = [[0.0f32; LANES]; 3];
+        for j in 0..LANES {
+            for k in 0..3 {
+                e[k][j] = row_e[k];
+                row_e[k] += s.e_dy[k];
+            }
+        }
+        // Lanes past the box's last row never pass.
+        let mut live = [0.0f32; LANES];
+        for (j, l) in live.iter_mut().enumerate() {
+            *l = if j < n { 0.0 } else { f32::NAN };
+        }
+        for col in s.c0..=s.c1 {
+            let mut inside = [false; LANES];
+            let mut w = [[0.0f32; LANES]; 3];
+            for j in 0..LANES {
+                w[0][j] = e[0][j] * s.inv_area;
+                w[1][j] = e[1][j] * s.inv_area;
+                w[2][j] = e[2][j] * s.inv_area;
+                inside[j] = w[0][j] >= live[j] && w[1][j] >= 0.0 && w[2][j] >= 0.0;
+            }
+            if inside.iter().any(|&b| b) {
+                let mut d = [0.0f32; LANES];
+                for j in 0..LANES {
+                    d[j] = 1.0 / (w[0][j] * s.iz[0] + w[1][j] * s.iz[1] + w[2][j] * s.iz[2]);
+                }
+                for j in 0..n {
+                    if inside[j] {
+                        plot(t, row + j, col, d[j], id);
                     }
                 }
             }
-            e[0] += e_dx[0];
-            e[1] += e_dx[1];
-            e[2] += e_dx[2];
+            for k in 0..3 {
+                for j in 0..LANES {
+                    e[k][j] += s.e_dx[k];
+                }
+            }
         }
-        row_e[0] += e_dy[0];
-        row_e[1] += e_dy[1];
-        row_e[2] += e_dy[2];
+        row += LANES;
     }
+}
+
+/// [`scan_lanes`] compiled for AVX2 (eight `f32` lanes). No fused multiply-add is formed (Rust does
+/// not contract), so the results are the portable path's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scan_lanes_avx2(t: &mut Target, s: &Setup, id: u32) {
+    scan_lanes(t, s, id)
 }

@@ -25,7 +25,7 @@ mod cpu;
 mod scene;
 mod shade;
 
-pub use cpu::CpuRenderer;
+pub use cpu::{CpuRenderer, RasterPath};
 pub use scene::{Scene, SceneObject};
 pub use shade::{hash3, pattern_factor, shade, shade_lit, sky_color, sun_direction};
 

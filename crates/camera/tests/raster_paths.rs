@@ -1,0 +1,107 @@
+//! The rasteriser's scan paths give the same frames, bit for bit, and the same frames as the
+//! renderer that made the committed results.
+//!
+//! Frames of all four embedded worlds from 40 drone-like poses each (some inside obstacles, so
+//! near-plane clipping is exercised), depth and colour, are hashed; `data/frames.fnv` holds the
+//! hashes the renderer gave before its scan was vectorised (commit 5ab7e13). A change that alters a
+//! single depth bit or colour byte fails here; if such a change is meant, every committed result
+//! made with the CPU renderer must be flown again, and this file rewritten with
+//! `SIMRUN_WRITE_FRAME_HASHES=1 cargo test --release -p simrun-camera --test raster_paths`.
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, RasterPath, Renderer, Scene};
+
+const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+const POSES: usize = 40;
+
+fn poses(half: f32, n: usize, mut s: u64) -> Vec<CameraPose> {
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 40) as f32 / (1u64 << 24) as f32
+    };
+    (0..n)
+        .map(|_| {
+            let p = Vec3::new(
+                (next() * 2.0 - 1.0) * half * 0.8,
+                (next() * 2.0 - 1.0) * half * 0.8,
+                0.3 + next() * 8.0,
+            );
+            let yaw = next() * std::f32::consts::TAU;
+            let pitch = (next() - 0.5) * 0.8;
+            let roll = (next() - 0.5) * 0.8;
+            CameraPose {
+                position: p,
+                rotation: Quat::from_rotation_z(yaw)
+                    * Quat::from_rotation_y(pitch)
+                    * Quat::from_rotation_x(roll),
+            }
+        })
+        .collect()
+}
+
+fn fnv(frame: &Frame) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: u8| {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    };
+    for d in &frame.depth {
+        d.to_bits().to_le_bytes().into_iter().for_each(&mut eat);
+    }
+    frame.rgb.iter().copied().for_each(&mut eat);
+    h
+}
+
+/// Hash of every frame, `map pose hash` per line, rendered with `path`.
+fn hashes(path: RasterPath) -> Vec<String> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../worlds");
+    let k = Intrinsics::default_drone();
+    let mut lines = Vec::new();
+    for map in MAPS {
+        let cfg = simrun_world::WorldConfig::load(&dir.join(format!("{map}.toml"))).unwrap();
+        let world = simrun_world::generate(&cfg, 1);
+        let scene = Scene::from_world(&world);
+        let mut r = CpuRenderer::new();
+        r.path = path;
+        let mut out = Frame::default();
+        for (i, p) in poses(world.half_extent, POSES, 0x2545_f491_4f6c_dd1d)
+            .iter()
+            .enumerate()
+        {
+            r.render(&scene, &k, p, true, &mut out).unwrap();
+            lines.push(format!("{map} {i} {:016x}", fnv(&out)));
+        }
+    }
+    lines
+}
+
+#[test]
+fn every_scan_path_gives_the_committed_frames() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/frames.fnv");
+    let scalar = hashes(RasterPath::Scalar);
+    if std::env::var_os("SIMRUN_WRITE_FRAME_HASHES").is_some() {
+        std::fs::write(&file, scalar.join("\n") + "\n").unwrap();
+    }
+    let want: Vec<String> = std::fs::read_to_string(&file)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert_eq!(want.len(), MAPS.len() * POSES);
+    let fast = hashes(RasterPath::Fast);
+    for (path, got) in [("scalar", &scalar), ("fast", &fast)] {
+        let differ: Vec<_> = want.iter().zip(got).filter(|(a, b)| a != b).collect();
+        assert!(
+            differ.is_empty(),
+            "{path} path: {} of {} frames differ from {}, first: {:?}",
+            differ.len(),
+            want.len(),
+            file.display(),
+            differ[0]
+        );
+    }
+}
