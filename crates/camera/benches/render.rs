@@ -94,13 +94,18 @@ fn main() {
                 }
                 ms[j] = best * 1e3 / frames as f64;
             }
+            let rgb_ms = if rgb {
+                format!("{:.3}", ms[1])
+            } else {
+                "-".into()
+            };
             println!(
-                "{:<14}{:>12}{:>9}{:>12.3}{:>12.3}",
+                "{:<14}{:>12}{:>9}{:>12.3}{:>12}",
                 map,
                 scene.triangle_count(),
                 path.name(),
                 ms[0],
-                ms[1]
+                rgb_ms
             );
         }
     }

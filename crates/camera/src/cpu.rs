@@ -25,6 +25,8 @@ pub struct CpuRenderer {
     pub depth_limit: f32,
     ids: Vec<u32>,
     cam: Vec<Vec3>,
+    /// `cam` projected to the screen.
+    screen: Vec<SV>,
     /// Visible objects of this frame: (nearest possible depth, object index).
     order: Vec<(f32, u32)>,
     /// Largest depth in each 16x16 tile, for occlusion culling.
@@ -46,6 +48,7 @@ impl Default for CpuRenderer {
             depth_limit: f32::INFINITY,
             ids: Vec::new(),
             cam: Vec::new(),
+            screen: Vec::new(),
             order: Vec::new(),
             tile_max: Vec::new(),
             dirty: Vec::new(),
@@ -122,7 +125,7 @@ struct Target<'a> {
 }
 
 /// Screen-space vertex: pixel coordinates and inverse planar depth.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct SV {
     x: f32,
     y: f32,
@@ -285,6 +288,9 @@ impl Renderer for CpuRenderer {
                     .iter()
                     .map(|p| inv * (*p - pos)),
             );
+            // Each vertex projected once, for the triangles wholly in front of the near plane.
+            self.screen.clear();
+            self.screen.extend(self.cam.iter().map(|q| project(k, *q)));
             let t0 = obj.first_triangle as usize;
             for ti in t0..t0 + obj.triangle_count as usize {
                 let tri = scene.triangles[ti];
@@ -294,12 +300,18 @@ impl Renderer for CpuRenderer {
                         continue;
                     }
                 }
-                let p = [
-                    self.cam[tri[0] as usize - v0],
-                    self.cam[tri[1] as usize - v0],
-                    self.cam[tri[2] as usize - v0],
+                let i = [
+                    tri[0] as usize - v0,
+                    tri[1] as usize - v0,
+                    tri[2] as usize - v0,
                 ];
-                draw_clipped(&mut target, k, p, ti as u32);
+                let p = [self.cam[i[0]], self.cam[i[1]], self.cam[i[2]]];
+                if p.iter().all(|q| q.x >= NEAR_PLANE) {
+                    let sv = [self.screen[i[0]], self.screen[i[1]], self.screen[i[2]]];
+                    raster(&mut target, sv, ti as u32);
+                } else {
+                    draw_clipped(&mut target, k, p, ti as u32);
+                }
             }
             // Refresh the occlusion tiles this object wrote to.
             for &t in target.dirty_list.iter() {
@@ -426,6 +438,16 @@ impl QuatZ for glam::Quat {
     }
 }
 
+/// Screen position and inverse depth of a camera-frame point in front of the camera.
+#[inline(always)]
+fn project(k: &Intrinsics, q: Vec3) -> SV {
+    SV {
+        x: k.cx - k.fx * q.y / q.x,
+        y: k.cy - k.fy * q.z / q.x,
+        iz: 1.0 / q.x,
+    }
+}
+
 /// Clip a camera-frame triangle against the near plane and rasterise the pieces.
 fn draw_clipped(t: &mut Target, k: &Intrinsics, p: [Vec3; 3], id: u32) {
     let inside = [
@@ -437,11 +459,7 @@ fn draw_clipped(t: &mut Target, k: &Intrinsics, p: [Vec3; 3], id: u32) {
     if n_in == 0 {
         return;
     }
-    let proj = |q: Vec3| SV {
-        x: k.cx - k.fx * q.y / q.x,
-        y: k.cy - k.fy * q.z / q.x,
-        iz: 1.0 / q.x,
-    };
+    let proj = |q: Vec3| project(k, q);
     if n_in == 3 {
         raster(t, [proj(p[0]), proj(p[1]), proj(p[2])], id);
         return;

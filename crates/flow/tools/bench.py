@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """Speed benchmark: OpenCV's calcOpticalFlowFarneback vs simrun-flow on the
-same 256x256 pair, one thread each, in the same run; prints both times and
+same pair (256x256, or --size N), one thread each, in the same run; prints both times and
 the ratio (ours / OpenCV's; below 1 means ours is faster).
 
 Usage (from the repository root):
     pip install opencv-python-headless scikit-image numpy
-    python3 crates/flow/tools/bench.py [--repeat 100] [--rounds 3] [--gaussian]
+    python3 crates/flow/tools/bench.py [--repeat 100] [--rounds 3] [--gaussian] [--size 128]
 
 It builds `cargo build --release -p simrun-flow --example flow_bench`
 (honouring CARGO_TARGET_DIR) and runs it with `--repeat N`; the Rust side
@@ -36,6 +36,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--gaussian", action="store_true")
+    ap.add_argument("--size", type=int, default=256,
+                    help="side of the pair: 256, or smaller (the 256 pair area-resized; 128 is what `ours` flies)")
     a = ap.parse_args()
 
     cv2.setNumThreads(1)
@@ -49,6 +51,10 @@ def main():
     th = np.deg2rad(1.2)
     M = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]) @ np.array([[1.01, 0.01], [0.0, 0.995]])
     prev, nxt, gt = make_pair(cam, (256, 256), M, np.array([1.3, -0.7]), (128, 96))
+    if a.size != 256:
+        f = a.size / 256
+        rs = lambda im: cv2.resize(im, (a.size, a.size), interpolation=cv2.INTER_AREA)
+        prev, nxt, gt = rs(prev), rs(nxt), rs(gt) * f
     tmp = tempfile.mkdtemp()
     pp, pn = os.path.join(tmp, "prev.png"), os.path.join(tmp, "next.png")
     cv2.imwrite(pp, prev)
@@ -76,7 +82,7 @@ def main():
         cv_ms.append(t)
         ours_ms.append(time_ours())
     c, o = min(cv_ms), min(ours_ms)
-    print(f"pair 256x256 (camera, affine motion), params {PARAMS}, {'gaussian' if a.gaussian else 'box'} window, 1 thread")
+    print(f"pair {a.size}x{a.size} (camera, affine motion), params {PARAMS}, {'gaussian' if a.gaussian else 'box'} window, 1 thread")
     print(f"OpenCV {cv2.__version__} EPE vs exact motion: {epe(fcv, gt):.4f} px")
     print(f"opencv_ms  median per call, best of {a.rounds} rounds x {a.repeat}: {c:.3f}   (rounds: {', '.join(f'{x:.3f}' for x in cv_ms)})")
     print(f"ours_ms    median per call, best of {a.rounds} rounds x {a.repeat}: {o:.3f}   (rounds: {', '.join(f'{x:.3f}' for x in ours_ms)})")
