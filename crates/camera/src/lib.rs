@@ -9,7 +9,8 @@
 //! - [`shade`]: the one shading model (sun, ambient, procedural textures, sky gradient, fog) that every
 //!   renderer must reproduce;
 //! - the [`Renderer`] trait and the pure-Rust, deterministic z-buffer rasteriser [`CpuRenderer`], the
-//!   embedded default.
+//!   embedded default, whose scan takes eight rows at once, one per SIMD lane, or one pixel at a
+//!   time ([`RasterPath`]), with the same frames bit for bit.
 //!
 //! It knows worlds (it reads [`simrun_world::World`]) but nothing about physics, depth methods, planners or
 //! the harness.
