@@ -322,9 +322,12 @@ impl Renderer for CpuRenderer {
             target.dirty_list.clear();
         }
 
-        // World-frame rays of this pose, for the exact depths and the colour.
+        // World-frame rays of this pose, for the exact depths and the colour; without colour only the
+        // triangle pixels need theirs, turned where they are used.
         self.world_rays.clear();
-        self.world_rays.extend(self.rays.iter().map(|r| rot * *r));
+        if want_rgb {
+            self.world_rays.extend(self.rays.iter().map(|r| rot * *r));
+        }
 
         // Exact depth of each visible triangle pixel from its plane: the interpolated 1/depth loses
         // precision on large triangles clipped by the near plane. Neighbouring pixels mostly share a
@@ -342,7 +345,12 @@ impl Renderer for CpuRenderer {
                 let a = scene.positions[scene.triangles[id as usize][0] as usize];
                 num = n.dot(a - pos);
             }
-            let t = num / n.dot(self.world_rays[i]);
+            let ray = if want_rgb {
+                self.world_rays[i]
+            } else {
+                rot * self.rays[i]
+            };
+            let t = num / n.dot(ray);
             let d = out.depth[i];
             if t.is_finite() && t > 0.0 && (t - d).abs() <= 0.01 * d {
                 out.depth[i] = t;

@@ -2,7 +2,8 @@
 //! renderer that made the committed results.
 //!
 //! Frames of all four embedded worlds from 40 drone-like poses each (some inside obstacles, so
-//! near-plane clipping is exercised), depth and colour, are hashed; `data/frames.fnv` holds the
+//! near-plane clipping is exercised), depth and colour, are hashed (and rendered without colour
+//! too, which must not change the depth); `data/frames.fnv` holds the
 //! hashes the renderer gave before its scan was vectorised (commit 5ab7e13). A change that alters a
 //! single depth bit or colour byte fails here; if such a change is meant, every committed result
 //! made with the CPU renderer must be flown again, and this file rewritten with
@@ -68,12 +69,21 @@ fn hashes(path: RasterPath) -> Vec<String> {
         let mut r = CpuRenderer::new();
         r.path = path;
         let mut out = Frame::default();
+        let mut depth_only = Frame::default();
         for (i, p) in poses(world.half_extent, POSES, 0x2545_f491_4f6c_dd1d)
             .iter()
             .enumerate()
         {
             r.render(&scene, &k, p, true, &mut out).unwrap();
             lines.push(format!("{map} {i} {:016x}", fnv(&out)));
+            // A frame rendered without colour has the same depth.
+            r.render(&scene, &k, p, false, &mut depth_only).unwrap();
+            let same = out
+                .depth
+                .iter()
+                .zip(&depth_only.depth)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{map} pose {i}: the depth differs without colour");
         }
     }
     lines
