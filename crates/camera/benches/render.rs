@@ -3,42 +3,16 @@
 //! `cargo bench -p simrun-camera --bench render` renders `SIMRUN_BENCH_FRAMES` (default 200) frames
 //! of each world from drone-like poses (1.5 to 6 m up, level or tilted up to 20 degrees, random
 //! heading) at 256x256, 90 degrees, on one thread, and prints the mean time per frame for each
-//! raster path, from the fastest of `SIMRUN_BENCH_PASSES` (default 5) passes over the poses. `SIMRUN_BENCH_MAPS=city` picks worlds, `SIMRUN_BENCH_PATHS=fast` the paths, and
+//! raster path, from the fastest of `SIMRUN_BENCH_PASSES` (default 5) passes over the poses.
+//! `SIMRUN_BENCH_MAPS=city` picks worlds, `SIMRUN_BENCH_PATHS=fast` the paths, and
 //! `SIMRUN_BENCH_RGB=0` times depth only (for profiling).
 
-use std::path::Path;
 use std::time::Instant;
 
-use glam::{Quat, Vec3};
-use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, RasterPath, Renderer, Scene};
+use simrun_camera::{CpuRenderer, Frame, Intrinsics, RasterPath, Renderer};
 
-fn poses(half: f32, n: usize, seed: u64) -> Vec<CameraPose> {
-    let mut s = seed;
-    let mut next = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 40) as f32 / (1u64 << 24) as f32
-    };
-    (0..n)
-        .map(|_| {
-            let p = Vec3::new(
-                (next() * 2.0 - 1.0) * half * 0.8,
-                (next() * 2.0 - 1.0) * half * 0.8,
-                1.5 + next() * 4.5,
-            );
-            let yaw = next() * std::f32::consts::TAU;
-            let pitch = (next() - 0.5) * 0.7;
-            let roll = (next() - 0.5) * 0.7;
-            CameraPose {
-                position: p,
-                rotation: Quat::from_rotation_z(yaw)
-                    * Quat::from_rotation_y(pitch)
-                    * Quat::from_rotation_x(roll),
-            }
-        })
-        .collect()
-}
+#[path = "../tests/support/poses.rs"]
+mod poses;
 
 fn main() {
     let frames: usize = std::env::var("SIMRUN_BENCH_FRAMES")
@@ -61,18 +35,14 @@ fn main() {
         })
         .collect();
     let rgb = std::env::var("SIMRUN_BENCH_RGB").map_or(true, |v| v != "0");
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../worlds");
     let k = Intrinsics::default_drone();
     println!(
         "{:<14}{:>12}{:>9}{:>12}{:>12}",
         "world", "triangles", "path", "depth ms", "+rgb ms"
     );
     for map in maps.split(',') {
-        let cfg = simrun_world::WorldConfig::load(&dir.join(format!("{map}.toml")))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let world = simrun_world::generate(&cfg, 1);
-        let scene = Scene::from_world(&world);
-        let ps = poses(world.half_extent, frames, 0x9e37_79b9_7f4a_7c15);
+        let (half, scene) = poses::scene(map);
+        let ps = poses::poses(half, frames, 0x9e37_79b9_7f4a_7c15, (1.5, 4.5), 0.7);
         for path in paths.iter().copied() {
             let mut r = CpuRenderer::new();
             r.path = path;

@@ -11,38 +11,13 @@
 
 use std::path::Path;
 
-use glam::{Quat, Vec3};
-use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, RasterPath, Renderer, Scene};
+use simrun_camera::{CpuRenderer, Frame, Intrinsics, RasterPath, Renderer};
+
+#[path = "support/poses.rs"]
+mod poses;
 
 const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
 const POSES: usize = 40;
-
-fn poses(half: f32, n: usize, mut s: u64) -> Vec<CameraPose> {
-    let mut next = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 40) as f32 / (1u64 << 24) as f32
-    };
-    (0..n)
-        .map(|_| {
-            let p = Vec3::new(
-                (next() * 2.0 - 1.0) * half * 0.8,
-                (next() * 2.0 - 1.0) * half * 0.8,
-                0.3 + next() * 8.0,
-            );
-            let yaw = next() * std::f32::consts::TAU;
-            let pitch = (next() - 0.5) * 0.8;
-            let roll = (next() - 0.5) * 0.8;
-            CameraPose {
-                position: p,
-                rotation: Quat::from_rotation_z(yaw)
-                    * Quat::from_rotation_y(pitch)
-                    * Quat::from_rotation_x(roll),
-            }
-        })
-        .collect()
-}
 
 fn fnv(frame: &Frame) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -59,18 +34,15 @@ fn fnv(frame: &Frame) -> u64 {
 
 /// Hash of every frame, `map pose hash` per line, rendered with `path`.
 fn hashes(path: RasterPath) -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../worlds");
     let k = Intrinsics::default_drone();
     let mut lines = Vec::new();
     for map in MAPS {
-        let cfg = simrun_world::WorldConfig::load(&dir.join(format!("{map}.toml"))).unwrap();
-        let world = simrun_world::generate(&cfg, 1);
-        let scene = Scene::from_world(&world);
+        let (half, scene) = poses::scene(map);
         let mut r = CpuRenderer::new();
         r.path = path;
         let mut out = Frame::default();
         let mut depth_only = Frame::default();
-        for (i, p) in poses(world.half_extent, POSES, 0x2545_f491_4f6c_dd1d)
+        for (i, p) in poses::poses(half, POSES, 0x2545_f491_4f6c_dd1d, (0.3, 8.0), 0.8)
             .iter()
             .enumerate()
         {
