@@ -2,7 +2,8 @@
 //! them: the networks (Pix2Pix's U-Net, Pix2Pix with flow pixels, CycleGAN's ResNet generators, the
 //! paper's flow-attention U-Net with its ablation switches), the PatchGAN and perceptual
 //! discriminators, the losses of eq. 3-6, the training steps, the weights/checkpoint file format, the
-//! input encoding shared by training and inference, and the metrics of eq. 7-9.
+//! input encoding shared by training and inference, and the metrics of eq. 7-9; and, for the paper's
+//! inference-time comparison (Tables 3 and 4) only, the three networks simrun does not fly (`zoo`).
 //!
 //! Built on burn with its Flex CPU backend. Model code takes a `burn::tensor::Device`, so the same code
 //! runs on another burn backend (CUDA, wgpu) when the crate is built with that backend's feature.
@@ -22,6 +23,7 @@ pub mod metrics;
 pub mod model;
 pub mod train;
 pub mod unet;
+pub mod zoo;
 
 pub use burn;
 pub use config::{ModelKind, NetConfig};

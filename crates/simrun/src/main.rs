@@ -11,7 +11,8 @@ mod progress;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    compare, dataset, estimate, flow, gate, learn, merge, rerun, restamp, run, slurm, table,
+    bench_nets, compare, dataset, estimate, flow, gate, learn, merge, rerun, restamp, run, slurm,
+    table,
 };
 use std::path::PathBuf;
 
@@ -35,6 +36,8 @@ enum Cmd {
     Run(RunArgs),
     /// Run a suite and report wall time, real-time factor and per-tick costs.
     Bench(RunArgs),
+    /// Time the seven networks of the paper's Tables 3 and 4 and write results/table3.md, table4.md.
+    BenchNets(bench_nets::BenchNetsArgs),
     /// Pair two result files flight by flight: McNemar's exact test per map.
     Compare {
         /// Result file of the first method.
@@ -77,6 +80,7 @@ fn main() {
         None => run::run(cli.run, false),
         Some(Cmd::Run(a)) => run::run(a, false),
         Some(Cmd::Bench(a)) => run::run(a, true),
+        Some(Cmd::BenchNets(a)) => bench_nets::run(a),
         Some(Cmd::Compare { a, b }) => compare::compare_files(&a, &b),
         Some(Cmd::Rerun(a)) => rerun::run(a),
         Some(Cmd::Restamp(a)) => restamp::run(a),

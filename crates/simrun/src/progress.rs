@@ -67,6 +67,24 @@ impl Bar {
     }
 }
 
+impl Bar {
+    /// A bar of `total` `unit`s for a job outside the run/dataset/training traits (`bench-nets`).
+    pub fn begin(&self, label: &str, total: usize, unit: &str) {
+        let t = format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, ETA {{eta}}");
+        self.show(Some(total), &t, label);
+    }
+    pub fn set(&self, done: usize) {
+        self.with(|b, _| b.set_position(done as u64));
+    }
+    pub fn done(&self) {
+        self.end(false, true);
+    }
+    /// A line on stderr (not with `--quiet`), above the bar.
+    pub fn line(&self, message: &str) {
+        self.say(message);
+    }
+}
+
 impl Progress for Bar {
     fn start(&self, label: &str) {
         let t = "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}";

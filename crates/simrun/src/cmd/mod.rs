@@ -1,6 +1,7 @@
 //! One module per subcommand: argument structs, and the calls into `simrun-experiment` with the
 //! printing around them.
 
+pub mod bench_nets;
 pub mod compare;
 pub mod dataset;
 pub mod estimate;

@@ -1,0 +1,286 @@
+//! The seven networks of the paper's inference-time comparison (Tables 3 and 4), behind one type,
+//! with parameter and MAC counts and a timing protocol.
+//!
+//! Four are the learned methods simrun flies (built here at their published widths, not the flown
+//! ones); three exist only for the comparison and are never trained or flown: Eigen et al. 2014
+//! ([`eigen`]), Kuznietsov et al. 2017 ([`kuznietsov`]) and Yang (Xin) et al. 2019 ([`xin`]). Each
+//! file says what its paper fixes and what we decided. Timing does not depend on the weights, so all
+//! seven run with freshly initialised ones.
+
+pub mod bench;
+pub mod cost;
+pub mod eigen;
+pub mod kuznietsov;
+pub mod resnet;
+pub mod table;
+pub mod xin;
+
+use burn::prelude::*;
+
+use crate::config::{ModelKind, NetConfig};
+use crate::model::Generator;
+use crate::unet::level_channels;
+use cost::Cost;
+
+/// A row of Tables 3 and 4, in the paper's order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Network {
+    Eigen,
+    Pix2pix,
+    Pix2pixFlow,
+    Cyclegan,
+    Xin,
+    Kuznietsov,
+    Ours,
+}
+
+/// The paper's inference times, ms: Jetson Nano, Jetson Xavier NX, RTX 2070 SUPER.
+pub type PaperTimes = [f64; 3];
+
+impl Network {
+    pub const ALL: [Network; 7] = [
+        Network::Eigen,
+        Network::Pix2pix,
+        Network::Pix2pixFlow,
+        Network::Cyclegan,
+        Network::Xin,
+        Network::Kuznietsov,
+        Network::Ours,
+    ];
+
+    /// Short name (`--nets`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Network::Eigen => "eigen",
+            Network::Pix2pix => "pix2pix",
+            Network::Pix2pixFlow => "pix2pix-flow",
+            Network::Cyclegan => "cyclegan",
+            Network::Xin => "xin",
+            Network::Kuznietsov => "kuznietsov",
+            Network::Ours => "ours",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Network> {
+        Network::ALL.into_iter().find(|n| n.name() == name)
+    }
+
+    /// The row's label in the paper's tables.
+    pub fn paper_label(self) -> &'static str {
+        match self {
+            Network::Eigen => "Eigen et al. [19]",
+            Network::Pix2pix => "Shimada et al. [33] (`pix2pix`)",
+            Network::Pix2pixFlow => "Shimada et al. [34] (`pix2pix-flow`)",
+            Network::Cyclegan => "CycleGAN [46]",
+            Network::Xin => "Xin et al. [36]",
+            Network::Kuznietsov => "Kuznietsov et al. [18]",
+            Network::Ours => "Ours",
+        }
+    }
+
+    /// The learned method this network is, if simrun flies it.
+    pub fn kind(self) -> Option<ModelKind> {
+        match self {
+            Network::Pix2pix => Some(ModelKind::Pix2pix),
+            Network::Pix2pixFlow => Some(ModelKind::Pix2pixFlow),
+            Network::Cyclegan => Some(ModelKind::Cyclegan),
+            Network::Ours => Some(ModelKind::Ours),
+            _ => None,
+        }
+    }
+
+    /// Table 3 (AirSim, 256x256) of the paper.
+    pub fn paper_table3(self) -> PaperTimes {
+        match self {
+            Network::Eigen => [8.8, 5.1, 1.4],
+            Network::Pix2pix => [18.4, 13.4, 2.9],
+            Network::Pix2pixFlow => [18.0, 12.5, 2.7],
+            Network::Cyclegan => [32.1, 23.1, 4.5],
+            Network::Xin => [33.4, 22.2, 4.8],
+            Network::Kuznietsov => [70.1, 39.1, 9.6],
+            Network::Ours => [23.8, 14.5, 3.6],
+        }
+    }
+
+    /// Table 4 (KITTI, 256x1024) of the paper.
+    pub fn paper_table4(self) -> PaperTimes {
+        match self {
+            Network::Eigen => [9.5, 7.0, 1.6],
+            Network::Pix2pix => [18.4, 12.9, 3.1],
+            Network::Pix2pixFlow => [17.7, 13.4, 3.0],
+            Network::Cyclegan => [34.5, 24.6, 5.7],
+            Network::Xin => [35.2, 24.8, 5.5],
+            Network::Kuznietsov => [76.3, 41.3, 12.0],
+            Network::Ours => [25.9, 16.4, 4.3],
+        }
+    }
+
+    /// The configuration of a flown method's network at an `h x w` input (`h <= w`, powers of two):
+    /// the U-Net gets `log2(h)` levels, so its bottleneck is `1 x w/h`.
+    pub fn config(self, h: usize, ngf: usize) -> Option<NetConfig> {
+        self.kind().map(|k| NetConfig::new(k, h, ngf))
+    }
+}
+
+/// Widths of the flown methods' networks in the comparison: Pix2Pix's and CycleGAN's published 64
+/// (the paper reproduces "the networks from published papers"). simrun flies them at 16.
+pub const PUBLISHED_NGF: usize = 64;
+
+/// One built network of the comparison (one at a time: the variants' sizes do not matter).
+#[allow(clippy::large_enum_variant)]
+#[derive(Module, Debug)]
+pub enum ZooNet {
+    Generator(Generator),
+    Eigen(eigen::Eigen),
+    Kuznietsov(kuznietsov::Kuznietsov),
+    Xin(xin::Xin),
+}
+
+/// Why a size cannot be built.
+pub fn check_size(h: usize, w: usize) -> Result<(), String> {
+    if !(h.is_power_of_two()
+        && w.is_power_of_two()
+        && (32..=4096).contains(&h)
+        && w >= h
+        && w <= 8192)
+    {
+        return Err(format!(
+            "size {h}x{w}: height and width must be powers of two, 32 <= height <= width"
+        ));
+    }
+    Ok(())
+}
+
+impl ZooNet {
+    /// Build `net` for `h x w` inputs (see [`check_size`]); the flown methods at width `ngf`.
+    pub fn new(net: Network, h: usize, w: usize, ngf: usize, device: &Device) -> ZooNet {
+        match net {
+            Network::Eigen => ZooNet::Eigen(eigen::Eigen::new(h, w, device)),
+            Network::Kuznietsov => ZooNet::Kuznietsov(kuznietsov::Kuznietsov::new(device)),
+            Network::Xin => ZooNet::Xin(xin::Xin::new(device)),
+            _ => ZooNet::Generator(Generator::new(
+                &net.config(h, ngf).expect("a flown method"),
+                device,
+            )),
+        }
+    }
+
+    /// One forward pass on the inputs [`inputs`] made for `net`.
+    pub fn forward(&self, inputs: &Inputs) -> Tensor<4> {
+        match self {
+            ZooNet::Generator(g) => g.forward(inputs.image.clone(), inputs.extra.clone()),
+            ZooNet::Eigen(n) => n.forward(inputs.image.clone()),
+            ZooNet::Kuznietsov(n) => n.forward(inputs.image.clone()),
+            ZooNet::Xin(n) => n.forward(
+                inputs.image.clone(),
+                inputs.extra.clone().expect("sparse depth"),
+            ),
+        }
+    }
+}
+
+/// A network's inputs: the image `[1, 3, h, w]` and, for `ours` the flow map `[1, 2, h, w]`, for
+/// Xin et al. the sparse depth `[1, 1, h, w]`.
+#[derive(Clone, Debug)]
+pub struct Inputs {
+    pub image: Tensor<4>,
+    pub extra: Option<Tensor<4>>,
+}
+
+/// Deterministic inputs in the networks' value ranges (image and flow in `[-1, 1]`; sparse depth on
+/// about 1 % of the pixels). Timing does not depend on the values.
+pub fn inputs(net: Network, h: usize, w: usize, device: &Device) -> Inputs {
+    let wave = |c: usize| -> Vec<f32> {
+        (0..c * h * w)
+            .map(|i| ((i as f32 * 0.618).fract() * 2.0 - 1.0) * 0.9)
+            .collect()
+    };
+    let t =
+        |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [1, c, h, w]), device);
+    let extra = match net {
+        Network::Ours => Some(t(wave(2), 2)),
+        Network::Xin => Some(t(
+            (0..h * w)
+                .map(|i| if i % 97 == 0 { 0.3 } else { 0.0 })
+                .collect(),
+            1,
+        )),
+        _ => None,
+    };
+    Inputs {
+        image: t(wave(3), 3),
+        extra,
+    }
+}
+
+/// Parameters and MACs of `net` at `h x w` (the flown methods at width `ngf`).
+pub fn cost(net: Network, h: usize, w: usize, ngf: usize) -> Cost {
+    match net {
+        Network::Eigen => eigen::cost(h, w),
+        Network::Kuznietsov => kuznietsov::cost(h, w),
+        Network::Xin => xin::cost(h, w),
+        Network::Cyclegan => resnet_gen_cost(&net.config(h, ngf).unwrap(), h, w),
+        _ => unet_cost(&net.config(h, ngf).unwrap(), h, w),
+    }
+}
+
+/// Mirrors [`crate::unet::UNet::new`] and its forward pass.
+fn unet_cost(cfg: &NetConfig, h: usize, w: usize) -> Cost {
+    let mut c = Cost::default();
+    let n = cfg.levels();
+    let ch = |i: usize| level_channels(cfg.ngf, i);
+    let mut s = (h, w);
+    let mut sizes = Vec::new();
+    for i in 1..=n {
+        let cin = if i == 1 { cfg.in_channels() } else { ch(i - 1) };
+        s = c.conv(cin, ch(i), 4, 2, 1, true, s);
+        if i != 1 && i != n {
+            c.batch_norm(ch(i));
+        }
+        sizes.push(s);
+    }
+    if cfg.kind == ModelKind::Ours && cfg.attention {
+        let a = c.conv(2, cfg.ngf, 4, 2, 1, true, (h, w));
+        c.batch_norm(cfg.ngf);
+        c.conv(cfg.ngf, ch(crate::unet::ATTENTION_LEVEL), 4, 2, 1, true, a);
+    }
+    for i in (1..=n).rev() {
+        let cin = if i == n || !cfg.skips {
+            ch(i)
+        } else {
+            2 * ch(i)
+        };
+        let cout = if i == 1 { 1 } else { ch(i - 1) };
+        s = c.convt(cin, cout, 4, 2, 1, 0, s);
+        if i != 1 {
+            c.batch_norm(cout);
+        }
+    }
+    debug_assert_eq!(s, (h, w));
+    c
+}
+
+/// Mirrors [`crate::cycle::ResnetGen::new`] (3 channels in, 1 out).
+fn resnet_gen_cost(cfg: &NetConfig, h: usize, w: usize) -> Cost {
+    let mut c = Cost::default();
+    let ngf = cfg.ngf;
+    let mut s = c.conv(3, ngf, 7, 1, 3, true, (h, w));
+    c.instance_norm(ngf);
+    for k in 0..2 {
+        s = c.conv(ngf << k, ngf << (k + 1), 3, 2, 1, true, s);
+        c.instance_norm(ngf << (k + 1));
+    }
+    let wd = ngf * 4;
+    for _ in 0..cfg.resnet_blocks {
+        for _ in 0..2 {
+            c.conv(wd, wd, 3, 1, 1, true, s);
+            c.instance_norm(wd);
+        }
+    }
+    for k in (0..2).rev() {
+        s = c.convt(ngf << (k + 1), ngf << k, 3, 2, 1, 1, s);
+        c.instance_norm(ngf << k);
+    }
+    c.conv(ngf, 1, 7, 1, 3, true, s);
+    c
+}
