@@ -1506,3 +1506,136 @@ fn a_suite_may_list_maps_of_a_worlds_directory() {
         stderr(&r)
     );
 }
+
+fn repo(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn eval_kitti_writes_table_2_on_the_synthetic_fixture() {
+    let fixture = repo("crates/kitti/tests/fixture");
+    let split = repo("crates/kitti/tests/fixture/split.txt");
+    let out = tmp("table2.md");
+    let o = simrun(&[
+        "eval-kitti",
+        "--kitti",
+        &fixture,
+        "--split",
+        &split,
+        "--weights",
+        &repo("results/models/ours.bin"),
+        &repo("results/models/pix2pix.bin"),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(report.contains("2 frames of `"), "{report}");
+    assert!(report.contains("Garg's crop, cap 80 m"), "{report}");
+    let md = std::fs::read_to_string(&out).unwrap();
+    assert!(md.starts_with("# Table 2: KITTI, Eigen split"), "{md}");
+    assert!(
+        md.contains("| Kuznietsov et al. [18] | 4.621 | 0.113 | 0.862 | 0.960 | 0.986 | - | - |"),
+        "{md}"
+    );
+    let ours: Vec<&str> = md.lines().filter(|l| l.starts_with("| simrun `")).collect();
+    assert_eq!(ours.len(), 2, "{md}");
+    for line in ours {
+        let nums: Vec<f64> = line
+            .split('|')
+            .skip(2)
+            .filter_map(|c| c.trim().parse().ok())
+            .collect();
+        assert_eq!(nums.len(), 7, "{line}");
+        assert!(nums.iter().all(|v| v.is_finite() && *v >= 0.0), "{line}");
+        assert!(
+            nums[2] <= 1.0 && nums[2] <= nums[3] && nums[3] <= nums[4],
+            "{line}"
+        );
+    }
+    // Annotated maps exist for the second frame only: the first's missing map is named.
+    let o = simrun(&[
+        "eval-kitti",
+        "--kitti",
+        &fixture,
+        "--split",
+        &split,
+        "--gt",
+        "annotated",
+        "--weights",
+        &repo("results/models/ours.bin"),
+        "--out",
+        tmp("t2b.md").to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("proj_depth/groundtruth/image_02/0000000001.png: list entry"),
+        "{err}"
+    );
+    assert!(!tmp("t2b.md").exists(), "no table from a failed evaluation");
+    // Not a KITTI folder.
+    let o = simrun(&[
+        "eval-kitti",
+        "--kitti",
+        &repo("no-such-kitti"),
+        "--weights",
+        &repo("results/models/ours.bin"),
+        "--out",
+        tmp("t2c.md").to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("no-such-kitti: not a folder"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn bench_nets_writes_a_table_of_the_networks_it_timed() {
+    let dir = tmp("bench-nets");
+    let o = simrun(&[
+        "bench-nets",
+        "--tables",
+        "3",
+        "--nets",
+        "eigen,ours",
+        "--runs",
+        "2",
+        "--warmup",
+        "0",
+        "--threads",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(dir.join("table3.md")).unwrap();
+    assert!(md.contains("| Eigen et al. [19] | 87.76 | 2.33 |"), "{md}");
+    assert!(md.contains("| Ours | 54.55 | 6.55 |"), "{md}");
+    assert!(md.contains("then 2 consecutive timed runs"), "{md}");
+    assert!(!dir.join("table4.md").exists());
+    let o = simrun(&[
+        "bench-nets",
+        "--nets",
+        "eigen,resnet",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown network `resnet`"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -17,6 +17,7 @@
 //! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
 //! - [`dataset`]: recording a training dataset;
 //! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
+//! - [`kitti`]: weights files evaluated on KITTI's raw data (Table 2), for users who have it;
 //! - [`record`]: recording options and the recording observer;
 //! - [`worlds`]: the world files built into the binary.
 
@@ -25,6 +26,7 @@ pub mod estimate;
 pub mod gate;
 pub mod gym;
 pub mod journal;
+pub mod kitti;
 pub mod learn;
 pub mod record;
 pub mod restamp;

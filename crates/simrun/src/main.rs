@@ -11,8 +11,8 @@ mod progress;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    bench_nets, compare, dataset, estimate, flow, gate, learn, merge, rerun, restamp, run, slurm,
-    table,
+    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, rerun, restamp, run,
+    slurm, table,
 };
 use std::path::PathBuf;
 
@@ -70,6 +70,8 @@ enum Cmd {
     Train(learn::TrainArgs),
     /// Depth error and accuracy (RMSE, Rel, delta1-3) of weights files on a dataset split.
     Eval(learn::EvalArgs),
+    /// Table 2: weights files on KITTI's raw data (Eigen split, Garg crop, 80 m cap); writes results/table2.md.
+    EvalKitti(kitti::EvalKittiArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
     Table(table::TableArgs),
 }
@@ -95,6 +97,7 @@ fn main() {
         Some(Cmd::Dataset(a)) => dataset::run(a),
         Some(Cmd::Train(a)) => learn::train(a),
         Some(Cmd::Eval(a)) => learn::eval(a),
+        Some(Cmd::EvalKitti(a)) => kitti::run(a),
         Some(Cmd::Table(a)) => table::run(a),
     };
     if let Err(e) = result {

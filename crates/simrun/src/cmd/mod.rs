@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod estimate;
 pub mod flow;
 pub mod gate;
+pub mod kitti;
 pub mod learn;
 pub mod merge;
 pub mod rerun;
