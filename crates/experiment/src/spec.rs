@@ -221,12 +221,12 @@ mod tests {
         let s = spec("ours", None, Some(Device::Nano)).settings().unwrap();
         assert_eq!(
             (s.latency, s.latency_profile.as_deref()),
-            (25.9 / 1000.0, Some("nano"))
+            (23.8 / 1000.0, Some("nano"))
         );
         let s = spec("pix2pix", None, Some(Device::Rtx2070))
             .settings()
             .unwrap();
-        assert!((s.latency - 0.0031).abs() < 1e-7);
+        assert!((s.latency - 0.0029).abs() < 1e-7);
         let s = spec("depth255", None, Some(Device::Xavier))
             .settings()
             .unwrap();

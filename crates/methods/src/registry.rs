@@ -55,8 +55,11 @@ pub struct MethodInfo {
     /// speed; an experiment setting, not a measurement of today's code (`--latency-ms` overrides it).
     pub latency_ms: f32,
     /// The paper's inference time of the method (ms) on its three devices, in [`Device`] order, for
-    /// `--latency-profile`; 0 for the depth cameras and the ladder (a sensor's reading, no
-    /// inference); `None` where the paper has no time (an ONNX model).
+    /// `--latency-profile`: its Table 3 (AirSim, 256x256); 0 for the depth cameras and the ladder (a
+    /// sensor's reading, no inference); `None` where the paper has no time (an ONNX model). Of the
+    /// two tables the paper's text prints, Table 3 is the one with the smaller times (the KITTI
+    /// table's input has four times the pixels) and the one whose ratios its text quotes (Kuznietsov
+    /// et al. over ours: 2.95, 2.70, 2.67).
     pub paper_ms: Option<[f32; 3]>,
     pub table6: Option<Table6>,
     /// Whether `simrun gate` covers it by default.
@@ -168,7 +171,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pix,
         "pix2pix",
         8.0,
-        [18.4, 12.9, 3.1],
+        [18.4, 13.4, 2.9],
         "Shimada [33] (pix2pix)",
         [17.5, 34.75, 1.5, 2.5],
     ),
@@ -176,7 +179,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pixFlow,
         "pix2pix-flow",
         10.0,
-        [17.7, 13.4, 3.0],
+        [18.0, 12.5, 2.7],
         "Shimada [34] (pix2pix-flow)",
         [14.5, 34.0, 1.25, 1.0],
     ),
@@ -184,7 +187,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Cyclegan,
         "cyclegan",
         20.0,
-        [34.5, 24.6, 5.7],
+        [32.1, 23.1, 4.5],
         "CycleGAN [46]",
         [15.0, 36.5, 1.5, 5.5],
     ),
@@ -192,7 +195,7 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Ours,
         "ours",
         12.0,
-        [25.9, 16.4, 4.3],
+        [23.8, 14.5, 3.6],
         "Ours",
         [5.5, 26.5, 0.0, 0.25],
     ),
