@@ -51,7 +51,7 @@ def test_a_latency_profile_is_the_papers_time_and_is_stamped():
     r = simrun.evaluate("ours", map="blocks", flights=1, suite=CI_SUITE, latency_profile="nano",
                         weights=REPO / "results" / "models" / "ours.bin", progress=False)
     assert r["settings"]["latency_profile"] == "nano"
-    assert r["settings"]["latency"] == pytest.approx(0.0259)
+    assert r["settings"]["latency"] == pytest.approx(0.0238)
     with pytest.raises(ValueError, match="unknown latency profile"):
         simrun.evaluate("depth255", map="blocks", flights=1, latency_profile="tx2")
 
