@@ -201,9 +201,10 @@ impl KittiEval {
         let mut s = String::from("# Table 2: KITTI, Eigen split\n\n");
         let _ = writeln!(
             s,
-            "Made by `{command}`: {}. The paper's rows are its Table 2 as printed (its Rel of 1.515 for \
-             Eigen et al. is far from the 0.2 that paper reports; we copy it as printed). Our networks \
-             are trained in simrun's worlds, not on KITTI, unless the weights file says otherwise.\n",
+            "Made by `{command}`: {}. The paper's rows are its Table 2 as printed; its Rel of 1.515 for \
+             Eigen et al. matches the Sq Rel Eigen et al. report beside this RMSE and these deltas \
+             (their Rel is about 0.19). simrun's committed networks are trained in simrun's worlds, not \
+             on KITTI.\n",
             self.settings()
         );
         s.push_str("| Method | RMSE (m) | Rel | δ1 | δ2 | δ3 | Sq Rel | RMSE log |\n");
