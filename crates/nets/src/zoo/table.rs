@@ -184,7 +184,7 @@ pub fn markdown(meta: &Meta, rows: &[Row]) -> String {
         let po = meta.paper(Network::Ours)[0];
         let _ = writeln!(
             s,
-            " {} | {} | {} | {:.2} |",
+            " {:.1} | {:.1} | {:.1} | {:.2} |",
             pp[0],
             pp[1],
             pp[2],
