@@ -1625,6 +1625,56 @@ fn bench_nets_writes_a_table_of_the_networks_it_timed() {
     assert!(md.contains("| Ours | 54.55 | 6.55 |"), "{md}");
     assert!(md.contains("then 2 consecutive timed runs"), "{md}");
     assert!(!dir.join("table4.md").exists());
+    assert!(
+        !dir.join("bench-nets.jsonl").exists(),
+        "the journal goes once the tables are written"
+    );
+    // An interrupted run: its journal holds Eigen's cell (and a line cut short by the interruption).
+    // Without --resume that is an error; with it, Eigen's timing comes from the journal and only
+    // ours is timed.
+    let dir2 = tmp("bench-nets-resume");
+    std::fs::create_dir_all(&dir2).unwrap();
+    let cell = r#"{"table":3,"net":"eigen","threads":1,"ngf":64,"warmup":0,"runs":2,"budget_s":null,"min_runs":2,"timing":{"runs":2,"mean_ms":12345.0,"median_ms":12344.0,"min_ms":1.0,"max_ms":2.0}}"#;
+    std::fs::write(
+        dir2.join("bench-nets.jsonl"),
+        format!("{cell}\n{{\"table\":3,\"net\":\"ou"),
+    )
+    .unwrap();
+    let args = [
+        "bench-nets",
+        "--tables",
+        "3",
+        "--nets",
+        "eigen,ours",
+        "--runs",
+        "2",
+        "--warmup",
+        "0",
+        "--threads",
+        "1",
+        "--out",
+        dir2.to_str().unwrap(),
+    ];
+    let o = simrun(&args);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("pass --resume to reuse its cells"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&[&args[..], &["--resume"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("(2 runs) (from the journal)"),
+        "{}",
+        stderr(&o)
+    );
+    let md = std::fs::read_to_string(dir2.join("table3.md")).unwrap();
+    assert!(
+        md.contains("| Eigen et al. [19] | 87.76 | 2.33 | 12345.0 / 12344.0 | 2 |"),
+        "{md}"
+    );
+    assert!(!dir2.join("bench-nets.jsonl").exists());
     let o = simrun(&[
         "bench-nets",
         "--nets",

@@ -1,7 +1,11 @@
 //! The timing protocol of Tables 3 and 4: batch 1, warm-up runs, then consecutive timed runs, mean
 //! and median, on a pool of a given number of threads.
 
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
 
 use super::{Inputs, ZooNet};
 
@@ -19,7 +23,7 @@ pub struct Protocol {
 }
 
 /// One cell: how many timed runs it had and their statistics, ms.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
     pub runs: usize,
     pub mean_ms: f64,
@@ -105,4 +109,102 @@ pub fn time(
         }
         Timing::of(&times)
     })
+}
+
+/// A timed cell as the journal keeps it: what was timed, how, and the result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    pub table: u8,
+    pub net: String,
+    pub threads: usize,
+    pub ngf: usize,
+    pub warmup: usize,
+    pub runs: usize,
+    pub budget_s: Option<f64>,
+    pub min_runs: usize,
+    pub timing: Timing,
+}
+
+impl Cell {
+    fn same_setting(&self, other: &Cell) -> bool {
+        Cell {
+            timing: other.timing,
+            ..self.clone()
+        } == *other
+    }
+}
+
+/// The cells timed so far, one JSON line each, so that an interrupted `bench-nets` resumes where
+/// it stopped (cells are only reused for the same network, table, threads, width and protocol).
+pub struct Journal {
+    path: PathBuf,
+    cells: Vec<Cell>,
+}
+
+impl Journal {
+    /// Open `path`: with `resume`, read the cells already timed (a missing file is an empty
+    /// journal); without, the file must not exist.
+    pub fn open(path: &Path, resume: bool) -> Result<Journal, String> {
+        if !path.exists() {
+            return Ok(Journal {
+                path: path.to_path_buf(),
+                cells: Vec::new(),
+            });
+        }
+        if !resume {
+            return Err(format!(
+                "{}: an interrupted run's journal: pass --resume to reuse its cells, or delete it",
+                path.display()
+            ));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut cells = Vec::new();
+        for (k, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            match serde_json::from_str::<Cell>(line) {
+                Ok(c) => cells.push(c),
+                // The last line may be cut short by the interruption; anything else is damage.
+                Err(_) if k + 1 == text.lines().count() => {}
+                Err(e) => return Err(format!("{}: line {}: {e}", path.display(), k + 1)),
+            }
+        }
+        Ok(Journal {
+            path: path.to_path_buf(),
+            cells,
+        })
+    }
+
+    /// The timing of a cell with these settings, if already timed (`key.timing` is ignored).
+    pub fn find(&self, key: &Cell) -> Option<Timing> {
+        self.cells
+            .iter()
+            .find(|c| c.same_setting(key))
+            .map(|c| c.timing)
+    }
+
+    /// Append a timed cell (written and flushed at once).
+    pub fn append(&mut self, cell: Cell) -> Result<(), String> {
+        let err = |e: std::io::Error| format!("{}: {e}", self.path.display());
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .map_err(err)?;
+        let line = serde_json::to_string(&cell).expect("a cell serialises");
+        writeln!(f, "{line}").map_err(err)?;
+        f.flush().map_err(err)?;
+        self.cells.push(cell);
+        Ok(())
+    }
+
+    /// Remove the journal (the run finished and its tables are written).
+    pub fn finish(self) -> Result<(), String> {
+        match std::fs::remove_file(&self.path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(format!("{}: {e}", self.path.display())),
+        }
+    }
 }

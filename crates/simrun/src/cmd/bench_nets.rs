@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use simrun_nets::cpu;
-use simrun_nets::zoo::bench::{Protocol, time};
+use simrun_nets::zoo::bench::{Cell, Journal, Protocol, time};
 use simrun_nets::zoo::table::{Meta, Row, markdown};
 use simrun_nets::zoo::{Network, PUBLISHED_NGF, ZooNet, check_size, cost, inputs};
 
@@ -44,6 +44,10 @@ pub struct BenchNetsArgs {
     /// Directory for table3.md and table4.md.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
+    /// Continue an interrupted run: reuse the cells in OUT/bench-nets.jsonl timed with the same
+    /// settings (the journal is removed once all tables are written).
+    #[arg(long)]
+    pub resume: bool,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
@@ -107,6 +111,8 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
         .collect::<Vec<_>>()
         .join(" ");
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}", a.out.display()))?;
+    let mut journal =
+        Journal::open(&a.out.join("bench-nets.jsonl"), a.resume).map_err(anyhow::Error::msg)?;
     let bar = Bar::new(a.quiet);
     let device = cpu();
     for &table in &a.tables {
@@ -118,19 +124,44 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
         check_size(h, w).map_err(anyhow::Error::msg)?;
         let mut rows = Vec::new();
         for &net in &nets {
-            let built = ZooNet::new(net, h, w, a.ngf, &device);
-            let x = inputs(net, h, w, &device);
+            // Built only when a cell is not in the journal already.
+            let mut built: Option<(ZooNet, simrun_nets::zoo::Inputs)> = None;
             let mut timings = Vec::new();
             for &t in &threads {
-                bar.begin(
-                    &format!("table {table} {} {t} thread(s)", net.name()),
-                    a.runs,
-                    "runs",
-                );
-                let timing = time(&built, &x, t, &protocol, |k| bar.set(k));
-                bar.done();
+                let mut cell = Cell {
+                    table,
+                    net: net.name().to_string(),
+                    threads: t,
+                    ngf: a.ngf,
+                    warmup: protocol.warmup,
+                    runs: protocol.runs,
+                    budget_s: a.budget_s,
+                    min_runs: protocol.min_runs,
+                    timing: simrun_nets::zoo::bench::Timing::of(&[0.0]),
+                };
+                let (timing, from) = match journal.find(&cell) {
+                    Some(timing) => (timing, " (from the journal)"),
+                    None => {
+                        bar.begin(
+                            &format!("table {table} {} {t} thread(s)", net.name()),
+                            a.runs,
+                            "runs",
+                        );
+                        let (net_built, x) = built.get_or_insert_with(|| {
+                            (
+                                ZooNet::new(net, h, w, a.ngf, &device),
+                                inputs(net, h, w, &device),
+                            )
+                        });
+                        let timing = time(net_built, x, t, &protocol, |k| bar.set(k));
+                        bar.done();
+                        cell.timing = timing;
+                        journal.append(cell).map_err(anyhow::Error::msg)?;
+                        (timing, "")
+                    }
+                };
                 bar.line(&format!(
-                    "table {table} {:<13} {t} thread(s): mean {:.2} ms, median {:.2} ms ({} runs)",
+                    "table {table} {:<13} {t} thread(s): mean {:.2} ms, median {:.2} ms ({} runs){from}",
                     net.name(),
                     timing.mean_ms,
                     timing.median_ms,
@@ -159,5 +190,6 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
         print!("{md}");
         println!("(written to {})\n", path.display());
     }
+    journal.finish().map_err(anyhow::Error::msg)?;
     Ok(())
 }
