@@ -1,10 +1,11 @@
 //! Kuznietsov, Stückler and Leibe 2017 [18]: a ResNet-50 encoder and a decoder of up-convolutions
 //! with skip connections from the encoder, predicting (inverse) depth.
 //!
-//! Decided where the paper's figure leaves it open: four decoder stages, each a 4x4 transposed
-//! convolution with stride 2 (ReLU), the encoder's feature map of that resolution concatenated, and
-//! a 3x3 convolution (ReLU); widths 512, 256, 128, 64 from the 1/32 bottleneck up to 1/2 resolution,
-//! where a 3x3 convolution gives the one-channel output (the prediction at half resolution).
+//! Its decoder's exact layers were not available to us here, so we decided: four decoder stages,
+//! each a 4x4 transposed convolution with stride 2 (ReLU), the encoder's feature map of that
+//! resolution concatenated, and a 3x3 convolution (ReLU); widths 512, 256, 128, 64 from the 1/32
+//! bottleneck up to 1/2 resolution, where a 3x3 convolution gives the one-channel output (the
+//! prediction at half resolution).
 
 use burn::nn::conv::{Conv2d, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::prelude::*;

@@ -2,12 +2,13 @@
 //! sparse depth map from visual odometry (ORB-SLAM in their system) and predicts dense depth and its
 //! confidence.
 //!
-//! Their paper gives no layer table we could follow here, so this is our reading, said as such: the
-//! sparse-to-dense design such networks start from (Ma and Karaman 2018), a ResNet-18 encoder on the
-//! four-channel input (RGB and sparse depth), a 1x1 convolution to 256 channels, four 4x4 transposed
-//! convolutions with stride 2 (batch norm, ReLU; widths 128, 64, 32, 16) up to 1/2 resolution, and a
-//! 3x3 convolution to two channels: depth and its log-variance (the confidence). The visual odometry
-//! that makes the sparse depth is not part of the network and is not timed.
+//! Their paper's layers were not available to us (only its abstract, and the Shimada paper's one-line
+//! description), so this is our reading, said as such: the sparse-to-dense design such networks start
+//! from (Ma and Karaman 2018), a ResNet-18 encoder on the four-channel input (RGB and sparse depth),
+//! a 1x1 convolution to 256 channels, four 4x4 transposed convolutions with stride 2 (batch norm,
+//! ReLU; widths 128, 64, 32, 16) up to 1/2 resolution, and a 3x3 convolution to two channels: depth
+//! and its log-variance (the confidence). The visual odometry that makes the sparse depth is not part
+//! of the network and is not timed.
 
 use burn::nn::BatchNorm;
 use burn::nn::conv::{Conv2d, ConvTranspose2d};
