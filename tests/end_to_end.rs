@@ -1688,4 +1688,19 @@ fn bench_nets_writes_a_table_of_the_networks_it_timed() {
         "{}",
         stderr(&o)
     );
+    // A table the paper does not have is refused before anything is timed.
+    let o = simrun(&[
+        "bench-nets",
+        "--tables",
+        "3,5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--tables 5: the paper's inference tables are 3 and 4"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join("bench-nets.jsonl").exists());
 }

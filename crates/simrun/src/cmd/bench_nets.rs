@@ -93,6 +93,9 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
     if !(1..=256).contains(&a.ngf) {
         bail!("--ngf {} must be 1..=256", a.ngf);
     }
+    if let Some(t) = a.tables.iter().find(|t| !matches!(t, 3 | 4)) {
+        bail!("--tables {t}: the paper's inference tables are 3 and 4");
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut threads: Vec<usize> = a
         .threads
@@ -116,11 +119,7 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
     let bar = Bar::new(a.quiet);
     let device = cpu();
     for &table in &a.tables {
-        let (h, w) = match table {
-            3 => (256, 256),
-            4 => (256, 1024),
-            t => bail!("--tables {t}: the paper's inference tables are 3 and 4"),
-        };
+        let (h, w) = if table == 3 { (256, 256) } else { (256, 1024) };
         check_size(h, w).map_err(anyhow::Error::msg)?;
         let mut rows = Vec::new();
         for &net in &nets {
