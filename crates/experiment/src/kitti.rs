@@ -63,9 +63,12 @@ pub fn evaluate_kitti(spec: &KittiSpec, progress: &dyn TrainProgress) -> Result<
     let device = simrun_nets::cpu();
     let mut nets = Vec::new();
     for path in &spec.weights {
+        // Read once: the digest and the network come from the same bytes.
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let est = Estimator::load(path, device.clone())?;
+        let file = simrun_nets::io::Container::from_bytes(&bytes, path)?;
+        let (cfg, net, _) = simrun_nets::model::generator_from_file(file, path, &device)?;
+        let est = Estimator::new(cfg, net, device.clone());
         nets.push((est, simrun_hash::fnv1a64(&bytes), Vec::new()));
     }
     let mut without_previous = 0;
@@ -76,10 +79,8 @@ pub fn evaluate_kitti(spec: &KittiSpec, progress: &dyn TrainProgress) -> Result<
         let (w, h) = (sample.image.width, sample.image.height);
         for (est, _, results) in &mut nets {
             est.reset();
-            if est.config().kind.uses_flow()
-                && let Some(prev) = &sample.previous
-            {
-                est.estimate(&prev.data, w, h)?;
+            if let Some(prev) = &sample.previous {
+                est.set_previous(&prev.data, w, h);
             }
             let s = est.config().size;
             let depth = est.estimate(&sample.image.data, w, h)?;

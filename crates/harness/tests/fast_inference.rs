@@ -86,3 +86,28 @@ fn the_fast_path_equals_the_burn_module_on_the_committed_weights() {
         eprintln!("{name}: worst relative difference {worst:.2e}, relative map {worst_rel:.2e}");
     }
 }
+
+#[test]
+fn a_previous_frame_set_without_inference_gives_the_same_estimate() {
+    // `set_previous` stores the frame the flow reads, as an `estimate` of it would, without running
+    // the network: the next estimate is the same, bit for bit, on every committed network.
+    let seqs = sequences();
+    for name in ["pix2pix", "pix2pix-flow", "cyclegan", "ours"] {
+        let path = repo().join(format!("results/models/{name}.bin"));
+        let mut run = Estimator::load(&path, simrun_nets::cpu()).unwrap();
+        let mut set = Estimator::load(&path, simrun_nets::cpu()).unwrap();
+        for (map, frames) in &seqs {
+            let (prev, cur) = (&frames[2], &frames[3]);
+            run.reset();
+            set.reset();
+            run.estimate(&prev.rgb, prev.width, prev.height).unwrap();
+            set.set_previous(&prev.rgb, prev.width, prev.height);
+            let a = run.estimate(&cur.rgb, cur.width, cur.height).unwrap();
+            let b = set.estimate(&cur.rgb, cur.width, cur.height).unwrap();
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{name} on {map}"
+            );
+        }
+    }
+}

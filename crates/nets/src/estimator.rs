@@ -99,6 +99,16 @@ impl Estimator {
             .collect()
     }
 
+    /// Make `rgb` (`w x h`) the previous frame of the next [`Estimator::estimate`] without running
+    /// the network on it (a sequence that starts mid-way, as a KITTI test frame does). The next
+    /// estimate is the one it would be after an `estimate` of this frame: the flow reads only the
+    /// two frames. Networks without flow ignore it.
+    pub fn set_previous(&mut self, rgb: &[u8], w: usize, h: usize) {
+        if self.encoder.needs_flow() {
+            self.prev = Some(resize_rgb(rgb, w, h, self.cfg.size));
+        }
+    }
+
     /// Depth in metres (`size x size`) for the next frame of a sequence (`w x h` RGB). The previous
     /// frame given to the flow is the one of the last call (none after [`Estimator::reset`]).
     pub fn estimate(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<Vec<f32>, NetError> {
