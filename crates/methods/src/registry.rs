@@ -55,11 +55,11 @@ pub struct MethodInfo {
     /// speed; an experiment setting, not a measurement of today's code (`--latency-ms` overrides it).
     pub latency_ms: f32,
     /// The paper's inference time of the method (ms) on its three devices, in [`Device`] order, for
-    /// `--latency-profile`: its Table 3 (AirSim, 256x256); 0 for the depth cameras and the ladder (a
-    /// sensor's reading, no inference); `None` where the paper has no time (an ONNX model). Of the
-    /// two tables the paper's text prints, Table 3 is the one with the smaller times (the KITTI
-    /// table's input has four times the pixels) and the one whose ratios its text quotes (Kuznietsov
-    /// et al. over ours: 2.95, 2.70, 2.67).
+    /// `--latency-profile`: its Table 3 (AirSim, 256x256), as `simrun_nets::zoo` holds it; 0 for the
+    /// depth cameras and the ladder (a sensor's reading, no inference); `None` where the paper has no
+    /// time (an ONNX model). Of the two tables the paper's text prints, Table 3 is the one with the
+    /// smaller times (the KITTI table's input has four times the pixels) and the one whose ratios
+    /// its text quotes (Kuznietsov et al. over ours: 2.95, 2.70, 2.67).
     pub paper_ms: Option<[f32; 3]>,
     pub table6: Option<Table6>,
     /// Whether `simrun gate` covers it by default.
@@ -124,11 +124,17 @@ const fn camera(
     }
 }
 
+/// The paper's Table 3 times of a learned method (`simrun_nets::zoo`, which also prints them beside
+/// ours in `results/table3.md`), for `--latency-profile`.
+const fn table3_ms(kind: ModelKind) -> [f32; 3] {
+    let t = simrun_nets::zoo::Network::of_kind(kind).paper_table3();
+    [t[0] as f32, t[1] as f32, t[2] as f32]
+}
+
 const fn learned(
     kind: ModelKind,
     name: &'static str,
     latency_ms: f32,
-    paper_ms: [f32; 3],
     header: &'static str,
     paper: [f64; 4],
 ) -> MethodInfo {
@@ -138,7 +144,7 @@ const fn learned(
         build: Build::Learned(kind),
         needs_rgb: true,
         latency_ms,
-        paper_ms: Some(paper_ms),
+        paper_ms: Some(table3_ms(kind)),
         table6: Some(Table6 {
             header,
             paper: Some(paper),
@@ -171,7 +177,6 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pix,
         "pix2pix",
         8.0,
-        [18.4, 13.4, 2.9],
         "Shimada [33] (pix2pix)",
         [17.5, 34.75, 1.5, 2.5],
     ),
@@ -179,7 +184,6 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Pix2pixFlow,
         "pix2pix-flow",
         10.0,
-        [18.0, 12.5, 2.7],
         "Shimada [34] (pix2pix-flow)",
         [14.5, 34.0, 1.25, 1.0],
     ),
@@ -187,7 +191,6 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Cyclegan,
         "cyclegan",
         20.0,
-        [32.1, 23.1, 4.5],
         "CycleGAN [46]",
         [15.0, 36.5, 1.5, 5.5],
     ),
@@ -195,7 +198,6 @@ pub const METHODS: &[MethodInfo] = &[
         ModelKind::Ours,
         "ours",
         12.0,
-        [23.8, 14.5, 3.6],
         "Ours",
         [5.5, 26.5, 0.0, 0.25],
     ),

@@ -89,8 +89,18 @@ impl Network {
         }
     }
 
-    /// Table 3 (AirSim, 256x256) of the paper.
-    pub fn paper_table3(self) -> PaperTimes {
+    /// The row of a learned method simrun flies.
+    pub const fn of_kind(kind: ModelKind) -> Network {
+        match kind {
+            ModelKind::Pix2pix => Network::Pix2pix,
+            ModelKind::Pix2pixFlow => Network::Pix2pixFlow,
+            ModelKind::Cyclegan => Network::Cyclegan,
+            ModelKind::Ours => Network::Ours,
+        }
+    }
+
+    /// Table 3 (AirSim, 256x256) of the paper. The methods' `--latency-profile` reads it too.
+    pub const fn paper_table3(self) -> PaperTimes {
         match self {
             Network::Eigen => [8.8, 5.1, 1.4],
             Network::Pix2pix => [18.4, 13.4, 2.9],
