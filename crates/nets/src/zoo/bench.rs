@@ -111,9 +111,9 @@ pub fn time(
     })
 }
 
-/// A timed cell as the journal keeps it: what was timed, how, and the result.
+/// What a cell times: the network, table, threads, width and protocol.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Cell {
+pub struct CellKey {
     pub table: u8,
     pub net: String,
     pub threads: usize,
@@ -122,16 +122,14 @@ pub struct Cell {
     pub runs: usize,
     pub budget_s: Option<f64>,
     pub min_runs: usize,
-    pub timing: Timing,
 }
 
-impl Cell {
-    fn same_setting(&self, other: &Cell) -> bool {
-        Cell {
-            timing: other.timing,
-            ..self.clone()
-        } == *other
-    }
+/// A timed cell as the journal keeps it (one flat JSON object per line).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    #[serde(flatten)]
+    pub key: CellKey,
+    pub timing: Timing,
 }
 
 /// The cells timed so far, one JSON line each, so that an interrupted `bench-nets` resumes where
@@ -176,12 +174,9 @@ impl Journal {
         })
     }
 
-    /// The timing of a cell with these settings, if already timed (`key.timing` is ignored).
-    pub fn find(&self, key: &Cell) -> Option<Timing> {
-        self.cells
-            .iter()
-            .find(|c| c.same_setting(key))
-            .map(|c| c.timing)
+    /// The timing of a cell with these settings, if already timed.
+    pub fn find(&self, key: &CellKey) -> Option<Timing> {
+        self.cells.iter().find(|c| c.key == *key).map(|c| c.timing)
     }
 
     /// Append a timed cell (written and flushed at once).

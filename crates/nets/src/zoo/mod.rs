@@ -5,13 +5,14 @@
 //! ones); three exist only for the comparison and are never trained or flown: Eigen et al. 2014
 //! ([`eigen`]), Kuznietsov et al. 2017 ([`kuznietsov`]) and Yang (Xin) et al. 2019 ([`xin`]). Each
 //! file says what its paper fixes and what we decided. Timing does not depend on the weights, so all
-//! seven run with freshly initialised ones.
+//! seven run with freshly initialised ones. [`run`] is a whole `simrun bench-nets` run.
 
 pub mod bench;
 pub mod cost;
 pub mod eigen;
 pub mod kuznietsov;
 pub mod resnet;
+pub mod run;
 pub mod table;
 pub mod xin;
 
@@ -146,23 +147,9 @@ pub enum ZooNet {
     Xin(xin::Xin),
 }
 
-/// Why a size cannot be built.
-pub fn check_size(h: usize, w: usize) -> Result<(), String> {
-    if !(h.is_power_of_two()
-        && w.is_power_of_two()
-        && (32..=4096).contains(&h)
-        && w >= h
-        && w <= 8192)
-    {
-        return Err(format!(
-            "size {h}x{w}: height and width must be powers of two, 32 <= height <= width"
-        ));
-    }
-    Ok(())
-}
-
 impl ZooNet {
-    /// Build `net` for `h x w` inputs (see [`check_size`]); the flown methods at width `ngf`.
+    /// Build `net` for `h x w` inputs (powers of two, `32 <= h <= w`: the U-Nets halve `h` down to 1,
+    /// Eigen et al.'s coarse net needs both divisible by 32); the flown methods at width `ngf`.
     pub fn new(net: Network, h: usize, w: usize, ngf: usize, device: &Device) -> ZooNet {
         match net {
             Network::Eigen => ZooNet::Eigen(eigen::Eigen::new(h, w, device)),

@@ -6,10 +6,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use simrun_nets::cpu;
-use simrun_nets::zoo::bench::{Cell, Journal, Protocol, time};
-use simrun_nets::zoo::table::{Meta, Row, markdown};
-use simrun_nets::zoo::{Network, PUBLISHED_NGF, ZooNet, check_size, cost, inputs};
+use simrun_nets::zoo::bench::Protocol;
+use simrun_nets::zoo::{Network, PUBLISHED_NGF, run};
 
 use crate::progress::Bar;
 
@@ -53,17 +51,20 @@ pub struct BenchNetsArgs {
     pub quiet: bool,
 }
 
-fn machine(cores: usize) -> String {
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
-    format!("{model}, {cores} cores")
+/// Progress bars and one line per cell.
+struct Shown(Bar);
+
+impl run::Progress for Shown {
+    fn cell(&self, label: &str, runs: usize) {
+        self.0.begin(label, runs, "runs");
+    }
+    fn runs_done(&self, done: usize) {
+        self.0.set(done);
+    }
+    fn cell_done(&self, line: &str) {
+        self.0.done();
+        self.0.line(line);
+    }
 }
 
 pub fn run(a: BenchNetsArgs) -> Result<()> {
@@ -82,19 +83,10 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
             })
             .collect::<Result<_>>()?
     };
-    if a.runs == 0 {
-        bail!("--runs must be at least 1");
-    }
     if let Some(b) = a.budget_s
         && !(b.is_finite() && b >= 0.0)
     {
         bail!("--budget-s {b} must be a non-negative number of seconds");
-    }
-    if !(1..=256).contains(&a.ngf) {
-        bail!("--ngf {} must be 1..=256", a.ngf);
-    }
-    if let Some(t) = a.tables.iter().find(|t| !matches!(t, 3 | 4)) {
-        bail!("--tables {t}: the paper's inference tables are 3 and 4");
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut threads: Vec<usize> = a
@@ -103,92 +95,27 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
         .map(|&t| if t == 0 { cores } else { t })
         .collect();
     threads.dedup();
-    let protocol = Protocol {
-        warmup: a.warmup,
-        runs: a.runs,
-        budget: a.budget_s.map(Duration::from_secs_f64),
-        min_runs: a.min_runs.clamp(1, a.runs),
+    let spec = run::Spec {
+        tables: a.tables.clone(),
+        nets,
+        threads,
+        ngf: a.ngf,
+        protocol: Protocol {
+            warmup: a.warmup,
+            runs: a.runs,
+            budget: a.budget_s.map(Duration::from_secs_f64),
+            min_runs: a.min_runs.clamp(1, a.runs.max(1)),
+        },
+        command: std::iter::once("simrun".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
     };
-    let command = std::iter::once("simrun".to_string())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ");
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}", a.out.display()))?;
-    let mut journal =
-        Journal::open(&a.out.join("bench-nets.jsonl"), a.resume).map_err(anyhow::Error::msg)?;
-    let bar = Bar::new(a.quiet);
-    let device = cpu();
-    for &table in &a.tables {
-        let (h, w) = if table == 3 { (256, 256) } else { (256, 1024) };
-        check_size(h, w).map_err(anyhow::Error::msg)?;
-        let mut rows = Vec::new();
-        for &net in &nets {
-            // Built only when a cell is not in the journal already.
-            let mut built: Option<(ZooNet, simrun_nets::zoo::Inputs)> = None;
-            let mut timings = Vec::new();
-            for &t in &threads {
-                let mut cell = Cell {
-                    table,
-                    net: net.name().to_string(),
-                    threads: t,
-                    ngf: a.ngf,
-                    warmup: protocol.warmup,
-                    runs: protocol.runs,
-                    budget_s: a.budget_s,
-                    min_runs: protocol.min_runs,
-                    timing: simrun_nets::zoo::bench::Timing::of(&[0.0]),
-                };
-                let (timing, from) = match journal.find(&cell) {
-                    Some(timing) => (timing, " (from the journal)"),
-                    None => {
-                        bar.begin(
-                            &format!("table {table} {} {t} thread(s)", net.name()),
-                            a.runs,
-                            "runs",
-                        );
-                        let (net_built, x) = built.get_or_insert_with(|| {
-                            (
-                                ZooNet::new(net, h, w, a.ngf, &device),
-                                inputs(net, h, w, &device),
-                            )
-                        });
-                        let timing = time(net_built, x, t, &protocol, |k| bar.set(k));
-                        bar.done();
-                        cell.timing = timing;
-                        journal.append(cell).map_err(anyhow::Error::msg)?;
-                        (timing, "")
-                    }
-                };
-                bar.line(&format!(
-                    "table {table} {:<13} {t} thread(s): mean {:.2} ms, median {:.2} ms ({} runs){from}",
-                    net.name(),
-                    timing.mean_ms,
-                    timing.median_ms,
-                    timing.runs
-                ));
-                timings.push((t, timing));
-            }
-            rows.push(Row {
-                net,
-                cost: cost(net, h, w, a.ngf),
-                timings,
-            });
-        }
-        let meta = Meta {
-            table,
-            h,
-            w,
-            ngf: a.ngf,
-            machine: machine(cores),
-            command: command.clone(),
-            protocol: protocol.clone(),
-        };
-        let md = markdown(&meta, &rows);
-        let path = a.out.join(format!("table{table}.md"));
-        std::fs::write(&path, &md).with_context(|| format!("writing {}", path.display()))?;
+    let written =
+        run::run(&spec, &a.out, a.resume, &Shown(Bar::new(a.quiet))).map_err(anyhow::Error::msg)?;
+    for (path, md) in written {
         print!("{md}");
         println!("(written to {})\n", path.display());
     }
-    journal.finish().map_err(anyhow::Error::msg)?;
     Ok(())
 }
