@@ -73,6 +73,63 @@ pub struct TrainSpec {
     /// Continue from the run directory's checkpoint.
     #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
+    /// Warm start from this weights file's network (e.g. results/models/ours.bin): its generator's
+    /// parameters, with fresh discriminators, feature CNN and optimiser states. Epochs count on from
+    /// the file's `epochs_done`, so --epochs is the total. With --resume and a checkpoint in --out,
+    /// the checkpoint is continued; it must have been started from the same file.
+    #[cfg_attr(feature = "cli", arg(long, value_name = "W.bin"))]
+    pub init: Option<PathBuf>,
+    /// Stop early once the best validation RMSE has improved by less than --plateau-min (a
+    /// fraction of it) over the last N epochs (0: train all --epochs). Needs --val-limit > 0.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0, value_name = "N"))]
+    pub plateau_epochs: usize,
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.02))]
+    pub plateau_min: f64,
+}
+
+/// Where a run stands on the plateau rule: `history` holds (epoch, validation RMSE), in epoch
+/// order. The rule holds after the last epoch `e` when some epoch at or before `e - window` exists
+/// and the best RMSE up to `e` is less than `min` (a fraction) below the best up to `e - window`.
+pub fn plateaued(history: &[(usize, f64)], window: usize, min: f64) -> bool {
+    let Some(&(last, _)) = history.last() else {
+        return false;
+    };
+    if window == 0 || last < window {
+        return false;
+    }
+    let best = |upto: usize| {
+        history
+            .iter()
+            .filter(|(e, _)| *e <= upto)
+            .map(|(_, r)| *r)
+            .fold(None, |b: Option<f64>, r| Some(b.map_or(r, |b| b.min(r))))
+    };
+    match (best(last - window), best(last)) {
+        (Some(then), Some(now)) => then - now < min * then,
+        _ => false,
+    }
+}
+
+/// The (epoch, validation RMSE) pairs of a run's `log.jsonl` (lines without validation skipped).
+fn val_history(log: &Path) -> Result<Vec<(usize, f64)>> {
+    let text = match std::fs::read_to_string(log) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(vec![]),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", log.display())),
+    };
+    let mut out = vec![];
+    for (i, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{} line {}: not a JSON object", log.display(), i + 1))?;
+        if let (Some(e), Some(r)) = (v["epoch"].as_u64(), v["val"]["rmse"].as_f64()) {
+            out.push((e as usize, r));
+        }
+    }
+    Ok(out)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -248,6 +305,47 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             ckpt_path.display()
         );
     }
+    if a.plateau_epochs > 0 && a.val_limit == 0 {
+        bail!("--plateau-epochs needs validation samples (--val-limit > 0)");
+    }
+    if !(a.plateau_min > 0.0 && a.plateau_min < 1.0) {
+        bail!(
+            "--plateau-min {}: a fraction between 0 and 1 (0.02 is 2 %)",
+            a.plateau_min
+        );
+    }
+    // The warm start's file, read (and checked against the network asked for) before any data.
+    let init = match &a.init {
+        None => None,
+        Some(path) => {
+            let bytes =
+                std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let file = Container::from_bytes(&bytes, path)?;
+            if file.config != cfg {
+                bail!(
+                    "{}: --init holds another network ({:?}) than the one asked for ({:?})",
+                    path.display(),
+                    file.config,
+                    cfg
+                );
+            }
+            let count = |keys: [&str; 2]| keys.iter().find_map(|k| file.meta[*k].as_u64());
+            let epochs = count(["epochs_done", "epoch"]).unwrap_or(0) as usize;
+            if epochs >= schedule.epochs {
+                bail!(
+                    "{}: --init has already been trained {epochs} epochs; --epochs is the total, so ask for more than {epochs}",
+                    path.display()
+                );
+            }
+            let stamp = serde_json::json!({
+                "path": path, "digest": format!("{:016x}", simrun_hash::fnv1a64(&bytes)),
+                "epochs": epochs,
+            });
+            let steps = count(["steps", "step"]).unwrap_or(0);
+            let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
+            Some((file, stamp, epochs, steps, wall))
+        }
+    };
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let data = Dataset::open(&a.data)?;
     let t0 = Instant::now();
@@ -299,6 +397,16 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
                 ckpt_path.display()
             );
         }
+        if let Some((_, stamp, ..)) = &init
+            && file.meta["init"]["digest"] != stamp["digest"]
+        {
+            bail!(
+                "{}: the checkpoint was not started from --init {} (it records {})",
+                ckpt_path.display(),
+                stamp["path"],
+                file.meta["init"]
+            );
+        }
         let epoch = file.meta["epoch"].as_u64().unwrap_or(0) as usize;
         let step = file.meta["step"].as_u64().unwrap_or(0);
         let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
@@ -334,10 +442,47 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         };
         std::fs::write(&log_path, "")
             .with_context(|| format!("cannot write {}", log_path.display()))?;
-        (Trainer::new(&cfg, &schedule, features, &device)?, 0, 0, 0.0)
+        let mut trainer = Trainer::new(&cfg, &schedule, features, &device)?;
+        match &init {
+            None => (trainer, 0, 0, 0.0),
+            Some((file, stamp, epochs, steps, wall)) => {
+                let path = a.init.as_deref().expect("init is read from --init");
+                trainer.warm_start(file, path)?;
+                // The curve's first point: the warm start's weights on this run's validation samples.
+                let val_m = (!val.is_empty()).then(|| evaluate(&trainer.generator(), &cfg, &val));
+                let line = serde_json::json!({
+                    "epoch": epochs, "step": steps, "init": stamp, "val": val_m,
+                });
+                append_line(&log_path, &line)?;
+                progress.note(&format!(
+                    "warm start from {} after its {epochs} epochs | val {}",
+                    path.display(),
+                    val_m.as_ref().map_or("-".into(), metrics_line)
+                ));
+                (trainer, *epochs, *steps, *wall)
+            }
+        }
     };
+    let init_stamp = match (&init, a.resume && ckpt_path.exists()) {
+        (Some((_, stamp, ..)), _) => Some(stamp.clone()),
+        (None, true) => Container::read(&ckpt_path)?
+            .meta
+            .get("init")
+            .cloned()
+            .filter(|v| !v.is_null()),
+        (None, false) => None,
+    };
+    let mut history = val_history(&log_path)?;
+    let mut epochs_done = start_epoch;
+    let mut stopped = "epochs";
+    if a.plateau_epochs > 0 && plateaued(&history, a.plateau_epochs, a.plateau_min) {
+        stopped = "plateau";
+    }
     let mut last_val = None;
     for epoch in start_epoch..schedule.epochs {
+        if stopped == "plateau" {
+            break;
+        }
         let t = Instant::now();
         let batches = epoch_batches(set.len(), schedule.batch, schedule.seed, epoch);
         progress.phase(
@@ -386,15 +531,14 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         });
         let meta = serde_json::json!({
             "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
-            "git_revision": crate::GIT_REVISION,
+            "git_revision": crate::GIT_REVISION, "init": init_stamp,
         });
         trainer.checkpoint(meta)?.write(&ckpt_path)?;
-        let mut log = std::fs::OpenOptions::new()
-            .append(true)
-            .create(true)
-            .open(&log_path)
-            .with_context(|| format!("cannot append to {}", log_path.display()))?;
-        writeln!(log, "{line}")?;
+        append_line(&log_path, &line)?;
+        epochs_done = epoch + 1;
+        if let Some(m) = &val_m {
+            history.push((epoch + 1, m.rmse));
+        }
         progress.note(&format!(
             "epoch {}/{}: {} | val {} ({:.0} s)",
             epoch + 1,
@@ -407,6 +551,19 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             t.elapsed().as_secs_f64()
         ));
         last_val = val_m;
+        if a.plateau_epochs > 0 && plateaued(&history, a.plateau_epochs, a.plateau_min) {
+            progress.note(&format!(
+                "plateau after epoch {}: the best validation RMSE improved by less than {} % over the last {} epochs",
+                epoch + 1,
+                a.plateau_min * 100.0,
+                a.plateau_epochs
+            ));
+            stopped = "plateau";
+        }
+    }
+    if last_val.is_none() && !val.is_empty() {
+        // Nothing trained in this session (a finished or plateaued run): the weights' own metrics.
+        last_val = Some(evaluate(&trainer.generator(), &cfg, &val));
     }
     let manifest = &data.manifest;
     let meta = serde_json::json!({
@@ -415,7 +572,12 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             "counts": manifest.counts(), "camera": [manifest.width, manifest.height],
         },
         "schedule": schedule,
-        "epochs_done": schedule.epochs,
+        "epochs_done": epochs_done,
+        "stopped": stopped,
+        "plateau": (a.plateau_epochs > 0).then(|| serde_json::json!({
+            "epochs": a.plateau_epochs, "min": a.plateau_min,
+        })),
+        "init": init_stamp,
         "steps": step,
         "wall_s": wall,
         "threads": rayon::current_num_threads(),
@@ -433,11 +595,21 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
     }
     Ok(Trained {
         config: cfg,
-        epochs: schedule.epochs,
+        epochs: epochs_done,
         steps: step,
         wall_s: wall,
         weights: a.weights.clone().unwrap_or(weights),
     })
+}
+
+fn append_line(path: &Path, line: &serde_json::Value) -> Result<()> {
+    let mut log = std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .with_context(|| format!("cannot append to {}", path.display()))?;
+    writeln!(log, "{line}").with_context(|| format!("cannot append to {}", path.display()))?;
+    Ok(())
 }
 
 /// The paper's Table 1 and Table 5 (AirSim dataset): RMSE, Rel, delta1-3.
@@ -718,4 +890,35 @@ pub fn write_table(
             format!(", {} weights files missing", missing.len())
         }
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plateaued;
+
+    #[test]
+    fn plateau_rule_compares_the_best_rmse_a_window_apart() {
+        // Needs an epoch at or before `last - window`.
+        assert!(!plateaued(&[], 3, 0.02));
+        assert!(!plateaued(&[(2, 10.0), (3, 10.0), (4, 10.0)], 3, 0.02));
+        // 10.0 at epoch 2, best 9.81 by epoch 5: 1.9 % better, under 2 %: a plateau.
+        assert!(plateaued(
+            &[(2, 10.0), (3, 9.9), (4, 9.85), (5, 9.81)],
+            3,
+            0.02
+        ));
+        // 2.1 % better: not yet.
+        assert!(!plateaued(
+            &[(2, 10.0), (3, 9.9), (4, 9.85), (5, 9.79)],
+            3,
+            0.02
+        ));
+        // Bests, not last values: a good epoch 3 followed by worse ones is a plateau at epoch 6
+        // (best up to 3 is 9.0, best up to 6 is 8.9: 1.1 %).
+        let h = [(2, 10.0), (3, 9.0), (4, 9.5), (5, 8.9), (6, 9.6)];
+        assert!(!plateaued(&h[..4], 3, 0.02));
+        assert!(plateaued(&h, 3, 0.02));
+        // A window of 0 never stops.
+        assert!(!plateaued(&[(1, 1.0), (2, 1.0)], 0, 0.02));
+    }
 }

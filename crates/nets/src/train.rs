@@ -421,6 +421,35 @@ impl Trainer {
         }
     }
 
+    /// A warm start: the estimator's parameters are replaced by the `generator` blob of `file` (a
+    /// weights file or a checkpoint, read from `path`, which labels errors); the discriminators, the
+    /// other CycleGAN generator and every optimiser state stay as [`Trainer::new`] made them.
+    pub fn warm_start(&mut self, file: &Container, path: &std::path::Path) -> Result<(), NetError> {
+        if &file.config != self.config() {
+            return Err(NetError::Weights {
+                path: path.to_path_buf(),
+                problem: format!(
+                    "its network ({:?}) is not the one being trained ({:?})",
+                    file.config,
+                    self.config()
+                ),
+            });
+        }
+        let blob = file.blob("generator").ok_or_else(|| NetError::Weights {
+            path: path.to_path_buf(),
+            problem: "holds no `generator` blob".into(),
+        })?;
+        match self {
+            Trainer::Gan(t) => {
+                t.generator = module_from_blob(t.generator.clone(), blob, path, "generator")?;
+            }
+            Trainer::Cycle(t) => {
+                t.gens.ab = module_from_blob(t.gens.ab.clone(), blob, path, "generator")?;
+            }
+        }
+        Ok(())
+    }
+
     /// Everything needed to resume: networks and optimiser states, plus `meta`.
     pub fn checkpoint(&self, meta: serde_json::Value) -> Result<Container, NetError> {
         let mut blobs = vec![("generator".to_string(), module_to_blob(self.generator())?)];
