@@ -839,6 +839,105 @@ fn learned_method_trains_evaluates_and_flies() {
     let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
     assert_eq!(log.lines().count(), 2, "{log}");
 
+    // A warm start from those weights (`--init`): the log's first line is their validation metrics
+    // on the same samples, so the 2-epoch run's own last line; epochs count on from 2; and a plateau
+    // rule no run can escape (a 99 % better RMSE within one epoch) stops it after epoch 3.
+    let warm = root.join("warm");
+    let warm_weights = root.join("models/warm.bin");
+    let warm_train = |more: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--model",
+            "ours",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            warm.to_str().unwrap(),
+            "--size",
+            "32",
+            "--ngf",
+            "4",
+            "--batch",
+            "4",
+            "--feature-epochs",
+            "1",
+            "--val-limit",
+            "4",
+            "--epochs",
+            "6",
+            "--plateau-epochs",
+            "1",
+            "--plateau-min",
+            "0.99",
+            "--resume",
+            "-q",
+            "--weights",
+            warm_weights.to_str().unwrap(),
+        ];
+        args.extend_from_slice(more);
+        simrun(&args)
+    };
+    let o = warm_train(&["--init", weights.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("for 3 epochs"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let lines = |path: &std::path::Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let cold = lines(&run.join("log.jsonl"));
+    let warm_log = lines(&warm.join("log.jsonl"));
+    assert_eq!(warm_log.len(), 2, "{warm_log:?}");
+    assert_eq!(warm_log[0]["epoch"], 2);
+    assert_eq!(warm_log[0]["init"]["epochs"], 2);
+    assert_eq!(
+        warm_log[0]["val"], cold[1]["val"],
+        "the warm start's weights differ"
+    );
+    assert_eq!(warm_log[1]["epoch"], 3);
+    // Resuming the plateaued run trains nothing more; a checkpoint started from other weights is
+    // refused.
+    let o = warm_train(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("for 3 epochs"));
+    assert_eq!(lines(&warm.join("log.jsonl")).len(), 2);
+    let o = warm_train(&["--init", warm_weights.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("not started from --init"),
+        "{}",
+        stderr(&o)
+    );
+    // --epochs is the total: a warm start must ask for more than the file has done.
+    let o = simrun(&[
+        "train",
+        "--model",
+        "ours",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        root.join("warm-short").to_str().unwrap(),
+        "--size",
+        "32",
+        "--ngf",
+        "4",
+        "--epochs",
+        "2",
+        "--init",
+        weights.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--epochs is the total"),
+        "{}",
+        stderr(&o)
+    );
+
     let md = root.join("row.md");
     let o = simrun(&[
         "eval",
@@ -989,6 +1088,31 @@ fn learned_method_trains_evaluates_and_flies() {
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         assert_eq!(json(&r)["method"], model);
     }
+    // Another network's weights as --init are an error naming the file, before any data is read.
+    let p2p = root.join("models/pix2pix.bin");
+    let o = simrun(&[
+        "train",
+        "--model",
+        "ours",
+        "--data",
+        "/nonexistent",
+        "--out",
+        root.join("warm-wrong").to_str().unwrap(),
+        "--size",
+        "32",
+        "--ngf",
+        "4",
+        "--init",
+        p2p.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(
+        !o.status.success()
+            && stderr(&o).contains(p2p.to_str().unwrap())
+            && stderr(&o).contains("another network"),
+        "{}",
+        stderr(&o)
+    );
 
     // Missing, truncated and mismatched weights are errors naming the file, before any flight.
     let o = simrun(&[
