@@ -4,10 +4,11 @@ per map (and the pooled rate), each group with its legend entry."""
 COLOURS = {"blocks": "#d95f02", "city": "#7570b3", "coastline": "#1b9e77", "neighborhood": "#e7298a", "pooled": "#000"}
 
 
-def line_chart(path, title, xlabel, xticks, xmax, ymax, groups, right=150):
+def line_chart(path, title, xlabel, xticks, xmax, ymax, groups, right=150, ylabel="collision rate %", yticks=None, colours=COLOURS):
     """Write the chart to `path`. `groups`: `(label, lines)` with each line a dict of `width`,
     `dash` (extra polyline attributes, or "") and `points`, `(x, rate)` or `(x, rate, lo, hi)` with
-    rates in %: an interval is drawn as an error bar. A group is coloured by `COLOURS[label]`."""
+    rates in %: an interval is drawn as an error bar. A group is coloured by `colours[label]`.
+    `yticks` (default: every 10 up to `ymax`) are the labelled grid lines."""
     w, h, l, t, b, r = 640, 380, 60, 40, 50, right
     X = lambda s: l + (w - l - r) * s / xmax
     Y = lambda v: h - b - (h - t - b) * v / ymax
@@ -18,15 +19,15 @@ def line_chart(path, title, xlabel, xticks, xmax, ymax, groups, right=150):
         f'<line x1="{l}" y1="{h - b}" x2="{w - r}" y2="{h - b}" stroke="#000"/>',
         f'<line x1="{l}" y1="{t}" x2="{l}" y2="{h - b}" stroke="#000"/>',
         f'<text x="{(w - r + l) / 2}" y="{h - 12}" text-anchor="middle">{xlabel}</text>',
-        f'<text x="16" y="{(h - b + t) / 2}" transform="rotate(-90 16 {(h - b + t) / 2})" text-anchor="middle">collision rate %</text>',
+        f'<text x="16" y="{(h - b + t) / 2}" transform="rotate(-90 16 {(h - b + t) / 2})" text-anchor="middle">{ylabel}</text>',
     ]
     for s in xticks:
         o.append(f'<text x="{X(s):.1f}" y="{h - b + 15}" text-anchor="middle">{s:g}</text>')
-    for v in range(0, int(ymax) + 1, 10):
-        o.append(f'<text x="{l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
+    for v in yticks if yticks is not None else range(0, int(ymax) + 1, 10):
+        o.append(f'<text x="{l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end">{v:g}</text>')
         o.append(f'<line x1="{l}" y1="{Y(v):.1f}" x2="{w - r}" y2="{Y(v):.1f}" stroke="#eee"/>')
     for i, (label, lines) in enumerate(groups):
-        c = COLOURS[label]
+        c = colours[label]
         for line in lines:
             pts = line["points"]
             if not pts:

@@ -52,8 +52,10 @@ pub struct Recipe {
     /// A sample every this many control ticks (10 Hz).
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 5))]
     pub every: usize,
-    /// At most this many samples from one flight.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 40))]
+    /// At most this many samples from one flight. The default, 80 (40 s at --every 5), takes whole
+    /// flights (the longest last about 38 s); the committed 2-epoch weights were trained on 40 (the
+    /// first 20 s of each flight).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 80))]
     pub max_per_flight: usize,
     /// Route and world seed (not the paper suite's 2023 or the ci suite's 7: training routes must
     /// not be the evaluation routes).
