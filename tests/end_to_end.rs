@@ -794,7 +794,7 @@ fn learned_method_trains_evaluates_and_flies() {
     assert!(o.status.success(), "{}", stderr(&o));
     let run = root.join("run");
     let weights = root.join("models/ours.bin");
-    let train = |more: &[&str]| {
+    let train_into = |out: &Path, w: &Path, more: &[&str]| {
         let mut args = vec![
             "train",
             "--model",
@@ -802,7 +802,7 @@ fn learned_method_trains_evaluates_and_flies() {
             "--data",
             data.to_str().unwrap(),
             "--out",
-            run.to_str().unwrap(),
+            out.to_str().unwrap(),
             "--size",
             "32",
             "--ngf",
@@ -815,11 +815,12 @@ fn learned_method_trains_evaluates_and_flies() {
             "4",
             "-q",
             "--weights",
-            weights.to_str().unwrap(),
+            w.to_str().unwrap(),
         ];
         args.extend_from_slice(more);
         simrun(&args)
     };
+    let train = |more: &[&str]| train_into(&run, &weights, more);
     let o = train(&["--epochs", "1"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
@@ -846,23 +847,6 @@ fn learned_method_trains_evaluates_and_flies() {
     let warm_weights = root.join("models/warm.bin");
     let warm_train = |more: &[&str]| {
         let mut args = vec![
-            "train",
-            "--model",
-            "ours",
-            "--data",
-            data.to_str().unwrap(),
-            "--out",
-            warm.to_str().unwrap(),
-            "--size",
-            "32",
-            "--ngf",
-            "4",
-            "--batch",
-            "4",
-            "--feature-epochs",
-            "1",
-            "--val-limit",
-            "4",
             "--epochs",
             "6",
             "--plateau-epochs",
@@ -870,12 +854,9 @@ fn learned_method_trains_evaluates_and_flies() {
             "--plateau-min",
             "0.99",
             "--resume",
-            "-q",
-            "--weights",
-            warm_weights.to_str().unwrap(),
         ];
         args.extend_from_slice(more);
-        simrun(&args)
+        train_into(&warm, &warm_weights, &args)
     };
     let o = warm_train(&["--init", weights.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -914,24 +895,11 @@ fn learned_method_trains_evaluates_and_flies() {
         stderr(&o)
     );
     // --epochs is the total: a warm start must ask for more than the file has done.
-    let o = simrun(&[
-        "train",
-        "--model",
-        "ours",
-        "--data",
-        data.to_str().unwrap(),
-        "--out",
-        root.join("warm-short").to_str().unwrap(),
-        "--size",
-        "32",
-        "--ngf",
-        "4",
-        "--epochs",
-        "2",
-        "--init",
-        weights.to_str().unwrap(),
-        "-q",
-    ]);
+    let o = train_into(
+        &root.join("warm-short"),
+        &root.join("warm-short.bin"),
+        &["--epochs", "2", "--init", weights.to_str().unwrap()],
+    );
     assert!(
         !o.status.success() && stderr(&o).contains("--epochs is the total"),
         "{}",
