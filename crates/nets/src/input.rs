@@ -2,8 +2,8 @@
 //! flow-pixel embedding of `pix2pix-flow`. Training and the closed loop share these functions, so a
 //! network sees exactly the same encoding in both.
 //!
-//! - RGB: resized to `size x size` (box filter when the frame is an integer multiple of it, nearest
-//!   sample otherwise), then `v / 127.5 - 1` into `[-1, 1]`, planar `CHW`.
+//! - RGB: resized to `size x size` with a box filter (the mean of each block when the frame is an
+//!   integer multiple of it, of the pixels each output pixel covers otherwise), then `v / 127.5 - 1` into `[-1, 1]`, planar `CHW`.
 //! - Flow (`ours`): Farnebäck with OpenCV's usual parameters (`FarnebackParams::default()`) between the
 //!   previous and the current resized frame (grey), each component divided by
 //!   [`NetConfig::flow_max_px`] and clamped to `[-1, 1]`, planar `[u, v]`. With no previous frame
@@ -25,39 +25,37 @@ pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, size: usize) -> Vec<u8> {
     resize_rgb_to(rgb, w, h, size, size)
 }
 
-/// Resize interleaved RGB `w x h` to `ow x oh`: the mean of each source block when the sizes divide,
-/// the nearest pixel otherwise.
+/// Resize interleaved RGB `w x h` to `ow x oh` with a box filter: output pixel `x` is the mean
+/// (rounded) of source columns `x * w / ow .. (x + 1) * w / ow`, and likewise for rows, so when the
+/// sizes divide it is the mean of each `w / ow x h / oh` block. Enlarging a side takes the source pixel
+/// `x * w / ow` (nearest, rounding down).
 pub fn resize_rgb_to(rgb: &[u8], w: usize, h: usize, ow: usize, oh: usize) -> Vec<u8> {
     assert_eq!(rgb.len(), w * h * 3, "rgb buffer size");
     if (w, h) == (ow, oh) {
         return rgb.to_vec();
     }
+    // The source span of output index `i` of `n` over a side of `len`; never empty.
+    let span = |i: usize, n: usize, len: usize| {
+        let a = i * len / n;
+        a..((i + 1) * len / n).max(a + 1)
+    };
     let mut out = vec![0u8; ow * oh * 3];
-    if w.is_multiple_of(ow) && h.is_multiple_of(oh) {
-        let (kx, ky) = (w / ow, h / oh);
-        let area = (kx * ky) as u32;
-        for y in 0..oh {
-            for x in 0..ow {
-                let mut acc = [0u32; 3];
-                for yy in y * ky..(y + 1) * ky {
-                    for xx in x * kx..(x + 1) * kx {
-                        let p = (yy * w + xx) * 3;
-                        for c in 0..3 {
-                            acc[c] += rgb[p + c] as u32;
-                        }
+    for y in 0..oh {
+        let rows = span(y, oh, h);
+        for x in 0..ow {
+            let cols = span(x, ow, w);
+            let area = (rows.len() * cols.len()) as u32;
+            let mut acc = [0u32; 3];
+            for yy in rows.clone() {
+                for xx in cols.clone() {
+                    let p = (yy * w + xx) * 3;
+                    for c in 0..3 {
+                        acc[c] += rgb[p + c] as u32;
                     }
                 }
-                for c in 0..3 {
-                    out[(y * ow + x) * 3 + c] = ((acc[c] + area / 2) / area) as u8;
-                }
             }
-        }
-    } else {
-        for y in 0..oh {
-            let sy = (y * h) / oh;
-            for x in 0..ow {
-                let sx = (x * w) / ow;
-                out[(y * ow + x) * 3..][..3].copy_from_slice(&rgb[(sy * w + sx) * 3..][..3]);
+            for c in 0..3 {
+                out[(y * ow + x) * 3 + c] = ((acc[c] + area / 2) / area) as u8;
             }
         }
     }

@@ -459,3 +459,31 @@ fn inference_is_identical_on_one_and_two_threads() {
         two.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn rgb_resize_is_a_box_filter_at_any_ratio() {
+    use simrun_nets::input::resize_rgb_to;
+    // A grey ramp: pixel (x, y) has value 10 x + y in every channel.
+    let (w, h) = (6, 4);
+    let rgb: Vec<u8> = (0..h)
+        .flat_map(|y| (0..w).flat_map(move |x| [(10 * x + y) as u8; 3]))
+        .collect();
+    let grey = |v: &[u8]| v.chunks(3).map(|p| p[0]).collect::<Vec<_>>();
+    // Sizes that divide: the mean of each 2x2 block (rounded half up).
+    // Block (0, 0) holds 0, 10, 1, 11: mean 5.5 -> 6.
+    assert_eq!(
+        grey(&resize_rgb_to(&rgb, w, h, 3, 2)),
+        [6, 26, 46, 8, 28, 48]
+    );
+    // 6 -> 4 columns (spans 0..1, 1..3, 3..4, 4..6) and 4 -> 3 rows (0..1, 1..2, 2..4):
+    // pixel (1, 2) covers columns 1-2 and rows 2-3: (12 + 22 + 13 + 23) / 4 = 17.5 -> 18.
+    let out = grey(&resize_rgb_to(&rgb, w, h, 4, 3));
+    assert_eq!(out, [0, 15, 30, 45, 1, 16, 31, 46, 3, 18, 33, 48]);
+    // Enlarging takes the source pixel x * w / ow (here every pixel twice in x, as is in y).
+    assert_eq!(
+        grey(&resize_rgb_to(&rgb, w, h, 12, 4))[..12],
+        [0, 0, 10, 10, 20, 20, 30, 30, 40, 40, 50, 50]
+    );
+    // The same size is a copy.
+    assert_eq!(resize_rgb_to(&rgb, w, h, w, h), rgb);
+}
