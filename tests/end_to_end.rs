@@ -894,6 +894,53 @@ fn learned_method_trains_evaluates_and_flies() {
         "{}",
         stderr(&o)
     );
+    // Resuming on another dataset (another recipe) is refused, naming both.
+    let other = root.join("data-other");
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "16",
+        "--val",
+        "4",
+        "--test",
+        "4",
+        "--max-per-flight",
+        "3",
+        "-q",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = simrun(&[
+        "train",
+        "--model",
+        "ours",
+        "--data",
+        other.to_str().unwrap(),
+        "--out",
+        warm.to_str().unwrap(),
+        "--size",
+        "32",
+        "--ngf",
+        "4",
+        "--batch",
+        "4",
+        "--feature-epochs",
+        "1",
+        "--val-limit",
+        "4",
+        "--epochs",
+        "6",
+        "--resume",
+        "-q",
+    ]);
+    assert!(
+        !o.status.success()
+            && stderr(&o).contains("another dataset")
+            && stderr(&o).contains("\"max_per_flight\":3"),
+        "{}",
+        stderr(&o)
+    );
     // --epochs is the total: a warm start must ask for more than the file has done.
     let o = train_into(
         &root.join("warm-short"),

@@ -374,6 +374,12 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         cfg.size,
         t0.elapsed().as_secs_f64()
     ));
+    // What a resumed run must train on again (the dataset is a function of its recipe).
+    let m = &data.manifest;
+    let recipe = serde_json::json!({
+        "seed": m.seed, "every": m.every, "max_per_flight": m.max_per_flight,
+        "requested": m.requested, "maps": m.maps, "method": m.method, "camera": [m.width, m.height],
+    });
     let device = simrun_nets::cpu().autodiff();
     let (mut trainer, start_epoch, mut step, mut wall) = if a.resume && ckpt_path.exists() {
         let file = Container::read(&ckpt_path)?;
@@ -395,6 +401,14 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             bail!(
                 "{}: the checkpoint was trained with another schedule ({saved:?}); only --epochs may change on resume",
                 ckpt_path.display()
+            );
+        }
+        let saved_recipe = &file.meta["dataset"];
+        if !saved_recipe.is_null() && *saved_recipe != recipe {
+            bail!(
+                "{}: the checkpoint was trained on another dataset ({saved_recipe}); {} is {recipe}",
+                ckpt_path.display(),
+                a.data.display()
             );
         }
         if let Some((_, stamp, ..)) = &init
@@ -531,7 +545,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         });
         let meta = serde_json::json!({
             "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
-            "git_revision": crate::GIT_REVISION, "init": init_stamp,
+            "git_revision": crate::GIT_REVISION, "init": init_stamp, "dataset": recipe,
         });
         trainer.checkpoint(meta)?.write(&ckpt_path)?;
         append_line(&log_path, &line)?;
