@@ -51,8 +51,8 @@ def main():
     xmax = max(24, last)
     xticks = [e for e in range(0, xmax + 1, 2)]
     for metric, label, ymax, yticks, name in (
-        ("rmse", "validation RMSE (m)", 16, range(0, 17, 2), "curves-rmse.svg"),
-        ("delta1", "validation delta1 x 100", 100, range(0, 101, 10), "curves-delta1.svg"),
+        ("rmse", "Validation RMSE (m)", 16, range(0, 17, 2), "curves-rmse.svg"),
+        ("delta1", "Validation delta1 x 100", 100, range(0, 101, 10), "curves-delta1.svg"),
     ):
         scale = 100 if metric == "delta1" else 1
         groups = [
@@ -61,7 +61,7 @@ def main():
         ]
         line_chart(
             os.path.join(HERE, name),
-            f"Learned methods: {label} against epoch (1000 validation samples)",
+            f"{label} by epoch, 1000 validation samples",
             "epoch",
             xticks,
             xmax,
