@@ -785,25 +785,38 @@ pub fn write_markdown(path: &Path, kind: Option<TableKind>, ev: &Evaluation) -> 
 }
 
 /// The paper's table `kind` (or bare rows) in Markdown, with the paper's numbers beside ours.
+/// Row `i`'s label: the method's name, with its epochs (from the header's `epochs_done`) when
+/// another row has the same method (e.g. the 2-epoch weights beside longer-trained ones).
+fn row_label(ev: &Evaluation, i: usize) -> String {
+    let (cfg, _, _, meta, _) = &ev.rows[i];
+    let name = cfg.kind.name();
+    let twins = ev.rows.iter().filter(|r| r.0.kind == cfg.kind).count();
+    match meta["epochs_done"].as_u64() {
+        Some(e) if twins > 1 => format!("{name} ({e} epochs)"),
+        _ => name.to_string(),
+    }
+}
+
 pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
     let (rows, c, median) = (&ev.rows, &ev.constant, ev.median);
     match kind {
         None => rows
             .iter()
-            .map(|(cfg, _, _, _, m)| format!("| {} | {} |\n", cfg.kind.name(), ours_cells(m)))
+            .enumerate()
+            .map(|(i, (_, _, _, _, m))| format!("| {} | {} |\n", row_label(ev, i), ours_cells(m)))
             .collect::<String>(),
         Some(TableKind::Table1) => {
             let mut t = String::from(
                 "| Method | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
-            for (cfg, _, _, _, m) in rows {
+            for (i, (cfg, _, _, _, m)) in rows.iter().enumerate() {
                 let paper = PAPER_TABLE1
                     .iter()
                     .find(|(n, _)| *n == cfg.kind.name())
                     .map_or("- | - | - | - | -".into(), |(_, p)| cells(p));
                 t.push_str(&format!(
                     "| {} | {} | {paper} |\n",
-                    cfg.kind.name(),
+                    row_label(ev, i),
                     ours_cells(m)
                 ));
             }
@@ -908,7 +921,39 @@ pub fn write_table(
 
 #[cfg(test)]
 mod tests {
-    use super::plateaued;
+    use super::{Evaluation, TableKind, plateaued, table_markdown};
+    use simrun_dataset::Split;
+    use simrun_nets::{DepthMetrics, ModelKind, NetConfig};
+
+    #[test]
+    fn rows_of_one_method_are_told_apart_by_their_epochs() {
+        let row = |kind, epochs: u64| {
+            (
+                NetConfig::new(kind, 128, 16),
+                std::path::PathBuf::from("w.bin"),
+                0,
+                serde_json::json!({ "epochs_done": epochs }),
+                DepthMetrics::default(),
+            )
+        };
+        let ev = Evaluation {
+            split: Split::Test,
+            samples: 1,
+            rows: vec![
+                row(ModelKind::Ours, 2),
+                row(ModelKind::Ours, 14),
+                row(ModelKind::Pix2pix, 2),
+            ],
+            constant: DepthMetrics::default(),
+            median: 13.6,
+        };
+        let t = table_markdown(Some(TableKind::Table1), &ev);
+        assert!(t.contains("| ours (2 epochs) | 0.000"), "{t}");
+        assert!(t.contains("| ours (14 epochs) | 0.000"), "{t}");
+        assert!(t.contains("| pix2pix | 0.000"), "{t}");
+        let plain = table_markdown(None, &ev);
+        assert!(plain.starts_with("| ours (2 epochs) |"), "{plain}");
+    }
 
     #[test]
     fn plateau_rule_compares_the_best_rmse_a_window_apart() {
