@@ -31,7 +31,16 @@ fn main() {
         "cargo:rustc-env=SIMRUN_PHYSICS_FINGERPRINT={}",
         digest(root, &physics)
     );
-    for p in ["../../.git/HEAD", "../../.git/index"] {
+    // A commit or a staged change moves HEAD or the index; an edit that is not yet staged only
+    // changes the sources, so those are watched too (otherwise a binary built from an edited tree
+    // would keep the clean revision of the last build that ran this script).
+    for p in [
+        "../../.git/HEAD",
+        "../../.git/index",
+        "../../crates",
+        "../../Cargo.toml",
+        "../../Cargo.lock",
+    ] {
         println!("cargo:rerun-if-changed={p}");
     }
 }
