@@ -3,7 +3,8 @@
 //! network sees exactly the same encoding in both.
 //!
 //! - RGB: resized to `size x size` with a box filter (the mean of each block when the frame is an
-//!   integer multiple of it, of the pixels each output pixel covers otherwise), then `v / 127.5 - 1` into `[-1, 1]`, planar `CHW`.
+//!   integer multiple of it, of the pixels each output pixel covers otherwise), then `v / 127.5 - 1`
+//!   into `[-1, 1]`, planar `CHW`.
 //! - Flow (`ours`): Farnebäck with OpenCV's usual parameters (`FarnebackParams::default()`) between the
 //!   previous and the current resized frame (grey), each component divided by
 //!   [`NetConfig::flow_max_px`] and clamped to `[-1, 1]`, planar `[u, v]`. With no previous frame
