@@ -776,22 +776,26 @@ fn learned_method_trains_evaluates_and_flies() {
     // with the weights: the whole learned-method pipeline through the binary.
     let root = tmp("learned");
     let _ = std::fs::remove_dir_all(&root);
+    // A tiny dataset (16 train, 4 val, 4 test samples) taking at most `per_flight` from a flight.
+    let dataset = |out: &Path, per_flight: &str| {
+        let o = simrun(&[
+            "dataset",
+            "--train",
+            "16",
+            "--val",
+            "4",
+            "--test",
+            "4",
+            "--max-per-flight",
+            per_flight,
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
     let data = root.join("data");
-    let o = simrun(&[
-        "dataset",
-        "--train",
-        "16",
-        "--val",
-        "4",
-        "--test",
-        "4",
-        "--max-per-flight",
-        "4",
-        "-q",
-        "--out",
-        data.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    dataset(&data, "4");
     let run = root.join("run");
     let weights = root.join("models/ours.bin");
     let train_into = |out: &Path, w: &Path, more: &[&str]| {
@@ -896,21 +900,7 @@ fn learned_method_trains_evaluates_and_flies() {
     );
     // Resuming on another dataset (another recipe) is refused, naming both.
     let other = root.join("data-other");
-    let o = simrun(&[
-        "dataset",
-        "--train",
-        "16",
-        "--val",
-        "4",
-        "--test",
-        "4",
-        "--max-per-flight",
-        "3",
-        "-q",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    dataset(&other, "3");
     let o = simrun(&[
         "train",
         "--model",
