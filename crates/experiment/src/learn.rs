@@ -381,7 +381,11 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         "requested": m.requested, "maps": m.maps, "method": m.method, "camera": [m.width, m.height],
     });
     let device = simrun_nets::cpu().autodiff();
-    let (mut trainer, start_epoch, mut step, mut wall) = if a.resume && ckpt_path.exists() {
+    // `init_stamp`: the warm start's file (path, digest, epochs) the run began from, if any; a
+    // resumed run keeps its checkpoint's.
+    let (mut trainer, start_epoch, mut step, mut wall, init_stamp) = if a.resume
+        && ckpt_path.exists()
+    {
         let file = Container::read(&ckpt_path)?;
         if file.config != cfg {
             bail!(
@@ -428,11 +432,13 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             "resuming {} after epoch {epoch}",
             ckpt_path.display()
         ));
+        let stamp = Some(file.meta["init"].clone()).filter(|v| !v.is_null());
         (
             Trainer::resume(&file, &schedule, &ckpt_path, &device)?,
             epoch,
             step,
             wall,
+            stamp,
         )
     } else {
         let features = if kind == ModelKind::Ours && cfg.perceptual {
@@ -458,7 +464,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             .with_context(|| format!("cannot write {}", log_path.display()))?;
         let mut trainer = Trainer::new(&cfg, &schedule, features, &device)?;
         match &init {
-            None => (trainer, 0, 0, 0.0),
+            None => (trainer, 0, 0, 0.0, None),
             Some((file, stamp, epochs, steps, wall)) => {
                 let path = a.init.as_deref().expect("init is read from --init");
                 trainer.warm_start(file, path)?;
@@ -473,18 +479,9 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
                     path.display(),
                     val_m.as_ref().map_or("-".into(), metrics_line)
                 ));
-                (trainer, *epochs, *steps, *wall)
+                (trainer, *epochs, *steps, *wall, Some(stamp.clone()))
             }
         }
-    };
-    let init_stamp = match (&init, a.resume && ckpt_path.exists()) {
-        (Some((_, stamp, ..)), _) => Some(stamp.clone()),
-        (None, true) => Container::read(&ckpt_path)?
-            .meta
-            .get("init")
-            .cloned()
-            .filter(|v| !v.is_null()),
-        (None, false) => None,
     };
     let mut history = val_history(&log_path)?;
     let mut epochs_done = start_epoch;
