@@ -72,6 +72,48 @@ fn small_run_writes_every_flight_and_a_summary() {
 }
 
 #[test]
+fn a_run_logged_to_a_file_gets_progress_lines_and_quiet_gets_none() {
+    // stderr is a pipe here, as in a log file or a Slurm job: lines instead of a bar, every
+    // SIMRUN_PROGRESS_SECS (0: each update); the results on stdout are the same either way.
+    let run = |quiet: bool| {
+        let out = tmp(&format!("logged-{quiet}.json"));
+        let _ = std::fs::remove_file(&out);
+        let out = out.to_str().unwrap().to_string();
+        let mut args = vec!["--map", "blocks", "--method", "depth255", "--flights", "3"];
+        args.extend(["--out", &out]);
+        if quiet {
+            args.push("--quiet");
+        }
+        let o = Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(&args)
+            .env("SIMRUN_PROGRESS_SECS", "0")
+            .output()
+            .expect("run simrun");
+        assert!(o.status.success(), "{}", stderr(&o));
+        (stderr(&o), String::from_utf8_lossy(&o.stdout).into_owned())
+    };
+    let (logged, table) = run(false);
+    let lines: Vec<&str> = logged
+        .lines()
+        .filter(|l| l.starts_with("simrun: blocks / depth255: "))
+        .collect();
+    assert!(!lines.is_empty(), "{logged}");
+    for l in &lines {
+        assert!(
+            l.contains("/3 flights, ") && l.contains(" so far, ETA "),
+            "{l}"
+        );
+    }
+    assert!(
+        lines.iter().any(|l| l.contains(": 3/3 flights")),
+        "{logged}"
+    );
+    let (quiet, quiet_table) = run(true);
+    assert!(!quiet.contains("flights, "), "{quiet}");
+    assert_eq!(table, quiet_table);
+}
+
+#[test]
 fn outcomes_do_not_depend_on_the_thread_count() {
     let (a, b) = (tmp("t1.json"), tmp("t2.json"));
     for (threads, out) in [("1", &a), ("2", &b)] {

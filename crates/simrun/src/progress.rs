@@ -5,27 +5,58 @@ use simrun_experiment::learn::TrainProgress;
 use simrun_experiment::run::Progress;
 use std::io::IsTerminal;
 use std::sync::{Mutex, Once};
+use std::time::{Duration, Instant};
 
-/// A progress bar on stderr (indicatif) with rate and ETA, one at a time; hidden with `--quiet` or
-/// when stdout is not a terminal (logs and pipes get only the results). Notes go to stderr unless
-/// `--quiet`; warnings always do.
+/// How often a log (stderr not a terminal) gets a progress line, in seconds, unless the environment
+/// variable `SIMRUN_PROGRESS_SECS` says otherwise.
+const LINE_EVERY_SECS: u64 = 60;
+
+/// Progress on stderr, one job at a time: with a terminal, a bar (indicatif) with rate and ETA;
+/// without one (a log file, `nohup`, a Slurm job's output), a plain line at most once a minute
+/// (`SIMRUN_PROGRESS_SECS` sets the interval), `simrun: <label>: <done>/<total> <unit>, <rate>,
+/// <elapsed> so far, ETA <eta>`, so a long job in the background still says how far it is. Nothing with `--quiet`. Notes go to stderr unless `--quiet`; warnings
+/// always do. Results go to stdout either way.
 pub struct Bar {
     quiet: bool,
-    bar: Mutex<Option<(indicatif::ProgressBar, Once)>>,
+    /// `Some(interval)`: stderr is not a terminal, progress goes as lines.
+    lines: Option<Duration>,
+    bar: Mutex<Option<Shown>>,
+}
+
+/// The job being shown.
+struct Shown {
+    bar: indicatif::ProgressBar,
+    /// Rate and ETA restart once, on the first update (flights taken over from a journal).
+    first: Once,
+    label: String,
+    unit: String,
+    /// The lines' clock: when the last line went out (or the job started).
+    last_line: Instant,
 }
 
 impl Bar {
     pub fn new(quiet: bool) -> Self {
+        let every = std::env::var("SIMRUN_PROGRESS_SECS")
+            .ok()
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(LINE_EVERY_SECS);
+        let lines =
+            (!quiet && !std::io::stderr().is_terminal()).then(|| Duration::from_secs(every));
         Bar {
             quiet,
+            lines,
             bar: Mutex::new(None),
         }
     }
 
-    /// Show a new bar of `total` units (when known) drawn with indicatif `template`.
-    fn show(&self, total: Option<usize>, template: &str, label: &str) {
-        let b = if self.quiet || !std::io::stdout().is_terminal() {
-            indicatif::ProgressBar::hidden()
+    /// Show a new job of `total` `unit`s (when known), drawn on a terminal with indicatif `template`.
+    fn show(&self, total: Option<usize>, template: &str, label: &str, unit: &str) {
+        let b = if self.quiet || self.lines.is_some() {
+            // Hidden bars still count, so the lines can quote indicatif's rate and ETA.
+            indicatif::ProgressBar::with_draw_target(
+                total.map(|t| t as u64),
+                indicatif::ProgressDrawTarget::hidden(),
+            )
         } else {
             indicatif::ProgressBar::with_draw_target(
                 total.map(|t| t as u64),
@@ -36,18 +67,34 @@ impl Bar {
             b.set_style(style.progress_chars("=> "));
         }
         b.set_message(label.to_string());
-        *self.bar.lock().unwrap() = Some((b, Once::new()));
+        *self.bar.lock().unwrap() = Some(Shown {
+            bar: b,
+            first: Once::new(),
+            label: label.to_string(),
+            unit: unit.to_string(),
+            last_line: Instant::now(),
+        });
     }
 
+    /// Update the job with `f`; without a terminal, then write a line if one is due.
     fn with(&self, f: impl FnOnce(&indicatif::ProgressBar, &Once)) {
-        if let Some((b, first)) = &*self.bar.lock().unwrap() {
-            f(b, first);
+        if let Some(s) = &mut *self.bar.lock().unwrap() {
+            f(&s.bar, &s.first);
+            if let Some(every) = self.lines {
+                let now = Instant::now();
+                if now.duration_since(s.last_line) >= every {
+                    s.last_line = now;
+                    let b = &s.bar;
+                    let l = line(&s.label, &s.unit, b.position(), b.length(), &b.message());
+                    eprintln!("simrun: {l}, {}", timing(b.per_sec(), b.elapsed(), b.eta()));
+                }
+            }
         }
     }
 
     /// End the bar: kept on screen (`keep`), cleared, or abandoned where it stopped (`!ok`).
     fn end(&self, keep: bool, ok: bool) {
-        if let Some((b, _)) = self.bar.lock().unwrap().take() {
+        if let Some(Shown { bar: b, .. }) = self.bar.lock().unwrap().take() {
             match (ok, keep) {
                 (false, _) => b.abandon(),
                 (true, true) => b.finish(),
@@ -60,10 +107,37 @@ impl Bar {
         if !self.quiet || message.starts_with("warning") {
             let line = || eprintln!("simrun: {message}");
             match &*self.bar.lock().unwrap() {
-                Some((b, _)) => b.suspend(line),
+                Some(s) => s.bar.suspend(line),
                 None => line(),
             }
         }
+    }
+}
+
+/// A progress line's first part: `<label>: <done>/<total> <unit>`, with the message in brackets
+/// when it says more than the label (running losses, the dataset's current flight).
+fn line(label: &str, unit: &str, done: u64, total: Option<u64>, message: &str) -> String {
+    let of = total.map(|t| format!("/{t}")).unwrap_or_default();
+    let more = if message.is_empty() || message == label {
+        String::new()
+    } else {
+        format!(" ({message})")
+    };
+    format!("{label}: {done}{of} {unit}{more}")
+}
+
+/// A progress line's second part: rate, time so far and time left.
+fn timing(per_sec: f64, elapsed: Duration, eta: Duration) -> String {
+    format!("{per_sec:.3}/s, {} so far, ETA {}", hms(elapsed), hms(eta))
+}
+
+/// `1h 02m`, `12m 05s`, `45s`.
+fn hms(d: Duration) -> String {
+    let s = d.as_secs();
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, s) => format!("{s}s"),
+        (0, m, s) => format!("{m}m {s:02}s"),
+        (h, m, _) => format!("{h}h {m:02}m"),
     }
 }
 
@@ -71,7 +145,7 @@ impl Bar {
     /// A bar of `total` `unit`s for a job outside the run/dataset/training traits (`bench-nets`).
     pub fn begin(&self, label: &str, total: usize, unit: &str) {
         let t = format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, ETA {{eta}}");
-        self.show(Some(total), &t, label);
+        self.show(Some(total), &t, label, unit);
     }
     pub fn set(&self, done: usize) {
         self.with(|b, _| b.set_position(done as u64));
@@ -88,7 +162,7 @@ impl Bar {
 impl Progress for Bar {
     fn start(&self, label: &str) {
         let t = "{msg} [{bar:30}] {pos}/{len} flights, {per_sec}, ETA {eta}";
-        self.show(None, t, label);
+        self.show(None, t, label, "flights");
     }
     fn update(&self, done: usize, total: usize) {
         self.with(|b, first| {
@@ -109,8 +183,9 @@ impl Progress for Bar {
 impl DatasetProgress for Bar {
     fn start(&self, total: usize, done: usize) {
         let t = "dataset [{bar:30}] {pos}/{len} samples, {per_sec}, ETA {eta} ({msg})";
-        self.show(Some(total), t, "");
+        self.show(Some(total), t, "dataset", "samples");
         self.with(|b, _| {
+            b.set_message("");
             b.set_position(done as u64);
             b.reset_eta();
         });
@@ -132,7 +207,7 @@ impl DatasetProgress for Bar {
 impl TrainProgress for Bar {
     fn phase(&self, label: &str, total: usize, unit: &str) {
         let t = format!("{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}, {{per_sec}}, ETA {{eta}}");
-        self.show(Some(total), &t, label);
+        self.show(Some(total), &t, label, unit);
     }
     fn advance(&self, message: Option<&str>) {
         self.with(|b, _| {
@@ -147,5 +222,24 @@ impl TrainProgress for Bar {
     }
     fn note(&self, message: &str) {
         self.say(message);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_log_line_says_how_far_how_fast_and_how_long() {
+        let l = line("epoch 10/24", "steps", 300, Some(1125), "d 0.53 g 2.91");
+        assert_eq!(l, "epoch 10/24: 300/1125 steps (d 0.53 g 2.91)");
+        assert_eq!(
+            line("city / ours", "flights", 7, None, "city / ours"),
+            "city / ours: 7 flights"
+        );
+        let t = timing(1.25, Duration::from_secs(240), Duration::from_secs(660));
+        assert_eq!(t, "1.250/s, 4m 00s so far, ETA 11m 00s");
+        assert_eq!(hms(Duration::from_secs(45)), "45s");
+        assert_eq!(hms(Duration::from_secs(3725)), "1h 02m");
     }
 }
