@@ -110,13 +110,16 @@ def test_bad_arguments_are_clear_errors():
 
 
 SLOW = """
-import sys, time, numpy as np, simrun
+import signal, sys, time, numpy as np, simrun
+# Python raises KeyboardInterrupt only where SIGINT was not ignored when it started; a shell's
+# background job (nohup, `cmd &`) has it ignored, and the child would inherit that.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 def slow(prev, rgb):
     time.sleep(0.005)
     return np.full(rgb.shape[:2], 50.0, np.float32)
 print("started", flush=True)
 try:
-    simrun.evaluate(slow, map="blocks", flights=40, suite=sys.argv[1], out=sys.argv[2])
+    simrun.evaluate(slow, map="blocks", flights=40, suite=sys.argv[1], out=sys.argv[2], threads=2)
 except KeyboardInterrupt:
     print("interrupted cleanly", flush=True)
     sys.exit(130)
@@ -134,10 +137,10 @@ def test_ctrl_c_stops_evaluate_cleanly_and_keeps_the_journal(tmp_path):
     while time.time() < deadline and not (journal.exists() and len(journal.read_text().splitlines()) >= 2):
         time.sleep(0.1)
     assert journal.exists(), "no flight finished within 60 s"
-    started = time.time()
+    at_signal = len(journal.read_text().splitlines()) - 1
     p.send_signal(signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=60)
-    assert time.time() - started < 30
+    # Only a guard against a hang: how fast it stops is judged by the flights, not the clock.
+    stdout, stderr = p.communicate(timeout=180)
     assert p.returncode == 130, (stdout, stderr)
     assert "interrupted cleanly" in stdout
     assert "panicked" not in stderr and "Traceback" not in stderr, stderr
@@ -145,6 +148,9 @@ def test_ctrl_c_stops_evaluate_cleanly_and_keeps_the_journal(tmp_path):
     # The flights finished before Ctrl-C are kept, and the run resumes from them.
     kept = len(journal.read_text().splitlines()) - 1
     assert kept >= 1
+    # Every flight stops at its next tick: none finishes after Ctrl-C, beyond the two (one a
+    # thread) that may have been ending as the signal went out; 40 would mean it ran to the end.
+    assert kept <= at_signal + 2, (at_signal, kept)
     r = simrun.evaluate(lambda prev, rgb: np.full(rgb.shape[:2], 50.0, np.float32), map="blocks",
                         flights=40, suite=CI_SUITE, out=out, resume=True, name="slow",
                         progress=False)
