@@ -14,8 +14,9 @@ const LINE_EVERY_SECS: u64 = 60;
 /// Progress on stderr, one job at a time: with a terminal, a bar (indicatif) with rate and ETA;
 /// without one (a log file, `nohup`, a Slurm job's output), a plain line at most once a minute
 /// (`SIMRUN_PROGRESS_SECS` sets the interval), `simrun: <label>: <done>/<total> <unit>, <rate>,
-/// <elapsed> so far, ETA <eta>`, so a long job in the background still says how far it is. Nothing with `--quiet`. Notes go to stderr unless `--quiet`; warnings
-/// always do. Results go to stdout either way.
+/// <elapsed> so far, ETA <eta>`, so a long job in the background still says how far it is.
+/// Nothing with `--quiet`. Notes go to stderr unless `--quiet`; warnings always do. Results go to
+/// stdout either way.
 pub struct Bar {
     quiet: bool,
     /// `Some(interval)`: stderr is not a terminal, progress goes as lines.
@@ -51,18 +52,13 @@ impl Bar {
 
     /// Show a new job of `total` `unit`s (when known), drawn on a terminal with indicatif `template`.
     fn show(&self, total: Option<usize>, template: &str, label: &str, unit: &str) {
-        let b = if self.quiet || self.lines.is_some() {
-            // Hidden bars still count, so the lines can quote indicatif's rate and ETA.
-            indicatif::ProgressBar::with_draw_target(
-                total.map(|t| t as u64),
-                indicatif::ProgressDrawTarget::hidden(),
-            )
+        // A hidden bar still counts, so the lines can quote indicatif's rate and ETA.
+        let target = if self.quiet || self.lines.is_some() {
+            indicatif::ProgressDrawTarget::hidden()
         } else {
-            indicatif::ProgressBar::with_draw_target(
-                total.map(|t| t as u64),
-                indicatif::ProgressDrawTarget::stderr(),
-            )
+            indicatif::ProgressDrawTarget::stderr()
         };
+        let b = indicatif::ProgressBar::with_draw_target(total.map(|t| t as u64), target);
         if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
             b.set_style(style.progress_chars("=> "));
         }
