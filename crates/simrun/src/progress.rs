@@ -111,10 +111,12 @@ impl Bar {
 }
 
 /// A progress line's first part: `<label>: <done>/<total> <unit>`, with the message in brackets
-/// when it says more than the label (running losses, the dataset's current flight).
+/// when it says more than the label (running losses, the dataset's current flight). A message
+/// that starts with the label (training's, which replaces the label on a terminal) loses it here.
 fn line(label: &str, unit: &str, done: u64, total: Option<u64>, message: &str) -> String {
     let of = total.map(|t| format!("/{t}")).unwrap_or_default();
-    let more = if message.is_empty() || message == label {
+    let message = message.strip_prefix(label).unwrap_or(message).trim_start();
+    let more = if message.is_empty() {
         String::new()
     } else {
         format!(" ({message})")
@@ -229,6 +231,9 @@ mod tests {
     fn a_log_line_says_how_far_how_fast_and_how_long() {
         let l = line("epoch 10/24", "steps", 300, Some(1125), "d 0.53 g 2.91");
         assert_eq!(l, "epoch 10/24: 300/1125 steps (d 0.53 g 2.91)");
+        // Training's message repeats the label (it replaces it on a terminal): said once.
+        let l = line("epoch 5/24", "steps", 901, Some(1125), "epoch 5/24 d 0.518");
+        assert_eq!(l, "epoch 5/24: 901/1125 steps (d 0.518)");
         assert_eq!(
             line("city / ours", "flights", 7, None, "city / ours"),
             "city / ours: 7 flights"
