@@ -588,10 +588,7 @@ pub fn write_paper(
         (
             crate::learn::TableKind::Table1,
             "table1.md",
-            paper_methods
-                .iter()
-                .map(|m| models.join(format!("{m}.bin")))
-                .collect::<Vec<_>>(),
+            table1_files(&models, &paper_methods),
         ),
         (
             crate::learn::TableKind::Table5,
@@ -607,9 +604,40 @@ pub fn write_paper(
     Ok(report)
 }
 
+/// Table 1's weights: each method's `<models>/<m>.bin`, after its earlier weights
+/// `<models>/epoch2/<m>.bin` where those are kept (the 2-epoch row beside the longer-trained one).
+fn table1_files(models: &Path, methods: &[&str]) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for m in methods {
+        let earlier = models.join("epoch2").join(format!("{m}.bin"));
+        if earlier.exists() {
+            files.push(earlier);
+        }
+        files.push(models.join(format!("{m}.bin")));
+    }
+    files
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn table1_puts_kept_2_epoch_weights_before_the_current_ones() {
+        let dir = std::env::temp_dir().join(format!("simrun-table1-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("epoch2")).unwrap();
+        std::fs::write(dir.join("epoch2").join("ours.bin"), b"x").unwrap();
+        let files = table1_files(&dir, &["pix2pix", "ours"]);
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(
+            files,
+            vec![
+                dir.join("pix2pix.bin"),
+                dir.join("epoch2").join("ours.bin"),
+                dir.join("ours.bin"),
+            ]
+        );
+    }
 
     #[test]
     pub fn table6_reads_every_registered_column() {
