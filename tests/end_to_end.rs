@@ -1875,3 +1875,169 @@ fn bench_nets_writes_a_table_of_the_networks_it_timed() {
     );
     assert!(!dir.join("bench-nets.jsonl").exists());
 }
+
+#[test]
+fn a_sweep_flies_every_cell_once_resumes_and_reports_the_selection() {
+    let dir = tmp("sweep");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = dir.join("grid.toml");
+    let cells = dir.join("cells");
+    let report = dir.join("report.md");
+    std::fs::write(
+        &grid,
+        format!(
+            r#"name = "tiny"
+suite = "ci"
+flights = 2
+out = "{}"
+report = "{}"
+methods = ["depth255", "depth255:noise=0.5", "constant"]
+reference = "depth255"
+[fixed]
+depth_units = "metric"
+[[axis]]
+name = "rule"
+values = [{{ label = "clearance", planner = "clearance", altitude_mode = "hold" }}, {{ label = "maxsum", planner = "paper" }}]
+[select]
+min_success = 0.9
+fallback_min_success = 0.0
+floor = "constant"
+min_floor_failure = 0.0
+target = "depth255:noise=0.5"
+tie = "constant"
+"#,
+            cells.display(),
+            report.display()
+        ),
+    )
+    .unwrap();
+    let g = grid.to_str().unwrap();
+    let o = simrun(&["sweep", g, "--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("6 cells flown"), "{}", stderr(&o));
+    // Each cell is the run the command line flies with the same settings.
+    let cell = cells.join("clearance/depth255_noise_0.5.json");
+    let v = json(&cell);
+    assert_eq!(v["method"], "depth255:noise=0.5");
+    assert_eq!(v["settings"]["depth_units"], "metric");
+    assert_eq!(v["runs"].as_array().unwrap().len(), 4);
+    let single = tmp("sweep-single.json");
+    let o = simrun(&[
+        "--map",
+        "all",
+        "--suite",
+        "ci",
+        "--flights",
+        "2",
+        "--method",
+        "depth255:noise=0.5",
+        "--planner",
+        "clearance",
+        "--depth-units",
+        "metric",
+        "--altitude-mode",
+        "hold",
+        "--out",
+        single.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let w = json(&single);
+    for (a, b) in v["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(w["runs"].as_array().unwrap())
+    {
+        assert_eq!(a["flights"], b["flights"]);
+    }
+    let md = std::fs::read_to_string(&report).unwrap();
+    assert!(md.contains("6 of 6 cells"), "{md}");
+    assert!(
+        md.contains("| clearance") && md.contains("| maxsum"),
+        "{md}"
+    );
+    assert!(
+        md.contains("**Chosen:**") || md.contains("No design is admissible"),
+        "{md}"
+    );
+    assert!(report.with_extension("svg").exists() && report.with_extension("png").exists());
+    // Again: nothing to fly, the same report.
+    let o = simrun(&["sweep", g, "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
+    // A cell removed is flown again; --report-only flies nothing and says what is missing.
+    std::fs::remove_file(&cell).unwrap();
+    let o = simrun(&["sweep", g, "--report-only", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let partial = std::fs::read_to_string(&report).unwrap();
+    assert!(
+        partial.contains("5 of 6 cells") && partial.contains("not flown"),
+        "{partial}"
+    );
+    assert!(partial.contains("waits until every cell"), "{partial}");
+    let o = simrun(&["sweep", g]);
+    assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
+    // A bad grid names the file and the key.
+    std::fs::write(&grid, "name = \"x\"\nsuite = \"ci\"\nmethods = []\n").unwrap();
+    let o = simrun(&["sweep", g]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("grid.toml"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn a_model_is_gated_against_a_result_file_under_its_protocol() {
+    let base = tmp("against/base.json");
+    let o = simrun(&[
+        "--map",
+        "all",
+        "--suite",
+        "ci",
+        "--flights",
+        "6",
+        "--method",
+        "depth255",
+        "--planner",
+        "clearance",
+        "--depth-units",
+        "metric",
+        "--altitude-mode",
+        "hold",
+        "--out",
+        base.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b = base.to_str().unwrap();
+    // The same method passes: the same flights, the same outcomes.
+    let o = simrun(&["gate", "--method", "depth255", "--against", b, "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        out.contains("gate passed") && out.contains("(all maps)"),
+        "{out}"
+    );
+    // A constant image (no obstacle ever seen) fails more on the same 24 flights.
+    let o = simrun(&["gate", "--method", "constant", "--against", b, "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(out.contains("FAIL constant against depth255"), "{out}");
+    // A relative-only method is refused under the file's metric protocol, before any flight.
+    let o = simrun(&["gate", "--method", "depth255-rel", "--against", b, "-q"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("metric"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&["gate", "--against", b, "-q"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--method"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -82,6 +82,10 @@ def evaluate(
     progress: bool = True,
     altitude_mode: Optional[str] = None,
     canopy: Optional[bool] = None,
+    planner: Optional[str] = None,
+    depth_units: Optional[str] = None,
+    cruise_speed: Optional[float] = None,
+    threat_distance: Optional[float] = None,
 ) -> Results:
     """Fly ``flights`` flights of ``suite`` on ``map`` (or ``"all"``) and return the result, the
     structure the command line writes (``Results``, a ``dict``; ``.table()`` prints it).
@@ -110,6 +114,12 @@ def evaluate(
     by the estimator, or a wrong output (shape, NaN, negative depth), stops the run and is raised
     here; no result file is written. Ctrl-C stops every flight at its next tick and raises
     ``KeyboardInterrupt``.
+
+    The protocol (the planner rule and what its image is in) is the suite's: a suite file's
+    ``[protocol]`` table sets it, so ``suite=NAME`` alone selects a protocol. ``planner`` (``"paper"``,
+    ``"perez"``, ``"clearance"``), ``depth_units`` (``"native"``, ``"metric"``), ``cruise_speed``
+    and ``threat_distance`` override it, as the command line's flags do. Under metric depth units a
+    callable must return metres (``output="metric"``).
     """
     common = dict(
         map=map,
@@ -124,6 +134,10 @@ def evaluate(
         progress=progress,
         altitude_mode=altitude_mode,
         canopy=canopy,
+        planner=planner,
+        depth_units=depth_units,
+        cruise_speed=cruise_speed,
+        threat_distance=threat_distance,
     )
     if isinstance(estimator, str):
         if name is not None or output != "metric":

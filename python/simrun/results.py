@@ -21,6 +21,24 @@ class Results(dict):
         """Collision rate of each map (a fraction of its flights, as in the file)."""
         return {r["map"]: r["summary"]["collision_rate"] for r in self["runs"]}
 
+    def outcomes(self) -> dict:
+        """Each map's outcomes as fractions of its flights: ``success`` (reached the goal),
+        ``collision``, ``timeout`` and ``failure`` (collision or timeout), and the mean route
+        ``completion`` (``None`` in files written before it was recorded)."""
+        out = {}
+        for r in self["runs"]:
+            s = r["summary"]
+            n = max(s["flights"], 1)
+            done = [f["completion"] for f in r["flights"] if f.get("completion") is not None]
+            out[r["map"]] = {
+                "success": s["reached"] / n,
+                "collision": s["collisions"] / n,
+                "timeout": s["timeouts"] / n,
+                "failure": (s["flights"] - s["reached"]) / n,
+                "completion": sum(done) / len(done) if done else None,
+            }
+        return out
+
     def flights(self) -> list:
         """Every flight's record, with its ``map`` and the ``method``, as a list of dicts."""
         rows = []

@@ -35,3 +35,18 @@ def test_bad_result_files_are_errors_naming_the_file(tmp_path):
         simrun.load_results(torn)
     with pytest.raises(ValueError, match="missing.json"):
         simrun.load_results(tmp_path / "missing.json")
+
+
+def test_outcomes_count_every_flight_once(repo):
+    r = simrun.load_results(repo / "results" / "table6" / "depth255.json")
+    flights = r.flights()
+    for m, o in r.outcomes().items():
+        mine = [f for f in flights if f["map"] == m]
+        n = len(mine)
+        assert o["success"] == pytest.approx(sum(f["outcome"] == "reached" for f in mine) / n)
+        assert o["collision"] == pytest.approx(sum(f["outcome"] == "collision" for f in mine) / n)
+        assert o["timeout"] == pytest.approx(sum(f["outcome"] == "timeout" for f in mine) / n)
+        assert o["success"] + o["failure"] == pytest.approx(1.0)
+        assert o["failure"] == pytest.approx(o["collision"] + o["timeout"])
+        # Written before route completion was recorded.
+        assert o["completion"] is None

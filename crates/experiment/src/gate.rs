@@ -4,15 +4,17 @@
 //! It fails (exit 1, with a report) when
 //! - a method collides more than its baseline: paired one-sided McNemar exact test over all the suite's
 //!   flights (maps pooled), p < 0.05; or
+//! - a method fails more than its baseline (does not reach the goal: collisions and timeouts), by the
+//!   same test; or
 //! - any flight's outcome changed although the world, scenario and physics code and the settings are the
 //!   same as the baseline's (equal fingerprints), unless `--accept-changes` says the change is wanted.
 //!
 //! `--update` rewrites the baselines on purpose.
 
-use crate::run::{Plan, Progress, read_results, write_result};
-use anyhow::{Result, bail};
+use crate::run::{Progress, read_results, write_result};
+use anyhow::{Context, Result, bail};
 use simrun_camera::Frame;
-use simrun_harness::{ResultFile, Settings, compare, stats};
+use simrun_harness::{ResultFile, compare, stats};
 use simrun_methods::{DepthMethod, MethodError};
 use std::path::PathBuf;
 
@@ -45,33 +47,23 @@ pub struct Verdict {
 /// write the baselines).
 pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
     let suite = crate::run::load_suite(&a.suite)?;
-    let settings = Settings::default();
     if a.test_worsen_planner > 0 && a.update {
         bail!("a worsened planner (a test of the gate) must not write baselines");
     }
     let mut failures = Vec::new();
     let mut report = String::new();
-    report.push_str(&format!(
-        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10}\n",
-        "method",
-        "map",
-        "flights",
-        "base rate%",
-        "new rate%",
-        "fixed",
-        "broke",
-        "changed",
-        "p(worse)"
-    ));
+    report.push_str(&header());
     for method in &a.methods {
-        let mut plan = Plan::new(
-            suite.clone(),
-            settings.clone(),
-            (method, None),
-            &suite.maps,
-            a.worlds.as_deref(),
-            a.threads,
-        )?;
+        // The suite's protocol (planner rule, depth units) and the method's modelled latency.
+        let spec = crate::spec::RunSpec {
+            map: "all".into(),
+            method: method.clone(),
+            suite: a.suite.clone(),
+            threads: a.threads,
+            worlds: a.worlds.clone(),
+            ..Default::default()
+        };
+        let mut plan = spec.plan()?;
         if a.test_worsen_planner > 0 {
             plan.factory = worsened(plan.factory, a.test_worsen_planner as usize);
         }
@@ -97,6 +89,92 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
         if let Some(why) = verdict {
             failures.push(format!("{method}: {why}"));
         }
+    }
+    Ok(Verdict { report, failures })
+}
+
+/// The report's header line.
+fn header() -> String {
+    format!(
+        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>10} {:>10} {:>10} {:>6} {:>6} {:>10} {:>9}\n",
+        "method",
+        "map",
+        "flights",
+        "base coll%",
+        "new coll%",
+        "fixed",
+        "broke",
+        "p(worse)",
+        "base fail%",
+        "new fail%",
+        "fixed",
+        "broke",
+        "p(worse)",
+        "changed"
+    )
+}
+
+/// A model gated against a result file (`simrun gate --method M --against FILE`): `method` flies the
+/// file's suite, maps and protocol (its planner rule and depth units; the latency is the method's
+/// own, as a run of it would have), and fails when it collides or fails more than the file's
+/// method on the same flights (paired one-sided McNemar exact test, maps pooled, p < 0.05).
+pub fn against(
+    method: &str,
+    weights: Option<&std::path::Path>,
+    file: &std::path::Path,
+    threads: Option<usize>,
+    progress: &dyn Progress,
+) -> Result<Verdict> {
+    let base = read_results(file)?;
+    if base.shard.is_some() {
+        bail!(
+            "{}: a shard's file; gate against the merged run (`simrun merge`)",
+            file.display()
+        );
+    }
+    let maps: Vec<String> = base.runs.iter().map(|r| r.map.clone()).collect();
+    if maps.is_empty() {
+        bail!("{}: the result file has no runs", file.display());
+    }
+    let mut settings = base.settings.clone();
+    settings.latency = simrun_methods::modelled_latency_ms(method) / 1000.0;
+    settings.latency_profile = None;
+    let mut plan = crate::run::Plan::new(
+        base.suite.clone(),
+        settings,
+        (method, weights),
+        &maps,
+        None,
+        threads,
+    )
+    .with_context(|| format!("gating `{method}` against {}", file.display()))?;
+    if let Some(ms) = plan.measured_latency_ms {
+        plan.settings.latency = ms / 1000.0;
+    }
+    // The clearance rule's reaction time includes the method's latency.
+    if let simrun_planner::Rule::Clearance(_) = plan.settings.planner.rule {
+        plan.settings.planner.rule = simrun_planner::Rule::Clearance(
+            simrun_harness::step::clearance_constants(&plan.settings),
+        );
+    }
+    if plan.fingerprint() != base.fingerprint {
+        progress.note(&format!(
+            "{} was flown by a simulator with another fingerprint ({}; this one {}): its flights may differ from these",
+            file.display(),
+            base.fingerprint,
+            plan.fingerprint()
+        ));
+    }
+    let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
+    let mut report = header();
+    let mut failures = vec![];
+    if let Some(why) = judge(&base, &new, true, &mut report)? {
+        failures.push(format!(
+            "{} against {} ({}): {why}",
+            new.method,
+            base.method,
+            file.display()
+        ));
     }
     Ok(Verdict { report, failures })
 }
@@ -157,7 +235,31 @@ fn judge(
     report: &mut String,
 ) -> Result<Option<String>> {
     let same_definition = base.fingerprint == new.fingerprint && base.settings == new.settings;
-    let (mut b, mut c, mut changed, mut n) = (0, 0, 0, 0);
+    let (mut b, mut c, mut fb, mut fc, mut changed, mut n) = (0, 0, 0, 0, 0, 0);
+    let row = |method: &str,
+               map: &str,
+               n: usize,
+               rates: [String; 4],
+               p: &simrun_harness::Paired,
+               ch: usize| {
+        format!(
+            "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>10.3e} {:>10} {:>10} {:>6} {:>6} {:>10.3e} {:>9}\n",
+            method,
+            map,
+            n,
+            rates[0],
+            rates[1],
+            p.only_a,
+            p.only_b,
+            p.p_b_worse,
+            rates[2],
+            rates[3],
+            p.fail_only_a,
+            p.fail_only_b,
+            p.p_fail_b_worse,
+            ch
+        )
+    };
     for r in &new.runs {
         let Some(br) = base.runs.iter().find(|x| x.map == r.map) else {
             bail!("baseline has no run for map {}; update the baseline", r.map);
@@ -169,31 +271,62 @@ fn judge(
             .zip(&r.flights)
             .filter(|(x, y)| x.outcome != y.outcome)
             .count();
-        report.push_str(&format!(
-            "{:<15} {:<13} {:>7} {:>10.2} {:>10.2} {:>6} {:>6} {:>9} {:>10.3e}\n",
-            new.method,
-            r.map,
+        let pct = |v: f64| format!("{:.2}", 100.0 * v);
+        report.push_str(&row(
+            &new.method,
+            &r.map,
             p.flights,
-            100.0 * br.summary.collision_rate,
-            100.0 * r.summary.collision_rate,
-            p.only_a,
-            p.only_b,
+            [
+                pct(br.summary.collision_rate),
+                pct(r.summary.collision_rate),
+                pct(br.summary.failure_rate()),
+                pct(r.summary.failure_rate()),
+            ],
+            &p,
             ch,
-            p.p_b_worse
         ));
         b += p.only_a;
         c += p.only_b;
+        fb += p.fail_only_a;
+        fc += p.fail_only_b;
         changed += ch;
         n += p.flights;
     }
     let p = stats::mcnemar_exact_one_sided(b, c);
-    report.push_str(&format!(
-        "{:<15} {:<13} {:>7} {:>10} {:>10} {:>6} {:>6} {:>9} {:>10.3e}\n",
-        new.method, "(all maps)", n, "", "", b, c, changed, p
+    let pf = stats::mcnemar_exact_one_sided(fb, fc);
+    let pooled = simrun_harness::Paired {
+        map: "(all maps)".into(),
+        a: base.method.clone(),
+        b: new.method.clone(),
+        flights: n,
+        both_collided: 0,
+        only_a: b,
+        only_b: c,
+        neither: 0,
+        p_two_sided: stats::mcnemar_exact(b, c),
+        p_b_worse: p,
+        fail_only_a: fb,
+        fail_only_b: fc,
+        p_fail_two_sided: stats::mcnemar_exact(fb, fc),
+        p_fail_b_worse: pf,
+    };
+    let blank = || String::new();
+    report.push_str(&row(
+        &new.method,
+        "(all maps)",
+        n,
+        [blank(), blank(), blank(), blank()],
+        &pooled,
+        changed,
     ));
     if p < 0.05 {
         return Ok(Some(format!(
             "collides more than its baseline: {c} flights newly collide, {b} no longer do, one-sided McNemar exact p = {p:.3e} < 0.05"
+        )));
+    }
+    if pf < 0.05 {
+        return Ok(Some(format!(
+            "fails more than its baseline (collisions and timeouts): {fc} flights newly fail, {fb} no longer do, one-sided McNemar exact p = {pf:.3e} < 0.05"
         )));
     }
     if changed > 0 && same_definition && !accept_changes {

@@ -13,6 +13,7 @@
 //! - [`slurm`]: a run's shards as a Slurm job array;
 //! - [`gym`]: one flight at a time, stepped by an outside agent (the Python package's environment);
 //! - [`gate`]: the regression gate;
+//! - [`sweep`]: grids of runs (designs times methods), their paired report and selection rule;
 //! - [`tables`]: the paper's Table 6 from result files;
 //! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
 //! - [`dataset`]: recording a training dataset;
@@ -34,6 +35,7 @@ pub mod run;
 pub mod shard;
 pub mod slurm;
 pub mod spec;
+pub mod sweep;
 pub mod tables;
 pub mod worlds;
 

@@ -34,8 +34,14 @@ impl Progress for Silent {}
 /// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
 /// [`simrun_methods::learned::locate`]).
 pub fn load_suite(name: &str) -> Result<Suite> {
+    Ok(load_suite_protocol(name)?.0)
+}
+
+/// A suite by name (as [`load_suite`]) with its protocol: the file's `[protocol]` table (the planner
+/// rule and the depth units; see [`crate::spec::Protocol`]), or the paper's when it has none.
+pub fn load_suite_protocol(name: &str) -> Result<(Suite, crate::spec::Protocol)> {
     if name == "paper" {
-        return Ok(Suite::paper());
+        return Ok((Suite::paper(), Default::default()));
     }
     use simrun_methods::learned::{locate, looked_in};
     let p = Path::new(name);
@@ -51,7 +57,28 @@ pub fn load_suite(name: &str) -> Result<Suite> {
             ),
         }
     };
-    Ok(Suite::load(&path)?)
+    parse_suite_protocol(&path)
+}
+
+/// Read a suite file with its `[protocol]` table. The table is the experiment's (the scenario crate
+/// knows nothing of planners or depth units); the rest is the suite, parsed by the scenario crate.
+pub fn parse_suite_protocol(path: &Path) -> Result<(Suite, crate::spec::Protocol)> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{shown}: cannot read suite file"))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{shown}: malformed suite file: {e}"))?;
+    let Some(p) = table.remove("protocol") else {
+        return Ok((Suite::parse(&text, &shown)?, Default::default()));
+    };
+    let protocol: crate::spec::Protocol = p
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{shown}: malformed [protocol] table: {e}"))?;
+    protocol
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{shown}: [protocol]: {e}"))?;
+    let rest = toml::to_string(&table)?;
+    Ok((Suite::parse(&rest, &shown)?, protocol))
 }
 
 /// What to fly: everything a result file records about how it was produced.
@@ -122,7 +149,7 @@ impl Plan {
             bail!("--weights applies to learned methods only, and `{method}` is not one");
         }
         // Fail on an unknown method or map, or on missing or corrupt weights, before any work.
-        let (factory, model) = simrun_methods::factory(method, weights)?;
+        let (factory, model) = simrun_methods::factory_in(method, weights, settings.depth_units)?;
         // The method's own name: a ladder spec in its canonical form.
         let method = factory()?.name().to_string();
         let method = method.as_str();
@@ -509,7 +536,12 @@ pub fn rerun(
             ));
         }
         for (a, b) in o.flights.iter().zip(&n.flights) {
-            if a != b {
+            // A file written before route completion was recorded has none to compare.
+            let mut b_cmp = b.clone();
+            if a.completion.is_none() {
+                b_cmp.completion = None;
+            }
+            if *a != b_cmp {
                 differences.push(Difference {
                     map: o.map.clone(),
                     was: a.clone(),

@@ -1,9 +1,11 @@
 //! A run as its caller states it ([`RunSpec`]: names, files and overrides, what the command line and
 //! the Python package take), turned into a [`Plan`] with every check made before any flight.
 
-use crate::run::{Plan, load_suite};
+use crate::run::{Plan, load_suite_protocol};
 use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use simrun_harness::{AltitudeMode, RendererKind, Settings};
+use simrun_methods::DepthUnits;
 use simrun_planner::Rule;
 use std::path::PathBuf;
 
@@ -40,26 +42,90 @@ impl RendererChoice {
 }
 
 /// The planner rule as a user picks it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
 pub enum PlannerChoice {
     /// The paper's rule: the section with the largest total depth.
     #[default]
     Paper,
     /// Perez's rule: the least share of threat pixels; hover when none is safe.
     Perez,
+    /// The goal-directed clearance rule: the open section nearest the goal (needs metric depth).
+    Clearance,
 }
 
+/// Perez's threat distance unless told one (in the method's units).
+pub const DEFAULT_THREAT_DISTANCE: f32 = 5.0;
+
 impl PlannerChoice {
-    /// The rule; `threat_distance` (in the method's units) is Perez's threat threshold.
-    pub fn rule(self, threat_distance: f32) -> Rule {
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerChoice::Paper => "paper",
+            PlannerChoice::Perez => "perez",
+            PlannerChoice::Clearance => "clearance",
+        }
+    }
+
+    /// The rule for a flight with `settings` (their latency is part of the clearance rule's
+    /// reaction time); `threat_distance` (in the method's units) is Perez's threat threshold.
+    pub fn rule(self, threat_distance: f32, settings: &Settings) -> Rule {
         match self {
             PlannerChoice::Paper => Rule::MaxSum,
             PlannerChoice::Perez => Rule::Threat {
                 threshold: threat_distance,
                 max_share: 0.15,
             },
+            PlannerChoice::Clearance => {
+                Rule::Clearance(simrun_harness::step::clearance_constants(settings))
+            }
         }
+    }
+}
+
+impl std::str::FromStr for PlannerChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "paper" => Ok(PlannerChoice::Paper),
+            "perez" => Ok(PlannerChoice::Perez),
+            "clearance" => Ok(PlannerChoice::Clearance),
+            _ => Err(format!(
+                "unknown planner `{s}` (known: paper, perez, clearance)"
+            )),
+        }
+    }
+}
+
+/// How a suite's flights are flown beyond its routes: the `[protocol]` table of a suite file. A
+/// suite without one flies the paper's protocol (max-sum planner, each method in its own units).
+/// Unknown keys are errors.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Protocol {
+    /// The planner rule: `paper` (max-sum), `perez` or `clearance`.
+    #[serde(default)]
+    pub planner: PlannerChoice,
+    /// Perez's threat distance (in the method's units; default 5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threat_distance: Option<f32>,
+    /// What the planner's image is in: `native` (the paper's) or `metric`.
+    #[serde(default)]
+    pub depth_units: DepthUnits,
+}
+
+impl Protocol {
+    /// Check the settings make sense together (named as the suite file names them).
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some(t) = self.threat_distance
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(format!("threat_distance must be positive, got {t}"));
+        }
+        if self.planner == PlannerChoice::Clearance && self.depth_units != DepthUnits::Metric {
+            return Err("the clearance planner reads metres: set depth_units = \"metric\"".into());
+        }
+        Ok(())
     }
 }
 
@@ -87,7 +153,14 @@ pub struct RunSpec {
     /// Fly with the paper's inference time of the method on this device as its latency.
     pub latency_profile: Option<simrun_methods::registry::Device>,
     pub renderer: RendererKind,
-    pub rule: Rule,
+    /// The planner rule (default: the suite's protocol's, else the paper's).
+    pub planner: Option<PlannerChoice>,
+    /// Perez's threat distance (default: the suite's protocol's, else 5).
+    pub threat_distance: Option<f32>,
+    /// What the planner's image is in (default: the suite's protocol's, else native).
+    pub depth_units: Option<DepthUnits>,
+    /// Cruise speed in m/s (default: the suite's).
+    pub cruise_speed: Option<f32>,
     /// Default: the suite's.
     pub altitude_mode: Option<AltitudeMode>,
     /// Whether tree crowns collide (default: the suite's).
@@ -109,7 +182,10 @@ impl Default for RunSpec {
             latency_ms: None,
             latency_profile: None,
             renderer: RendererKind::Cpu,
-            rule: Rule::MaxSum,
+            planner: None,
+            threat_distance: None,
+            depth_units: None,
+            cruise_speed: None,
             altitude_mode: None,
             canopy: None,
             physics_hz: Settings::default().physics_hz,
@@ -120,7 +196,26 @@ impl Default for RunSpec {
 impl RunSpec {
     /// The suite with this spec's overrides.
     pub fn suite(&self) -> Result<simrun_harness::Suite> {
-        let mut suite = load_suite(&self.suite)?;
+        Ok(self.suite_protocol()?.0)
+    }
+
+    /// The suite and its protocol, with this spec's overrides.
+    pub fn suite_protocol(&self) -> Result<(simrun_harness::Suite, Protocol)> {
+        let (mut suite, mut protocol) = load_suite_protocol(&self.suite)?;
+        if let Some(p) = self.planner {
+            protocol.planner = p;
+        }
+        if let Some(t) = self.threat_distance {
+            protocol.threat_distance = Some(t);
+        }
+        if let Some(u) = self.depth_units {
+            protocol.depth_units = u;
+        }
+        protocol.validate().map_err(anyhow::Error::msg)?;
+        if let Some(v) = self.cruise_speed {
+            suite.cruise_speed = v;
+            suite.validate().map_err(anyhow::Error::msg)?;
+        }
         if let Some(n) = self.flights {
             suite.flights = n;
         }
@@ -133,11 +228,17 @@ impl RunSpec {
         if let Some(c) = self.canopy {
             suite.canopy = c;
         }
-        Ok(suite)
+        Ok((suite, protocol))
     }
 
-    /// The flight settings: the method's latency, the planner rule, the renderer, the physics rate.
+    /// The flight settings: the method's latency, the planner rule and depth units (the suite's
+    /// protocol with this spec's overrides), the renderer, the physics rate.
     pub fn settings(&self) -> Result<Settings> {
+        let (_, protocol) = self.suite_protocol()?;
+        self.settings_for(&protocol)
+    }
+
+    fn settings_for(&self, protocol: &Protocol) -> Result<Settings> {
         let (latency_ms, latency_profile) = match (self.latency_ms, self.latency_profile) {
             (Some(_), Some(_)) => bail!("give a latency or a latency profile, not both"),
             (Some(ms), None) => (ms, None),
@@ -151,17 +252,19 @@ impl RunSpec {
         if !(latency_ms.is_finite() && latency_ms >= 0.0) {
             bail!("latency must be >= 0 ms, got {latency_ms}");
         }
-        Ok(Settings {
+        let mut settings = Settings {
             physics_hz: self.physics_hz,
             latency: latency_ms / 1000.0,
-            planner: simrun_planner::PlannerConfig {
-                rule: self.rule,
-                ..Default::default()
-            },
             renderer: self.renderer,
             latency_profile,
+            depth_units: protocol.depth_units,
             ..Default::default()
-        })
+        };
+        settings.planner.rule = protocol.planner.rule(
+            protocol.threat_distance.unwrap_or(DEFAULT_THREAT_DISTANCE),
+            &settings,
+        );
+        Ok(settings)
     }
 
     /// The maps this spec flies.
@@ -177,7 +280,7 @@ impl RunSpec {
     /// checked. An ONNX model flies with its measured inference time as its latency unless
     /// [`RunSpec::latency_ms`] is given (the plan's `measured_latency_ms` says so).
     pub fn plan(&self) -> Result<Plan> {
-        let suite = self.suite()?;
+        let (suite, protocol) = self.suite_protocol()?;
         let maps = self.maps(&suite);
         if self.map == "all" {
             // The suite's maps: built in, or in the --worlds directory.
@@ -188,7 +291,7 @@ impl RunSpec {
         }
         let mut plan = Plan::new(
             suite,
-            self.settings()?,
+            self.settings_for(&protocol)?,
             (&self.method, self.weights.as_deref()),
             &maps,
             self.worlds.as_deref(),
@@ -200,6 +303,11 @@ impl RunSpec {
             self.latency_profile,
         ) {
             plan.settings.latency = ms / 1000.0;
+            // The clearance rule's reaction time includes the latency.
+            plan.settings.planner.rule = protocol.planner.rule(
+                protocol.threat_distance.unwrap_or(DEFAULT_THREAT_DISTANCE),
+                &plan.settings,
+            );
         }
         Ok(plan)
     }
@@ -209,6 +317,107 @@ impl RunSpec {
 mod tests {
     use super::*;
     use simrun_methods::registry::Device;
+
+    fn suite_file(name: &str, protocol: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("simrun-protocol-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "name = \"{name}\"\nseed = 7\nflights = 3\naltitude_mode = \"hold\"\n{protocol}"
+            ),
+        )
+        .unwrap();
+        p
+    }
+
+    #[test]
+    fn a_suite_files_protocol_sets_the_planner_and_the_units_and_flags_override_it() {
+        let p = suite_file(
+            "measuring",
+            "[protocol]\nplanner = \"clearance\"\ndepth_units = \"metric\"\n",
+        );
+        let spec = RunSpec {
+            suite: p.display().to_string(),
+            ..Default::default()
+        };
+        let (suite, protocol) = spec.suite_protocol().unwrap();
+        assert_eq!((suite.name.as_str(), suite.flights), ("measuring", 3));
+        assert_eq!(protocol.planner, PlannerChoice::Clearance);
+        let s = spec.settings().unwrap();
+        assert_eq!(s.depth_units, DepthUnits::Metric);
+        assert!(
+            matches!(s.planner.rule, Rule::Clearance(_)),
+            "{:?}",
+            s.planner.rule
+        );
+        // The method is built in metres: the relative oracle is refused.
+        let e = RunSpec {
+            method: "depth255-rel".into(),
+            map: "city".into(),
+            ..spec.clone()
+        }
+        .plan()
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("metric"), "{e}");
+        // A flag overrides the file; clearance without metric depth is refused.
+        let e = RunSpec {
+            depth_units: Some(DepthUnits::Native),
+            ..spec.clone()
+        }
+        .settings()
+        .unwrap_err();
+        assert!(e.to_string().contains("reads metres"), "{e}");
+        let s = RunSpec {
+            planner: Some(PlannerChoice::Perez),
+            threat_distance: Some(10.0),
+            ..spec.clone()
+        }
+        .settings()
+        .unwrap();
+        assert_eq!(
+            s.planner.rule,
+            Rule::Threat {
+                threshold: 10.0,
+                max_share: 0.15
+            }
+        );
+        // A suite without a protocol flies the paper's, and its result settings read as before.
+        let plain = suite_file("plain", "");
+        let s = RunSpec {
+            suite: plain.display().to_string(),
+            ..Default::default()
+        }
+        .settings()
+        .unwrap();
+        assert_eq!(
+            (s.planner.rule, s.depth_units),
+            (Rule::MaxSum, DepthUnits::Native)
+        );
+        assert!(!serde_json::to_string(&s).unwrap().contains("depth_units"));
+    }
+
+    #[test]
+    fn a_bad_protocol_table_names_the_file_and_the_key() {
+        for (table, needle) in [
+            ("[protocol]\nplanner = \"vfh\"\n", "vfh"),
+            ("[protocol]\nplaner = \"perez\"\n", "planer"),
+            ("[protocol]\nplanner = \"clearance\"\n", "reads metres"),
+            ("[protocol]\nthreat_distance = -1.0\n", "threat_distance"),
+        ] {
+            let p = suite_file("bad", table);
+            let e = crate::run::load_suite_protocol(&p.display().to_string())
+                .err()
+                .unwrap();
+            let e = crate::error_line(&e);
+            assert!(
+                e.contains(needle) && e.contains("bad.toml"),
+                "{needle}: {e}"
+            );
+        }
+    }
 
     #[test]
     fn a_latency_profile_flies_the_papers_time_and_is_stamped() {

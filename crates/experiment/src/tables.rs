@@ -73,6 +73,20 @@ pub fn rate_timeout_cell(r: &MapRun) -> String {
     format!("{} ({} t/o)", rate_cell(r), r.summary.timeouts)
 }
 
+/// Success % with its interval, then collision % and timeout %: `87.50 [80.1, 92.5] / 10.00 / 2.50`.
+pub fn outcome_cell(r: &MapRun) -> String {
+    let m = &r.summary;
+    let [lo, hi] = m.success_ci95();
+    format!(
+        "{:.2} [{:.1}, {:.1}] / {:.2} / {:.2}",
+        100.0 * m.success_rate(),
+        100.0 * lo,
+        100.0 * hi,
+        100.0 * m.collision_rate,
+        100.0 * m.timeout_rate()
+    )
+}
+
 /// The rate plot's rows: one per run.
 pub fn rate_rows<'a>(runs: impl Iterator<Item = &'a MapRun>) -> Vec<simrun_record::RateRow> {
     runs.map(|r| simrun_record::RateRow {
@@ -460,6 +474,22 @@ pub fn results_markdown(cells: &Cells, plot: Option<&Path>) -> Result<String> {
         let _ = write!(md, "| {} |", map_title(&map));
         for m in &methods {
             let cell = cells.get(&map, m).map_or("-".into(), rate_timeout_cell);
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    // Every flight counted once: success (reached the goal), collision, timeout.
+    md.push_str("\nSuccess % [95 % Wilson interval] / collision % / timeout %\n\n| Map |");
+    for m in &methods {
+        let _ = write!(md, " {m} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(methods.len()));
+    md.push('\n');
+    for map in cells.maps() {
+        let _ = write!(md, "| {} |", map_title(&map));
+        for m in &methods {
+            let cell = cells.get(&map, m).map_or("-".into(), outcome_cell);
             let _ = write!(md, " {cell} |");
         }
         md.push('\n');

@@ -5,7 +5,7 @@ use crate::step::{Flight, Pilot};
 use crate::suite::{Route, Suite};
 use serde::{Deserialize, Serialize};
 use simrun_camera::{CameraPose, Frame, Renderer, Scene};
-use simrun_methods::DepthMethod;
+use simrun_methods::{DepthMethod, DepthUnits};
 use simrun_physics::DroneState;
 use simrun_planner::{Decision, Planner, PlannerConfig};
 use simrun_world::World;
@@ -30,6 +30,10 @@ pub struct Settings {
     /// (`--latency-profile nano|xavier|rtx2070`); provenance only, absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub latency_profile: Option<String>,
+    /// What the planner's image is in: `native` (the paper's; left out of result files) or
+    /// `metric`. The methods are built for it; the clearance rule needs `metric`.
+    #[serde(default, skip_serializing_if = "DepthUnits::is_native")]
+    pub depth_units: DepthUnits,
 }
 
 /// Which renderer a run's flights use (recorded in result files as `"cpu"` or `"wgpu"`).
@@ -55,6 +59,7 @@ impl Default for Settings {
             planner: PlannerConfig::default(),
             renderer: RendererKind::Cpu,
             latency_profile: None,
+            depth_units: DepthUnits::Native,
         }
     }
 }
@@ -100,6 +105,17 @@ pub struct FlightRecord {
     /// Decisions that deviated from "straight to the goal".
     pub avoidance_decisions: usize,
     pub collision: Option<CollisionInfo>,
+    /// Route completion: the fraction of the start-goal distance (horizontal) closed when the
+    /// flight ended, 0 to 1 (1 when it reached the goal). Absent in files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub completion: Option<f32>,
+}
+
+impl FlightRecord {
+    /// Whether the flight succeeded: it reached the goal (a contact would have ended it first).
+    pub fn succeeded(&self) -> bool {
+        self.outcome == Outcome::Reached
+    }
 }
 
 /// Wall-clock cost of a flight, by stage (not part of the deterministic record).

@@ -7,8 +7,14 @@
 //! planner decides, the command (after the method's latency) drives the controller, and physics runs
 //! until the next tick. It runs many flights in parallel with rayon ([`run::Runner::run_map`], or
 //! any set of flights with [`run::Runner::run_flights`]) with results independent of the thread
-//! count, summarises them (collision rate with Wilson intervals), compares methods flight by flight
-//! (McNemar's exact test, [`compare`]) and defines the JSON result files.
+//! count, summarises them (every flight a success, a collision or a timeout, with Wilson intervals,
+//! and its route completion), compares methods flight by flight (McNemar's exact test on collisions
+//! and on failures, [`compare`]) and defines the JSON result files.
+//!
+//! The paper's pilot steers with the max-sum or Perez rule; under the clearance rule (the measuring
+//! protocol's) it flies the open section nearest the goal at the speed its clearance allows, and
+//! follows an obstacle's boundary once the obstacle has stopped it ([`step::Pilot`],
+//! [`step::clearance_constants`]).
 //!
 //! Nothing below this crate knows it exists. It must not know about command lines or terminals: the
 //! `simrun` binary does the talking.
@@ -22,7 +28,7 @@ pub use simrun_scenario as suite;
 pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
 pub use run::{
     Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, bench_table,
-    summary_table,
+    mean_completion, summary_table,
 };
 pub use step::{Event, Flight, Observation, Pilot, Steering};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
@@ -46,6 +52,20 @@ pub struct Paired {
     pub p_two_sided: f64,
     /// One-sided p-value for "b collides more than a".
     pub p_b_worse: f64,
+    /// The same for failures (collisions and timeouts: not reaching the goal): flights where only
+    /// `a` failed, only `b` failed, and McNemar's exact p-values.
+    #[serde(default)]
+    pub fail_only_a: usize,
+    #[serde(default)]
+    pub fail_only_b: usize,
+    #[serde(default = "one")]
+    pub p_fail_two_sided: f64,
+    #[serde(default = "one")]
+    pub p_fail_b_worse: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// Pair two runs of the same map flight by flight. Errors if they did not fly the same flights.
@@ -60,6 +80,7 @@ pub fn compare(a: &MapRun, b: &MapRun) -> Result<Paired, String> {
         ));
     }
     let (mut both, mut oa, mut ob, mut neither) = (0, 0, 0, 0);
+    let (mut fa, mut fb) = (0, 0);
     for (x, y) in a.flights.iter().zip(&b.flights) {
         if x.index != y.index
             || x.world_seed != y.world_seed
@@ -70,6 +91,11 @@ pub fn compare(a: &MapRun, b: &MapRun) -> Result<Paired, String> {
                 "{}: flight {} differs between the runs (different suite, seed or worlds)",
                 a.map, x.index
             ));
+        }
+        match (x.succeeded(), y.succeeded()) {
+            (false, true) => fa += 1,
+            (true, false) => fb += 1,
+            _ => {}
         }
         match (
             x.outcome == Outcome::Collision,
@@ -92,25 +118,43 @@ pub fn compare(a: &MapRun, b: &MapRun) -> Result<Paired, String> {
         neither,
         p_two_sided: stats::mcnemar_exact(oa, ob),
         p_b_worse: stats::mcnemar_exact_one_sided(oa, ob),
+        fail_only_a: fa,
+        fail_only_b: fb,
+        p_fail_two_sided: stats::mcnemar_exact(fa, fb),
+        p_fail_b_worse: stats::mcnemar_exact_one_sided(fa, fb),
     })
 }
 
-/// `simrun compare`'s table: every map that both `a` and `b` flew, paired flight by flight with
-/// McNemar's exact test. Errors if the runs share no map or a shared map's flights differ.
+/// `simrun compare`'s tables: every map that both `a` and `b` flew, paired flight by flight with
+/// McNemar's exact test, on collisions and on failures (collisions and timeouts: not reaching the
+/// goal), with each side's success, collision and timeout rates. Errors if the runs share no map or
+/// a shared map's flights differ.
 pub fn compare_table(a: &[MapRun], b: &[MapRun]) -> Result<String, String> {
-    let mut s = format!(
-        "{:<13} {:<17} {:<17} {:>7} {:>8} {:>8} {:>6} {:>6} {:>12} {:>12}\n",
+    let mut rates = format!(
+        "{:<13} {:<17} {:>7} {:>9} {:>9} {:>9}   {:<17} {:>9} {:>9} {:>9}\n",
         "map",
         "a",
-        "b",
         "flights",
-        "a rate%",
-        "b rate%",
-        "only a",
-        "only b",
-        "McNemar p",
-        "p(b worse)"
+        "success%",
+        "collide%",
+        "timeout%",
+        "b",
+        "success%",
+        "collide%",
+        "timeout%"
     );
+    let mut tests = format!(
+        "{:<13} {:<10} {:>6} {:>6} {:>12} {:>12}\n",
+        "map", "paired on", "only a", "only b", "McNemar p", "p(b worse)"
+    );
+    let pct = |m: &Summary| {
+        format!(
+            "{:>9.2} {:>9.2} {:>9.2}",
+            100.0 * m.success_rate(),
+            100.0 * m.collision_rate,
+            100.0 * m.timeout_rate()
+        )
+    };
     let mut paired = 0;
     for ra in a {
         let Some(rb) = b.iter().find(|r| r.map == ra.map) else {
@@ -118,22 +162,33 @@ pub fn compare_table(a: &[MapRun], b: &[MapRun]) -> Result<String, String> {
         };
         let p = compare(ra, rb)?;
         paired += 1;
-        s += &format!(
-            "{:<13} {:<17} {:<17} {:>7} {:>8.2} {:>8.2} {:>6} {:>6} {:>12.3e} {:>12.3e}\n",
+        rates += &format!(
+            "{:<13} {:<17} {:>7} {}   {:<17} {}\n",
             p.map,
             p.a,
-            p.b,
             p.flights,
-            100.0 * ra.summary.collision_rate,
-            100.0 * rb.summary.collision_rate,
+            pct(&ra.summary),
+            p.b,
+            pct(&rb.summary)
+        );
+        tests += &format!(
+            "{:<13} {:<10} {:>6} {:>6} {:>12.3e} {:>12.3e}\n{:<13} {:<10} {:>6} {:>6} {:>12.3e} {:>12.3e}\n",
+            p.map,
+            "collision",
             p.only_a,
             p.only_b,
             p.p_two_sided,
-            p.p_b_worse
+            p.p_b_worse,
+            "",
+            "failure",
+            p.fail_only_a,
+            p.fail_only_b,
+            p.p_fail_two_sided,
+            p.p_fail_b_worse
         );
     }
     if paired == 0 {
         return Err("the two files share no map".into());
     }
-    Ok(s)
+    Ok(format!("{rates}\n{tests}"))
 }

@@ -66,6 +66,63 @@ impl Summary {
     }
 }
 
+impl Summary {
+    /// Flights that did not reach the goal (collisions and timeouts).
+    pub fn failures(&self) -> usize {
+        self.flights - self.reached.min(self.flights)
+    }
+
+    fn rate(&self, k: usize) -> f64 {
+        if self.flights > 0 {
+            k as f64 / self.flights as f64
+        } else {
+            0.0
+        }
+    }
+
+    /// Share of flights that reached the goal.
+    pub fn success_rate(&self) -> f64 {
+        self.rate(self.reached)
+    }
+
+    /// Share of flights that failed: collided or timed out.
+    pub fn failure_rate(&self) -> f64 {
+        self.rate(self.failures())
+    }
+
+    pub fn timeout_rate(&self) -> f64 {
+        self.rate(self.timeouts)
+    }
+
+    /// 95 % Wilson interval of the success rate.
+    pub fn success_ci95(&self) -> [f64; 2] {
+        let (lo, hi) = wilson(self.reached, self.flights);
+        [lo, hi]
+    }
+
+    /// 95 % Wilson interval of the failure rate.
+    pub fn failure_ci95(&self) -> [f64; 2] {
+        let (lo, hi) = wilson(self.failures(), self.flights);
+        [lo, hi]
+    }
+
+    /// 95 % Wilson interval of the timeout rate.
+    pub fn timeout_ci95(&self) -> [f64; 2] {
+        let (lo, hi) = wilson(self.timeouts, self.flights);
+        [lo, hi]
+    }
+}
+
+/// Mean route completion of the flights that record it (`None` when none does: files written before
+/// it existed).
+pub fn mean_completion(flights: &[FlightRecord]) -> Option<f64> {
+    let c: Vec<f64> = flights
+        .iter()
+        .filter_map(|f| f.completion.map(f64::from))
+        .collect();
+    (!c.is_empty()).then(|| c.iter().sum::<f64>() / c.len() as f64)
+}
+
 /// Wall-clock performance of a run (machine-dependent; not compared between runs).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Perf {
@@ -436,37 +493,48 @@ pub fn bench_table(runs: &[MapRun]) -> String {
     s
 }
 
-/// The summary table printed after a run.
+/// `[lo, hi]` as percentages.
+fn ci(c: [f64; 2]) -> String {
+    format!("[{:.2}, {:.2}]", 100.0 * c[0], 100.0 * c[1])
+}
+
+/// The summary table printed after a run: every flight counted as a success (reached the goal), a
+/// collision or a timeout, with 95 % Wilson intervals, and the mean route completion.
 pub fn summary_table(runs: &[MapRun]) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<13} {:<17} {:>7} {:>10} {:>8} {:>17} {:>8} {:>8} {:>10}\n",
+        "{:<13} {:<17} {:>7} {:>8} {:>8} {:>17} {:>10} {:>8} {:>17} {:>8} {:>8} {:>6} {:>8}\n",
         "map",
         "method",
         "flights",
+        "reached",
+        "success%",
+        "95% CI %",
         "collisions",
         "rate %",
         "95% CI %",
-        "reached",
         "timeouts",
+        "timeout%",
+        "compl.",
         "mean t s"
     ));
     for r in runs {
         let m = &r.summary;
+        let completion = mean_completion(&r.flights).map_or("-".into(), |c| format!("{c:.3}"));
         s.push_str(&format!(
-            "{:<13} {:<17} {:>7} {:>10} {:>8.2} {:>17} {:>8} {:>8} {:>10.1}\n",
+            "{:<13} {:<17} {:>7} {:>8} {:>8.2} {:>17} {:>10} {:>8.2} {:>17} {:>8} {:>8.2} {:>6} {:>8.1}\n",
             r.map,
             r.method,
             m.flights,
+            m.reached,
+            100.0 * m.success_rate(),
+            ci(m.success_ci95()),
             m.collisions,
             100.0 * m.collision_rate,
-            format!(
-                "[{:.2}, {:.2}]",
-                100.0 * m.collision_rate_ci95[0],
-                100.0 * m.collision_rate_ci95[1]
-            ),
-            m.reached,
+            ci(m.collision_rate_ci95),
             m.timeouts,
+            100.0 * m.timeout_rate(),
+            completion,
             m.mean_flight_time
         ));
     }

@@ -19,7 +19,7 @@ use glam::{Vec2, Vec3};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
 use simrun_methods::DepthMethod;
 use simrun_physics::{Command, ControllerGains, DroneState, FlightSim, QuadParams};
-use simrun_planner::{Decision, Planner};
+use simrun_planner::{Clearance, Decision, Planner, Rule};
 use simrun_world::World;
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -167,6 +167,7 @@ impl<'a> Flight<'a> {
                 decisions: 0,
                 avoidance_decisions: 0,
                 collision: None,
+                completion: None,
             },
             last: start,
             timing: Timing::default(),
@@ -303,8 +304,64 @@ impl<'a> Flight<'a> {
         if self.rec.min_clearance.is_infinite() {
             self.rec.min_clearance = 20.0;
         }
+        let end = match &self.rec.collision {
+            Some(c) => Vec3::from_array(c.position),
+            None => self.sim.state().position,
+        };
+        self.rec.completion = Some(if self.rec.outcome == Outcome::Reached {
+            1.0
+        } else {
+            completion(Vec3::from_array(self.rec.start), self.goal, end)
+        });
         (self.rec, self.timing)
     }
+}
+
+/// The fraction of the horizontal start-goal distance closed at `end`, 0 to 1.
+pub fn completion(start: Vec3, goal: Vec3, end: Vec3) -> f32 {
+    let total = (goal - start).truncate().length();
+    if total <= 0.0 {
+        return 1.0;
+    }
+    (1.0 - (goal - end).truncate().length() / total).clamp(0.0, 1.0)
+}
+
+/// The clearance rule's constants for a flight with these settings, from the physics crate's
+/// quadrotor and controller (see the planner crate's doc):
+/// - deceleration `g tan(max tilt)`, the largest horizontal acceleration the attitude limit allows,
+///   and the velocity loop's gain, below whose saturation the drone brakes exponentially;
+/// - reaction time: one control period, the method's latency, and the time to tilt into the brake
+///   at the body-rate limit;
+/// - radius: half the collider's horizontal diagonal; margin 1 m; slowest speed 0.5 m/s;
+/// - lookahead: the time to turn 90 degrees at the yaw-rate limit;
+/// - near distance: the 5th percentile of a section's corridor.
+pub fn clearance_constants(settings: &Settings) -> Clearance {
+    let p = QuadParams::default();
+    let g = ControllerGains::default();
+    let [hx, hy, _] = p.collider_half_extents;
+    Clearance {
+        percentile: 0.05,
+        deceleration: p.gravity * g.max_tilt.tan(),
+        velocity_gain: g.vel_p.x,
+        reaction: 1.0 / settings.control_hz + settings.latency + g.max_tilt / g.max_rate.x,
+        radius: hx.hypot(hy),
+        margin: 1.0,
+        min_speed: 0.5,
+        lookahead: std::f32::consts::FRAC_PI_2 / g.max_rate.z,
+    }
+}
+
+/// The clearance pilot leaves an obstacle's boundary once it is this much nearer the goal
+/// (horizontally) than where the obstacle stopped it (m).
+pub const LEAVE_M: f32 = 1.0;
+
+/// The clearance pilot following an obstacle's boundary (see [`Pilot::act`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Follow {
+    /// The way it turns when blocked: +1 left (the obstacle then on its right), -1 right.
+    side: f32,
+    /// Its horizontal distance to the goal when the obstacle stopped it (m).
+    hit: f32,
 }
 
 /// The paper's agent: a depth method, the planner, and the rule from a planner decision to a velocity
@@ -314,6 +371,8 @@ pub struct Pilot<'a> {
     planner: &'a mut Planner,
     estimate: &'a mut Vec<f32>,
     steering: Steering,
+    /// The clearance rule's memory: the obstacle boundary it follows, if any.
+    follow: Option<Follow>,
     /// Wall-clock cost of the method and the planner.
     pub timing: Timing,
 }
@@ -328,6 +387,9 @@ pub struct Steering {
     ceiling: f32,
     cruise_speed: f32,
     mode: AltitudeMode,
+    clearance: Option<Clearance>,
+    /// The clearance rule's per-pixel rays (camera frame, planar depth 1).
+    rays: Vec<[f32; 3]>,
 }
 
 impl<'a> Pilot<'a> {
@@ -348,6 +410,7 @@ impl<'a> Pilot<'a> {
             planner,
             estimate,
             steering: Steering::new(route, settings, suite),
+            follow: None,
             timing: Timing::default(),
         }
     }
@@ -368,16 +431,81 @@ impl<'a> Pilot<'a> {
         let t1 = Instant::now();
         self.method.estimate(obs.frame, self.estimate)?;
         let t2 = Instant::now();
+        let preferred = self
+            .steering
+            .clearance
+            .is_some()
+            .then(|| self.preferred(&obs));
         let k = &self.steering.k;
-        let mut d = self.planner.decide(self.estimate, k.width, k.height);
+        let mut d = if let Some(preferred) = preferred {
+            let sections = self
+                .steering
+                .sections(&obs, preferred, &self.planner.config);
+            let view = simrun_planner::View {
+                rays: &self.steering.rays,
+                sections: &sections,
+            };
+            self.planner.decide_toward(
+                self.estimate,
+                k.width,
+                k.height,
+                &view,
+                self.steering.cruise_speed,
+            )
+        } else {
+            self.planner.decide(self.estimate, k.width, k.height)
+        };
         if self.method.flies_straight() {
             d.centre = true;
             d.hover = false;
+            d.near = None;
         }
         let t3 = Instant::now();
         self.timing.method_s += (t2 - t1).as_secs_f64();
         self.timing.planner_s += (t3 - t2).as_secs_f64();
-        Ok((self.command(&obs, &d), d))
+        let mut cmd = self.command(&obs, &d);
+        if self.steering.clearance.is_some() && d.near.is_some() && d.hover {
+            // Nothing open: stop and turn, always the same way while following one boundary.
+            let s = &obs.state;
+            let to_goal = (self.steering.goal - s.position).truncate();
+            let follow = *self.follow.get_or_insert_with(|| Follow {
+                side: if wrap(to_goal.y.atan2(to_goal.x) - s.yaw()) >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                },
+                hit: to_goal.length(),
+            });
+            cmd = Command {
+                velocity: Vec3::ZERO,
+                yaw: s.yaw() + 0.5 * follow.side,
+            };
+        }
+        Ok((cmd, d))
+    }
+
+    /// The direction the clearance rule prefers. Towards the goal, until an obstacle stops the
+    /// drone (no section open). From then on it follows the obstacle's boundary, as the Bug
+    /// algorithms do: it prefers the direction square to its heading on the obstacle's side (the
+    /// open section nearest the obstacle: the obstacle kept beside it at the clearance the rule
+    /// keeps), turning the same way whenever it is blocked again, until it is [`LEAVE_M`] nearer
+    /// the goal than where it was stopped; then the goal again. So it leaves a dead end along its
+    /// walls instead of turning straight back into it.
+    fn preferred(&mut self, obs: &Observation) -> Vec3 {
+        let s = &obs.state;
+        let to_goal = self.steering.goal - s.position;
+        if let Some(f) = self.follow
+            && to_goal.truncate().length() < f.hit - LEAVE_M
+        {
+            self.follow = None;
+        }
+        match self.follow {
+            Some(f) => {
+                let yaw = s.yaw() - f.side * std::f32::consts::FRAC_PI_2;
+                Vec3::new(yaw.cos(), yaw.sin(), 0.0)
+            }
+            None => to_goal.normalize_or(Vec3::X),
+        }
     }
 
     /// The velocity command of decision `d` at observation `obs`.
@@ -400,7 +528,70 @@ impl Steering {
             ceiling: route.altitude + settings.altitude_band,
             cruise_speed: suite.cruise_speed,
             mode: suite.altitude_mode,
+            clearance: match settings.planner.rule {
+                Rule::Clearance(c) => Some(c),
+                _ => None,
+            },
+            rays: Vec::new(),
         }
+        .with_rays()
+    }
+
+    fn with_rays(mut self) -> Self {
+        if self.clearance.is_some() {
+            let (w, h) = (self.k.width, self.k.height);
+            self.rays = (0..w * h)
+                .map(|i| {
+                    self.k
+                        .ray((i % w) as f32 + 0.5, (i / w) as f32 + 0.5)
+                        .to_array()
+                })
+                .collect();
+        }
+        self
+    }
+
+    /// The clearance rule's view of each section (`row * cols + col`): the direction the drone
+    /// would fly along it (its centre pixel's ray, made level under `hold`), in the camera frame,
+    /// and its cost, the angle between that direction in the world and `preferred`. Under `hold`
+    /// only the sections that hold the horizontal through the camera are candidates (all, should the
+    /// drone be tilted so far that none does).
+    pub fn sections(
+        &self,
+        obs: &Observation,
+        preferred: Vec3,
+        cfg: &simrun_planner::PlannerConfig,
+    ) -> Vec<simrun_planner::SectionEntry> {
+        let (w, h) = (self.k.width, self.k.height);
+        let q = obs.pose.rotation;
+        let world = |u: f32, v: f32| (q * self.k.ray(u, v)).normalize();
+        let mut out = vec![(f32::INFINITY, [1.0, 0.0, 0.0]); cfg.rows * cfg.cols];
+        let mut any = false;
+        for pass in 0..2 {
+            for row in 0..cfg.rows {
+                for col in 0..cfg.cols {
+                    let r = cfg.section(row, col, w, h);
+                    let u = (r.x0 + r.x1) as f32 * 0.5;
+                    let mut dir = world(u, (r.y0 + r.y1) as f32 * 0.5);
+                    if self.mode == AltitudeMode::Hold {
+                        if pass == 0 {
+                            let (top, bottom) = (world(u, r.y0 as f32), world(u, r.y1 as f32));
+                            if !(top.z >= 0.0 && bottom.z <= 0.0) {
+                                continue;
+                            }
+                        }
+                        dir = dir.with_z(0.0).normalize_or(dir);
+                    }
+                    let cost = dir.dot(preferred).clamp(-1.0, 1.0).acos();
+                    out[row * cfg.cols + col] = (cost, (q.inverse() * dir).to_array());
+                    any = true;
+                }
+            }
+            if any || self.mode != AltitudeMode::Hold {
+                break;
+            }
+        }
+        out
     }
 
     /// The velocity command of decision `d` at observation `obs`: the centre section flies at the
@@ -410,6 +601,9 @@ impl Steering {
         let s = &obs.state;
         let horiz = (self.goal - s.position).truncate();
         let yaw_goal = horiz.y.atan2(horiz.x);
+        if let (Some(c), Some(near)) = (self.clearance, d.near) {
+            return self.clearance_command(obs, d, &c, near);
+        }
         if d.hover {
             // Perez: no safe section; hover and turn to look for one.
             return Command {
@@ -442,4 +636,44 @@ impl Steering {
             yaw: yaw_goal,
         }
     }
+
+    /// The clearance rule's command: along the chosen section's ray (level under `hold`) at the
+    /// fastest speed its near distance allows, facing where it flies; stop when nothing is open
+    /// (the pilot adds the turn).
+    fn clearance_command(
+        &self,
+        obs: &Observation,
+        d: &Decision,
+        c: &Clearance,
+        near: f32,
+    ) -> Command {
+        let s = &obs.state;
+        if d.hover {
+            return Command::hover(s.yaw());
+        }
+        let speed = c.speed_for(near, self.cruise_speed);
+        let hold_z = 0.5 * (self.altitude - s.position.z);
+        let dir = (obs.pose.rotation * self.k.ray(d.u, d.v)).normalize();
+        let ahead = (s.rotation * Vec3::X).truncate().normalize_or(Vec2::X);
+        let flat = dir.truncate().normalize_or(ahead);
+        let mut v = match self.mode {
+            AltitudeMode::Hold => (flat * speed).extend(hold_z),
+            AltitudeMode::Ceiling | AltitudeMode::Free => dir * speed,
+        };
+        if self.mode == AltitudeMode::Ceiling {
+            v.z = v.z.min(self.ceiling - s.position.z);
+        }
+        v.z = v.z.clamp(-2.0, 2.0);
+        Command {
+            velocity: v,
+            yaw: flat.y.atan2(flat.x),
+        }
+    }
+}
+
+/// An angle wrapped to (-pi, pi].
+fn wrap(a: f32) -> f32 {
+    let t = std::f32::consts::TAU;
+    let r = a.rem_euclid(t);
+    if r > std::f32::consts::PI { r - t } else { r }
 }

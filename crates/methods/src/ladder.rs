@@ -23,6 +23,11 @@
 //!   of `noise` and `holes`; `cell=1` makes them independent per pixel. Noise and holes are drawn
 //!   afresh every control tick from a stream seeded by the flight ([`crate::DepthMethod::begin_flight`]),
 //!   so they are deterministic and every method sees the same flights.
+//! - `depth255:KEY=VALUE,...`: the metric ladder, the same degradations of the ideal camera (steps
+//!   1-4 as above, then `scale=K` multiplies the metres, clipped to 255 m) without the normalisation:
+//!   what a planner that reads metres gets from an estimator with errors of known size. Noise of
+//!   sigma `S` multiplies each block's depth by `exp(S z)`, so a typical error is a factor `exp(S)`
+//!   either way (`noise=0.25`: +-28 %).
 //! - `constant`: every pixel equal, so the planner sees no obstacle (with max-sum it picks the centre
 //!   section: straight at the goal).
 //! - `straight`: ignores the image and flies at the goal ([`crate::DepthMethod::flies_straight`]).
@@ -35,6 +40,9 @@ use simrun_camera::Frame;
 
 /// The base name of the ladder's oracle.
 pub const REL: &str = "depth255-rel";
+
+/// The base name of the metric ladder (the ideal camera's own name).
+pub const METRIC: &str = "depth255";
 
 /// Degradations of `depth255-rel` (all off by default).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,6 +132,15 @@ impl Degrade {
 
     /// The canonical method name.
     pub fn name(&self) -> String {
+        self.name_of(REL)
+    }
+
+    /// The canonical method name of the metric ladder (`depth255:...`).
+    pub fn metric_name(&self) -> String {
+        self.name_of(METRIC)
+    }
+
+    fn name_of(&self, base: &str) -> String {
         let def = Degrade::default();
         let mut parts = Vec::new();
         if self.noise != def.noise {
@@ -145,9 +162,9 @@ impl Degrade {
             parts.push(format!("cell={}", self.cell));
         }
         if parts.is_empty() {
-            REL.to_string()
+            base.to_string()
         } else {
-            format!("{REL}:{}", parts.join(","))
+            format!("{base}:{}", parts.join(","))
         }
     }
 }
@@ -163,6 +180,18 @@ pub fn parse(name: &str) -> Option<Result<Degrade, MethodError>> {
         method: name.into(),
         message: format!(
             "{message}; the grammar is depth255-rel:noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C]"
+        ),
+    }))
+}
+
+/// Parse a metric ladder name: `Some(..)` for `depth255:spec`, `None` for other names (`depth255`
+/// alone is the camera).
+pub fn parse_metric(name: &str) -> Option<Result<Degrade, MethodError>> {
+    let spec = name.strip_prefix(METRIC)?.strip_prefix(':')?;
+    Some(Degrade::parse(spec).map_err(|message| MethodError::Failed {
+        method: name.into(),
+        message: format!(
+            "{message}; the grammar is depth255:noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C]"
         ),
     }))
 }
@@ -189,10 +218,11 @@ impl Stream {
     }
 }
 
-/// `depth255-rel` with its degradations.
+/// `depth255-rel` with its degradations, or the metric ladder `depth255:...` (no normalisation).
 pub struct RelCamera {
     name: String,
     d: Degrade,
+    metric: bool,
     stream: Stream,
     scratch: Vec<f32>,
 }
@@ -202,6 +232,18 @@ impl RelCamera {
         RelCamera {
             name: d.name(),
             d,
+            metric: false,
+            stream: Stream(0),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The metric ladder's camera: the degradations in metres, no normalisation.
+    pub fn metric(d: Degrade) -> Self {
+        RelCamera {
+            name: d.metric_name(),
+            d,
+            metric: true,
             stream: Stream(0),
             scratch: Vec::new(),
         }
@@ -266,10 +308,17 @@ impl DepthMethod for RelCamera {
                 }
             }
         }
-        relative_0_255(out);
+        if !self.metric {
+            relative_0_255(out);
+        }
         if d.scale != 1.0 {
             for v in out.iter_mut() {
                 *v = (*v * d.scale).min(255.0);
+            }
+        }
+        if self.metric {
+            for v in out.iter_mut() {
+                *v = v.min(255.0);
             }
         }
         Ok(())
@@ -471,6 +520,44 @@ mod tests {
         let fr = frame(3, 1, |x, _| [0.0, 100.0, 200.0][x]);
         let out = run("depth255-rel:scale=2", &fr, 1);
         assert_eq!(out, vec![0.0, 255.0, 255.0]);
+    }
+
+    #[test]
+    fn the_metric_ladder_degrades_metres_without_normalising() {
+        let fr = frame(64, 64, |x, _| if x < 32 { 4.0 } else { f32::INFINITY });
+        let run_metric = |spec: &str, seed: u64| {
+            let mut m = RelCamera::metric(parse_metric(spec).unwrap().unwrap());
+            m.begin_flight(seed);
+            let mut out = Vec::new();
+            m.estimate(&fr, &mut out).unwrap();
+            (m.name().to_string(), out)
+        };
+        // No degradation: the ideal camera's metres (sky 255 m).
+        let (name, out) = run_metric("depth255:noise=0", 1);
+        assert_eq!(name, "depth255");
+        assert!(out[0] == 4.0 && out[63] == 255.0);
+        // Scale multiplies metres and clips at 255.
+        let (name, out) = run_metric("depth255:scale=0.5", 1);
+        assert_eq!(name, "depth255:scale=0.5");
+        assert!(out[0] == 2.0 && out[63] == 127.5);
+        // Noise: per-block factors exp(S z), the same draws as the relative ladder's.
+        let (_, out) = run_metric("depth255:noise=0.25,cell=8", 3);
+        let logs: Vec<f64> = (0..8)
+            .map(|by| ((out[by * 8 * 64] / 4.0) as f64).ln())
+            .collect();
+        assert!(logs.iter().any(|l| l.abs() > 1e-3), "{logs:?}");
+        assert!(logs.iter().all(|l| l.abs() < 0.25 * 5.0), "{logs:?}");
+        // Holes put obstacles at 255 m.
+        let (_, out) = run_metric("depth255:holes=1,cell=1", 1);
+        assert!(out.iter().all(|&v| v == 255.0));
+        assert!(
+            parse_metric("depth255").is_none() && parse_metric("depth255-rel:noise=1").is_none()
+        );
+        let e = parse_metric("depth255:nois=1")
+            .unwrap()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nois") && e.contains("depth255:noise=S"), "{e}");
     }
 
     #[test]

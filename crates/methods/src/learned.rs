@@ -4,7 +4,9 @@
 //! The network sees the frame resized to its input size (and, for `ours` and `pix2pix-flow`, the
 //! optical flow from the previous frame) and estimates depth in metres. As in the paper, the planner
 //! then gets a *relative* map: each frame's estimate is rescaled to span 0 (its nearest pixel) to 255
-//! (its farthest), and resized back to the camera's resolution (nearest neighbour).
+//! (its farthest), and resized back to the camera's resolution (nearest neighbour). Under metric
+//! depth units ([`crate::DepthUnits::Metric`]) it gets the network's metres instead, clipped to
+//! 0-255 m and resized the same way.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -119,10 +121,17 @@ impl LearnedModel {
         })
     }
 
-    /// A fresh per-flight method (its own flow state and previous frame).
+    /// A fresh per-flight method (its own flow state and previous frame), in the paper's units.
     pub fn method(self: &Arc<Self>) -> LearnedMethod {
+        self.method_in(crate::DepthUnits::Native)
+    }
+
+    /// A fresh per-flight method giving the planner `units`: the relative 0-255 map, or the
+    /// network's own metres clipped to 0-255 m.
+    pub fn method_in(self: &Arc<Self>, units: crate::DepthUnits) -> LearnedMethod {
         LearnedMethod {
             model: self.clone(),
+            units,
             estimator: Estimator::with_fast(
                 self.config.clone(),
                 self.net.clone(),
@@ -137,6 +146,7 @@ impl LearnedModel {
 /// One flight's learned method.
 pub struct LearnedMethod {
     model: Arc<LearnedModel>,
+    units: crate::DepthUnits,
     estimator: Estimator,
     /// The network's last output (m, at its own size).
     raw: Vec<f32>,
@@ -200,7 +210,7 @@ impl DepthMethod for LearnedMethod {
             })?;
         self.raw.clear();
         self.raw.extend_from_slice(&metres);
-        relative_0_255(&mut metres);
+        crate::to_planner_units(&mut metres, self.units);
         simrun_nets::input::resize_nearest(
             &metres,
             self.model.config.size,

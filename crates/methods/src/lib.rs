@@ -17,6 +17,13 @@
 //!   the floors `constant` and `straight`. They measure how much the collision rate responds to depth.
 //! - Estimators outside simrun ([`external`]): a Python callable or a closure, read as metric or
 //!   relative depth.
+//! - The metric ladder (`depth255:noise=S,...`, [`ladder`]): the same degradations of the ideal
+//!   camera, left in metres.
+//!
+//! What the planner's image is in is a protocol setting ([`DepthUnits`]): under `native` (the
+//! paper's protocol) every method gives what the paper's did, metres from the depth cameras and a
+//! per-frame relative 0-255 map from the learned estimators; under `metric` every method gives
+//! metres ([`factory_in`]), and a method that only knows relative depth is refused.
 //!
 //! Every method has a latency: the simulated time between the frame and the moment the command computed
 //! from it takes effect. [`modelled_latency_ms`] gives each method's default: 0 for the depth cameras,
@@ -38,6 +45,63 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use simrun_camera::Frame;
+
+/// What the planner's image is in: a protocol setting, fixed for a whole run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DepthUnits {
+    /// Each method as the paper's: the depth cameras in metres, the learned estimators (and the
+    /// `depth255-rel` ladder, ONNX models, relative external estimators) as a per-frame relative
+    /// 0-255 map.
+    #[default]
+    Native,
+    /// Every method in metres, clipped to 0-255 m: the cameras as they read, the learned networks
+    /// their own metric output, ONNX models through their sidecar's kind and scale, external
+    /// estimators with metric output. A method that only gives relative depth is refused.
+    Metric,
+}
+
+impl DepthUnits {
+    pub fn name(self) -> &'static str {
+        match self {
+            DepthUnits::Native => "native",
+            DepthUnits::Metric => "metric",
+        }
+    }
+
+    /// Whether this is the default (result files leave it out then, so that files written before
+    /// the setting existed read back as they were).
+    pub fn is_native(&self) -> bool {
+        *self == DepthUnits::Native
+    }
+}
+
+impl std::str::FromStr for DepthUnits {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "native" => Ok(DepthUnits::Native),
+            "metric" => Ok(DepthUnits::Metric),
+            _ => Err(format!(
+                "unknown depth units `{s}` (known: native, the paper's; metric, metres for every method)"
+            )),
+        }
+    }
+}
+
+/// Turn an estimate in metres into the planner's image in `units`: the per-frame relative 0-255
+/// map ([`DepthUnits::Native`]), or metres clipped to 0-255 m with NaN read as 0, nearest
+/// ([`DepthUnits::Metric`]).
+pub fn to_planner_units(metres: &mut [f32], units: DepthUnits) {
+    match units {
+        DepthUnits::Native => learned::relative_0_255(metres),
+        DepthUnits::Metric => {
+            for v in metres.iter_mut() {
+                *v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 255.0) };
+            }
+        }
+    }
+}
 
 /// A depth method, run once per control tick.
 pub trait DepthMethod: Send {
@@ -157,9 +221,24 @@ pub fn read_camera(d: f32, range: f32, beyond: BeyondRange) -> f32 {
     }
 }
 
-/// Build a method by name (from its [`registry`] entry). Learned methods need weights: build them
-/// with [`factory`].
+/// Build a method by name (from its [`registry`] entry), in the paper's units. Learned methods need
+/// weights: build them with [`factory`].
 pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
+    by_name_in(name, DepthUnits::Native)
+}
+
+/// The error for a method that only gives relative depth, asked for in metres.
+fn relative_only(name: &str, why: &str) -> MethodError {
+    MethodError::Failed {
+        method: name.into(),
+        message: format!(
+            "{why}, and the protocol asks for metric depth (depth_units = \"metric\"); it is never rescaled into metres"
+        ),
+    }
+}
+
+/// [`by_name`] in `units`.
+pub fn by_name_in(name: &str, units: DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError> {
     let info = registry::info(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
     match info.build {
         registry::Build::Camera { range, beyond } => {
@@ -171,7 +250,15 @@ pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
             Err(MethodError::NotBuilt(name.into()))
         }
         registry::Build::Ladder => match ladder::parse(name) {
+            Some(_) if units == DepthUnits::Metric => Err(relative_only(
+                name,
+                "`depth255-rel` is the ideal camera through the relative 0-255 normalisation; its metric form is `depth255:KEY=VALUE,...`",
+            )),
             Some(d) => Ok(Box::new(ladder::RelCamera::new(d?))),
+            None => Err(MethodError::Unknown(name.into())),
+        },
+        registry::Build::MetricLadder => match ladder::parse_metric(name) {
+            Some(d) => Ok(Box::new(ladder::RelCamera::metric(d?))),
             None => Err(MethodError::Unknown(name.into())),
         },
     }
@@ -210,6 +297,17 @@ pub fn factory(
     name: &str,
     weights: Option<&Path>,
 ) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    factory_in(name, weights, DepthUnits::Native)
+}
+
+/// [`factory`] for a run whose planner reads `units`. Under [`DepthUnits::Metric`] a method that
+/// only gives relative depth (`depth255-rel`, an ONNX model of kind `relative`) is an error here,
+/// before any flight.
+pub fn factory_in(
+    name: &str,
+    weights: Option<&Path>,
+    units: DepthUnits,
+) -> Result<(Factory, Option<ModelFile>), MethodError> {
     if is_learned(name) {
         let path = weights
             .map(Path::to_path_buf)
@@ -220,22 +318,30 @@ pub fn factory(
             digest: model.digest,
             measured_latency_ms: None,
         };
-        let f: Factory = Arc::new(move || Ok(Box::new(model.method()) as Box<dyn DepthMethod>));
+        let f: Factory =
+            Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn DepthMethod>));
         return Ok((f, Some(file)));
     }
     if registry::info(name).is_some_and(|m| m.build == registry::Build::Onnx) {
         let model = Arc::new(onnx::OnnxModel::load(name)?);
+        if units == DepthUnits::Metric && model.sidecar.output.kind == onnx::OutputKind::Relative {
+            return Err(relative_only(
+                name,
+                "its sidecar says its output is of kind `relative` (depth up to an unknown scale)",
+            ));
+        }
         let file = ModelFile {
             path: model.path.clone(),
             digest: model.digest,
             measured_latency_ms: Some(model.latency_ms),
         };
-        let f: Factory = Arc::new(move || Ok(Box::new(model.method()) as Box<dyn DepthMethod>));
+        let f: Factory =
+            Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn DepthMethod>));
         return Ok((f, Some(file)));
     }
-    by_name(name)?;
+    by_name_in(name, units)?;
     let name = name.to_string();
-    Ok((Arc::new(move || by_name(&name)), None))
+    Ok((Arc::new(move || by_name_in(&name, units)), None))
 }
 
 #[cfg(test)]
@@ -265,6 +371,103 @@ mod tests {
         assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
         by_name("depth255").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 42.0, 255.0]);
+    }
+
+    #[test]
+    fn metric_units_give_metres_and_refuse_relative_only_methods() {
+        let f = frame(vec![1.0, 9.5, 42.0, f32::INFINITY, f32::NAN]);
+        let mut out = Vec::new();
+        // The cameras read the same in either unit.
+        by_name_in("depth255", DepthUnits::Metric)
+            .unwrap()
+            .estimate(&f, &mut out)
+            .unwrap();
+        assert_eq!(out, vec![1.0, 9.5, 42.0, 255.0, 0.0]);
+        // The relative oracle is refused, naming its metric form.
+        let e = by_name_in("depth255-rel:noise=0.5", DepthUnits::Metric)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("depth255:KEY=VALUE") && e.contains("metric"),
+            "{e}"
+        );
+        let mut v = vec![2.0, 4.0, 300.0, -1.0, f32::NAN];
+        to_planner_units(&mut v, DepthUnits::Metric);
+        assert_eq!(v, vec![2.0, 4.0, 255.0, 0.0, 0.0]);
+        let mut v = vec![2.0, 4.0, 6.0];
+        to_planner_units(&mut v, DepthUnits::Native);
+        assert_eq!(v, vec![0.0, 127.5, 255.0]);
+        assert_eq!("metric".parse::<DepthUnits>(), Ok(DepthUnits::Metric));
+        assert!(
+            "metres"
+                .parse::<DepthUnits>()
+                .unwrap_err()
+                .contains("native")
+        );
+    }
+
+    #[test]
+    fn a_learned_method_in_metric_units_gives_its_networks_metres() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let w = root.join("results/models/pix2pix.bin");
+        // At the camera's 256 x 256, twice the network's size: nearest-neighbour enlarging keeps
+        // every value.
+        let rgb: Vec<u8> = (0..256 * 256 * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let fr = Frame {
+            width: 256,
+            height: 256,
+            rgb,
+            depth: vec![10.0; 256 * 256],
+            has_rgb: true,
+        };
+        let (metric, _) = factory_in("pix2pix", Some(&w), DepthUnits::Metric).unwrap();
+        let mut m = metric().unwrap();
+        let mut out = Vec::new();
+        m.estimate(&fr, &mut out).unwrap();
+        let raw = m.raw_output().unwrap();
+        let (lo, hi) = raw
+            .values
+            .iter()
+            .fold((f32::INFINITY, 0.0f32), |(a, b), &v| (a.min(v), b.max(v)));
+        let (olo, ohi) = out
+            .iter()
+            .fold((f32::INFINITY, 0.0f32), |(a, b), &v| (a.min(v), b.max(v)));
+        // Nearest-neighbour resizing keeps the network's extremes (clipped to 0-255 m).
+        assert_eq!((olo, ohi), (lo.clamp(0.0, 255.0), hi.clamp(0.0, 255.0)));
+        let (native, _) = factory("pix2pix", Some(&w)).unwrap();
+        let mut m = native().unwrap();
+        m.estimate(&fr, &mut out).unwrap();
+        let top = out.iter().cloned().fold(0.0f32, f32::max);
+        assert_eq!(top, 255.0, "the native map spans 0-255");
+    }
+
+    #[test]
+    fn an_onnx_model_of_kind_relative_is_refused_under_metric_units() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let dir = std::env::temp_dir().join(format!("simrun-units-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let model = dir.join("m.onnx");
+        std::fs::copy(root.join("tests/onnx/mono_unet.onnx"), &model).unwrap();
+        let side = std::fs::read_to_string(root.join("tests/onnx/mono_unet.toml")).unwrap();
+        std::fs::write(
+            dir.join("m.toml"),
+            side.replace("kind = \"metric\"", "kind = \"relative\""),
+        )
+        .unwrap();
+        let spec = format!("onnx:{}", model.display());
+        assert!(factory_in(&spec, None, DepthUnits::Native).is_ok());
+        let e = factory_in(&spec, None, DepthUnits::Metric)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("relative") && e.contains("never rescaled"),
+            "{e}"
+        );
+        let metric = format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display());
+        assert!(factory_in(&metric, None, DepthUnits::Metric).is_ok());
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

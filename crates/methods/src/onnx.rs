@@ -6,7 +6,10 @@
 //! whether the previous frame and the Farnebäck flow are extra channels, and what the output is
 //! (metric, relative or inverse depth, or disparity). The output is turned into depth-like values
 //! (larger = farther), rescaled per frame to the planner's relative 0-255 map and resized to the
-//! camera's size, as the built-in learned methods are.
+//! camera's size, as the built-in learned methods are. Under metric depth units
+//! ([`crate::DepthUnits::Metric`]) the values are read as metres (`metric`: value times `scale`;
+//! `inverse` and `disparity`: one over value times `scale`), clipped to 0-255 m, and a model of
+//! kind `relative` is refused.
 //!
 //! Everything is checked when the model is loaded, before any flight: the files, every sidecar key,
 //! that tract can run the model at the sidecar's input shape, and the output's shape. Loading also
@@ -360,10 +363,17 @@ impl OnnxModel {
         Ok(view.iter().copied().collect())
     }
 
-    /// A fresh per-flight method (its own previous frame and flow state).
+    /// A fresh per-flight method (its own previous frame and flow state), in the paper's units.
     pub fn method(self: &Arc<Self>) -> OnnxMethod {
+        self.method_in(crate::DepthUnits::Native)
+    }
+
+    /// A fresh per-flight method giving the planner `units` (metric: the sidecar's kind and scale
+    /// read as metres; refuse kind `relative` before calling this, as [`crate::factory_in`] does).
+    pub fn method_in(self: &Arc<Self>, units: crate::DepthUnits) -> OnnxMethod {
         OnnxMethod {
             model: self.clone(),
+            units,
             prev: None,
             farneback: Farneback::new(FarnebackParams::default()).expect("default flow parameters"),
             field: FlowField::new(0, 0),
@@ -377,6 +387,7 @@ impl OnnxModel {
 /// One flight's ONNX method.
 pub struct OnnxMethod {
     model: Arc<OnnxModel>,
+    units: crate::DepthUnits,
     /// The previous frame at the model's size.
     prev: Option<Vec<u8>>,
     farneback: Farneback,
@@ -523,7 +534,7 @@ impl DepthMethod for OnnxMethod {
                 }
             };
         }
-        crate::learned::relative_0_255(&mut values);
+        crate::to_planner_units(&mut values, self.units);
         let [oh, ow] = self.model.output_size;
         simrun_nets::input::resize_nearest_from(&values, ow, oh, frame.width, frame.height, out);
         Ok(())

@@ -18,6 +18,8 @@ pub enum Build {
     Learned(ModelKind),
     /// The ladder of known-bad depth: `name` alone, or `name:KEY=VALUE,...` (see [`crate::ladder`]).
     Ladder,
+    /// The metric ladder: `depth255:KEY=VALUE,...`, the ideal camera degraded in metres.
+    MetricLadder,
     /// A model exported to ONNX: `onnx:MODEL.onnx` with its sidecar `MODEL.toml` (see [`crate::onnx`]).
     Onnx,
     /// A uniform image (`constant`).
@@ -224,6 +226,16 @@ pub const METHODS: &[MethodInfo] = &[
         gated: false,
     },
     MethodInfo {
+        name: "depth255",
+        usage: "depth255:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C",
+        build: Build::MetricLadder,
+        needs_rgb: false,
+        latency_ms: 0.0,
+        paper_ms: Some([0.0; 3]),
+        table6: None,
+        gated: false,
+    },
+    MethodInfo {
         name: "constant",
         usage: "constant",
         build: Build::Constant,
@@ -256,12 +268,12 @@ pub const METHODS: &[MethodInfo] = &[
     },
 ];
 
-/// The registry entry of a method name (a ladder spec `depth255-rel:...` and an ONNX model
-/// `onnx:MODEL.onnx` are their family's entry).
+/// The registry entry of a method name (a ladder spec `depth255-rel:...`, a metric ladder spec
+/// `depth255:...` and an ONNX model `onnx:MODEL.onnx` are their family's entry).
 pub fn info(name: &str) -> Option<&'static MethodInfo> {
     METHODS.iter().find(|m| {
-        m.name == name
-            || (matches!(m.build, Build::Ladder | Build::Onnx)
+        (m.name == name && m.build != Build::MetricLadder)
+            || (matches!(m.build, Build::Ladder | Build::Onnx | Build::MetricLadder)
                 && name
                     .strip_prefix(m.name)
                     .is_some_and(|rest| rest.starts_with(':')))
@@ -303,6 +315,7 @@ mod tests {
             // An ONNX entry is built from a committed test model.
             let spec = match m.build {
                 Build::Onnx => format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display()),
+                Build::MetricLadder => "depth255:noise=0.5".to_string(),
                 _ => m.name.to_string(),
             };
             let (factory, model) =

@@ -12,10 +12,42 @@
 //!   threshold); when even the best section has at least `max_share` (15 %) threat pixels the drone
 //!   hovers and yaws.
 //!
+//! - [`Rule::Clearance`] (goal-directed, of the vector-field-histogram family that reactive drones
+//!   use; it needs metric depth): the drone would fly along each section's direction (given by the
+//!   caller, [`View`]) inside a *corridor*, a cylinder of the drone's radius plus a margin around
+//!   that direction. A section's *near distance* is a low percentile ([`Clearance::percentile`],
+//!   the 5th) of the along-the-direction distances of its pixels whose points lie inside the
+//!   corridor (255 m when none does): what the drone would meet flying that way. Pixels outside the
+//!   corridor pass beside it, so a thin pole in the corridor closes a section however few pixels it
+//!   has, and the ground below a level flight does not. A section is *open* when its near distance
+//!   is at least [`Clearance::required`] at the slowest speed worth flying (the stopping distance
+//!   plus the radius and the margin), and *clear* when it is free at the cruise speed for a
+//!   lookahead beyond that ([`Clearance::clear`]). Among clear
+//!   sections (else among open ones) the one of least cost wins (the caller's cost: the angle
+//!   between the section's direction and the goal); the caller flies it at the fastest speed whose
+//!   stopping distance fits its near distance ([`Clearance::speed_for`]), so the drone slows down as
+//!   the chosen section's near distance shrinks. When no section is open it hovers (and yaws).
+//!
+//! The clearance rule's constants ([`Clearance`]) come from the drone's physics; the harness fills
+//! them from the physics crate's parameters (`clearance_constants` in `simrun_harness::step`). With
+//! the defaults there (AirSim's generic quadrotor, 35 degrees of tilt, a 10 Hz control loop):
+//! - deceleration: `g tan(35 deg)` = 6.87 m/s^2, the most the attitude limit allows horizontally;
+//! - velocity gain: the velocity loop's proportional gain, 2.5 /s (so the brake saturates above
+//!   6.87 / 2.5 = 2.75 m/s and decays exponentially below);
+//! - reaction time: one control period (0.1 s) + the method's latency + 0.15 s to tilt into the
+//!   brake (35 degrees at the 4 rad/s body-rate limit);
+//! - radius: half the collider's diagonal, 0.354 m; margin 1 m (the corridor's radius is their sum,
+//!   1.35 m); slowest speed 0.5 m/s;
+//! - lookahead: the time to turn 90 degrees at the yaw-rate limit (1.5 rad/s), 1.05 s.
+//!
+//! The stopping distance at speed `v` is then 2.0 m at 3 m/s, 3.6 m at 5 m/s and 7.2 m at 8 m/s
+//! with no latency; a section is open from 1.7 m, and clear at 5 m/s from 10.2 m.
+//!
 //! Ties go to the section nearest the image centre (then the upper, then the left one), so decisions are
 //! deterministic. The planner reads a depth-like image (larger = farther, in whatever unit the depth
-//! method produces: metres or the learned methods' relative 0-255) and knows nothing about cameras,
-//! physics, depth methods or the harness: it returns the chosen section and its centre pixel.
+//! method produces: metres or the learned methods' relative 0-255; the clearance rule needs metres)
+//! and knows nothing about cameras, physics, depth methods or the harness: it returns the chosen
+//! section and its centre pixel.
 
 use serde::{Deserialize, Serialize};
 
@@ -27,7 +59,117 @@ pub enum Rule {
     MaxSum,
     /// Smallest share of pixels below `threshold`; hover when the best share is `>= max_share` (Perez).
     Threat { threshold: f32, max_share: f32 },
+    /// The open section nearest the preferred direction; hover when none is open (needs metres).
+    Clearance(Clearance),
 }
+
+/// The clearance rule's constants (see the crate doc for where they come from).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Clearance {
+    /// A section's near distance is this quantile of its corridor's pixels (0 to 1; 0.05: the 5th
+    /// percentile).
+    pub percentile: f32,
+    /// The largest braking deceleration the drone can hold (m/s^2).
+    pub deceleration: f32,
+    /// The velocity loop's gain (1/s): below `deceleration / velocity_gain` the drone brakes
+    /// exponentially, with this rate.
+    pub velocity_gain: f32,
+    /// Time from the frame to braking (s).
+    pub reaction: f32,
+    /// The drone's radius (m).
+    pub radius: f32,
+    /// Clearance kept beyond the radius (m).
+    pub margin: f32,
+    /// The slowest speed worth flying (m/s): a section is open when it can be flown at this speed.
+    pub min_speed: f32,
+    /// How far ahead, in seconds at the cruise speed, a clear section is free beyond its stopping
+    /// distance (s).
+    pub lookahead: f32,
+}
+
+impl Clearance {
+    /// Distance flown from the frame to a stop from speed `v` (m): `v t` during the reaction, then
+    /// braking at the deceleration limit `a` down to `v_s = a / k` (the speed below which the
+    /// velocity loop of gain `k` no longer saturates), then `v_s / k` of exponential braking:
+    /// `v t + (v^2 - v_s^2) / (2 a) + v_s / k` above `v_s`, `v t + v / k` below.
+    pub fn stopping_distance(&self, v: f32) -> f32 {
+        let (a, k) = (self.deceleration, self.velocity_gain);
+        let vs = a / k;
+        let braking = if v > vs {
+            (v * v - vs * vs) / (2.0 * a) + vs / k
+        } else {
+            v / k
+        };
+        v * self.reaction + braking
+    }
+
+    /// The near distance a section needs to be flown at speed `v`: stopping distance, radius and
+    /// margin (m).
+    pub fn required(&self, v: f32) -> f32 {
+        self.stopping_distance(v) + self.radius + self.margin
+    }
+
+    /// The near distance of a *clear* section at cruise speed `v`: [`Clearance::required`] plus
+    /// the lookahead's distance (m).
+    pub fn clear(&self, v: f32) -> f32 {
+        self.required(v) + v * self.lookahead
+    }
+
+    /// Whether a section with near distance `near` (m) is open.
+    pub fn is_open(&self, near: f32) -> bool {
+        near >= self.required(self.min_speed)
+    }
+
+    /// The fastest speed, at most `cruise`, whose [`Clearance::required`] distance is within `near`
+    /// (0 when even standing still does not fit): [`Clearance::stopping_distance`] inverted.
+    pub fn speed_for(&self, near: f32, cruise: f32) -> f32 {
+        let room = near - self.radius - self.margin;
+        if room.is_nan() || room <= 0.0 {
+            return 0.0;
+        }
+        let (a, k, t) = (self.deceleration, self.velocity_gain, self.reaction);
+        let vs = a / k;
+        let v = if room <= vs * (t + 1.0 / k) {
+            room / (t + 1.0 / k)
+        } else {
+            // v^2 / (2a) + v t + (v_s / k - v_s^2 / (2a)) = room
+            let c0 = vs / k - vs * vs / (2.0 * a);
+            a * (-t + (t * t + 2.0 * (room - c0) / a).sqrt())
+        };
+        v.min(cruise).max(0.0)
+    }
+}
+
+/// A section's entry in a [`View`]: its cost and the unit direction the drone would fly along it.
+pub type SectionEntry = (f32, [f32; 3]);
+
+/// What the clearance rule needs to know of the camera and the flight, in the camera frame (x
+/// forward, y left, z up): it knows no camera model itself.
+#[derive(Clone, Copy, Debug)]
+pub struct View<'a> {
+    /// Per pixel (row-major), the camera-frame point at planar depth 1: a pixel of planar depth `z`
+    /// is at `z * rays[i]`.
+    pub rays: &'a [[f32; 3]],
+    /// Per section (`row * cols + col`): its cost (lower is preferred; a non-finite cost rules it
+    /// out) and the unit direction the drone would fly along it.
+    pub sections: &'a [SectionEntry],
+}
+
+impl View<'_> {
+    /// The rays of a pinhole camera with a 90 degree horizontal field of view and square pixels.
+    pub fn pinhole_rays(width: usize, height: usize) -> Vec<[f32; 3]> {
+        let (f, cx, cy) = (width as f32 / 2.0, width as f32 / 2.0, height as f32 / 2.0);
+        (0..width * height)
+            .map(|i| {
+                let (u, v) = ((i % width) as f32 + 0.5, (i / width) as f32 + 0.5);
+                [1.0, -(u - cx) / f, -(v - cy) / f]
+            })
+            .collect()
+    }
+}
+
+/// The near distance of nothing in the corridor (m).
+pub const FAR: f32 = 255.0;
 
 /// Planner geometry and rule.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,15 +206,19 @@ pub struct Decision {
     pub score: f64,
     /// The chosen section is the centre one: keep flying towards the goal.
     pub centre: bool,
-    /// Perez's rule found no safe section: hover and yaw.
+    /// Perez's rule found no safe section, or the clearance rule no open one: hover and yaw.
     pub hover: bool,
+    /// The clearance rule: the chosen section's near distance (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near: Option<f32>,
 }
 
-/// A planner with its reusable integral-image buffer.
+/// A planner with its reusable integral-image and percentile buffers.
 #[derive(Clone, Debug, Default)]
 pub struct Planner {
     pub config: PlannerConfig,
     integral: Vec<f64>,
+    scratch: Vec<f32>,
 }
 
 /// Rectangle of one section in pixels: `[x0, x1) x [y0, y1)`.
@@ -123,8 +269,32 @@ impl PlannerConfig {
             score: 0.0,
             centre: row == self.rows / 2 && col == self.cols / 2,
             hover: false,
+            near: None,
         })
     }
+}
+
+/// Each section's entry of a [`View`] for flying straight ahead: cost the squared grid distance from
+/// the centre section, direction the ray of its centre pixel.
+pub fn straight_ahead(
+    cfg: &PlannerConfig,
+    width: usize,
+    height: usize,
+    rays: &[[f32; 3]],
+) -> Vec<SectionEntry> {
+    let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
+    let mut out = Vec::with_capacity(cfg.rows * cfg.cols);
+    for row in 0..cfg.rows {
+        for col in 0..cfg.cols {
+            let r = cfg.section(row, col, width, height);
+            let (x, y) = ((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2);
+            let [a, b, c] = rays[y.min(height - 1) * width + x.min(width - 1)];
+            let n = (a * a + b * b + c * c).sqrt();
+            let cost = (row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2)) as f32;
+            out.push((cost, [a / n, b / n, c / n]));
+        }
+    }
+    out
 }
 
 fn offset(i: usize, n: usize, span: usize) -> usize {
@@ -140,6 +310,143 @@ impl Planner {
         Planner {
             config,
             integral: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The near distance of section `r` along unit direction `dir`: the `q` quantile of the
+    /// along-`dir` distances of the section's pixels whose points lie within `radius` of the line
+    /// through the camera along `dir` and ahead of it; [`FAR`] when none does. NaN pixels read as
+    /// 0 m (nearest); non-finite depths (the sky) lie outside every corridor.
+    pub fn corridor_near(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        r: SectionRect,
+        rays: &[[f32; 3]],
+        dir: [f32; 3],
+        (q, radius): (f32, f32),
+    ) -> f32 {
+        self.scratch.clear();
+        let r2 = radius * radius;
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let i = y * width + x;
+                let z = image[i];
+                if z.is_nan() {
+                    self.scratch.push(0.0);
+                    continue;
+                }
+                if !z.is_finite() {
+                    continue;
+                }
+                let p = [z * rays[i][0], z * rays[i][1], z * rays[i][2]];
+                let along = p[0] * dir[0] + p[1] * dir[1] + p[2] * dir[2];
+                let lateral2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - along * along;
+                if along > 0.0 && lateral2 < r2 {
+                    self.scratch.push(along);
+                }
+            }
+        }
+        if self.scratch.is_empty() {
+            return FAR;
+        }
+        let k = ((q.clamp(0.0, 1.0) * (self.scratch.len() - 1) as f32).floor() as usize)
+            .min(self.scratch.len() - 1);
+        self.scratch
+            .select_nth_unstable_by(k, f32::total_cmp)
+            .1
+            .min(FAR)
+    }
+
+    /// Choose a section with the clearance rule (the other rules ignore `view` and decide as
+    /// [`Planner::decide`]): the sections in order of cost (ties to the one nearest the centre,
+    /// then the upper, then the left), the first that is *clear* at `cruise` (m/s: its near
+    /// distance at least [`Clearance::clear`] at that speed); with none clear, the first that
+    /// is open (at the slowest speed); with none open, hover, the decision the lowest-cost section.
+    ///
+    /// # Panics
+    /// If `image.len() != width * height`, the image is empty, or `view` does not have one ray per
+    /// pixel and one entry per section.
+    pub fn decide_toward(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        height: usize,
+        view: &View,
+        cruise: f32,
+    ) -> Decision {
+        let Rule::Clearance(c) = self.config.rule else {
+            return self.decide(image, width, height);
+        };
+        let cfg = self.config;
+        assert!(width > 0 && height > 0 && image.len() == width * height);
+        assert!(view.rays.len() == width * height && view.sections.len() == cfg.rows * cfg.cols);
+        let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
+        let mut order: Vec<(f32, usize, usize, usize)> = (0..cfg.rows)
+            .flat_map(|row| (0..cfg.cols).map(move |col| (row, col)))
+            .filter_map(|(row, col)| {
+                let k = view.sections[row * cfg.cols + col].0;
+                let d2 = row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2);
+                (k.is_finite()).then_some((k, d2, row, col))
+            })
+            .collect();
+        order.sort_by(|a, b| {
+            a.0.total_cmp(&b.0)
+                .then(a.1.cmp(&b.1))
+                .then(a.2.cmp(&b.2))
+                .then(a.3.cmp(&b.3))
+        });
+        let mut first: Option<(usize, usize, f32)> = None;
+        let mut open: Option<(usize, usize, f32)> = None;
+        let clear = c.clear(cruise);
+        for &(_, _, row, col) in &order {
+            let r = cfg.section(row, col, width, height);
+            let dir = view.sections[row * cfg.cols + col].1;
+            let near = self.corridor_near(
+                image,
+                width,
+                r,
+                view.rays,
+                dir,
+                (c.percentile, c.radius + c.margin),
+            );
+            if first.is_none() {
+                first = Some((row, col, near));
+            }
+            if near >= clear {
+                return Self::clearance_decision(cfg, row, col, near, false, width, height);
+            }
+            if open.is_none() && c.is_open(near) {
+                open = Some((row, col, near));
+            }
+        }
+        if let Some((row, col, near)) = open {
+            return Self::clearance_decision(cfg, row, col, near, false, width, height);
+        }
+        let (row, col, near) = first.unwrap_or((cr, cc, 0.0));
+        Self::clearance_decision(cfg, row, col, near, true, width, height)
+    }
+
+    fn clearance_decision(
+        cfg: PlannerConfig,
+        row: usize,
+        col: usize,
+        near: f32,
+        hover: bool,
+        width: usize,
+        height: usize,
+    ) -> Decision {
+        let r = cfg.section(row, col, width, height);
+        Decision {
+            row,
+            col,
+            u: (r.x0 + r.x1) as f32 * 0.5,
+            v: (r.y0 + r.y1) as f32 * 0.5,
+            score: near as f64,
+            centre: row == cfg.rows / 2 && col == cfg.cols / 2,
+            hover,
+            near: Some(near),
         }
     }
 
@@ -169,10 +476,23 @@ impl Planner {
     ///
     /// # Panics
     /// If `image.len() != width * height` or the image is empty.
+    ///
+    /// The clearance rule, asked without a [`View`], takes a 90 degree pinhole camera, each
+    /// section's direction its centre pixel's ray, and prefers the sections nearest the image
+    /// centre (straight ahead).
     pub fn decide(&mut self, image: &[f32], width: usize, height: usize) -> Decision {
         assert!(width > 0 && height > 0 && image.len() == width * height);
         let cfg = self.config;
         match cfg.rule {
+            Rule::Clearance(_) => {
+                let rays = View::pinhole_rays(width, height);
+                let sections = straight_ahead(&cfg, width, height, &rays);
+                let view = View {
+                    rays: &rays,
+                    sections: &sections,
+                };
+                return self.decide_toward(image, width, height, &view, 0.0);
+            }
             Rule::MaxSum => self.integrate(image, width, height, |p| p as f64),
             Rule::Threat { threshold, .. } => {
                 self.integrate(
@@ -190,16 +510,16 @@ impl Planner {
                 let r = cfg.section(row, col, width, height);
                 let sum = self.rect_sum(r, width);
                 let score = match cfg.rule {
-                    Rule::MaxSum => sum,
                     Rule::Threat { .. } => sum / ((r.x1 - r.x0) * (r.y1 - r.y0)) as f64,
+                    _ => sum,
                 };
                 let d2 = row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2);
                 let better = match best {
                     None => true,
                     Some((bs, bd, _, _)) => {
                         let strictly = match cfg.rule {
-                            Rule::MaxSum => score > bs,
                             Rule::Threat { .. } => score < bs,
+                            _ => score > bs,
                         };
                         strictly || (score == bs && d2 < bd)
                     }
@@ -220,6 +540,7 @@ impl Planner {
             score,
             centre: row == cr && col == cc,
             hover,
+            near: None,
         }
     }
 }
@@ -340,6 +661,211 @@ mod tests {
         let blocked = vec![1.0; W * H];
         let d = Planner::new(cfg).decide(&blocked, W, H);
         assert!(d.hover && d.score == 1.0);
+    }
+
+    /// The constants of the crate doc (no latency).
+    fn clearance() -> Clearance {
+        Clearance {
+            percentile: 0.05,
+            deceleration: 9.81 * 35f32.to_radians().tan(),
+            velocity_gain: 2.5,
+            reaction: 0.1 + 35f32.to_radians() / 4.0,
+            radius: 0.5f32.hypot(0.5) / 2.0,
+            margin: 1.0,
+            min_speed: 0.5,
+            lookahead: std::f32::consts::FRAC_PI_2 / 1.5,
+        }
+    }
+
+    fn clearance_planner() -> Planner {
+        Planner::new(PlannerConfig {
+            rule: Rule::Clearance(clearance()),
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn clearance_constants_give_the_documented_distances() {
+        let c = clearance();
+        assert!((c.deceleration - 6.869).abs() < 1e-3);
+        // Below v_s = 2.748 m/s: v t + v / k; above: v t + (v^2 - v_s^2) / (2a) + v_s / k.
+        let t = c.reaction;
+        assert!((c.stopping_distance(1.0) - (t + 0.4)).abs() < 1e-5);
+        for (v, d) in [(3.0, 1.963), (5.0, 3.633), (8.0, 7.230)] {
+            assert!(
+                (c.stopping_distance(v) - d).abs() < 2e-3,
+                "{v}: {}",
+                c.stopping_distance(v)
+            );
+        }
+        // Continuous at v_s.
+        let vs = c.deceleration / c.velocity_gain;
+        assert!((c.stopping_distance(vs - 1e-4) - c.stopping_distance(vs + 1e-4)).abs() < 1e-3);
+        // speed_for inverts required(), capped at the cruise speed, 0 when nothing fits.
+        for v in [0.5, 2.0, 2.7, 2.8, 4.5, 7.9] {
+            assert!((c.speed_for(c.required(v), 10.0) - v).abs() < 1e-3, "{v}");
+        }
+        assert_eq!(c.speed_for(100.0, 5.0), 5.0);
+        assert_eq!(c.speed_for(c.radius + c.margin, 5.0), 0.0);
+        assert_eq!(c.speed_for(f32::NAN, 5.0), 0.0);
+        assert!(c.is_open(1.7) && !c.is_open(1.65), "{}", c.required(0.5));
+        assert!((c.clear(5.0) - 10.2).abs() < 0.05, "{}", c.clear(5.0));
+    }
+
+    /// A 90 degree pinhole view: each section's direction its centre ray, its cost `cost(r, c)`.
+    fn view_with(cost: impl Fn(usize, usize) -> f32) -> (Vec<[f32; 3]>, Vec<SectionEntry>) {
+        let cfg = PlannerConfig::default();
+        let rays = View::pinhole_rays(W, H);
+        let mut sections = straight_ahead(&cfg, W, H, &rays);
+        for (i, s) in sections.iter_mut().enumerate() {
+            s.0 = cost(i / cfg.cols, i % cfg.cols);
+        }
+        (rays, sections)
+    }
+
+    fn decide(
+        p: &mut Planner,
+        img: &[f32],
+        cost: impl Fn(usize, usize) -> f32,
+        cruise: f32,
+    ) -> Decision {
+        let (rays, sections) = view_with(cost);
+        let view = View {
+            rays: &rays,
+            sections: &sections,
+        };
+        p.decide_toward(img, W, H, &view, cruise)
+    }
+
+    fn ahead(r: usize, c: usize) -> f32 {
+        (r.abs_diff(8).pow(2) + c.abs_diff(8).pow(2)) as f32
+    }
+
+    #[test]
+    fn the_corridor_holds_what_the_drone_would_meet_and_nothing_beside_it() {
+        let mut p = clearance_planner();
+        let rays = View::pinhole_rays(W, H);
+        let whole = SectionRect {
+            x0: 0,
+            y0: 0,
+            x1: W,
+            y1: H,
+        };
+        let (q, radius) = (0.05, 1.35);
+        let straight = [1.0, 0.0, 0.0];
+        // A wall 5 m ahead filling the view: the corridor's points are 5 m along.
+        let wall = vec![5.0; W * H];
+        assert_eq!(
+            p.corridor_near(&wall, W, whole, &rays, straight, (q, radius)),
+            5.0
+        );
+        // A pole 6 px wide, 3 m ahead, in open sky: a handful of pixels, and still the near
+        // distance (the fx = 128 px pole is 0.14 m wide at 3 m, well inside the corridor).
+        let pole = image(|x, _| {
+            if (126..132).contains(&x) {
+                3.0
+            } else {
+                f32::INFINITY
+            }
+        });
+        assert_eq!(
+            p.corridor_near(&pole, W, whole, &rays, straight, (q, radius)),
+            3.0
+        );
+        // The same pole 2 m to the side (u = 128 - 128 * 2 / 3 = 43): outside the 1.35 m corridor.
+        let beside = image(|x, _| {
+            if (40..46).contains(&x) {
+                3.0
+            } else {
+                f32::INFINITY
+            }
+        });
+        assert_eq!(
+            p.corridor_near(&beside, W, whole, &rays, straight, (q, radius)),
+            FAR
+        );
+        // ... but inside the corridor of a direction towards it.
+        let n = (1.0f32 + (2.0 / 3.0) * (2.0 / 3.0)).sqrt();
+        let towards = [1.0 / n, (2.0 / 3.0) / n, 0.0];
+        let near = p.corridor_near(&beside, W, whole, &rays, towards, (q, radius));
+        assert!((near - 3.0 * n).abs() < 0.2, "{near}");
+        // Level flight 3 m above flat ground: the ground (lateral 3 m) never enters the corridor.
+        let ground = image(|_, y| {
+            let down = (y as f32 + 0.5 - 128.0) / 128.0;
+            if down > 0.0 {
+                3.0 / down
+            } else {
+                f32::INFINITY
+            }
+        });
+        assert_eq!(
+            p.corridor_near(&ground, W, whole, &rays, straight, (q, radius)),
+            FAR
+        );
+        // NaN reads as nearest.
+        let nan = vec![f32::NAN; W * H];
+        assert_eq!(
+            p.corridor_near(&nan, W, whole, &rays, straight, (q, radius)),
+            0.0
+        );
+    }
+
+    #[test]
+    fn clearance_flies_at_the_goal_when_its_sections_are_open() {
+        let mut p = clearance_planner();
+        // Open sky ahead: the goal's section (here left of centre, col 4) wins.
+        let goal_col = 4usize;
+        let d = decide(
+            &mut p,
+            &vec![255.0; W * H],
+            |r, c| (r.abs_diff(8) + c.abs_diff(goal_col)) as f32,
+            5.0,
+        );
+        assert_eq!((d.row, d.col, d.hover), (8, goal_col, false), "{d:?}");
+        assert_eq!(d.near, Some(FAR));
+    }
+
+    #[test]
+    fn clearance_steps_around_a_wall_towards_the_goal_side_and_hovers_when_boxed_in() {
+        let mut p = clearance_planner();
+        // A wall 3 m away covers the left half; the right half is open at 40 m. Straight ahead is
+        // not clear at 5 m/s (10.2 m needed): the chosen direction's corridor misses the wall.
+        let img = image(|x, _| if x < 128 { 3.0 } else { 40.0 });
+        let d = decide(&mut p, &img, ahead, 5.0);
+        assert!(!d.hover && d.col > 8, "{d:?}");
+        assert!(d.near.unwrap() >= 10.2, "{d:?}");
+        // At 0.5 m/s (2.2 m needed) straight ahead is clear.
+        let d = decide(&mut p, &img, ahead, 0.5);
+        assert_eq!((d.row, d.col), (8, 8));
+        assert!((d.near.unwrap() - 3.0).abs() < 0.01, "{d:?}");
+        // Boxed in: a wall at 1 m everywhere. Hover, the decision the cheapest section.
+        let d = decide(&mut p, &vec![1.0; W * H], ahead, 5.0);
+        assert!(
+            d.hover && d.centre && (d.near.unwrap() - 1.0).abs() < 0.01,
+            "{d:?}"
+        );
+        // Ruled-out sections (infinite cost) are never chosen, even when clear.
+        let d = decide(
+            &mut p,
+            &vec![255.0; W * H],
+            |r, c| if c < 16 { f32::INFINITY } else { r as f32 },
+            5.0,
+        );
+        assert_eq!((d.row, d.col), (0, 16));
+        // A thin pole 4 m ahead: straight ahead is open but not clear; the rule steps aside to a
+        // direction whose corridor misses it (more than asin(1.35 / 4) = 20 degrees off).
+        let pole = image(|x, _| {
+            if (126..130).contains(&x) {
+                4.0
+            } else {
+                f32::INFINITY
+            }
+        });
+        let d = decide(&mut p, &pole, ahead, 5.0);
+        assert!(!d.hover && d.col != 8 && d.near.unwrap() >= 10.2, "{d:?}");
+        // Without a view, `decide` flies straight ahead when it can.
+        let d = p.decide(&vec![255.0; W * H], W, H);
+        assert!(d.centre && !d.hover);
     }
 
     #[test]

@@ -220,7 +220,7 @@ fn fail(failure: &Mutex<Option<PyErr>>, stop: &AtomicBool, e: PyErr) {
 
 /// Fly a run and return its result file as JSON (and write it to `out` when given).
 #[pyfunction]
-#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, latency_profile=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None))]
+#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, latency_profile=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None, planner=None, depth_units=None, cruise_speed=None, threat_distance=None))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     py: Python<'_>,
@@ -242,8 +242,24 @@ fn evaluate(
     progress: bool,
     altitude_mode: Option<String>,
     canopy: Option<bool>,
+    planner: Option<String>,
+    depth_units: Option<String>,
+    cruise_speed: Option<f32>,
+    threat_distance: Option<f32>,
 ) -> PyResult<String> {
     let external = estimator.is_some();
+    let planner = planner
+        .map(|p| {
+            p.parse()
+                .map_err(|e: String| PyValueError::new_err(format!("planner: {e}")))
+        })
+        .transpose()?;
+    let depth_units = depth_units
+        .map(|u| {
+            u.parse()
+                .map_err(|e: String| PyValueError::new_err(format!("depth_units: {e}")))
+        })
+        .transpose()?;
     let spec = RunSpec {
         map,
         // A Python estimator replaces the method once the plan is checked.
@@ -266,6 +282,10 @@ fn evaluate(
             .map_err(PyValueError::new_err)?,
         altitude_mode: altitude(altitude_mode.as_deref())?,
         canopy,
+        planner,
+        depth_units,
+        cruise_speed,
+        threat_distance,
         ..Default::default()
     };
     let mut plan = py.detach(|| spec.plan()).map_err(value_error)?;
@@ -273,6 +293,13 @@ fn evaluate(
     let stop = Arc::new(AtomicBool::new(false));
     if let Some(call) = estimator {
         let kind = ExternalOutput::parse(&output).map_err(PyValueError::new_err)?;
+        if kind == ExternalOutput::Relative
+            && plan.settings.depth_units == simrun_methods::DepthUnits::Metric
+        {
+            return Err(PyValueError::new_err(
+                "output=\"relative\": the protocol asks for metric depth (depth_units = \"metric\"), and relative depth is never rescaled into metres; return metres with output=\"metric\"",
+            ));
+        }
         let label = format!("python:{}", name.as_deref().unwrap_or("estimator"));
         let (f, s, l) = (failure.clone(), stop.clone(), label.clone());
         let factory: Factory = Arc::new(move || {

@@ -38,7 +38,7 @@ pub use pictures::{
     MAP_SIDE, MapPath, SHEET_COLUMNS, SheetTick, contact_sheet, contact_sheet_size, kind_colour,
     top_down_map, top_down_map_size,
 };
-pub use plot::{RateRow, rate_plot};
+pub use plot::{PlotText, RateRow, rate_plot, rate_plot_with};
 pub use recorder::{Compression, FlightRecorder, FlowImage, RecordOptions, topics};
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,5 @@
-//! [`rate_plot`]: collision rate per map and method with 95 % interval bars, as SVG and PNG.
+//! [`rate_plot`]: collision rate per map and method with 95 % interval bars, as SVG and PNG;
+//! [`rate_plot_with`]: any rate per group and series, with its own title and axis names.
 
 use crate::{RecordError, write_png_rgb};
 use plotters::coord::Shift;
@@ -48,10 +49,35 @@ pub(crate) const PALETTE: [RGBColor; 10] = [
 
 const SIZE: (u32, u32) = (1000, 560);
 
+/// A plot's title and axis names.
+#[derive(Clone, Copy, Debug)]
+pub struct PlotText<'a> {
+    pub title: &'a str,
+    pub x: &'a str,
+    pub y: &'a str,
+}
+
+const COLLISIONS: PlotText<'static> = PlotText {
+    title: "Collision rate per map and method (95 % interval)",
+    x: "map",
+    y: "collision rate (%)",
+};
+
 /// Draw a grouped bar chart (x: map, one bar per method in the method's colour, 95 % interval whiskers,
 /// y: collision rate in %) and write it to `svg` and `png`. Maps and methods keep their first-seen
 /// order.
 pub fn rate_plot(svg: &Path, png: &Path, rows: &[RateRow]) -> Result<(), RecordError> {
+    rate_plot_with(svg, png, rows, &COLLISIONS)
+}
+
+/// [`rate_plot`] with another title and axis names: the rows' `map` is the group on the x axis,
+/// `method` the series. Many groups widen the plot and turn their labels upright.
+pub fn rate_plot_with(
+    svg: &Path,
+    png: &Path,
+    rows: &[RateRow],
+    text: &PlotText,
+) -> Result<(), RecordError> {
     if rows.is_empty() {
         return Err(RecordError::invalid(svg, "no rows to plot"));
     }
@@ -64,18 +90,26 @@ pub fn rate_plot(svg: &Path, png: &Path, rows: &[RateRow]) -> Result<(), RecordE
         }
     }
     ensure_font();
+    let groups = first_seen(rows.iter().map(|r| r.map.as_str())).len() as u32;
+    let series = first_seen(rows.iter().map(|r| r.method.as_str())).len() as u32;
+    let upright = groups > 6;
+    let size = if upright {
+        (SIZE.0.max(groups * series * 14 + 240), SIZE.1 + 120)
+    } else {
+        SIZE
+    };
     {
-        let root = SVGBackend::new(svg, SIZE).into_drawing_area();
-        draw_rates(&root, rows).map_err(|e| RecordError::draw(svg, e))?;
+        let root = SVGBackend::new(svg, size).into_drawing_area();
+        draw_rates(&root, rows, text, upright).map_err(|e| RecordError::draw(svg, e))?;
         root.present().map_err(|e| RecordError::draw(svg, e))?;
     }
-    let mut buf = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    let mut buf = vec![255u8; (size.0 * size.1 * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-        draw_rates(&root, rows).map_err(|e| RecordError::draw(png, e))?;
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        draw_rates(&root, rows, text, upright).map_err(|e| RecordError::draw(png, e))?;
         root.present().map_err(|e| RecordError::draw(png, e))?;
     }
-    write_png_rgb(png, SIZE.0 as usize, SIZE.1 as usize, &buf)
+    write_png_rgb(png, size.0 as usize, size.1 as usize, &buf)
 }
 
 fn first_seen<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
@@ -91,6 +125,8 @@ fn first_seen<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
 fn draw_rates<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[RateRow],
+    text: &PlotText,
+    upright: bool,
 ) -> Result<(), Box<dyn std::error::Error + 'static>>
 where
     DB::ErrorType: 'static,
@@ -106,12 +142,9 @@ where
     let ymax = (ymax * 100.0 * 1.15).clamp(5.0, 105.0);
     let n = maps.len() as f64;
     let mut chart = ChartBuilder::on(root)
-        .caption(
-            "Collision rate per map and method (95 % interval)",
-            ("sans-serif", 22),
-        )
+        .caption(text.title, ("sans-serif", 22))
         .margin(14)
-        .x_label_area_size(44)
+        .x_label_area_size(if upright { 164 } else { 44 })
         .y_label_area_size(64)
         .build_cartesian_2d(0.0..n, 0.0..ymax)?;
     let map_names = maps.clone();
@@ -128,10 +161,17 @@ where
                 String::new()
             }
         })
-        .x_desc("map")
-        .y_desc("collision rate (%)")
+        .x_desc(text.x)
+        .y_desc(text.y)
         .y_label_formatter(&|y| format!("{y:.0}"))
         .label_style(("sans-serif", 15))
+        .x_label_style(if upright {
+            ("sans-serif", 14)
+                .into_font()
+                .transform(FontTransform::Rotate90)
+        } else {
+            ("sans-serif", 15).into_font()
+        })
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
     let m = methods.len() as f64;

@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
     bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, rerun, restamp, run,
-    slurm, table,
+    slurm, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -55,6 +55,8 @@ enum Cmd {
     Slurm(slurm::SlurmArgs),
     /// Regression gate: rerun a suite and fail if a method collides more than its committed baseline.
     Gate(gate::GateArgs),
+    /// Fly a grid of runs (designs times methods) resumably and write its paired report.
+    Sweep(sweep::SweepArgs),
     /// Summarise an MCAP recording: topics, message counts, duration, outcome.
     Replay {
         /// A recording written with --record.
@@ -89,6 +91,7 @@ fn main() {
         Some(Cmd::Merge(a)) => merge::run(a),
         Some(Cmd::Slurm(a)) => slurm::run(a),
         Some(Cmd::Gate(a)) => gate::run(a),
+        Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))
             .map_err(anyhow::Error::from),

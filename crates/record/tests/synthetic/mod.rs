@@ -171,6 +171,7 @@ pub fn decision(w: usize, h: usize, i: usize) -> (Decision, SectionRect) {
             score: 1234.5 + i as f64,
             centre: row == 8 && col == 8,
             hover: i == 7,
+            near: None,
         },
         r,
     )

@@ -4,6 +4,7 @@
 //! It fails (exit 1, with a report) when
 //! - a method collides more than its baseline: paired one-sided McNemar exact test over all the suite's
 //!   flights (maps pooled), p < 0.05; or
+//! - a method fails more than its baseline (collisions and timeouts), by the same test; or
 //! - any flight's outcome changed although the world, scenario and physics code and the settings are the
 //!   same as the baseline's (equal fingerprints), unless `--accept-changes` says the change is wanted.
 //!
@@ -20,7 +21,7 @@ pub struct GateArgs {
     pub suite: String,
     /// Methods the gate covers (default: the methods the registry marks as gated, today depth10,
     /// depth255 and depth10-clamp).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, visible_alias = "method", value_delimiter = ',')]
     pub methods: Vec<String>,
     /// Directory of the committed baselines.
     #[arg(long, default_value = "results/baseline")]
@@ -28,6 +29,13 @@ pub struct GateArgs {
     /// Rewrite the baselines with this run's outcomes.
     #[arg(long)]
     pub update: bool,
+    /// Gate one method against a result file instead (with --method): fly the file's suite, maps
+    /// and protocol with it, and fail when it collides or fails more on the same flights.
+    #[arg(long, value_name = "RESULT.json", conflicts_with_all = ["update", "test_worsen_planner"])]
+    pub against: Option<PathBuf>,
+    /// A learned method's weights (with --against; default: results/models/<method>.bin).
+    #[arg(long, requires = "against")]
+    pub weights: Option<PathBuf>,
     /// Outcome changes are intended (a planner or method change): gate on McNemar only.
     #[arg(long)]
     pub accept_changes: bool,
@@ -39,6 +47,22 @@ pub struct GateArgs {
 }
 
 pub fn run(a: GateArgs) -> Result<()> {
+    if let Some(file) = &a.against {
+        let [method] = a.methods.as_slice() else {
+            bail!(
+                "--against gates one method: give it with --method (e.g. --method onnx:new.onnx)"
+            );
+        };
+        let bar = crate::progress::Bar::new(a.common.quiet);
+        let v = simrun_experiment::gate::against(
+            method,
+            a.weights.as_deref(),
+            file,
+            a.common.threads,
+            &bar,
+        )?;
+        return verdict(&v, false);
+    }
     let gate = Gate {
         suite: a.suite.clone(),
         methods: if a.methods.is_empty() {
@@ -57,12 +81,16 @@ pub fn run(a: GateArgs) -> Result<()> {
         test_worsen_planner: a.test_worsen_planner,
     };
     let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
+    verdict(&v, a.update)
+}
+
+fn verdict(v: &simrun_experiment::gate::Verdict, update: bool) -> Result<()> {
     print!("{}", v.report);
-    if a.update {
+    if update {
         return Ok(());
     }
     if v.failures.is_empty() {
-        println!("gate passed: no method collides more than its baseline");
+        println!("gate passed: no method collides or fails more than its baseline");
         Ok(())
     } else {
         for f in &v.failures {

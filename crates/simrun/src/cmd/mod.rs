@@ -14,6 +14,7 @@ pub mod rerun;
 pub mod restamp;
 pub mod run;
 pub mod slurm;
+pub mod sweep;
 pub mod table;
 
 /// The arguments every command that flies shares, flattened into each.

@@ -50,12 +50,21 @@ pub struct RunArgs {
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
     pub renderer: RendererChoice,
-    /// Planner rule.
-    #[arg(long, value_enum, default_value = "paper")]
-    pub planner: PlannerChoice,
-    /// Perez's rule: pixels nearer than this (in the method's units) are threats.
-    #[arg(long, default_value_t = 5.0)]
-    pub threat_distance: f32,
+    /// Planner rule: paper (max-sum), perez, or clearance (needs --depth-units metric). Default:
+    /// the suite's protocol's, else paper.
+    #[arg(long, value_enum)]
+    pub planner: Option<PlannerChoice>,
+    /// Perez's rule: pixels nearer than this (in the method's units) are threats. Default: the
+    /// suite's protocol's, else 5.
+    #[arg(long)]
+    pub threat_distance: Option<f32>,
+    /// What the planner's image is in: native (the paper's: cameras in metres, learned methods
+    /// relative 0-255) or metric (every method in metres). Default: the suite's protocol's.
+    #[arg(long, value_name = "UNITS")]
+    pub depth_units: Option<simrun_methods::DepthUnits>,
+    /// Cruise speed in m/s (default: the suite's).
+    #[arg(long, value_name = "M/S")]
+    pub cruise_speed: Option<f32>,
     /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
     /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
     /// the suite's.
@@ -128,7 +137,10 @@ impl RunArgs {
                 .transpose()
                 .map_err(anyhow::Error::msg)?,
             renderer,
-            rule: self.planner.rule(self.threat_distance),
+            planner: self.planner,
+            threat_distance: self.threat_distance,
+            depth_units: self.depth_units,
+            cruise_speed: self.cruise_speed,
             altitude_mode: self.altitude_mode,
             canopy: self.canopy,
             physics_hz: self.physics_hz,

@@ -1,0 +1,36 @@
+//! `simrun sweep GRID.toml`: fly a grid of runs (every design of the grid's axes times every
+//! method), resumably cell by cell, then write its paired report (`simrun_experiment::sweep`).
+
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// The grid file (see scenarios/*-grid.toml).
+    grid: PathBuf,
+    /// Write the report from the cells already finished, flying nothing.
+    #[arg(long)]
+    report_only: bool,
+    #[command(flatten)]
+    common: super::Common,
+}
+
+pub fn run(a: SweepArgs) -> Result<()> {
+    if a.common.worlds.is_some() {
+        anyhow::bail!("--worlds: a grid flies the embedded worlds (its cells must stay paired)");
+    }
+    let grid = simrun_experiment::sweep::Grid::load(&a.grid)?;
+    if !a.report_only {
+        let bar = crate::progress::Bar::new(a.common.quiet);
+        let n = simrun_experiment::sweep::run(&grid, a.common.threads, &bar)?;
+        if !a.common.quiet {
+            eprintln!("simrun: {n} cells flown");
+        }
+    }
+    let path = simrun_experiment::sweep::write_report(&grid, &a.grid)?;
+    if !a.common.quiet {
+        eprintln!("report written to {}", path.display());
+    }
+    Ok(())
+}
