@@ -1894,6 +1894,8 @@ out = "{}"
 report = "{}"
 methods = ["depth255", "depth255:noise=0.5", "constant"]
 reference = "depth255"
+also_against = ["constant"]
+per_map = true
 [fixed]
 depth_units = "metric"
 [[axis]]
@@ -1906,6 +1908,9 @@ floor = "constant"
 min_floor_failure = 0.0
 target = "depth255:noise=0.5"
 tie = "constant"
+[ladder]
+sigmas = [0.0, 0.5]
+methods = ["depth255", "depth255:noise=0.5"]
 "#,
             cells.display(),
             report.display()

@@ -59,6 +59,66 @@ pub struct Grid {
     #[serde(default)]
     pub axis: Vec<Axis>,
     pub select: Option<Select>,
+    /// Methods every other is also paired with, beside the reference (z and p columns of their own).
+    #[serde(default)]
+    pub also_against: Vec<String>,
+    /// A ladder of known noise (see [`Ladder`]): each other method's noise-equivalent sigma.
+    pub ladder: Option<Ladder>,
+    /// A table of every cell on every map (success, collision and timeout with intervals).
+    #[serde(default)]
+    pub per_map: bool,
+}
+
+/// A ladder of rungs of known noise: `methods[i]` is the ideal camera with noise of sigma
+/// `sigmas[i]` (the first usually the camera itself, sigma 0). Each other method's
+/// *noise-equivalent sigma* is its pooled failure rate read off the ladder's curve of pooled failure
+/// rates: linear in sigma between the first two rungs that bracket it, with the interval its failure
+/// rate's 95 % Wilson interval gives. A rate at or below the first rung's reads as at most the first
+/// sigma, one above every rung's as beyond the last.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ladder {
+    pub sigmas: Vec<f64>,
+    pub methods: Vec<String>,
+}
+
+/// A noise-equivalent sigma read off a ladder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sigma {
+    /// At or below the first rung's failure rate: at most its sigma.
+    Below(f64),
+    At(f64),
+    /// Above every rung's failure rate: beyond the last sigma.
+    Above(f64),
+}
+
+impl std::fmt::Display for Sigma {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Sigma::Below(s) => write!(f, "<= {s}"),
+            Sigma::At(s) => write!(f, "{s:.3}"),
+            Sigma::Above(s) => write!(f, "> {s}"),
+        }
+    }
+}
+
+/// The sigma at which the curve `(sigma, failure rate)` (in ladder order) first reaches `rate`.
+pub fn sigma_of(curve: &[(f64, f64)], rate: f64) -> Sigma {
+    let Some(&(s0, f0)) = curve.first() else {
+        return Sigma::Below(0.0);
+    };
+    if rate <= f0 {
+        return Sigma::Below(s0);
+    }
+    let mut top = f0;
+    for w in curve.windows(2) {
+        let ((sa, _), (sb, fb)) = (w[0], w[1]);
+        if rate <= fb && fb > top {
+            return Sigma::At(sa + (sb - sa) * (rate - top).max(0.0) / (fb - top));
+        }
+        top = top.max(fb);
+    }
+    Sigma::Above(curve.last().map_or(s0, |c| c.0))
 }
 
 /// One axis of a grid.
@@ -160,6 +220,31 @@ impl Grid {
                         ));
                     }
                     None => return Err(format!("axis `{}`: every value needs a `label`", a.name)),
+                }
+            }
+        }
+        for m in &self.also_against {
+            if !self.methods.contains(m) {
+                return Err(format!(
+                    "also_against names `{m}`, which is not one of `methods`"
+                ));
+            }
+        }
+        if let Some(l) = &self.ladder {
+            if l.sigmas.len() != l.methods.len() || l.sigmas.is_empty() {
+                return Err(
+                    "[ladder]: `sigmas` and `methods` must be as long as each other, and not empty"
+                        .into(),
+                );
+            }
+            if l.sigmas.windows(2).any(|w| w[1] <= w[0]) {
+                return Err("[ladder]: `sigmas` must increase".into());
+            }
+            for m in &l.methods {
+                if !self.methods.contains(m) {
+                    return Err(format!(
+                        "[ladder] names `{m}`, which is not one of `methods`"
+                    ));
                 }
             }
         }
@@ -309,18 +394,26 @@ pub struct CellStats {
     /// this method fails.
     pub only_ref: usize,
     pub only_this: usize,
+    /// The same against each of the grid's `also_against` methods, in order (`None` where that
+    /// cell is not finished).
+    pub also: Vec<Option<(usize, usize)>>,
+}
+
+/// `(c - b) / sqrt(b + c)`: how far the second of a pair fails more than the first, in standard
+/// errors (0 with no discordant flight).
+pub fn z_of(b: usize, c: usize) -> f64 {
+    let (b, c) = (b as f64, c as f64);
+    if b + c == 0.0 {
+        0.0
+    } else {
+        (c - b) / (b + c).sqrt()
+    }
 }
 
 impl CellStats {
-    /// `(c - b) / sqrt(b + c)`: how far this method fails more than the reference, in standard
-    /// errors (0 with no discordant flight).
+    /// [`z_of`] against the reference.
     pub fn z(&self) -> f64 {
-        let (b, c) = (self.only_ref as f64, self.only_this as f64);
-        if b + c == 0.0 {
-            0.0
-        } else {
-            (c - b) / (b + c).sqrt()
-        }
+        z_of(self.only_ref, self.only_this)
     }
 
     /// McNemar's exact two-sided p on failures against the reference.
@@ -330,6 +423,7 @@ impl CellStats {
 }
 
 /// A design's cells, read from their result files (`None`: not finished).
+#[derive(Clone)]
 pub struct DesignStats {
     pub design: Design,
     pub cells: Vec<Option<CellStats>>,
@@ -343,7 +437,22 @@ fn pooled(runs: &[MapRun]) -> Summary {
     Summary::of(&all)
 }
 
-/// Read every finished cell of the grid and pair it with its design's reference.
+/// Flights only `a` fails and only `b` fails, maps pooled.
+fn paired_failures(a: &ResultFile, b: &ResultFile, design: &str) -> Result<(usize, usize)> {
+    let (mut x, mut y) = (0, 0);
+    for run in &b.runs {
+        let Some(ra) = a.runs.iter().find(|r| r.map == run.map) else {
+            bail!("design {design}: {} has no run of {}", a.method, run.map);
+        };
+        let p = simrun_harness::compare(ra, run).map_err(anyhow::Error::msg)?;
+        x += p.fail_only_a;
+        y += p.fail_only_b;
+    }
+    Ok((x, y))
+}
+
+/// Read every finished cell of the grid and pair it with its design's reference (and the grid's
+/// `also_against` methods).
 pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
     let mut out = vec![];
     for d in grid.designs() {
@@ -359,33 +468,31 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
                 }
             })
             .collect::<Result<_>>()?;
-        let ri = grid
-            .methods
+        let at = |name: &str| grid.methods.iter().position(|m| m == name);
+        let reference = at(&grid.reference).and_then(|i| files[i].clone());
+        let also: Vec<Option<ResultFile>> = grid
+            .also_against
             .iter()
-            .position(|m| *m == grid.reference)
-            .unwrap_or(0);
-        let reference = files[ri].clone();
+            .map(|m| at(m).and_then(|i| files[i].clone()))
+            .collect();
         let mut cells = vec![];
-        for f in files {
+        for f in &files {
             let Some(f) = f else {
                 cells.push(None);
                 continue;
             };
-            let (mut b, mut c) = (0, 0);
-            if let Some(r) = &reference {
-                for run in &f.runs {
-                    let Some(rr) = r.runs.iter().find(|x| x.map == run.map) else {
-                        bail!(
-                            "design {}: the reference has no run of {}",
-                            d.label,
-                            run.map
-                        );
-                    };
-                    let p = simrun_harness::compare(rr, run).map_err(anyhow::Error::msg)?;
-                    b += p.fail_only_a;
-                    c += p.fail_only_b;
-                }
-            }
+            let (b, c) = match &reference {
+                Some(r) => paired_failures(r, f, &d.label)?,
+                None => (0, 0),
+            };
+            let also = also
+                .iter()
+                .map(|a| {
+                    a.as_ref()
+                        .map(|a| paired_failures(a, f, &d.label))
+                        .transpose()
+                })
+                .collect::<Result<Vec<_>>>()?;
             cells.push(Some(CellStats {
                 method: f.method.clone(),
                 maps: f
@@ -396,6 +503,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
                 pooled: pooled(&f.runs),
                 only_ref: b,
                 only_this: c,
+                also,
             }));
         }
         out.push(DesignStats { design: d, cells });
@@ -613,6 +721,41 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         }
         md += "\n";
     }
+    // Pairs against the grid's other comparison methods.
+    for (k, against) in grid.also_against.iter().enumerate() {
+        md += &format!(
+            "\nPaired with `{against}` (McNemar's exact test on failures, maps pooled; z > 0: fails more than `{against}`):\n\n| design |"
+        );
+        let rest: Vec<(usize, &String)> = grid
+            .methods
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| *m != against)
+            .collect();
+        for (_, m) in &rest {
+            md += &format!(" {} |", short(m));
+        }
+        md += "\n|---|";
+        md += &"---|".repeat(rest.len());
+        md += "\n";
+        for d in &designs {
+            md += &format!("| {} |", d.design.label);
+            for (j, _) in &rest {
+                md += &match d.cells[*j].as_ref().and_then(|c| c.also[k]) {
+                    Some((b, c)) => format!(
+                        " {:+.2} (p {:.2e}; {b} / {c}) |",
+                        z_of(b, c),
+                        stats::mcnemar_exact(b, c)
+                    ),
+                    None => " - |".into(),
+                };
+            }
+            md += "\n";
+        }
+    }
+    if let Some(l) = &grid.ladder {
+        md += &ladder_section(grid, l, &designs);
+    }
     // The detail: one row per design and method.
     md += "\n## Every cell\n\nSuccess, collision and timeout, maps pooled, and success per map (in the suite's map order).\n\n";
     md += "| design | method | flights | success % | collision % | timeout % | success % per map | only ref. fails | only this fails |\n";
@@ -651,6 +794,27 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             });
         }
     }
+    if grid.per_map {
+        md += "\n## Every cell on every map\n\nSuccess, collision and timeout in %, with 95 % Wilson intervals.\n\n";
+        md += "| design | method | map | flights | success % | collision % | timeout % |\n";
+        md += "|---|---|---|---|---|---|---|\n";
+        for d in &designs {
+            for c in d.cells.iter().flatten() {
+                for (map, s) in &c.maps {
+                    md += &format!(
+                        "| {} | `{}` | {} | {} | {} | {} | {} |\n",
+                        d.design.label,
+                        c.method,
+                        map,
+                        s.flights,
+                        pct_ci(s.success_rate(), s.success_ci95()),
+                        pct_ci(s.collision_rate, s.collision_rate_ci95),
+                        pct_ci(s.timeout_rate(), s.timeout_ci95())
+                    );
+                }
+            }
+        }
+    }
     if !rows.is_empty() {
         let stem = grid
             .report
@@ -660,6 +824,81 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         md += &format!("\n![Failure rate per design and method]({stem}.svg)\n");
     }
     Ok((md, rows))
+}
+
+/// The ladder's section of a report: per design, the ladder's curve (pooled failure rate against
+/// sigma) and each other method's noise-equivalent sigma with its interval.
+fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
+    let at = |name: &str| grid.methods.iter().position(|m| m == name);
+    let mut md = format!(
+        "\n## Noise-equivalent sigma\n\nEach method's pooled failure rate read off the ladder's curve \
+         ({}; the rung of sigma `s` multiplies each 16 x 16 block's metres by `exp(s z)`), linear in \
+         sigma between the first two rungs that bracket it; in brackets the same for the ends of its \
+         95 % interval. `<= s`: at or below the first rung's rate; `> s`: above every rung's.\n\n",
+        l.methods
+            .iter()
+            .zip(&l.sigmas)
+            .map(|(m, s)| format!("`{m}` {s}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let others: Vec<&String> = grid
+        .methods
+        .iter()
+        .filter(|m| !l.methods.contains(m))
+        .collect();
+    md += "| design | ladder fail % (by sigma) |";
+    for m in &others {
+        md += &format!(" `{m}` |");
+    }
+    md += "\n|---|---|";
+    md += &"---|".repeat(others.len());
+    md += "\n";
+    for d in designs {
+        let curve: Option<Vec<(f64, f64)>> = l
+            .methods
+            .iter()
+            .zip(&l.sigmas)
+            .map(|(m, s)| {
+                at(m)
+                    .and_then(|i| d.cells[i].as_ref())
+                    .map(|c| (*s, c.pooled.failure_rate()))
+            })
+            .collect();
+        let Some(curve) = curve else {
+            md += &format!(
+                "| {} | not flown |{}\n",
+                d.design.label,
+                " - |".repeat(others.len())
+            );
+            continue;
+        };
+        md += &format!(
+            "| {} | {} |",
+            d.design.label,
+            curve
+                .iter()
+                .map(|(_, f)| pct(*f))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        );
+        for m in &others {
+            md += &match at(m).and_then(|i| d.cells[i].as_ref()) {
+                Some(c) => {
+                    let [lo, hi] = c.pooled.failure_ci95();
+                    format!(
+                        " {} [{}, {}] |",
+                        sigma_of(&curve, c.pooled.failure_rate()),
+                        sigma_of(&curve, lo),
+                        sigma_of(&curve, hi)
+                    )
+                }
+                None => " - |".into(),
+            };
+        }
+        md += "\n";
+    }
+    md
 }
 
 /// Write the grid's report and its plot.
@@ -813,6 +1052,7 @@ tie = "depth255:noise=0.25"
                 pooled: summary(20, maps[0] + maps[1]),
                 only_ref: b,
                 only_this: c,
+                also: vec![],
             })
         };
         DesignStats {
@@ -850,25 +1090,33 @@ tie = "depth255:noise=0.25"
             (0, Some(0), true)
         );
         // A cell missing: no selection yet.
-        let mut partial = designs.clone_cells();
+        let mut partial = designs.clone();
         partial[0].cells[2] = None;
         assert!(select(&g, &s, &partial).is_none());
         assert!((designs[0].cells[1].as_ref().unwrap().z() - 3.0).abs() < 1e-12);
     }
 
-    trait CloneCells {
-        fn clone_cells(&self) -> Vec<DesignStats>;
-    }
-
-    impl CloneCells for Vec<DesignStats> {
-        fn clone_cells(&self) -> Vec<DesignStats> {
-            self.iter()
-                .map(|d| DesignStats {
-                    design: d.design.clone(),
-                    cells: d.cells.clone(),
-                })
-                .collect()
-        }
+    #[test]
+    fn noise_equivalent_sigma_reads_the_curve_at_its_first_crossing() {
+        let curve = [
+            (0.0, 0.02),
+            (0.125, 0.04),
+            (0.25, 0.10),
+            (0.5, 0.08),
+            (1.0, 0.30),
+        ];
+        assert_eq!(sigma_of(&curve, 0.01), Sigma::Below(0.0));
+        assert_eq!(sigma_of(&curve, 0.02), Sigma::Below(0.0));
+        let at = |r: f64| match sigma_of(&curve, r) {
+            Sigma::At(s) => s,
+            other => panic!("{r}: {other:?}"),
+        };
+        assert!((at(0.03) - 0.0625).abs() < 1e-12);
+        assert!((at(0.07) - 0.1875).abs() < 1e-12);
+        // The dip at 0.5 is skipped: from the highest rate so far (0.10) to 0.30.
+        assert!((at(0.20) - 0.75).abs() < 1e-12);
+        assert_eq!(sigma_of(&curve, 0.5), Sigma::Above(1.0));
+        assert_eq!(Sigma::At(0.1875).to_string(), "0.188");
     }
 
     #[test]
