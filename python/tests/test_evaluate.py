@@ -155,3 +155,29 @@ def test_ctrl_c_stops_evaluate_cleanly_and_keeps_the_journal(tmp_path):
                         flights=40, suite=CI_SUITE, out=out, resume=True, name="slow",
                         progress=False)
     assert len(r["runs"][0]["flights"]) == 40
+
+
+def test_the_measuring_protocol_from_keywords_and_a_metric_callable(tmp_path, simrun_bin):
+    protocol = dict(planner="clearance", depth_units="metric", altitude_mode="hold")
+    cli = tmp_path / "cli.json"
+    subprocess.run(
+        [simrun_bin, "--map", "city", "--method", "depth255", "--suite", CI_SUITE,
+         "--flights", "3", "--planner", "clearance", "--depth-units", "metric",
+         "--altitude-mode", "hold", "--out", str(cli), "-q"],
+        check=True, cwd=REPO,
+    )
+    r = simrun.evaluate(lambda prev, rgb, depth: depth, map="city", flights=3, suite=CI_SUITE,
+                        name="truth", progress=False, **protocol)
+    assert r["settings"]["depth_units"] == "metric"
+    assert r["settings"]["planner"]["rule"]["rule"] == "clearance"
+    assert strip(r) == strip(json.loads(cli.read_text()))
+    o = r.outcomes()["city"]
+    assert o["success"] + o["failure"] == pytest.approx(1.0) and o["completion"] is not None
+    # Relative depth is never rescaled into metres: refused before any flight.
+    with pytest.raises(ValueError, match="metric"):
+        simrun.evaluate(lambda p, c: np.ones((256, 256)), map="city", flights=1, suite=CI_SUITE,
+                        output="relative", **protocol)
+    with pytest.raises(ValueError, match="metric"):
+        simrun.evaluate("depth255-rel", map="city", flights=1, suite=CI_SUITE, **protocol)
+    with pytest.raises(ValueError, match="unknown planner"):
+        simrun.evaluate("depth255", map="city", flights=1, planner="vfh")
