@@ -2046,3 +2046,61 @@ fn a_model_is_gated_against_a_result_file_under_its_protocol() {
         stderr(&o)
     );
 }
+
+#[test]
+fn the_measuring_suite_alone_selects_the_protocol_the_study_confirmed() {
+    let a = tmp("measuring/suite.json");
+    let b = tmp("measuring/flags.json");
+    let o = simrun(&[
+        "--map",
+        "neighborhood",
+        "--suite",
+        "measuring-ci",
+        "--flights",
+        "3",
+        "--out",
+        a.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The confirmation's cells: the ci suite with the chosen design's overrides.
+    let o = simrun(&[
+        "--map",
+        "neighborhood",
+        "--suite",
+        "ci",
+        "--flights",
+        "3",
+        "--planner",
+        "clearance",
+        "--depth-units",
+        "metric",
+        "--altitude-mode",
+        "ceiling",
+        "--cruise-speed",
+        "3",
+        "--out",
+        b.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (va, vb) = (json(&a), json(&b));
+    assert_eq!(va["settings"], vb["settings"]);
+    assert_eq!(va["runs"][0]["flights"], vb["runs"][0]["flights"]);
+    assert_eq!(va["settings"]["planner"]["rule"]["rule"], "clearance");
+    let v = json(&a);
+    assert_eq!(
+        (
+            v["suite"]["cruise_speed"].as_f64(),
+            v["suite"]["altitude_mode"].as_str()
+        ),
+        (Some(3.0), Some("ceiling"))
+    );
+    // The paper-route suite: the paper's seed and 400 flights per map.
+    let p = repo("scenarios/measuring.toml");
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(
+        text.contains("seed = 2023") && text.contains("flights = 400"),
+        "{text}"
+    );
+}

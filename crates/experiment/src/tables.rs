@@ -445,9 +445,29 @@ pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
     md
 }
 
+/// A table of maps (rows) by methods (columns), each cell `cell(run)` or `-`.
+fn map_table(md: &mut String, cells: &Cells, methods: &[String], cell: fn(&MapRun) -> String) {
+    md.push_str("| Map |");
+    for m in methods {
+        let _ = write!(md, " {m} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(methods.len()));
+    md.push('\n');
+    for map in cells.maps() {
+        let _ = write!(md, "| {} |", map_title(&map));
+        for m in methods {
+            let c = cells.get(&map, m).map_or("-".into(), cell);
+            let _ = write!(md, " {c} |");
+        }
+        md.push('\n');
+    }
+}
+
 /// A Markdown table of result files: collision rate per map (rows) and method (columns), with 95 %
-/// intervals and timeouts. With `plot`, the rate plot is drawn beside that Markdown file and
-/// embedded; without, the plots each run drew beside its result file are embedded.
+/// intervals and timeouts, then success, collision and timeout rates. With `plot`, the rate plot is
+/// drawn beside that Markdown file and embedded; without, the plots each run drew beside its result
+/// file are embedded.
 pub fn results_markdown(cells: &Cells, plot: Option<&Path>) -> Result<String> {
     let mut methods: Vec<String> = vec![];
     for (_, f) in &cells.files {
@@ -463,37 +483,11 @@ pub fn results_markdown(cells: &Cells, plot: Option<&Path>) -> Result<String> {
             f.suite.name, f.suite.seed, f.suite.flights
         );
     }
-    md.push_str("\n\n| Map |");
-    for m in &methods {
-        let _ = write!(md, " {m} |");
-    }
-    md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(methods.len()));
-    md.push('\n');
-    for map in cells.maps() {
-        let _ = write!(md, "| {} |", map_title(&map));
-        for m in &methods {
-            let cell = cells.get(&map, m).map_or("-".into(), rate_timeout_cell);
-            let _ = write!(md, " {cell} |");
-        }
-        md.push('\n');
-    }
+    md.push_str("\n\n");
+    map_table(&mut md, cells, &methods, rate_timeout_cell);
     // Every flight counted once: success (reached the goal), collision, timeout.
-    md.push_str("\nSuccess % [95 % Wilson interval] / collision % / timeout %\n\n| Map |");
-    for m in &methods {
-        let _ = write!(md, " {m} |");
-    }
-    md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(methods.len()));
-    md.push('\n');
-    for map in cells.maps() {
-        let _ = write!(md, "| {} |", map_title(&map));
-        for m in &methods {
-            let cell = cells.get(&map, m).map_or("-".into(), outcome_cell);
-            let _ = write!(md, " {cell} |");
-        }
-        md.push('\n');
-    }
+    md.push_str("\nSuccess % [95 % Wilson interval] / collision % / timeout %\n\n");
+    map_table(&mut md, cells, &methods, outcome_cell);
     match plot {
         Some(md_path) => {
             let svg = md_path.with_extension("svg");
