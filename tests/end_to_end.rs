@@ -1985,6 +1985,14 @@ methods = ["depth255", "depth255:noise=0.5"]
     let o = simrun(&["sweep", g]);
     assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
+    // A cell's file holding only some of its maps, with no journal (a checkout of a run killed
+    // between maps), is not finished: it is flown again, to the same result.
+    let mut part = json(&cell);
+    part["runs"].as_array_mut().unwrap().truncate(2);
+    std::fs::write(&cell, serde_json::to_string(&part).unwrap()).unwrap();
+    let o = simrun(&["sweep", g]);
+    assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
     // A bad grid names the file and the key.
     std::fs::write(&grid, "name = \"x\"\nsuite = \"ci\"\nmethods = []\n").unwrap();
     let o = simrun(&["sweep", g]);

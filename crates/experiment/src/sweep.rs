@@ -340,9 +340,21 @@ pub fn file_stem(method: &str) -> String {
         .collect()
 }
 
-/// Whether a cell's result file is finished: it exists and no journal is beside it.
-pub fn finished(path: &Path) -> bool {
-    path.exists() && !path.with_extension("jsonl").exists()
+/// A cell's result file if it is finished: it exists, no journal is beside it, and it holds a run of
+/// every map of its suite with every flight (a run killed between maps leaves a file of the maps
+/// flown so far, and a checkout without the journal must not take that for the whole cell).
+pub fn finished(path: &Path) -> Result<Option<ResultFile>> {
+    if !path.exists() || path.with_extension("jsonl").exists() {
+        return Ok(None);
+    }
+    let f = read_results(path)?;
+    let whole = f.suite.maps.len() == f.runs.len()
+        && f.suite.maps.iter().all(|m| {
+            f.runs
+                .iter()
+                .any(|r| r.map == *m && r.flights.len() == f.suite.flights)
+        });
+    Ok(whole.then_some(f))
 }
 
 /// Fly every cell not yet finished, in the grid's order (designs, then methods), resuming cells
@@ -363,7 +375,7 @@ pub fn run(grid: &Grid, threads: Option<usize>, progress: &dyn Progress) -> Resu
         for m in &grid.methods {
             k += 1;
             let out = grid.cell_path(d, m);
-            if finished(&out) {
+            if finished(&out)?.is_some() {
                 continue;
             }
             progress.note(&format!("cell {k}/{total}: {} / {m}", d.label));
@@ -459,14 +471,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
         let files: Vec<Option<ResultFile>> = grid
             .methods
             .iter()
-            .map(|m| {
-                let p = grid.cell_path(&d, m);
-                if finished(&p) {
-                    read_results(&p).map(Some)
-                } else {
-                    Ok(None)
-                }
-            })
+            .map(|m| finished(&grid.cell_path(&d, m)))
             .collect::<Result<_>>()?;
         let at = |name: &str| grid.methods.iter().position(|m| m == name);
         let reference = at(&grid.reference).and_then(|i| files[i].clone());
