@@ -1,6 +1,6 @@
 //! Hostile input: every parser on mutated and random input ends in `Ok` or a typed error, never a
 //! panic, and within bounded time and memory. Covered: suites (parsed, then planned and their first
-//! route drawn), world files (parsed, validated, and generated when accepted), OBJ text, PNG headers,
+//! route drawn), suites with a `[protocol]` table and grid files, world files (parsed, validated, and generated when accepted), OBJ text, PNG headers,
 //! weights-file headers, and journals torn at any byte, inside multi-byte characters included.
 //!
 //! A longer run: `PROPTEST_CASES=100000 cargo test --release --workspace --test fuzz` (with
@@ -155,6 +155,44 @@ proptest! {
             let seed = simrun_harness::suite::world_seed(&plan.suite, map, 0);
             let world = simrun_world::generate(cfg, seed);
             let _ = simrun_harness::suite::route(&plan.suite, map, 0, &world);
+        }
+    }
+
+    /// Suite files with a `[protocol]` table and grid files: read (the table split off the suite,
+    /// then both checked) and, when accepted, their designs and settings resolved; an error names
+    /// the file.
+    #[test]
+    fn protocol_suites_and_grids(which in 0..3usize, e in edits()) {
+        let name = ["scenarios/measuring-ci.toml", "scenarios/protocol-grid.toml", "scenarios/measured-grid.toml"][which];
+        let base = std::fs::read(repo(name)).unwrap();
+        let dir = std::env::temp_dir().join(format!("simrun-fuzz-protocol-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("f{which}.toml"));
+        std::fs::write(&path, apply(&base, &e)).unwrap();
+        if which == 0 {
+            match simrun_experiment::run::parse_suite_protocol(&path) {
+                Ok((suite, protocol)) => {
+                    prop_assert!(suite.validate().is_ok() && protocol.validate().is_ok());
+                }
+                Err(err) => prop_assert!(
+                    simrun_experiment::error_line(&err).contains("f0.toml"),
+                    "{}", simrun_experiment::error_line(&err)
+                ),
+            }
+        } else {
+            match simrun_experiment::sweep::Grid::load(&path) {
+                Ok(g) => {
+                    let designs = g.designs();
+                    prop_assert!(!designs.is_empty());
+                    for m in g.methods.iter().take(2) {
+                        let _ = g.spec(&designs[0], m, Some(1)).settings();
+                    }
+                }
+                Err(err) => prop_assert!(
+                    simrun_experiment::error_line(&err).contains(&format!("f{which}.toml")),
+                    "{}", simrun_experiment::error_line(&err)
+                ),
+            }
         }
     }
 
