@@ -18,6 +18,29 @@ use simrun_harness::{ResultFile, compare, stats};
 use simrun_methods::{DepthMethod, MethodError};
 use std::path::PathBuf;
 
+/// The suite of the measuring protocol's gate (`scenarios/measuring-gate.toml`: the protocol on the
+/// `ci` routes, sized by `simrun power`).
+pub const PROTOCOL_SUITE: &str = "measuring-gate";
+/// The methods it flies: the ideal camera and the paper's network with its committed weights.
+pub const PROTOCOL_METHODS: &[&str] = &["depth255", "ours"];
+
+/// The methods gated on `suite` unless told otherwise: on [`PROTOCOL_SUITE`] its methods, on any
+/// other suite the registry's gated cameras.
+pub fn default_methods(suite: &str) -> Vec<String> {
+    let names = if suite == PROTOCOL_SUITE {
+        PROTOCOL_METHODS.to_vec()
+    } else {
+        simrun_methods::registry::gated()
+    };
+    names.into_iter().map(String::from).collect()
+}
+
+/// The suites `simrun gate` flies unless told otherwise: the paper's protocol on `ci` and the
+/// measuring protocol on [`PROTOCOL_SUITE`].
+pub fn default_suites() -> Vec<&'static str> {
+    vec!["ci", PROTOCOL_SUITE]
+}
+
 /// What to gate.
 #[derive(Clone, Debug)]
 pub struct Gate {

@@ -13,6 +13,7 @@
 //! - [`slurm`]: a run's shards as a Slurm job array;
 //! - [`gym`]: one flight at a time, stepped by an outside agent (the Python package's environment);
 //! - [`gate`]: the regression gate;
+//! - [`power`]: what a paired gate of so many flights catches;
 //! - [`sweep`]: grids of runs (designs times methods), their paired report and selection rule;
 //! - [`tables`]: the paper's Table 6 from result files;
 //! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
@@ -29,6 +30,7 @@ pub mod gym;
 pub mod journal;
 pub mod kitti;
 pub mod learn;
+pub mod power;
 pub mod record;
 pub mod restamp;
 pub mod run;

@@ -11,8 +11,8 @@ mod progress;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, rerun, restamp, run,
-    slurm, sweep, table,
+    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, power, rerun, restamp,
+    run, slurm, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -57,6 +57,8 @@ enum Cmd {
     Gate(gate::GateArgs),
     /// Fly a grid of runs (designs times methods) resumably and write its paired report.
     Sweep(sweep::SweepArgs),
+    /// Power of the paired gate: what McNemar's test catches with so many flights.
+    Power(power::PowerArgs),
     /// Summarise an MCAP recording: topics, message counts, duration, outcome.
     Replay {
         /// A recording written with --record.
@@ -92,6 +94,7 @@ fn main() {
         Some(Cmd::Slurm(a)) => slurm::run(a),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
+        Some(Cmd::Power(a)) => power::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))
             .map_err(anyhow::Error::from),

@@ -1,5 +1,7 @@
-//! `simrun gate`: the command line of the regression gate (`simrun_experiment::gate`). Reruns a suite for each gated method and compares every flight
-//! with the committed baseline (`results/baseline/<suite>_<method>.json`).
+//! `simrun gate`: the command line of the regression gate (`simrun_experiment::gate`). Reruns a suite
+//! for each gated method and compares every flight with the committed baseline
+//! (`results/baseline/<suite>_<method>.json`). By default it gates two suites: the paper's protocol
+//! on `ci` (the depth cameras) and the measuring protocol on `measuring-gate` (`depth255` and `ours`).
 //!
 //! It fails (exit 1, with a report) when
 //! - a method collides more than its baseline: paired one-sided McNemar exact test over all the suite's
@@ -16,11 +18,12 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct GateArgs {
-    /// Suite to gate (a name in scenarios/ or a file).
-    #[arg(long, default_value = "ci")]
-    pub suite: String,
-    /// Methods the gate covers (default: the methods the registry marks as gated, today depth10,
-    /// depth255 and depth10-clamp).
+    /// Suite to gate (a name in scenarios/ or a file; default: `ci` and `measuring-gate`, or `ci`
+    /// alone when --methods is given).
+    #[arg(long)]
+    pub suite: Option<String>,
+    /// Methods the gate covers (default: on `measuring-gate` depth255 and ours; on other suites the
+    /// methods the registry marks as gated, today depth10, depth255 and depth10-clamp).
     #[arg(long, visible_alias = "method", value_delimiter = ',')]
     pub methods: Vec<String>,
     /// Directory of the committed baselines.
@@ -63,25 +66,39 @@ pub fn run(a: GateArgs) -> Result<()> {
         )?;
         return verdict(&v, false);
     }
-    let gate = Gate {
-        suite: a.suite.clone(),
-        methods: if a.methods.is_empty() {
-            simrun_methods::registry::gated()
-                .into_iter()
-                .map(String::from)
-                .collect()
-        } else {
-            a.methods.clone()
-        },
-        baseline: a.baseline.clone(),
-        update: a.update,
-        accept_changes: a.accept_changes,
-        threads: a.common.threads,
-        worlds: a.common.worlds.clone(),
-        test_worsen_planner: a.test_worsen_planner,
+    let suites = match &a.suite {
+        Some(s) => vec![s.clone()],
+        None if !a.methods.is_empty() => vec!["ci".to_string()],
+        None => simrun_experiment::gate::default_suites()
+            .into_iter()
+            .map(String::from)
+            .collect(),
     };
-    let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
-    verdict(&v, a.update)
+    let mut all = simrun_experiment::gate::Verdict::default();
+    for suite in suites {
+        let gate = Gate {
+            methods: if a.methods.is_empty() {
+                simrun_experiment::gate::default_methods(&suite)
+            } else {
+                a.methods.clone()
+            },
+            suite,
+            baseline: a.baseline.clone(),
+            update: a.update,
+            accept_changes: a.accept_changes,
+            threads: a.common.threads,
+            worlds: a.common.worlds.clone(),
+            test_worsen_planner: a.test_worsen_planner,
+        };
+        let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
+        all.report += &format!("suite {}:\n{}", gate.suite, v.report);
+        all.failures.extend(
+            v.failures
+                .into_iter()
+                .map(|f| format!("{} {f}", gate.suite)),
+        );
+    }
+    verdict(&all, a.update)
 }
 
 fn verdict(v: &simrun_experiment::gate::Verdict, update: bool) -> Result<()> {
