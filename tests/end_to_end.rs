@@ -2112,3 +2112,74 @@ fn the_measuring_suite_alone_selects_the_protocol_the_study_confirmed() {
         "{text}"
     );
 }
+
+#[test]
+fn power_gives_the_generic_table_and_a_paired_files_power() {
+    // The generic table: with no churn, 600 paired flights catch 1.15 points with 80 % power (five
+    // new failures and none fixed give p = 1/32 < 0.05).
+    let o = simrun(&["power", "--flights", "600", "--churn", "0"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(out.contains("| 600 | 0.0 | 1.15 |"), "{out}");
+    // Two paired files: the ideal camera and a constant image on the same 8 Blocks flights.
+    let (a, b) = (tmp("power/a.json"), tmp("power/b.json"));
+    for (method, out) in [("depth255", &a), ("constant", &b)] {
+        let o = simrun(&[
+            "--map",
+            "blocks",
+            "--suite",
+            "measuring-ci",
+            "--flights",
+            "8",
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (ra, rb) = (json(&a), json(&b));
+    let failed = |v: &serde_json::Value| -> Vec<bool> {
+        v["runs"][0]["flights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["outcome"] != "reached")
+            .collect()
+    };
+    let (fa, fb) = (failed(&ra), failed(&rb));
+    let only = |x: &[bool], y: &[bool], n: usize| (0..n).filter(|&i| x[i] && !y[i]).count();
+    let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let o = simrun(&[
+        "power",
+        "--reference",
+        a_s,
+        "--new",
+        b_s,
+        "--flights",
+        "4,8,16",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    for n in [4, 8] {
+        let want = format!("| {n} | {n} | ");
+        let row = out.lines().find(|l| l.starts_with(&want)).expect(&out);
+        let counts = format!("{} / {},", only(&fa, &fb, n), only(&fb, &fa, n));
+        assert!(row.contains(&counts), "{row} lacks {counts}");
+    }
+    assert!(out.contains("(the files hold fewer)"), "{out}");
+    // A map the files lack, and a bad count, are refused by name.
+    let o = simrun(&["power", "--reference", a_s, "--new", b_s, "--maps", "city"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("map city"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&["power", "--flights", "0"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--flights"),
+        "{}",
+        stderr(&o)
+    );
+}
