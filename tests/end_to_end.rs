@@ -1993,6 +1993,25 @@ methods = ["depth255", "depth255:noise=0.5"]
     let o = simrun(&["sweep", g]);
     assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
+    // The grid edited after its flights (the clearance design now at 3 m/s): its finished cells
+    // were flown otherwise, and are refused by name, not reported as the new design.
+    let text = std::fs::read_to_string(&grid).unwrap();
+    std::fs::write(
+        &grid,
+        text.replace(
+            "altitude_mode = \"hold\" }",
+            "altitude_mode = \"hold\", cruise_speed = 3.0 }",
+        ),
+    )
+    .unwrap();
+    let o = simrun(&["sweep", g, "--report-only", "-q"]);
+    assert!(
+        !o.status.success()
+            && stderr(&o).contains("clearance/depth255.json")
+            && stderr(&o).contains("another suite"),
+        "{}",
+        stderr(&o)
+    );
     // A bad grid names the file and the key.
     std::fs::write(&grid, "name = \"x\"\nsuite = \"ci\"\nmethods = []\n").unwrap();
     let o = simrun(&["sweep", g]);

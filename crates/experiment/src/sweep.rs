@@ -357,6 +357,43 @@ pub fn finished(path: &Path) -> Result<Option<ResultFile>> {
     Ok(whole.then_some(f))
 }
 
+/// A cell's result file when it is finished ([`finished`]) and was flown as the grid says: the same
+/// suite, method, weights, settings and maps as the cell's plan (what a resumed run must share).
+/// `None` when not finished. A finished file flown otherwise (the grid edited after its flights, a
+/// file copied in) is an error naming the file and what differs, never reported as the cell.
+pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<ResultFile>> {
+    let path = grid.cell_path(d, method);
+    let Some(f) = finished(&path)? else {
+        return Ok(None);
+    };
+    let plan = grid
+        .spec(d, method, None)
+        .plan()
+        .with_context(|| format!("grid `{}`, design `{}`", grid.name, d.label))?;
+    let want = plan.identity();
+    let got = serde_json::json!({
+        "suite": f.suite,
+        "method": f.method,
+        "weights": f.weights,
+        "settings": f.settings,
+        "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
+    });
+    let differ: Vec<&str> = ["suite", "method", "weights", "settings", "maps"]
+        .into_iter()
+        .filter(|k| want[k] != got[k])
+        .collect();
+    if !differ.is_empty() {
+        bail!(
+            "{}: flown with another {} than grid `{}` gives cell `{}` / `{method}`; move the file away to fly the cell again",
+            path.display(),
+            differ.join(", "),
+            grid.name,
+            d.label
+        );
+    }
+    Ok(Some(f))
+}
+
 /// Fly every cell not yet finished, in the grid's order (designs, then methods), resuming cells
 /// with a journal. Returns the number of cells flown now.
 pub fn run(grid: &Grid, threads: Option<usize>, progress: &dyn Progress) -> Result<usize> {
@@ -375,7 +412,7 @@ pub fn run(grid: &Grid, threads: Option<usize>, progress: &dyn Progress) -> Resu
         for m in &grid.methods {
             k += 1;
             let out = grid.cell_path(d, m);
-            if finished(&out)?.is_some() {
+            if finished_cell(grid, d, m)?.is_some() {
                 continue;
             }
             progress.note(&format!("cell {k}/{total}: {} / {m}", d.label));
@@ -471,7 +508,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
         let files: Vec<Option<ResultFile>> = grid
             .methods
             .iter()
-            .map(|m| finished(&grid.cell_path(&d, m)))
+            .map(|m| finished_cell(grid, &d, m))
             .collect::<Result<_>>()?;
         let at = |name: &str| grid.methods.iter().position(|m| m == name);
         let reference = at(&grid.reference).and_then(|i| files[i].clone());
