@@ -55,6 +55,64 @@ pub enum PlannerChoice {
     Clearance,
 }
 
+/// The route altitude range a run overrides the suite's with: each world file's own range, or one
+/// range in metres on every map. In files `"world"` or `[min, max]`; on the command line `world` or
+/// `MIN,MAX`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AltitudeRange {
+    Metres([f32; 2]),
+    World,
+}
+
+impl Serialize for AltitudeRange {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            AltitudeRange::World => s.serialize_str("world"),
+            AltitudeRange::Metres(a) => a.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for AltitudeRange {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Word(String),
+            Pair(Vec<f32>),
+        }
+        let bad = |what: String| {
+            serde::de::Error::custom(format!(
+                "altitude {what}: `\"world\"` or [min, max] in metres"
+            ))
+        };
+        match Raw::deserialize(d)
+            .map_err(|_| bad("is neither a word nor a list of numbers".into()))?
+        {
+            Raw::Word(w) if w == "world" => Ok(AltitudeRange::World),
+            Raw::Word(w) => Err(bad(format!("`{w}`"))),
+            Raw::Pair(v) => match v.as_slice() {
+                &[lo, hi] => Ok(AltitudeRange::Metres([lo, hi])),
+                _ => Err(bad(format!("{v:?} has {} values", v.len()))),
+            },
+        }
+    }
+}
+
+impl std::str::FromStr for AltitudeRange {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "world" {
+            return Ok(AltitudeRange::World);
+        }
+        let bad = || format!("altitude `{s}`: `world` or MIN,MAX in metres");
+        let (lo, hi) = s.split_once(',').ok_or_else(bad)?;
+        let lo: f32 = lo.trim().parse().map_err(|_| bad())?;
+        let hi: f32 = hi.trim().parse().map_err(|_| bad())?;
+        Ok(AltitudeRange::Metres([lo, hi]))
+    }
+}
+
 /// Perez's threat distance unless told one (in the method's units).
 pub const DEFAULT_THREAT_DISTANCE: f32 = 5.0;
 
@@ -165,6 +223,8 @@ pub struct RunSpec {
     pub altitude_mode: Option<AltitudeMode>,
     /// Whether tree crowns collide (default: the suite's).
     pub canopy: Option<bool>,
+    /// Route altitude range (default: the suite's).
+    pub altitude: Option<AltitudeRange>,
     pub physics_hz: f32,
 }
 
@@ -188,6 +248,7 @@ impl Default for RunSpec {
             cruise_speed: None,
             altitude_mode: None,
             canopy: None,
+            altitude: None,
             physics_hz: Settings::default().physics_hz,
         }
     }
@@ -227,6 +288,14 @@ impl RunSpec {
         }
         if let Some(c) = self.canopy {
             suite.canopy = c;
+        }
+        match self.altitude {
+            None => {}
+            Some(AltitudeRange::World) => suite.altitude = None,
+            Some(AltitudeRange::Metres(a)) => {
+                suite.altitude = Some(a);
+                suite.validate().map_err(anyhow::Error::msg)?;
+            }
         }
         Ok((suite, protocol))
     }

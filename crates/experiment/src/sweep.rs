@@ -23,6 +23,14 @@
 //! one with the largest pooled z of the target method wins, ties broken by the tie method's z, then
 //! by the grid's order. With no admissible design the rule says so and chooses among the designs
 //! admissible at `fallback_min_success`.
+//!
+//! Beside it a grid may say what it counts (`outcome`: failures, or collisions as the paper does),
+//! pair each cell with the same method in a reference design instead of with the reference method
+//! (`reference_design`: a latency sweep against 0 ms), state claims fixed before its flights
+//! (`[acceptance]`, checked in the report with its `[ladder]`'s monotonicity and resolving power),
+//! and carry a calibration rule (`[closest]`: the configuration nearest the paper's Table 6 rows,
+//! with the paper's rates from the methods registry). The calibration study, both ladders, the
+//! latency sweep and the measuring protocol's studies are all grid files in `scenarios/`.
 
 use crate::run::{Progress, read_results};
 use crate::spec::{PlannerChoice, RunSpec};
@@ -64,9 +72,136 @@ pub struct Grid {
     pub also_against: Vec<String>,
     /// A ladder of known noise (see [`Ladder`]): each other method's noise-equivalent sigma.
     pub ladder: Option<Ladder>,
-    /// A table of every cell on every map (success, collision and timeout with intervals).
+    /// A table of every cell on every map (success, collision and timeout with intervals, and the
+    /// paired test against the reference on that map).
     #[serde(default)]
     pub per_map: bool,
+    /// What the rates, the paired tests, the ladder and the plot count: `failure` (a collision or a
+    /// timeout; the default) or `collision` (the paper's measure).
+    #[serde(default)]
+    pub outcome: Measure,
+    /// Claims fixed with the grid, checked in the report (see [`Acceptance`]).
+    pub acceptance: Option<Acceptance>,
+    /// A calibration rule: which design comes closest to the paper's Table 6 (see [`Closest`]).
+    pub closest: Option<Closest>,
+    /// Pair each cell with the same method's cell in this design (a design's label) instead of with
+    /// the reference method in its own design: for grids whose question is the designs' effect (a
+    /// latency sweep against 0 ms). `reference` then only names the method whose success per map
+    /// the summary shows.
+    pub reference_design: Option<String>,
+}
+
+/// What a grid counts against its methods (see [`Grid::outcome`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Measure {
+    /// Not reaching the goal: a collision or a timeout.
+    #[default]
+    Failure,
+    /// A collision.
+    Collision,
+}
+
+impl Measure {
+    /// The rate it counts in a summary.
+    pub fn rate(self, s: &Summary) -> f64 {
+        match self {
+            Measure::Failure => s.failure_rate(),
+            Measure::Collision => s.collision_rate,
+        }
+    }
+    /// Its 95 % Wilson interval.
+    pub fn ci95(self, s: &Summary) -> [f64; 2] {
+        match self {
+            Measure::Failure => s.failure_ci95(),
+            Measure::Collision => s.collision_rate_ci95,
+        }
+    }
+    /// The flights only the first of a pair counts, and only the second.
+    pub fn discordant(self, p: &simrun_harness::Paired) -> (usize, usize) {
+        match self {
+            Measure::Failure => (p.fail_only_a, p.fail_only_b),
+            Measure::Collision => (p.only_a, p.only_b),
+        }
+    }
+    /// `failure` / `collision`.
+    pub fn noun(self) -> &'static str {
+        match self {
+            Measure::Failure => "failure",
+            Measure::Collision => "collision",
+        }
+    }
+    /// `fails` / `collides`.
+    pub fn verb(self) -> &'static str {
+        match self {
+            Measure::Failure => "fails",
+            Measure::Collision => "collides",
+        }
+    }
+    /// The report's column word: `fail` / `collision`.
+    fn short(self) -> &'static str {
+        match self {
+            Measure::Failure => "fail",
+            Measure::Collision => "collision",
+        }
+    }
+}
+
+/// A calibration rule fixed before any flight: every design, with one method chosen for each row
+/// (a row may offer alternatives, each scored as its own *configuration*), scored by its distance to
+/// the paper's Table 6: the mean absolute difference of the grid's outcome rate, in percentage points,
+/// over the rows' cells (every map of the suite). The smallest distance wins; ties go to the earlier
+/// configuration (designs in grid order, then alternatives in row order). The paper's rates are the
+/// methods registry's (`simrun_methods::registry`), not written in the grid.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Closest {
+    pub rows: Vec<ClosestRow>,
+}
+
+/// One row of [`Closest`]: the paper's Table 6 row of method `paper`, matched by one of `methods`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClosestRow {
+    pub paper: String,
+    pub methods: Vec<String>,
+    /// Names of the alternatives in configuration labels (default: the methods' names).
+    #[serde(default)]
+    pub labels: Vec<String>,
+}
+
+/// The paper's Table 6 collision rates (%) of `method`, by map name.
+fn paper_row(method: &str) -> Option<Vec<(&'static str, f64)>> {
+    let t = simrun_methods::registry::info(method)?.table6?;
+    let rates = t.paper?;
+    Some(
+        ["blocks", "city", "coastline", "neighborhood"]
+            .into_iter()
+            .zip(rates)
+            .collect(),
+    )
+}
+
+/// Claims a grid makes before its flights, each checked in the report per design (one-sided
+/// McNemar exact test on the grid's outcome against the reference, p < 0.05). A `[ladder]` adds two
+/// of its own: whether the pooled rate is monotone in sigma, and the smallest sigma whose rung
+/// differs from the reference.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Acceptance {
+    /// Methods that must fail (or collide) more than the reference, maps pooled.
+    #[serde(default)]
+    pub worse_pooled: Vec<String>,
+    /// Methods that must do so on every map, except maps where the reference's own rate is at least
+    /// `unless_reference_at_least`.
+    #[serde(default)]
+    pub worse_on_every_map: Vec<String>,
+    #[serde(default = "one")]
+    pub unless_reference_at_least: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// A ladder of rungs of known noise: `methods[i]` is the ideal camera with noise of sigma
@@ -142,6 +277,8 @@ pub struct Overrides {
     pub altitude_mode: Option<AltitudeMode>,
     pub canopy: Option<bool>,
     pub latency_ms: Option<f32>,
+    /// Route altitude range: `"world"` (each world file's own) or `[min, max]` (m) on every map.
+    pub altitude: Option<crate::spec::AltitudeRange>,
 }
 
 impl Overrides {
@@ -156,6 +293,7 @@ impl Overrides {
             altitude_mode: o.altitude_mode.or(self.altitude_mode),
             canopy: o.canopy.or(self.canopy),
             latency_ms: o.latency_ms.or(self.latency_ms),
+            altitude: o.altitude.or(self.altitude),
         }
     }
 }
@@ -248,6 +386,47 @@ impl Grid {
                 }
             }
         }
+        if let Some(a) = &self.acceptance {
+            for m in a.worse_pooled.iter().chain(&a.worse_on_every_map) {
+                if !self.methods.contains(m) {
+                    return Err(format!(
+                        "[acceptance] names `{m}`, which is not one of `methods`"
+                    ));
+                }
+            }
+        }
+        if let Some(c) = &self.closest {
+            if c.rows.is_empty() {
+                return Err("[closest]: `rows` is empty".into());
+            }
+            for r in &c.rows {
+                if paper_row(&r.paper).is_none() {
+                    return Err(format!(
+                        "[closest]: `{}` has no paper row in Table 6",
+                        r.paper
+                    ));
+                }
+                if r.methods.is_empty() {
+                    return Err(format!(
+                        "[closest]: the row of `{}` has no methods",
+                        r.paper
+                    ));
+                }
+                if !r.labels.is_empty() && r.labels.len() != r.methods.len() {
+                    return Err(format!(
+                        "[closest]: the row of `{}` needs one label per method",
+                        r.paper
+                    ));
+                }
+                for m in &r.methods {
+                    if !self.methods.contains(m) {
+                        return Err(format!(
+                            "[closest] names `{m}`, which is not one of `methods`"
+                        ));
+                    }
+                }
+            }
+        }
         if let Some(s) = &self.select {
             for m in [&s.floor, &s.target, &s.tie] {
                 if !self.methods.contains(m) {
@@ -262,6 +441,18 @@ impl Grid {
             if designs[..i].iter().any(|e| e.label == d.label) {
                 return Err(format!("two designs are labelled `{}`", d.label));
             }
+        }
+        if let Some(r) = &self.reference_design
+            && !designs.iter().any(|d| d.label == *r)
+        {
+            return Err(format!(
+                "reference_design `{r}` is not a design of the grid ({})",
+                designs
+                    .iter()
+                    .map(|d| d.label.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
         }
         Ok(())
     }
@@ -309,6 +500,7 @@ impl Grid {
             cruise_speed: o.cruise_speed,
             altitude_mode: o.altitude_mode,
             canopy: o.canopy,
+            altitude: o.altitude,
             ..Default::default()
         }
     }
@@ -370,7 +562,10 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
         .spec(d, method, None)
         .plan()
         .with_context(|| format!("grid `{}`, design `{}`", grid.name, d.label))?;
-    let want = plan.identity();
+    // The suite's name enters no flight (routes and worlds come from its seed and settings), and a
+    // grid's cells may have been flown under a suite file of another name.
+    let mut want = plan.identity();
+    want["suite"]["name"] = serde_json::json!(f.suite.name);
     let got = serde_json::json!({
         "suite": f.suite,
         "method": f.method,
@@ -443,6 +638,8 @@ pub struct CellStats {
     /// this method fails.
     pub only_ref: usize,
     pub only_this: usize,
+    /// The same per map (in `maps`' order; `(0, 0)` without a reference).
+    pub map_pairs: Vec<(usize, usize)>,
     /// The same against each of the grid's `also_against` methods, in order (`None` where that
     /// cell is not finished).
     pub also: Vec<Option<(usize, usize)>>,
@@ -465,7 +662,7 @@ impl CellStats {
         z_of(self.only_ref, self.only_this)
     }
 
-    /// McNemar's exact two-sided p on failures against the reference.
+    /// McNemar's exact two-sided p on the grid's outcome against the reference.
     pub fn p(&self) -> f64 {
         stats::mcnemar_exact(self.only_ref, self.only_this)
     }
@@ -486,52 +683,85 @@ fn pooled(runs: &[MapRun]) -> Summary {
     Summary::of(&all)
 }
 
-/// Flights only `a` fails and only `b` fails, maps pooled.
-fn paired_failures(a: &ResultFile, b: &ResultFile, design: &str) -> Result<(usize, usize)> {
-    let (mut x, mut y) = (0, 0);
+/// Flights only `a` counts and only `b` counts (by `measure`), per map of `b` in its order.
+fn paired_per_map(
+    a: &ResultFile,
+    b: &ResultFile,
+    design: &str,
+    measure: Measure,
+) -> Result<Vec<(usize, usize)>> {
+    let mut out = vec![];
     for run in &b.runs {
         let Some(ra) = a.runs.iter().find(|r| r.map == run.map) else {
             bail!("design {design}: {} has no run of {}", a.method, run.map);
         };
         let p = simrun_harness::compare(ra, run).map_err(anyhow::Error::msg)?;
-        x += p.fail_only_a;
-        y += p.fail_only_b;
+        out.push(measure.discordant(&p));
     }
-    Ok((x, y))
+    Ok(out)
+}
+
+/// [`paired_per_map`], maps pooled.
+fn paired(
+    a: &ResultFile,
+    b: &ResultFile,
+    design: &str,
+    measure: Measure,
+) -> Result<(usize, usize)> {
+    Ok(paired_per_map(a, b, design, measure)?
+        .into_iter()
+        .fold((0, 0), |(x, y), (b, c)| (x + b, y + c)))
 }
 
 /// Read every finished cell of the grid and pair it with its design's reference (and the grid's
 /// `also_against` methods).
 pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
     let mut out = vec![];
-    for d in grid.designs() {
-        let files: Vec<Option<ResultFile>> = grid
-            .methods
-            .iter()
-            .map(|m| finished_cell(grid, &d, m))
-            .collect::<Result<_>>()?;
+    let designs = grid.designs();
+    let all: Vec<Vec<Option<ResultFile>>> = designs
+        .iter()
+        .map(|d| {
+            grid.methods
+                .iter()
+                .map(|m| finished_cell(grid, d, m))
+                .collect::<Result<_>>()
+        })
+        .collect::<Result<_>>()?;
+    let ref_design = grid
+        .reference_design
+        .as_ref()
+        .and_then(|l| designs.iter().position(|d| d.label == *l));
+    for (di, d) in designs.into_iter().enumerate() {
+        let files = &all[di];
         let at = |name: &str| grid.methods.iter().position(|m| m == name);
-        let reference = at(&grid.reference).and_then(|i| files[i].clone());
+        let ri = at(&grid.reference);
         let also: Vec<Option<ResultFile>> = grid
             .also_against
             .iter()
             .map(|m| at(m).and_then(|i| files[i].clone()))
             .collect();
         let mut cells = vec![];
-        for f in &files {
+        for (mi, f) in files.iter().enumerate() {
             let Some(f) = f else {
                 cells.push(None);
                 continue;
             };
-            let (b, c) = match &reference {
-                Some(r) => paired_failures(r, f, &d.label)?,
-                None => (0, 0),
+            let reference = match ref_design {
+                Some(rd) => all[rd][mi].as_ref(),
+                None => ri.and_then(|i| files[i].as_ref()),
             };
+            let map_pairs = match reference {
+                Some(r) => paired_per_map(r, f, &d.label, grid.outcome)?,
+                None => vec![(0, 0); f.runs.len()],
+            };
+            let (b, c) = map_pairs
+                .iter()
+                .fold((0, 0), |(x, y), (b, c)| (x + b, y + c));
             let also = also
                 .iter()
                 .map(|a| {
                     a.as_ref()
-                        .map(|a| paired_failures(a, f, &d.label))
+                        .map(|a| paired(a, f, &d.label, grid.outcome))
                         .transpose()
                 })
                 .collect::<Result<Vec<_>>>()?;
@@ -545,6 +775,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
                 pooled: pooled(&f.runs),
                 only_ref: b,
                 only_this: c,
+                map_pairs,
                 also,
             }));
         }
@@ -581,7 +812,7 @@ pub fn select(grid: &Grid, sel: &Select, designs: &[DesignStats]) -> Option<Sele
             .maps
             .iter()
             .all(|(_, s)| s.success_rate() >= min)
-            && cell(d, fi).pooled.failure_rate() >= sel.min_floor_failure
+            && grid.outcome.rate(&cell(d, fi).pooled) >= sel.min_floor_failure
     };
     let admissible: Vec<usize> = (0..designs.len())
         .filter(|&i| ok(&designs[i], sel.min_success))
@@ -638,17 +869,18 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     if !grid.description.is_empty() {
         md += &format!("{}\n\n", grid.description);
     }
+    let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
     md += &format!(
         "Written by `simrun sweep {}` from the result files under `{}/` ({done} of {total} cells \
          finished); suite `{}`{}. Success: reached the goal; failure: a collision or a timeout. \
-         Rates in %, with 95 % Wilson intervals. z and p: McNemar's exact test on failures \
-         against `{}` on the same flights, maps pooled (z > 0: fails more).\n\n",
+         Rates in %, with 95 % Wilson intervals. z and p: McNemar's exact test on {noun}s \
+         against {} on the same flights, maps pooled (z > 0: {verb} more).\n\n",
         grid_path.display(),
         grid.out.display(),
         grid.suite,
         grid.flights
             .map_or(String::new(), |n| format!(", {n} flights per map")),
-        grid.reference,
+        against_words(grid),
     );
     let selection = grid.select.as_ref().map(|s| (s, select(grid, s, &designs)));
     if let Some((s, sel)) = &selection {
@@ -704,14 +936,17 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     md += &grid
         .methods
         .iter()
-        .map(|m| format!("{} fail % [CI]", short(m)))
+        .map(|m| format!("{} {} % [CI]", short(m), grid.outcome.short()))
         .collect::<Vec<_>>()
         .join(" | ");
     md += &format!(" | `{}` success % per map (min) |", grid.reference);
+    // Against a reference design every method has a z of its own; against a reference method, all
+    // but that method.
+    let paired_with_self = grid.reference_design.is_some();
     let others: Vec<&String> = grid
         .methods
         .iter()
-        .filter(|m| **m != grid.reference)
+        .filter(|m| paired_with_self || **m != grid.reference)
         .collect();
     for m in &others {
         md += &format!(" z {} |", short(m));
@@ -735,7 +970,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             md += &match c {
                 Some(c) => format!(
                     " {} |",
-                    pct_ci(c.pooled.failure_rate(), c.pooled.failure_ci95())
+                    pct_ci(grid.outcome.rate(&c.pooled), grid.outcome.ci95(&c.pooled))
                 ),
                 None => " not flown |".into(),
             };
@@ -753,7 +988,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             None => " - |".into(),
         };
         for (j, c) in d.cells.iter().enumerate() {
-            if j == ri {
+            if j == ri && !paired_with_self {
                 continue;
             }
             md += &match c {
@@ -766,7 +1001,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     // Pairs against the grid's other comparison methods.
     for (k, against) in grid.also_against.iter().enumerate() {
         md += &format!(
-            "\nPaired with `{against}` (McNemar's exact test on failures, maps pooled; z > 0: fails more than `{against}`):\n\n| design |"
+            "\nPaired with `{against}` (McNemar's exact test on {noun}s, maps pooled; z > 0: {verb} more than `{against}`):\n\n| design |"
         );
         let rest: Vec<(usize, &String)> = grid
             .methods
@@ -798,20 +1033,40 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     if let Some(l) = &grid.ladder {
         md += &ladder_section(grid, l, &designs);
     }
+    if grid.ladder.is_some() || grid.acceptance.is_some() {
+        md += &acceptance_section(grid, &designs);
+    }
+    if let Some(c) = &grid.closest {
+        md += &closest_section(grid, c, &designs);
+    }
     // The detail: one row per design and method.
     md += "\n## Every cell\n\nSuccess, collision and timeout, maps pooled, and success per map (in the suite's map order).\n\n";
-    md += "| design | method | flights | success % | collision % | timeout % | success % per map | only ref. fails | only this fails |\n";
-    md += "|---|---|---|---|---|---|---|---|---|\n";
+    md += &format!(
+        "| design | method | flights | success % | collision % | timeout % | success % per map | only ref. {verb} | only this {verb} | p (one-sided) |\n"
+    );
+    md += "|---|---|---|---|---|---|---|---|---|---|\n";
     let mut rows = vec![];
     for d in &designs {
         for (m, c) in grid.methods.iter().zip(&d.cells) {
             let Some(c) = c else {
-                md += &format!("| {} | `{m}` | not flown | | | | | | |\n", d.design.label);
+                md += &format!("| {} | `{m}` | not flown | | | | | | | |\n", d.design.label);
                 continue;
             };
             let p = &c.pooled;
+            let is_reference = match &grid.reference_design {
+                Some(r) => d.design.label == *r,
+                None => c.method == grid.reference,
+            };
+            let one_sided = if is_reference {
+                String::new()
+            } else {
+                format!(
+                    "{:.2e}",
+                    stats::mcnemar_exact_one_sided(c.only_ref, c.only_this)
+                )
+            };
             md += &format!(
-                "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} | {one_sided} |\n",
                 d.design.label,
                 c.method,
                 p.flights,
@@ -826,25 +1081,39 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
                 c.only_ref,
                 c.only_this
             );
-            let ci = p.failure_ci95();
+            let ci = grid.outcome.ci95(p);
             rows.push(simrun_record::RateRow {
                 map: d.design.label.clone(),
                 method: m.clone(),
-                rate: p.failure_rate(),
+                rate: grid.outcome.rate(p),
                 lo: ci[0],
                 hi: ci[1],
             });
         }
     }
     if grid.per_map {
-        md += "\n## Every cell on every map\n\nSuccess, collision and timeout in %, with 95 % Wilson intervals.\n\n";
-        md += "| design | method | map | flights | success % | collision % | timeout % |\n";
-        md += "|---|---|---|---|---|---|---|\n";
+        md += &format!(
+            "\n## Every cell on every map\n\nSuccess, collision and timeout in %, with 95 % Wilson \
+             intervals; the flights only the reference ({}) and only this cell count as {noun}s on \
+             the map, and the one-sided McNemar exact p that this cell {verb} more.\n\n",
+            against_words(grid)
+        );
+        md += "| design | method | map | flights | success % | collision % | timeout % | only ref. / only this | p (one-sided) |\n";
+        md += "|---|---|---|---|---|---|---|---|---|\n";
         for d in &designs {
             for c in d.cells.iter().flatten() {
-                for (map, s) in &c.maps {
+                for ((map, s), (b, k)) in c.maps.iter().zip(&c.map_pairs) {
+                    let is_reference = match &grid.reference_design {
+                        Some(r) => d.design.label == *r,
+                        None => c.method == grid.reference,
+                    };
+                    let test = if is_reference {
+                        " | ".to_string()
+                    } else {
+                        format!("{b} / {k} | {:.2e}", stats::mcnemar_exact_one_sided(*b, *k))
+                    };
                     md += &format!(
-                        "| {} | `{}` | {} | {} | {} | {} | {} |\n",
+                        "| {} | `{}` | {} | {} | {} | {} | {} | {test} |\n",
                         d.design.label,
                         c.method,
                         map,
@@ -863,9 +1132,301 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
-        md += &format!("\n![Failure rate per design and method]({stem}.svg)\n");
+        let title = match grid.outcome {
+            Measure::Failure => "Failure rate",
+            Measure::Collision => "Collision rate",
+        };
+        md += &format!("\n![{title} per design and method]({stem}.svg)\n");
     }
     Ok((md, rows))
+}
+
+/// One scored configuration of a [`Closest`] rule.
+struct Scored {
+    label: String,
+    distance: f64,
+    /// Per row: the method and its rates per map (%).
+    rows: Vec<(String, Vec<f64>)>,
+    /// Every method but the first row's fails (collides) more than the reference on every map.
+    worse_everywhere: bool,
+    /// The first row's hardest and easiest map (`None`: a tie).
+    hardest: Option<String>,
+    easiest: Option<String>,
+}
+
+/// The calibration section: every configuration scored by its distance to the paper's rows, the
+/// closest first.
+fn closest_section(grid: &Grid, c: &Closest, designs: &[DesignStats]) -> String {
+    let at = |name: &str| grid.methods.iter().position(|m| m == name);
+    let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
+    let mut scored = vec![];
+    let mut unscored = 0;
+    for d in designs {
+        // Every combination of one alternative per row, in row order (the last row fastest).
+        let mut combos: Vec<Vec<usize>> = vec![vec![]];
+        for r in &c.rows {
+            combos = combos
+                .into_iter()
+                .flat_map(|v| {
+                    (0..r.methods.len()).map(move |i| {
+                        let mut w = v.clone();
+                        w.push(i);
+                        w
+                    })
+                })
+                .collect();
+        }
+        for combo in combos {
+            let cells: Option<Vec<&CellStats>> = c
+                .rows
+                .iter()
+                .zip(&combo)
+                .map(|(r, &i)| at(&r.methods[i]).and_then(|j| d.cells[j].as_ref()))
+                .collect();
+            let Some(cells) = cells else {
+                unscored += 1;
+                continue;
+            };
+            let mut label = d.design.label.clone();
+            for (r, &i) in c.rows.iter().zip(&combo) {
+                if r.methods.len() > 1 {
+                    label += "_";
+                    label += r.labels.get(i).unwrap_or(&r.methods[i]);
+                }
+            }
+            let (mut sum, mut n) = (0.0, 0usize);
+            let mut rows = vec![];
+            for (r, cell) in c.rows.iter().zip(&cells) {
+                let paper = paper_row(&r.paper).expect("checked at load");
+                let mut rates = vec![];
+                for (map, s) in &cell.maps {
+                    let rate = 100.0 * grid.outcome.rate(s);
+                    if let Some((_, p)) = paper.iter().find(|(m, _)| m == map) {
+                        sum += (rate - p).abs();
+                        n += 1;
+                    }
+                    rates.push(rate);
+                }
+                rows.push((cell.method.clone(), rates));
+            }
+            let worse_everywhere = cells.iter().skip(1).all(|cell| {
+                cell.map_pairs
+                    .iter()
+                    .all(|(b, k)| stats::mcnemar_exact_one_sided(*b, *k) < 0.05)
+            });
+            let first = &cells[0].maps;
+            let extreme = |pick: fn(f64, f64) -> bool| {
+                let rate = |s: &Summary| grid.outcome.rate(s);
+                let best = first
+                    .iter()
+                    .map(|(_, s)| rate(s))
+                    .reduce(|a, b| if pick(b, a) { b } else { a })?;
+                let at: Vec<&String> = first
+                    .iter()
+                    .filter(|(_, s)| rate(s) == best)
+                    .map(|(m, _)| m)
+                    .collect();
+                (at.len() == 1).then(|| at[0].clone())
+            };
+            scored.push(Scored {
+                label,
+                distance: sum / n.max(1) as f64,
+                rows,
+                worse_everywhere,
+                hardest: extreme(|a, b| a > b),
+                easiest: extreme(|a, b| a < b),
+            });
+        }
+    }
+    // Stable: ties keep the grid's order.
+    scored.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+    let mut md = format!(
+        "\n## Closest to the paper\n\nThe calibration rule (fixed in the grid file before any flight): \
+         every configuration (a design, with one method for each of the paper's rows) scored by its \
+         **distance**, the mean absolute difference of the {noun} rate in percentage points over the \
+         cells of the paper's Table 6 rows {}; the smallest wins, ties to the earlier configuration. \
+         Rates per map in the suite's order, in %. Reported, not used: whether every row's method \
+         but the first's {verb} more than `{}` on every map (one-sided McNemar exact p < 0.05), and \
+         the first row's hardest and easiest map.\n\n{} of {} configurations scored.\n\n",
+        c.rows
+            .iter()
+            .map(|r| format!("`{}` ({})", r.paper, r.methods.join(" or ")))
+            .collect::<Vec<_>>()
+            .join(", "),
+        grid.reference,
+        scored.len(),
+        scored.len() + unscored,
+    );
+    if let Some(best) = scored.first() {
+        md += &format!(
+            "**Closest:** `{}` ({:.2} pp).\n\n",
+            best.label, best.distance
+        );
+    }
+    md += "| # | configuration | distance pp |";
+    for r in &c.rows {
+        md += &format!(" `{}` row |", r.paper);
+    }
+    md += &format!(" {verb} more on every map | hardest | easiest |\n|---|---|---|");
+    md += &"---|".repeat(c.rows.len() + 3);
+    md += "\n";
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.1}"))
+            .collect::<Vec<_>>()
+            .join("/")
+    };
+    for (i, s) in scored.iter().enumerate() {
+        md += &format!("| {} | `{}` | {:.2} |", i + 1, s.label, s.distance);
+        for (m, rates) in &s.rows {
+            md += &format!(" {} ({m}) |", fmt(rates));
+        }
+        md += &format!(
+            " {} | {} | {} |\n",
+            if s.worse_everywhere { "yes" } else { "no" },
+            s.hardest.as_deref().unwrap_or("tie"),
+            s.easiest.as_deref().unwrap_or("tie")
+        );
+    }
+    md += "| | *the paper (AirSim, 400 flights per map)* | |";
+    for r in &c.rows {
+        let paper: Vec<f64> = paper_row(&r.paper)
+            .expect("checked at load")
+            .into_iter()
+            .map(|(_, p)| p)
+            .collect();
+        md += &format!(" *{}* |", fmt(&paper));
+    }
+    md += " | | |\n";
+    md
+}
+
+/// What the cells are paired with, in words: "`m`", or "the same method in design `d`".
+fn against_words(grid: &Grid) -> String {
+    match &grid.reference_design {
+        Some(d) => format!("the same method in design `{d}`"),
+        None => format!("`{}`", grid.reference),
+    }
+}
+
+/// The acceptance section: per design, each claim of the grid's `[acceptance]` and its `[ladder]`,
+/// and whether it holds.
+fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
+    const ALPHA: f64 = 0.05;
+    let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
+    let at = |name: &str| grid.methods.iter().position(|m| m == name);
+    let verdict = |bad: Vec<String>, what: &str| {
+        if bad.is_empty() {
+            "**holds**.".to_string()
+        } else {
+            format!("**fails** {what} {}.", bad.join(", "))
+        }
+    };
+    let mut md = format!(
+        "\n## Acceptance\n\nClaims fixed in the grid file before its flights; tests one-sided \
+         McNemar exact on {noun}s against {}, p < {ALPHA}.\n",
+        against_words(grid)
+    );
+    for d in designs {
+        md += &format!("\n{}:\n\n", d.design.label);
+        let cell = |m: &str| at(m).and_then(|i| d.cells[i].as_ref());
+        let missing = |ms: &[&String]| ms.iter().any(|m| cell(m).is_none());
+        if let Some(l) = &grid.ladder {
+            let rungs: Vec<&String> = l.methods.iter().collect();
+            if missing(&rungs) {
+                md += "- The ladder's claims wait until every rung is flown.\n";
+            } else {
+                let c: Vec<&CellStats> = rungs.iter().map(|m| cell(m).expect("flown")).collect();
+                let rate = |c: &CellStats| grid.outcome.rate(&c.pooled);
+                let pairs = |f: &dyn Fn(&CellStats, &CellStats) -> bool| -> Vec<String> {
+                    c.windows(2)
+                        .filter(|w| !f(w[0], w[1]))
+                        .map(|w| format!("`{}` -> `{}`", w[0].method, w[1].method))
+                        .collect()
+                };
+                md += &format!(
+                    "- The pooled {noun} rate never falls as sigma grows: {}\n",
+                    verdict(pairs(&|a, b| rate(b) >= rate(a)), "at")
+                );
+                md += &format!(
+                    "- Nor below the previous rung's lower 95 % bound: {}\n",
+                    verdict(
+                        pairs(&|a, b| rate(b) >= grid.outcome.ci95(&a.pooled)[0]),
+                        "at"
+                    )
+                );
+                let power =
+                    l.sigmas.iter().zip(&c).skip(1).find(|(_, c)| {
+                        stats::mcnemar_exact_one_sided(c.only_ref, c.only_this) < ALPHA
+                    });
+                md += &format!(
+                    "- Resolving power (the smallest sigma whose rung {verb} more, maps pooled): {}\n",
+                    match power {
+                        Some((s, c)) => format!(
+                            "**sigma {s}** ({} / {}, p {:.2e}).",
+                            c.only_ref,
+                            c.only_this,
+                            stats::mcnemar_exact_one_sided(c.only_ref, c.only_this)
+                        ),
+                        None => "**none**: no rung differs at p < 0.05.".into(),
+                    }
+                );
+            }
+        }
+        let Some(a) = &grid.acceptance else {
+            continue;
+        };
+        for m in &a.worse_pooled {
+            md += &match cell(m) {
+                None => format!("- `{m}` {verb} more, maps pooled: waits for its cell.\n"),
+                Some(c) => {
+                    let p = stats::mcnemar_exact_one_sided(c.only_ref, c.only_this);
+                    format!(
+                        "- `{m}` {verb} more, maps pooled ({} / {}, p {p:.2e}): {}\n",
+                        c.only_ref,
+                        c.only_this,
+                        if p < ALPHA {
+                            "**holds**."
+                        } else {
+                            "**fails**."
+                        }
+                    )
+                }
+            };
+        }
+        let reference = at(&grid.reference).and_then(|i| d.cells[i].as_ref());
+        for m in &a.worse_on_every_map {
+            let (Some(c), Some(r)) = (cell(m), reference) else {
+                md += &format!("- `{m}` {verb} more on every map: waits for its cells.\n");
+                continue;
+            };
+            let bad: Vec<String> = c
+                .maps
+                .iter()
+                .zip(&c.map_pairs)
+                .zip(&r.maps)
+                .filter(|((_, (b, k)), (_, rs))| {
+                    grid.outcome.rate(rs) < a.unless_reference_at_least
+                        && stats::mcnemar_exact_one_sided(*b, *k) >= ALPHA
+                })
+                .map(|(((map, _), _), _)| map.clone())
+                .collect();
+            let unless = if a.unless_reference_at_least < 1.0 {
+                format!(
+                    " where `{}`'s rate is under {} %",
+                    grid.reference,
+                    pct(a.unless_reference_at_least)
+                )
+            } else {
+                String::new()
+            };
+            md += &format!(
+                "- `{m}` {verb} more on every map{unless}: {}\n",
+                verdict(bad, "on")
+            );
+        }
+    }
+    md
 }
 
 /// The ladder's section of a report: per design, the ladder's curve (pooled failure rate against
@@ -873,10 +1434,11 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
 fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
     let at = |name: &str| grid.methods.iter().position(|m| m == name);
     let mut md = format!(
-        "\n## Noise-equivalent sigma\n\nEach method's pooled failure rate read off the ladder's curve \
-         ({}; the rung of sigma `s` multiplies each 16 x 16 block's metres by `exp(s z)`), linear in \
+        "\n## Noise-equivalent sigma\n\nEach method's pooled {} rate read off the ladder's curve \
+         ({}; the rung of sigma `s` multiplies each 16 x 16 block's depth by `exp(s z)`), linear in \
          sigma between the first two rungs that bracket it; in brackets the same for the ends of its \
          95 % interval. `<= s`: at or below the first rung's rate; `> s`: above every rung's.\n\n",
+        grid.outcome.noun(),
         l.methods
             .iter()
             .zip(&l.sigmas)
@@ -889,7 +1451,7 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
         .iter()
         .filter(|m| !l.methods.contains(m))
         .collect();
-    md += "| design | ladder fail % (by sigma) |";
+    md += &format!("| design | ladder {} % (by sigma) |", grid.outcome.short());
     for m in &others {
         md += &format!(" `{m}` |");
     }
@@ -904,7 +1466,7 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
             .map(|(m, s)| {
                 at(m)
                     .and_then(|i| d.cells[i].as_ref())
-                    .map(|c| (*s, c.pooled.failure_rate()))
+                    .map(|c| (*s, grid.outcome.rate(&c.pooled)))
             })
             .collect();
         let Some(curve) = curve else {
@@ -927,10 +1489,10 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
         for m in &others {
             md += &match at(m).and_then(|i| d.cells[i].as_ref()) {
                 Some(c) => {
-                    let [lo, hi] = c.pooled.failure_ci95();
+                    let [lo, hi] = grid.outcome.ci95(&c.pooled);
                     format!(
                         " {} [{}, {}] |",
-                        sigma_of(&curve, c.pooled.failure_rate()),
+                        sigma_of(&curve, grid.outcome.rate(&c.pooled)),
                         sigma_of(&curve, lo),
                         sigma_of(&curve, hi)
                     )
@@ -956,10 +1518,17 @@ pub fn write_report(grid: &Grid, grid_path: &Path) -> Result<PathBuf> {
             &grid.report.with_extension("svg"),
             &grid.report.with_extension("png"),
             &rows,
-            &simrun_record::PlotText {
-                title: "Failure rate (collision or timeout) per design and method, maps pooled (95 % interval)",
-                x: "design",
-                y: "failure rate (%)",
+            &match grid.outcome {
+                Measure::Failure => simrun_record::PlotText {
+                    title: "Failure rate (collision or timeout) per design and method, maps pooled (95 % interval)",
+                    x: "design",
+                    y: "failure rate (%)",
+                },
+                Measure::Collision => simrun_record::PlotText {
+                    title: "Collision rate per design and method, maps pooled (95 % interval)",
+                    x: "design",
+                    y: "collision rate (%)",
+                },
             },
         )?;
     }
@@ -1056,6 +1625,14 @@ tie = "depth255:noise=0.25"
                 GRID.replace("planner = \"paper\"", "planner = \"vfh\""),
                 "vfh",
             ),
+            (
+                format!("{GRID}\nreference_design = \"fast\"\n"),
+                "reference_design",
+            ),
+            (
+                format!("{GRID}\n[acceptance]\nworse_pooled = [\"ours\"]\n"),
+                "[acceptance] names `ours`",
+            ),
         ] {
             let e = grid(&edit).unwrap_err();
             assert!(e.contains(needle), "{needle}: {e}");
@@ -1094,6 +1671,7 @@ tie = "depth255:noise=0.25"
                 pooled: summary(20, maps[0] + maps[1]),
                 only_ref: b,
                 only_this: c,
+                map_pairs: vec![(b, 0), (0, c)],
                 also: vec![],
             })
         };
@@ -1159,6 +1737,124 @@ tie = "depth255:noise=0.25"
         assert!((at(0.20) - 0.75).abs() < 1e-12);
         assert_eq!(sigma_of(&curve, 0.5), Sigma::Above(1.0));
         assert_eq!(Sigma::At(0.1875).to_string(), "0.188");
+    }
+
+    #[test]
+    fn acceptance_claims_are_checked_per_design() {
+        let text = format!(
+            "{GRID}\n[acceptance]\nworse_pooled = [\"depth255:noise=0.25\", \"constant\"]\nworse_on_every_map = [\"depth255:noise=0.25\"]\n[ladder]\nsigmas = [0.0, 0.25]\nmethods = [\"depth255\", \"depth255:noise=0.25\"]\n"
+        );
+        let g = grid(&text).unwrap();
+        // The noise rung: 9 flights only it fails, all on map b (p = 2^-9); the floor: none.
+        let designs = vec![design("a", [10, 9], (0, 9), 2)];
+        let md = acceptance_section(&g, &designs);
+        assert!(
+            md.contains(
+                "- `depth255:noise=0.25` fails more, maps pooled (0 / 9, p 1.95e-3): **holds**."
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("- `constant` fails more, maps pooled (0 / 0, p 1.00e0): **fails**."),
+            "{md}"
+        );
+        assert!(
+            md.contains("- `depth255:noise=0.25` fails more on every map: **fails** on a."),
+            "{md}"
+        );
+        assert!(md.contains("never falls as sigma grows: **holds**"), "{md}");
+        assert!(md.contains("**sigma 0.25** (0 / 9"), "{md}");
+        // A missing rung: the ladder's claims wait.
+        let mut partial = designs.clone();
+        partial[0].cells[1] = None;
+        let md = acceptance_section(&g, &partial);
+        assert!(md.contains("wait until every rung is flown"), "{md}");
+        assert!(md.contains("waits for its cell"), "{md}");
+    }
+
+    #[test]
+    fn the_closest_configuration_has_the_least_distance_to_the_papers_rows() {
+        let g = grid(
+            r#"
+name = "c"
+suite = "ci"
+out = "o"
+report = "r.md"
+outcome = "collision"
+methods = ["depth255", "depth10", "depth10-clamp"]
+reference = "depth255"
+[[axis]]
+name = "mode"
+values = [{ label = "hold", altitude_mode = "hold" }, { label = "free", altitude_mode = "free" }]
+[closest]
+rows = [
+  { paper = "depth255", methods = ["depth255"] },
+  { paper = "depth10", methods = ["depth10", "depth10-clamp"], labels = ["zero", "clamp"] },
+]
+"#,
+        )
+        .unwrap();
+        // Collision % per map (of 100 flights) for one design's three cameras.
+        let cell = |m: &str, coll: [usize; 4], worse: bool| {
+            let maps: Vec<(String, Summary)> = ["blocks", "city", "coastline", "neighborhood"]
+                .iter()
+                .zip(coll)
+                .map(|(n, c)| (n.to_string(), summary(100, 100 - c)))
+                .collect();
+            Some(CellStats {
+                method: m.into(),
+                pooled: summary(400, 400 - coll.iter().sum::<usize>()),
+                maps,
+                only_ref: 0,
+                only_this: 0,
+                map_pairs: vec![if worse { (0, 20) } else { (0, 0) }; 4],
+                also: vec![],
+            })
+        };
+        let design = |label: &str, cells| DesignStats {
+            design: Design {
+                label: label.into(),
+                overrides: Overrides::default(),
+            },
+            cells,
+        };
+        let designs = vec![
+            // The paper's depth255 row but Coastline's 0.25; depth10 3.25 to 4 points off:
+            // distance (0.25 + 14.25) / 8 = 1.81.
+            design(
+                "hold",
+                vec![
+                    cell("depth255", [7, 26, 0, 7], false),
+                    cell("depth10", [62, 77, 74, 86], true),
+                    cell("depth10-clamp", [7, 26, 0, 7], false),
+                ],
+            ),
+            // depth255 0.75 to 1 point off, depth10 0 to 0.5: distance (3.75 + 1.25) / 8 = 0.62.
+            design(
+                "free",
+                vec![
+                    cell("depth255", [8, 27, 1, 8], false),
+                    cell("depth10", [59, 73, 70, 82], true),
+                    None,
+                ],
+            ),
+        ];
+        let md = closest_section(&g, g.closest.as_ref().unwrap(), &designs);
+        assert!(md.contains("3 of 4 configurations scored"), "{md}");
+        assert!(md.contains("**Closest:** `free_zero` (0.62 pp)"), "{md}");
+        let rows: Vec<&str> = md
+            .lines()
+            .filter(|l| l.starts_with("| 1 ") || l.starts_with("| 2 ") || l.starts_with("| 3 "))
+            .collect();
+        assert!(
+            rows[0].contains("`free_zero` | 0.62 |") && rows[0].contains("| yes |"),
+            "{md}"
+        );
+        assert!(rows[1].contains("`hold_zero` | 1.81 |"), "{md}");
+        assert!(
+            rows[2].contains("`hold_clamp`") && rows[2].contains("| no | city | coastline |"),
+            "{md}"
+        );
     }
 
     #[test]

@@ -162,8 +162,15 @@ proptest! {
     /// then both checked) and, when accepted, their designs and settings resolved; an error names
     /// the file.
     #[test]
-    fn protocol_suites_and_grids(which in 0..3usize, e in edits()) {
-        let name = ["scenarios/measuring-ci.toml", "scenarios/protocol-grid.toml", "scenarios/measured-grid.toml"][which];
+    fn protocol_suites_and_grids(which in 0..6usize, e in edits()) {
+        let name = [
+            "scenarios/measuring-ci.toml",
+            "scenarios/protocol-grid.toml",
+            "scenarios/measured-grid.toml",
+            "scenarios/study-grid.toml",
+            "scenarios/latency-grid.toml",
+            "scenarios/ladder-grid.toml",
+        ][which];
         let base = std::fs::read(repo(name)).unwrap();
         let dir = std::env::temp_dir().join(format!("simrun-fuzz-protocol-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

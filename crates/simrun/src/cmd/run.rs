@@ -73,6 +73,10 @@ pub struct RunArgs {
     /// Whether tree crowns collide (trunks always do). Default: the suite's.
     #[arg(long, value_name = "BOOL")]
     pub canopy: Option<bool>,
+    /// Route altitude range: MIN,MAX in metres on every map, or `world` for each world file's own
+    /// range. Default: the suite's.
+    #[arg(long, value_name = "MIN,MAX|world")]
+    pub altitude: Option<simrun_experiment::spec::AltitudeRange>,
     /// Physics rate (Hz), 200 to 20,000.
     #[arg(long, default_value_t = 200.0)]
     pub physics_hz: f32,
@@ -143,6 +147,7 @@ impl RunArgs {
             cruise_speed: self.cruise_speed,
             altitude_mode: self.altitude_mode,
             canopy: self.canopy,
+            altitude: self.altitude,
             physics_hz: self.physics_hz,
         })
     }
