@@ -219,7 +219,14 @@ pub struct Planner {
     pub config: PlannerConfig,
     integral: Vec<f64>,
     scratch: Vec<f32>,
+    /// The clearance rule's points of one image: each pixel's point in the camera frame and its
+    /// squared distance (see [`Planner::points_of`]).
+    points: Vec<[f32; 4]>,
 }
+
+/// Markers in a point's fourth value (a squared distance, never negative otherwise).
+const NAN_PIXEL: f32 = -1.0;
+const NO_RETURN: f32 = -2.0;
 
 /// Rectangle of one section in pixels: `[x0, x1) x [y0, y1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -311,6 +318,7 @@ impl Planner {
             config,
             integral: Vec::new(),
             scratch: Vec::new(),
+            points: Vec::new(),
         }
     }
 
@@ -327,22 +335,48 @@ impl Planner {
         dir: [f32; 3],
         (q, radius): (f32, f32),
     ) -> f32 {
+        self.points_of(image, rays);
+        self.corridor_near_points(width, r, dir, (q, radius))
+    }
+
+    /// Every pixel's point (`z` times its ray) and squared distance, computed once per image for
+    /// all the sections [`Planner::decide_toward`] looks at; a NaN pixel and a pixel with no return
+    /// are marked in the fourth value.
+    fn points_of(&mut self, image: &[f32], rays: &[[f32; 3]]) {
+        self.points.clear();
+        self.points.extend(image.iter().zip(rays).map(|(&z, ray)| {
+            if z.is_nan() {
+                [0.0, 0.0, 0.0, NAN_PIXEL]
+            } else if !z.is_finite() {
+                [0.0, 0.0, 0.0, NO_RETURN]
+            } else {
+                let p = [z * ray[0], z * ray[1], z * ray[2]];
+                [p[0], p[1], p[2], p[0] * p[0] + p[1] * p[1] + p[2] * p[2]]
+            }
+        }));
+    }
+
+    /// [`Planner::corridor_near`] over the points of [`Planner::points_of`] (the same arithmetic,
+    /// term for term, so the same distances to the last bit).
+    fn corridor_near_points(
+        &mut self,
+        width: usize,
+        r: SectionRect,
+        dir: [f32; 3],
+        (q, radius): (f32, f32),
+    ) -> f32 {
         self.scratch.clear();
         let r2 = radius * radius;
         for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                let i = y * width + x;
-                let z = image[i];
-                if z.is_nan() {
-                    self.scratch.push(0.0);
+            for p in &self.points[y * width + r.x0..y * width + r.x1] {
+                if p[3] < 0.0 {
+                    if p[3] == NAN_PIXEL {
+                        self.scratch.push(0.0);
+                    }
                     continue;
                 }
-                if !z.is_finite() {
-                    continue;
-                }
-                let p = [z * rays[i][0], z * rays[i][1], z * rays[i][2]];
                 let along = p[0] * dir[0] + p[1] * dir[1] + p[2] * dir[2];
-                let lateral2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - along * along;
+                let lateral2 = p[3] - along * along;
                 if along > 0.0 && lateral2 < r2 {
                     self.scratch.push(along);
                 }
@@ -400,17 +434,12 @@ impl Planner {
         let mut first: Option<(usize, usize, f32)> = None;
         let mut open: Option<(usize, usize, f32)> = None;
         let clear = c.clear(cruise);
+        self.points_of(image, view.rays);
         for &(_, _, row, col) in &order {
             let r = cfg.section(row, col, width, height);
             let dir = view.sections[row * cfg.cols + col].1;
-            let near = self.corridor_near(
-                image,
-                width,
-                r,
-                view.rays,
-                dir,
-                (c.percentile, c.radius + c.margin),
-            );
+            let near =
+                self.corridor_near_points(width, r, dir, (c.percentile, c.radius + c.margin));
             if first.is_none() {
                 first = Some((row, col, near));
             }
