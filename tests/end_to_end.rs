@@ -2202,3 +2202,72 @@ fn power_gives_the_generic_table_and_a_paired_files_power() {
         stderr(&o)
     );
 }
+
+#[test]
+fn output_paths_and_thread_counts_are_checked_before_any_flight() {
+    let dir = tmp("outpaths");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fly = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "--map",
+            "blocks",
+            "--flights",
+            "1",
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        simrun(&a)
+    };
+    // The run's own derived files cannot be the result file, nor can a directory or a path in a
+    // directory that does not exist: refused before any flight, nothing written.
+    for (out, needle) in [
+        (dir.clone(), "is a directory"),
+        (dir.join("r.jsonl"), "cannot be a .jsonl"),
+        (dir.join("r.svg"), "cannot be a .svg"),
+        (dir.join("r.png"), "cannot be a .png"),
+        (dir.join("none/r.json"), "there is no directory"),
+    ] {
+        let o = fly(&out, &[]);
+        assert!(
+            !o.status.success() && stderr(&o).contains(needle),
+            "{}: {}",
+            out.display(),
+            stderr(&o)
+        );
+    }
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "nothing written"
+    );
+    // --resume onto another run's finished result is refused, and the result is kept; onto its
+    // own run's, it is the same run again.
+    let a = dir.join("a.json");
+    assert!(fly(&a, &[]).status.success());
+    let before = std::fs::read(&a).unwrap();
+    let o = fly(&a, &["--method", "depth10", "--resume"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("another run (depth255 on blocks)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        before,
+        "the other run's result is kept"
+    );
+    let o = fly(&a, &["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Thread counts outside 1 to 1024.
+    for t in ["0", "100000"] {
+        let o = fly(&dir.join("t.json"), &["--threads", t]);
+        assert!(
+            !o.status.success() && stderr(&o).contains("give 1 to 1024 worker threads"),
+            "{t}: {}",
+            stderr(&o)
+        );
+    }
+}

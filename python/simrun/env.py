@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from numbers import Integral
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -46,7 +47,8 @@ class Env(gym.Env):
     metres), minus ``collision_penalty`` on a collision. ``terminated`` on a collision or on
     reaching the goal (within the suite's reach radius), ``truncated`` when the route's time limit
     passes. ``info`` has ``flight``, ``time`` and ``status``; at the end also ``record``, the
-    flight's record as in result files.
+    flight's record as in result files (its 64-bit ``world_seed`` as ``numpy.uint64``, so that
+    Gymnasium's ``SyncVectorEnv`` and ``AsyncVectorEnv`` can batch it).
 
     ``reset(seed=s)`` picks a flight with the environment's random generator;
     ``reset(options={"flight": i})`` starts flight ``i``.
@@ -129,16 +131,23 @@ class Env(gym.Env):
             "status": raw["status"],
         }
         if raw["record"] is not None:
-            info["record"] = json.loads(raw["record"])
+            info["record"] = _batchable(json.loads(raw["record"]))
         return info
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         options = options or {}
         if "flight" in options:
-            flight = int(options["flight"])
-            if not 0 <= flight < self.flights:
-                raise ValueError(f"flight {flight}: the suite has flights 0 to {self.flights - 1}")
+            flight = options["flight"]
+            if (
+                isinstance(flight, bool)
+                or not isinstance(flight, Integral)
+                or not 0 <= int(flight) < self.flights
+            ):
+                raise ValueError(
+                    f"flight {flight!r}: the suite has flights 0 to {self.flights - 1}"
+                )
+            flight = int(flight)
         else:
             flight = int(self.np_random.integers(self.flights))
         raw = self._session.reset(flight)
@@ -150,9 +159,23 @@ class Env(gym.Env):
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
         if self._action == "section":
+            n = self.action_space.n
+            if isinstance(action, np.ndarray) and action.shape == ():
+                action = action.item()
+            if isinstance(action, bool) or not isinstance(action, Integral) or not 0 <= action < n:
+                raise ValueError(f"action {action!r}: a section index 0 to {n - 1} ({n} sections)")
             raw = self._session.step_section(int(action))
         else:
-            a = np.clip(np.asarray(action, dtype=np.float32).reshape(4), VELOCITY_LOW, VELOCITY_HIGH)
+            try:
+                a = np.asarray(action, dtype=np.float32)
+            except (TypeError, ValueError):
+                a = None
+            if a is None or a.shape != (4,) or not np.isfinite(a).all():
+                raise ValueError(
+                    f"action {action!r}: a velocity action is 4 finite numbers "
+                    "(vx, vy, vz in m/s, yaw rate in rad/s)"
+                )
+            a = np.clip(a, VELOCITY_LOW, VELOCITY_HIGH)
             raw = self._session.step_velocity([float(a[0]), float(a[1]), float(a[2])], float(a[3]))
         self._raw = raw
         distance = self._goal_distance(raw)
@@ -172,3 +195,15 @@ class Env(gym.Env):
 
     def close(self):
         self._raw = None
+
+
+def _batchable(value):
+    """A record with every integer beyond a C long (the 64-bit world seed) as ``numpy.uint64``, so
+    that Gymnasium's vector environments can batch ``info`` (they store integers as C longs)."""
+    if isinstance(value, dict):
+        return {k: _batchable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_batchable(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool) and value > 2**63 - 1:
+        return np.uint64(value)
+    return value

@@ -9,7 +9,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from . import _simrun
+from . import _args, _simrun
 from .results import Results
 
 
@@ -121,6 +121,15 @@ def evaluate(
     and ``threat_distance`` override it, as the command line's flags do. Under metric depth units a
     callable must return metres (``output="metric"``).
     """
+    flights = _args.integer("flights", flights, 1, 1_000_000)
+    seed = _args.integer("seed", seed, 0, 2**64 - 1)
+    threads = _args.integer("threads", threads, 1, 1024)
+    latency_ms = _args.number("latency_ms", latency_ms, 0.0)
+    cruise_speed = _args.number("cruise_speed", cruise_speed, 0.0, above=True)
+    threat_distance = _args.number("threat_distance", threat_distance, 0.0, above=True)
+    canopy = _args.boolean("canopy", canopy)
+    resume = bool(_args.boolean("resume", resume))
+    progress = bool(_args.boolean("progress", progress))
     common = dict(
         map=map,
         suite=str(suite),

@@ -65,3 +65,27 @@ def test_bad_arguments_are_clear_errors():
     env.reset(options={"flight": 1})
     with pytest.raises(ValueError, match="289 sections"):
         env.step(289)
+
+
+@pytest.mark.parametrize("vector", ["sync", "async"])
+def test_gymnasiums_vector_envs_run_through_episode_ends(vector, tmp_path):
+    # Short routes, so that episodes end within a few dozen steps. Every episode end carries the
+    # record, whose 64-bit world seed Gymnasium's info batching must hold.
+    suite = tmp_path / "short.toml"
+    suite.write_text('name = "short"\nseed = 3\nflights = 8\nmaps = ["blocks"]\ndistance = [6.0, 9.0]\n')
+    make = lambda: gymnasium.make("simrun/Flight-v0", map="blocks", suite=str(suite))  # noqa: E731
+    cls = gymnasium.vector.SyncVectorEnv if vector == "sync" else gymnasium.vector.AsyncVectorEnv
+    envs = cls([make, make])
+    envs.reset(seed=1)
+    ends, seeds = 0, []
+    for _ in range(2000):
+        _, _, terminated, truncated, info = envs.step(np.array([144, 144]))
+        done = terminated | truncated
+        ends += int(done.sum())
+        if done.any():
+            seeds += [int(s) for s, d in zip(info["record"]["world_seed"], info["_record"]) if d]
+        if ends >= 4:
+            break
+    envs.close()
+    assert ends >= 4
+    assert seeds and all(0 <= s < 2**64 for s in seeds)

@@ -31,6 +31,9 @@ pub struct Silent;
 
 impl Progress for Silent {}
 
+/// The most worker threads a run takes.
+pub const MAX_THREADS: usize = 1024;
+
 /// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
 /// [`simrun_methods::learned::locate`]).
 pub fn load_suite(name: &str) -> Result<Suite> {
@@ -164,6 +167,9 @@ impl Plan {
         }
         let threads =
             threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        if !(1..=MAX_THREADS).contains(&threads) {
+            bail!("threads {threads}: give 1 to {MAX_THREADS} worker threads");
+        }
         Ok(Plan {
             suite,
             settings,
@@ -240,6 +246,61 @@ impl Plan {
         id
     }
 
+    /// The checks on a run's output path, made before any flight: not a directory; not a path the
+    /// run derives from it (its journal `<out>.jsonl`, its rate plot `<out>.svg` and `.png`); in a
+    /// directory that exists; and with `resume`, a finished result file already there must be this
+    /// same run's (suite, method, weights, settings, maps), or resuming would replace another run's
+    /// results.
+    pub fn check_output(&self, out: &Path, resume: bool) -> Result<()> {
+        let shown = out.display();
+        if out.is_dir() {
+            bail!(
+                "output path {shown} is a directory; give the result file's path (e.g. {shown}/run.json)"
+            );
+        }
+        if let Some(ext @ ("jsonl" | "svg" | "png")) = out.extension().and_then(|e| e.to_str()) {
+            bail!(
+                "output path {shown}: the run writes its journal (.jsonl) and its rate plot (.svg, .png) beside the result file, so the result cannot be a .{ext}; give a .json path"
+            );
+        }
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+            && !dir.is_dir()
+        {
+            bail!(
+                "output path {shown}: there is no directory {}",
+                dir.display()
+            );
+        }
+        if resume && out.is_file() && !out.with_extension("jsonl").exists() {
+            let f = read_results(out).with_context(|| {
+                format!("--resume onto {shown}, which is not this run's result")
+            })?;
+            let got = serde_json::json!({
+                "suite": f.suite,
+                "method": f.method,
+                "weights": f.weights,
+                "settings": f.settings,
+                "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
+            });
+            let mut want = self.identity();
+            if let Some(o) = want.as_object_mut() {
+                o.remove("shard");
+            }
+            if got != want {
+                bail!(
+                    "output path {shown} holds the finished result of another run ({} on {}); resuming would replace it: remove it or give another output path",
+                    f.method,
+                    f.runs
+                        .iter()
+                        .map(|r| r.map.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// Fly every map. With `out`, finished flights are journalled to `<out>.jsonl` as they end and the
     /// result file is rewritten after each map; `resume` continues an interrupted journal.
     pub fn execute(
@@ -249,6 +310,9 @@ impl Plan {
         rec: &crate::record::RecordOpts,
         progress: &dyn Progress,
     ) -> Result<ResultFile> {
+        if let Some(out) = out {
+            self.check_output(out, resume)?;
+        }
         let mut file = ResultFile {
             simrun_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: crate::GIT_REVISION.into(),

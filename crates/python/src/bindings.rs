@@ -313,6 +313,11 @@ fn evaluate(
         });
         plan = plan.with_method(&label, factory);
     }
+    // The output path is an argument: checked here, before any flight, as a ValueError (the
+    // run checks it again).
+    if let Some(out) = &out {
+        plan.check_output(out, resume).map_err(value_error)?;
+    }
     let lines = Lines::new((plan.suite.flights / 10).max(1));
     let shown: &dyn Progress = if progress { &lines } else { &Silent };
     let rec = RecordOpts::default();

@@ -194,13 +194,6 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
         compression: a.record_compression,
     };
     rec.prepare()?;
-    if out.is_dir() {
-        bail!(
-            "--out {} is a directory; give the result file's path (e.g. {}/run.json)",
-            out.display(),
-            out.display()
-        );
-    }
     if let Some(&i) = rec.flights.iter().find(|&&i| i >= plan.suite.flights) {
         bail!(
             "--record-flights {i}: the run has flights 0 to {} only",
