@@ -2221,14 +2221,13 @@ fn output_paths_and_thread_counts_are_checked_before_any_flight() {
         a.extend_from_slice(extra);
         simrun(&a)
     };
-    // The run's own derived files cannot be the result file, nor can a directory or a path in a
-    // directory that does not exist: refused before any flight, nothing written.
+    // The run's own derived files cannot be the result file, nor can a directory: refused before
+    // any flight, nothing written.
     for (out, needle) in [
         (dir.clone(), "is a directory"),
         (dir.join("r.jsonl"), "cannot be a .jsonl"),
         (dir.join("r.svg"), "cannot be a .svg"),
         (dir.join("r.png"), "cannot be a .png"),
-        (dir.join("none/r.json"), "there is no directory"),
     ] {
         let o = fly(&out, &[]);
         assert!(

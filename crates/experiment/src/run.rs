@@ -247,8 +247,8 @@ impl Plan {
     }
 
     /// The checks on a run's output path, made before any flight: not a directory; not a path the
-    /// run derives from it (its journal `<out>.jsonl`, its rate plot `<out>.svg` and `.png`); in a
-    /// directory that exists; and with `resume`, a finished result file already there must be this
+    /// run derives from it (its journal `<out>.jsonl`, its rate plot `<out>.svg` and `.png`); and
+    /// with `resume`, a finished result file already there must be this
     /// same run's (suite, method, weights, settings, maps), or resuming would replace another run's
     /// results.
     pub fn check_output(&self, out: &Path, resume: bool) -> Result<()> {
@@ -263,30 +263,27 @@ impl Plan {
                 "output path {shown}: the run writes its journal (.jsonl) and its rate plot (.svg, .png) beside the result file, so the result cannot be a .{ext}; give a .json path"
             );
         }
-        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
-            && !dir.is_dir()
-        {
-            bail!(
-                "output path {shown}: there is no directory {}",
-                dir.display()
-            );
-        }
         if resume && out.is_file() && !out.with_extension("jsonl").exists() {
             let f = read_results(out).with_context(|| {
                 format!("--resume onto {shown}, which is not this run's result")
             })?;
+            // A run killed between maps leaves the maps flown so far: any of this run's maps.
             let got = serde_json::json!({
                 "suite": f.suite,
                 "method": f.method,
                 "weights": f.weights,
                 "settings": f.settings,
-                "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
             });
             let mut want = self.identity();
             if let Some(o) = want.as_object_mut() {
                 o.remove("shard");
+                o.remove("maps");
             }
-            if got != want {
+            let foreign_map = f
+                .runs
+                .iter()
+                .any(|r| !self.maps.iter().any(|(m, _)| *m == r.map));
+            if got != want || foreign_map {
                 bail!(
                     "output path {shown} holds the finished result of another run ({} on {}); resuming would replace it: remove it or give another output path",
                     f.method,
