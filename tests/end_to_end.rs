@@ -2270,3 +2270,87 @@ fn output_paths_and_thread_counts_are_checked_before_any_flight() {
         );
     }
 }
+
+#[test]
+fn result_files_that_cannot_be_simruns_are_refused_by_every_reader() {
+    let dir = tmp("badresults");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.json");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--suite",
+        "ci",
+        "--flights",
+        "4",
+        "--out",
+        good.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&good);
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 7] = [
+        (
+            "dup",
+            |v| v["runs"][0]["flights"][1]["index"] = 0.into(),
+            "flight 0 appears twice",
+        ),
+        (
+            "beyond",
+            |v| v["runs"][0]["flights"][3]["index"] = 7.into(),
+            "flight index 7 is not below",
+        ),
+        (
+            "huge",
+            |v| v["suite"]["flights"] = serde_json::json!(1_000_000_000_000u64),
+            "suite.flights 1000000000000 is outside",
+        ),
+        (
+            "shardcount",
+            |v| v["shard"] = serde_json::json!({"index": 0, "count": u64::MAX, "maps": ["blocks"]}),
+            "shard.count",
+        ),
+        (
+            "othershard",
+            |v| v["shard"] = serde_json::json!({"index": 1, "count": 2, "maps": ["blocks"]}),
+            "is not of shard 1/2",
+        ),
+        (
+            "empty",
+            |v| v["runs"][0]["flights"] = serde_json::json!([]),
+            "has no flights",
+        ),
+        (
+            "summary",
+            |v| {
+                let n = v["runs"][0]["summary"]["reached"].as_u64().unwrap();
+                v["runs"][0]["summary"]["reached"] = (n + 1).into();
+            },
+            "stored summary",
+        ),
+    ];
+    let g = good.to_str().unwrap();
+    for (name, edit, needle) in cases {
+        let mut bad = v.clone();
+        edit(&mut bad);
+        let path = dir.join(format!("{name}.json"));
+        std::fs::write(&path, serde_json::to_string(&bad).unwrap()).unwrap();
+        let p = path.to_str().unwrap();
+        for args in [
+            vec!["table", p],
+            vec!["compare", g, p],
+            vec!["rerun", p],
+            vec!["merge", p, "--out", "/dev/null"],
+            vec!["gate", "--method", "depth255", "--against", p, "-q"],
+        ] {
+            let o = simrun(&args);
+            let e = stderr(&o);
+            assert!(
+                !o.status.success() && e.contains(&format!("{name}.json")) && e.contains(needle),
+                "{args:?}: {e}"
+            );
+        }
+    }
+}

@@ -65,3 +65,17 @@ def test_the_env_takes_only_what_its_spaces_hold():
     for bad in ([1.0, 0.0, 0.0], [float("nan"), 0, 0, 0], "fast"):
         with pytest.raises(ValueError, match="action"):
             v.step(bad)
+
+
+def test_a_result_file_that_cannot_be_simruns_is_refused_by_load_results(tmp_path):
+    import json
+
+    out = tmp_path / "r.json"
+    simrun.evaluate("depth255", map="blocks", suite=CI_SUITE, flights=2, out=out, progress=False)
+    v = json.loads(out.read_text())
+    v["runs"][0]["flights"][1]["index"] = 0
+    bad = tmp_path / "dup.json"
+    bad.write_text(json.dumps(v))
+    with pytest.raises(ValueError, match="dup.json.*flight 0 appears twice"):
+        simrun.load_results(bad)
+    assert simrun.load_results(out)["method"] == "depth255"

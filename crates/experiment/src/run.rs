@@ -654,10 +654,116 @@ pub fn write_result(path: &Path, file: &ResultFile) -> Result<()> {
     write_text(path, &text)
 }
 
-/// Read a result file.
+/// Read a result file, checked ([`check_result`]): every command and the Python package read
+/// results through here, so a file that parses but cannot be what simrun wrote is refused once,
+/// naming the file and the problem.
 pub fn read_results(path: &Path) -> Result<ResultFile> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a simrun result file", path.display()))
+    let f: ResultFile = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a simrun result file", path.display()))?;
+    check_result(&f).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(f)
+}
+
+/// What a result file must hold to be one simrun wrote: `flights` and a shard's `count` within the
+/// limits a run takes; each run a map of the suite, once; its flights' indices unique, below
+/// `flights`, and of the file's shard when it is one (all `flights` of them when it is not: a map
+/// is written only when every flight of it is done); no empty run; and the stored summary's counts
+/// those of the flights.
+pub fn check_result(f: &ResultFile) -> Result<(), String> {
+    let n = f.suite.flights;
+    if !(1..=simrun_harness::suite::MAX_FLIGHTS).contains(&n) {
+        return Err(format!(
+            "suite.flights {n} is outside 1 to {}",
+            simrun_harness::suite::MAX_FLIGHTS
+        ));
+    }
+    if let Some(s) = &f.shard
+        && !(1..=crate::shard::MAX_SHARDS).contains(&s.count)
+    {
+        return Err(format!(
+            "shard.count {} is outside 1 to {}",
+            s.count,
+            crate::shard::MAX_SHARDS
+        ));
+    }
+    if let Some(s) = &f.shard
+        && s.index >= s.count
+    {
+        return Err(format!(
+            "shard.index {} is not below shard.count {}",
+            s.index, s.count
+        ));
+    }
+    for (i, run) in f.runs.iter().enumerate() {
+        let map = &run.map;
+        if !f.suite.maps.contains(map) && !f.suite.maps.is_empty() {
+            return Err(format!("a run of map {map}, which the suite does not fly"));
+        }
+        if f.runs[..i].iter().any(|r| r.map == *map) {
+            return Err(format!("two runs of map {map}"));
+        }
+        if run.flights.is_empty() {
+            return Err(format!("the run of map {map} has no flights"));
+        }
+        let mut seen = vec![false; n];
+        for fl in &run.flights {
+            let k = fl.index;
+            if k >= n {
+                return Err(format!(
+                    "{map}: flight index {k} is not below the suite's {n} flights"
+                ));
+            }
+            if std::mem::replace(&mut seen[k], true) {
+                return Err(format!("{map}: flight {k} appears twice"));
+            }
+            if let Some(s) = &f.shard
+                && k % s.count != s.index
+            {
+                return Err(format!(
+                    "{map}: flight {k} is not of shard {}/{} (its flights are those with index % {} == {})",
+                    s.index, s.count, s.count, s.index
+                ));
+            }
+        }
+        let expected = match &f.shard {
+            Some(s) => (0..n).filter(|k| k % s.count == s.index).count(),
+            None => n,
+        };
+        if run.flights.len() != expected {
+            return Err(format!(
+                "{map}: {} flights where the {} holds {expected}",
+                run.flights.len(),
+                if f.shard.is_some() {
+                    "shard"
+                } else {
+                    "suite (a file not marked as a shard)"
+                }
+            ));
+        }
+        let s = simrun_harness::Summary::of(&run.flights);
+        let stored = &run.summary;
+        if (s.flights, s.collisions, s.reached, s.timeouts)
+            != (
+                stored.flights,
+                stored.collisions,
+                stored.reached,
+                stored.timeouts,
+            )
+        {
+            return Err(format!(
+                "{map}: the stored summary ({} flights, {} collisions, {} reached, {} timeouts) is not that of its flights ({}, {}, {}, {})",
+                stored.flights,
+                stored.collisions,
+                stored.reached,
+                stored.timeouts,
+                s.flights,
+                s.collisions,
+                s.reached,
+                s.timeouts
+            ));
+        }
+    }
+    Ok(())
 }
