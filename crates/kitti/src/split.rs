@@ -73,9 +73,12 @@ impl Entry {
     }
 }
 
-/// Parse a list; `path` names it in errors (with the line number).
+/// Parse a list; `path` names it in errors (with the line number). A frame listed twice is an
+/// error naming both lines.
 pub fn parse(text: &str, path: &Path) -> Result<Vec<Entry>, KittiError> {
     let mut out = Vec::new();
+    // Each frame's first line: a frame listed twice would be counted twice in every metric.
+    let mut first_line = std::collections::HashMap::new();
     for (k, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -109,6 +112,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Vec<Entry>, KittiError> {
             "r" => 3,
             _ => return Err(bad("the side is not `l` or `r`")),
         };
+        if let Some(earlier) = first_line.insert((parts[0], frame, camera), k + 1) {
+            return Err(bad(&format!("the frame of line {earlier} again")));
+        }
         out.push(Entry {
             date: date.to_string(),
             drive: drive.to_string(),

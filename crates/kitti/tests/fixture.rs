@@ -279,3 +279,17 @@ fn bad_input_names_the_file() {
         );
     }
 }
+
+#[test]
+fn a_frame_listed_twice_is_an_error_naming_both_lines() {
+    let line = "2011_09_26/2011_09_26_drive_0002_sync 69 l";
+    let text = format!("{line}\n2011_09_26/2011_09_26_drive_0002_sync 70 l\n{line}\n");
+    let err = parse(&text, Path::new("dup.txt")).unwrap_err().to_string();
+    assert!(
+        err.starts_with("dup.txt: line 3: the frame of line 1 again"),
+        "{err}"
+    );
+    // The same frame from the other camera is another frame.
+    let text = format!("{line}\n2011_09_26/2011_09_26_drive_0002_sync 69 r\n");
+    assert_eq!(parse(&text, Path::new("lr.txt")).unwrap().len(), 2);
+}
