@@ -79,3 +79,86 @@ def test_a_result_file_that_cannot_be_simruns_is_refused_by_load_results(tmp_pat
     with pytest.raises(ValueError, match="dup.json.*flight 0 appears twice"):
         simrun.load_results(bad)
     assert simrun.load_results(out)["method"] == "depth255"
+
+
+SIDECAR = """[input]
+size = [32, 32]
+layout = "nchw"
+channels = "rgb"
+scale = "unit"
+mean = [0.0, 0.0, 0.0]
+std = [1.0, 1.0, 1.0]
+order = ["image"]
+
+[output]
+kind = "metric"
+scale = {scale}
+"""
+
+
+def onnx_model(path, nodes, inits, out_shape):
+    """A model of `nodes` on a 1x3x32x32 input named `input`, its output `y` (the onnx package)."""
+    import onnx
+    from onnx import TensorProto, helper
+
+    graph = helper.make_graph(
+        nodes, path.stem,
+        [helper.make_tensor_value_info("input", TensorProto.FLOAT, [1, 3, 32, 32])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, out_shape)],
+        inits)
+    m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    m.ir_version = 8
+    onnx.save(m, str(path))
+    path.with_suffix(".toml").write_text(SIDECAR.format(scale=1.0))
+    return f"onnx:{path}"
+
+
+def test_a_tiling_bomb_is_refused_at_load_by_its_tensor_size(tmp_path):
+    from onnx import helper, numpy_helper
+
+    mean = helper.make_node("ReduceMean", ["input"], ["m"], axes=[1], keepdims=1)
+    reps = numpy_helper.from_array(np.array([1, 1, 4096, 4096], dtype=np.int64), "reps")
+    tile = helper.make_node("Tile", ["m", "reps"], ["y"])
+    model = onnx_model(tmp_path / "bomb.onnx", [mean, tile], [reps], [1, 1, 131072, 131072])
+    with pytest.raises(ValueError, match="over simrun's budget"):
+        simrun.evaluate(model, map="blocks", suite=CI_SUITE, flights=1, latency_ms=0, progress=False)
+
+
+def test_an_output_whose_shape_follows_the_pixels_is_refused_by_name(tmp_path):
+    from onnx import TensorProto, helper, numpy_helper
+
+    # Tile rows by 2 - (brightest pixel > 0.5): 64 rows on the all-zero input of the load, 32 on a
+    # lit frame. tract refuses the computed repeats at load; a model tract does run with a shape
+    # that changes between frames is caught on the frame it changes (OnnxModel::infer).
+    nodes = [
+        helper.make_node("ReduceMean", ["input"], ["m"], axes=[1], keepdims=1),
+        helper.make_node("ReduceMax", ["input"], ["peak"], keepdims=0),
+        helper.make_node("Greater", ["peak", "half"], ["lit"]),
+        helper.make_node("Cast", ["lit"], ["lit64"], to=TensorProto.INT64),
+        helper.make_node("Sub", ["two", "lit64"], ["rows"]),
+        helper.make_node("Unsqueeze", ["rows", "axis0"], ["rows1"]),
+        helper.make_node("Concat", ["ones2", "rows1", "one1"], ["reps"], axis=0),
+        helper.make_node("Tile", ["m", "reps"], ["y"]),
+    ]
+    inits = [
+        numpy_helper.from_array(np.array(0.5, dtype=np.float32), "half"),
+        numpy_helper.from_array(np.array(2, dtype=np.int64), "two"),
+        numpy_helper.from_array(np.array([0], dtype=np.int64), "axis0"),
+        numpy_helper.from_array(np.array([1, 1], dtype=np.int64), "ones2"),
+        numpy_helper.from_array(np.array([1], dtype=np.int64), "one1"),
+    ]
+    model = onnx_model(tmp_path / "grows.onnx", nodes, inits, [1, 1, "h", 32])
+    with pytest.raises(ValueError, match="grows.onnx.*shape input is variable") as e:
+        simrun.evaluate(model, map="blocks", suite=CI_SUITE, flights=1, latency_ms=0, progress=False)
+    assert "panicked" not in str(e.value)
+
+
+def test_an_output_scale_that_overflows_is_an_error(tmp_path, repo):
+    import shutil
+
+    model = tmp_path / "m.onnx"
+    shutil.copy(repo / "tests" / "onnx" / "mono_unet.onnx", model)
+    model.with_suffix(".toml").write_text(SIDECAR.format(scale=3e38))
+    with pytest.raises(Exception, match="not a finite number"):
+        simrun.evaluate(f"onnx:{model}", map="blocks", suite=CI_SUITE, flights=1, latency_ms=0,
+                        progress=False)

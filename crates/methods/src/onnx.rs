@@ -198,6 +198,9 @@ impl Sidecar {
     }
 }
 
+/// The largest tensor a model may make (bytes), judged from tract's shapes after optimisation.
+pub const MAX_TENSOR_BYTES: usize = 1 << 30;
+
 /// A loaded ONNX model, shared by every flight of a run.
 pub struct OnnxModel {
     /// The method's name: `onnx:PATH`.
@@ -291,16 +294,38 @@ impl OnnxModel {
                 side.display()
             )));
         }
-        let plan = model
+        let cannot = |e: tract_onnx::prelude::TractError| {
+            fail(format!(
+                "{}: tract cannot run the model on input {shape:?} (the sidecar's input.size, layout and order): {e:#}",
+                path.display()
+            ))
+        };
+        let typed = model
             .with_input_fact(0, f32::fact(shape).into())
             .and_then(|m| m.into_optimized())
-            .and_then(|m| m.into_runnable())
-            .map_err(|e| {
-                fail(format!(
-                    "{}: tract cannot run the model on input {shape:?} (the sidecar's input.size, layout and order): {e:#}",
-                    path.display()
-                ))
-            })?;
+            .map_err(cannot)?;
+        // Every tensor whose shape tract knows after optimisation, before any is allocated: an
+        // upsampling or tiling bomb is an error here, not an abort in the allocator.
+        for node in typed.nodes() {
+            for o in &node.outputs {
+                let Some(dims) = o.fact.shape.as_concrete() else {
+                    continue;
+                };
+                let bytes = dims
+                    .iter()
+                    .try_fold(o.fact.datum_type.size_of(), |a, &d| a.checked_mul(d));
+                if bytes.is_none_or(|b| b > MAX_TENSOR_BYTES) {
+                    return Err(fail(format!(
+                        "{}: node `{}` makes a tensor of shape {dims:?} ({}), over simrun's budget of {} MiB a tensor",
+                        path.display(),
+                        node.name,
+                        bytes.map_or("beyond 2^64 bytes".into(), |b| format!("{} MiB", b >> 20)),
+                        MAX_TENSOR_BYTES >> 20
+                    )));
+                }
+            }
+        }
+        let plan = typed.into_runnable().map_err(cannot)?;
         let zeros = vec![0f32; shape.iter().product()];
         let run_once = |plan: &Arc<TypedRunnableModel>| -> Result<Vec<usize>, String> {
             let t = Tensor::from_shape(&shape, &zeros).map_err(|e| e.to_string())?;
@@ -357,6 +382,15 @@ impl OnnxModel {
             .plan
             .run(tvec![t.into()])
             .map_err(|e| format!("{e:#}"))?;
+        // Checked on every inference, not only at load: a model whose output shape depends on its
+        // input's values would otherwise be read out of bounds on some later frame.
+        let got = out[0].shape();
+        if map_size(got) != Some(self.output_size) {
+            return Err(format!(
+                "the model's output on this frame has shape {got:?}, not the {:?} depth map it gave at load (an output shape that depends on the input's values is not supported)",
+                self.output_size
+            ));
+        }
         let view = out[0]
             .to_plain_array_view::<f32>()
             .map_err(|e| e.to_string())?;
@@ -527,11 +561,16 @@ impl DepthMethod for OnnxMethod {
                     "the model's output holds a non-finite value ({v})"
                 )));
             }
+            let scaled = *v * out_spec.scale;
+            if !scaled.is_finite() {
+                return Err(fail(format!(
+                    "the model's output {v} times the sidecar's [output] scale {} is not a finite number",
+                    out_spec.scale
+                )));
+            }
             *v = match out_spec.kind {
-                OutputKind::Metric | OutputKind::Relative => *v * out_spec.scale,
-                OutputKind::Inverse | OutputKind::Disparity => {
-                    1.0 / (*v * out_spec.scale).max(1e-6)
-                }
+                OutputKind::Metric | OutputKind::Relative => scaled,
+                OutputKind::Inverse | OutputKind::Disparity => 1.0 / scaled.max(1e-6),
             };
         }
         crate::to_planner_units(&mut values, self.units);
