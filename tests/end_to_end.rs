@@ -2354,3 +2354,35 @@ fn result_files_that_cannot_be_simruns_are_refused_by_every_reader() {
         }
     }
 }
+
+#[test]
+fn a_markdown_table_never_replaces_the_result_files_it_reads() {
+    let dir = tmp("mdout");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let r = dir.join("r.json");
+    let o = simrun(&[
+        "--map",
+        "blocks",
+        "--flights",
+        "1",
+        "--out",
+        r.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = std::fs::read(&r).unwrap();
+    let rs = r.to_str().unwrap();
+    let o = simrun(&["table", rs, "--markdown", rs]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("is the input"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(&r).unwrap(), before, "the result is kept");
+    // A Markdown path of its own is written, with the plot beside it.
+    let md = dir.join("r.md");
+    let o = simrun(&["table", rs, "--markdown", md.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(md.exists() && dir.join("r.svg").exists());
+}

@@ -108,9 +108,15 @@ pub struct Outputs {
     pub color: Option<PathBuf>,
 }
 
-/// Write an estimate's files next to the stem `out` (any extension is replaced).
-pub fn write(e: &Estimate, out: &Path, color: bool) -> Result<Outputs> {
+/// Write an estimate's files next to the stem `out` (any extension is replaced); none of them may
+/// be one of `inputs` (the frames it was estimated from).
+pub fn write(e: &Estimate, out: &Path, color: bool, inputs: &[&Path]) -> Result<Outputs> {
     let npy = out.with_extension("npy");
+    let mut all = vec![npy.clone(), out.with_extension("png")];
+    if color {
+        all.push(out.with_extension("color.png"));
+    }
+    crate::run::check_outputs_distinct(&all, inputs)?;
     match &e.raw {
         Some((w, h, values, _)) => write_npy(&npy, values, *w, *h)?,
         None => write_npy(&npy, &e.planner, e.width, e.height)?,

@@ -31,6 +31,35 @@ pub struct Silent;
 
 impl Progress for Silent {}
 
+/// The output-path check every command shares: no output is one of the inputs (the same file however
+/// its path is written), and no two outputs are the same file. Errors name both paths.
+pub fn check_outputs_distinct(outputs: &[PathBuf], inputs: &[&Path]) -> Result<()> {
+    let key = |p: &Path| {
+        std::fs::canonicalize(p)
+            .or_else(|_| std::path::absolute(p))
+            .unwrap_or_else(|_| p.to_path_buf())
+    };
+    for (i, o) in outputs.iter().enumerate() {
+        for input in inputs {
+            if key(o) == key(input) {
+                bail!(
+                    "output {} is the input {}: writing it would destroy the input; give another output path",
+                    o.display(),
+                    input.display()
+                );
+            }
+        }
+        if let Some(other) = outputs[..i].iter().find(|p| key(p) == key(o)) {
+            bail!(
+                "outputs {} and {} are the same file",
+                other.display(),
+                o.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The most worker threads a run takes.
 pub const MAX_THREADS: usize = 1024;
 

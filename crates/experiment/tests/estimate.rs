@@ -67,7 +67,15 @@ fn a_frame_pair_from_png_gives_what_the_method_gives_in_flight() {
     simrun_nets::input::resize_nearest(&rel, 128, 256, 256, &mut resized);
     assert_eq!(resized, e.planner);
 
-    let files = write(&e, &d.join("depth"), true).unwrap();
+    // An output stem whose files would overwrite an input frame is refused, and the frame kept.
+    let before = std::fs::read(&pb).unwrap();
+    let err = write(&e, &d.join("rgb"), true, &[&pa, &pb])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("rgb.png is the input"), "{err}");
+    assert_eq!(std::fs::read(&pb).unwrap(), before);
+    let files = write(&e, &d.join("depth"), true, &[&pa, &pb]).unwrap();
     let npy = std::fs::read(&files.npy).unwrap();
     assert_eq!(
         npy.len() % 64,

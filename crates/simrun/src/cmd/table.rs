@@ -52,6 +52,17 @@ pub fn run(a: TableArgs) -> Result<()> {
     if a.files.is_empty() {
         bail!("give result files to tabulate (simrun table A.json B.json ...), or --paper");
     }
+    if let Some(md) = &a.markdown {
+        let inputs: Vec<&std::path::Path> = a.files.iter().map(|p| p.as_path()).collect();
+        simrun_experiment::run::check_outputs_distinct(
+            &[
+                md.clone(),
+                md.with_extension("svg"),
+                md.with_extension("png"),
+            ],
+            &inputs,
+        )?;
+    }
     let cells = Cells::read(&a.files)?;
     let md = results_markdown(&cells, a.markdown.as_deref())?;
     match &a.markdown {
