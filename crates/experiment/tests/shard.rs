@@ -176,7 +176,7 @@ fn every_merge_error_names_what_is_wrong() {
     .unwrap_err();
     assert!(
         e.to_string()
-            .contains("index-9.json (shard index 9 of 4 shards)"),
+            .contains("index-9.json: shard.index 9 is not below shard.count 4"),
         "{e}"
     );
     // A whole run's file is not a shard.
@@ -190,7 +190,8 @@ fn every_merge_error_names_what_is_wrong() {
         matches!(&e, MergeError::NotShards(v) if v == std::slice::from_ref(&p)),
         "{e}"
     );
-    // A shard still being flown: its second map is missing, or a flight of its first.
+    // A shard still being flown: its second map is missing. (A map is written only whole, so a map
+    // short of a flight is no shard simrun wrote: the reader refuses it, naming the map.)
     let mut f = shards[1].1.clone();
     f.runs.truncate(1);
     let p = dir.join("half.json");
@@ -220,7 +221,7 @@ fn every_merge_error_names_what_is_wrong() {
     .unwrap_err();
     assert!(
         e.to_string()
-            .contains("map coastline holds 1 of its 2 flights"),
+            .contains("half.json: coastline: 1 flights where the shard holds 2"),
         "{e}"
     );
     assert!(matches!(merge(&[]), Err(MergeError::Empty)));
