@@ -143,6 +143,24 @@ fn bad_models_and_sidecars_are_errors_naming_the_file() {
         Some(&sidecar.replace("[\"image\"]", "[\"flow\"]")),
     );
     assert!(e.contains("must contain \"image\""), "{e}");
+    // Fixed-length arrays take exactly their length: a third size or a fourth mean is an error
+    // naming the key, not silently dropped.
+    for (name, from, to, key) in [
+        ("long_size", "[32, 32]", "[32, 32, 3]", "size"),
+        (
+            "long_mean",
+            "[0.0, 0.0, 0.0]",
+            "[0.0, 0.0, 0.0, 0.0]",
+            "mean",
+        ),
+        ("short_std", "[1.0, 1.0, 1.0]", "[1.0, 1.0]", "std"),
+    ] {
+        let e = case(name, Some(&model), Some(&sidecar.replace(from, to)));
+        assert!(
+            e.contains(&format!("{name}.toml")) && e.contains(key) && e.contains("values, got"),
+            "{e}"
+        );
+    }
     // The sidecar's size or layout does not fit the model: tract says so, with the shape.
     let e = case(
         "wrong_size",
