@@ -1,7 +1,9 @@
 //! Hostile input: every parser on mutated and random input ends in `Ok` or a typed error, never a
 //! panic, and within bounded time and memory. Covered: suites (parsed, then planned and their first
-//! route drawn), suites with a `[protocol]` table and grid files, world files (parsed, validated, and generated when accepted), OBJ text, PNG headers,
-//! weights-file headers, and journals torn at any byte, inside multi-byte characters included.
+//! route drawn), suites with a `[protocol]` table and grid files, world files (parsed, validated, and
+//! generated when accepted), result files (the validating reader), ONNX sidecars, OBJ text, PNG
+//! headers, weights-file headers, and journals torn at any byte, inside multi-byte characters
+//! included.
 //!
 //! A longer run: `PROPTEST_CASES=100000 cargo test --release --workspace --test fuzz` (with
 //! `--workspace`, the build shares the workspace's dependency builds).
@@ -137,8 +139,68 @@ const CUBE_OBJ: &str = "# a cube\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv
 vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1 4/1/1\nf 5 6 7\nf -1 -2 -3\no second\nv 2 2 2\n\
 v 3 2 2\nv 2 3 2\nf 9 10 11\n";
 
+/// A small real result file (2 flights on Blocks, 2 on Coastline), flown once per test process.
+fn small_result() -> &'static [u8] {
+    static BASE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    BASE.get_or_init(|| {
+        let mut suite = Suite::paper();
+        suite.flights = 2;
+        let maps = ["blocks".to_string(), "coastline".to_string()];
+        let plan = simrun_experiment::run::Plan::new(
+            suite,
+            Settings::default(),
+            ("depth255", None),
+            &maps,
+            None,
+            Some(1),
+        )
+        .unwrap();
+        let f = plan
+            .execute(
+                None,
+                false,
+                &simrun_experiment::record::RecordOpts::default(),
+                &simrun_experiment::run::Silent,
+            )
+            .unwrap();
+        serde_json::to_vec_pretty(&f).unwrap()
+    })
+}
+
 proptest! {
     #![proptest_config(config(2000))]
+
+    /// Result files: read by the one validating reader every command and Python use; a file it
+    /// accepts is one that tabulates, and every error names the file.
+    #[test]
+    fn result_files(e in edits()) {
+        let dir = std::env::temp_dir().join(format!("simrun-fuzz-results-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.json");
+        std::fs::write(&path, apply(small_result(), &e)).unwrap();
+        match simrun_experiment::run::read_results(&path) {
+            Ok(f) => {
+                let _ = simrun_harness::summary_table(&f.runs);
+                for r in &f.runs {
+                    prop_assert!(r.flights.len() <= f.suite.flights);
+                }
+            }
+            Err(err) => prop_assert!(
+                simrun_experiment::error_line(&err).contains("r.json"),
+                "{}", simrun_experiment::error_line(&err)
+            ),
+        }
+    }
+
+    /// ONNX sidecars: parsed to `Ok` or to one error naming the file.
+    #[test]
+    fn onnx_sidecars(e in edits()) {
+        let base = std::fs::read(repo("tests/onnx/mono_unet.toml")).unwrap();
+        let text = String::from_utf8_lossy(&apply(&base, &e)).into_owned();
+        if let Err(err) = simrun_methods::onnx::Sidecar::parse(&text, Path::new("side.toml")) {
+            prop_assert!(err.contains("side.toml"), "{err}");
+        }
+    }
 
     /// Suites: parse, plan (which checks every limit and the geometry against each world), and draw
     /// the first route of each map.
