@@ -2260,6 +2260,18 @@ fn output_paths_and_thread_counts_are_checked_before_any_flight() {
     );
     let o = fly(&a, &["--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // Nor onto another shard's file.
+    // (With one flight, shard 1/2 holds none: its file says so, and reads back.)
+    let s = dir.join("s.json");
+    assert!(fly(&s, &["--shard", "1/2"]).status.success());
+    let o = simrun(&["table", s.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fly(&s, &["--shard", "0/2", "--resume"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("another run"),
+        "{}",
+        stderr(&o)
+    );
     // Thread counts outside 1 to 1024.
     for t in ["0", "100000"] {
         let o = fly(&dir.join("t.json"), &["--threads", t]);

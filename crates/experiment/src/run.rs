@@ -31,6 +31,18 @@ pub struct Silent;
 
 impl Progress for Silent {}
 
+/// A result file's counterpart of [`Plan::identity`]: the suite, method, weights and settings it was
+/// flown with, and the maps it holds.
+pub fn file_identity(f: &ResultFile) -> serde_json::Value {
+    serde_json::json!({
+        "suite": f.suite,
+        "method": f.method,
+        "weights": f.weights,
+        "settings": f.settings,
+        "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
+    })
+}
+
 /// The output-path check every command shares: no output is one of the inputs (the same file however
 /// its path is written), and no two outputs are the same file. Errors name both paths.
 pub fn check_outputs_distinct(outputs: &[PathBuf], inputs: &[&Path]) -> Result<()> {
@@ -297,22 +309,21 @@ impl Plan {
                 format!("--resume onto {shown}, which is not this run's result")
             })?;
             // A run killed between maps leaves the maps flown so far: any of this run's maps.
-            let got = serde_json::json!({
-                "suite": f.suite,
-                "method": f.method,
-                "weights": f.weights,
-                "settings": f.settings,
-            });
+            let mut got = file_identity(&f);
             let mut want = self.identity();
-            if let Some(o) = want.as_object_mut() {
-                o.remove("shard");
-                o.remove("maps");
+            for id in [&mut got, &mut want] {
+                if let Some(o) = id.as_object_mut() {
+                    o.remove("shard");
+                    o.remove("maps");
+                }
             }
             let foreign_map = f
                 .runs
                 .iter()
                 .any(|r| !self.maps.iter().any(|(m, _)| *m == r.map));
-            if got != want || foreign_map {
+            let shard =
+                |s: &Option<simrun_harness::ShardInfo>| s.as_ref().map(|s| (s.index, s.count));
+            if got != want || foreign_map || shard(&f.shard) != shard(&self.shard) {
                 bail!(
                     "output path {shown} holds the finished result of another run ({} on {}); resuming would replace it: remove it or give another output path",
                     f.method,
@@ -698,8 +709,8 @@ pub fn read_results(path: &Path) -> Result<ResultFile> {
 /// What a result file must hold to be one simrun wrote: `flights` and a shard's `count` within the
 /// limits a run takes; each run a map of the suite, once; its flights' indices unique, below
 /// `flights`, and of the file's shard when it is one (all `flights` of them when it is not: a map
-/// is written only when every flight of it is done); no empty run; and the stored summary's counts
-/// those of the flights.
+/// is written only when every flight of it is done); no empty run but a shard's with no flights;
+/// and the stored summary's counts those of the flights.
 pub fn check_result(f: &ResultFile) -> Result<(), String> {
     let n = f.suite.flights;
     if !(1..=simrun_harness::suite::MAX_FLIGHTS).contains(&n) {
@@ -733,7 +744,12 @@ pub fn check_result(f: &ResultFile) -> Result<(), String> {
         if f.runs[..i].iter().any(|r| r.map == *map) {
             return Err(format!("two runs of map {map}"));
         }
-        if run.flights.is_empty() {
+        let expected = match &f.shard {
+            Some(s) => (0..n).filter(|k| k % s.count == s.index).count(),
+            None => n,
+        };
+        // (A shard of more shards than flights holds none, and says so: that run is empty.)
+        if run.flights.is_empty() && expected > 0 {
             return Err(format!("the run of map {map} has no flights"));
         }
         let mut seen = vec![false; n];
@@ -756,10 +772,6 @@ pub fn check_result(f: &ResultFile) -> Result<(), String> {
                 ));
             }
         }
-        let expected = match &f.shard {
-            Some(s) => (0..n).filter(|k| k % s.count == s.index).count(),
-            None => n,
-        };
         if run.flights.len() != expected {
             return Err(format!(
                 "{map}: {} flights where the {} holds {expected}",

@@ -566,13 +566,7 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
     // grid's cells may have been flown under a suite file of another name.
     let mut want = plan.identity();
     want["suite"]["name"] = serde_json::json!(f.suite.name);
-    let got = serde_json::json!({
-        "suite": f.suite,
-        "method": f.method,
-        "weights": f.weights,
-        "settings": f.settings,
-        "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
-    });
+    let got = crate::run::file_identity(&f);
     let differ: Vec<&str> = ["suite", "method", "weights", "settings", "maps"]
         .into_iter()
         .filter(|k| want[k] != got[k])
