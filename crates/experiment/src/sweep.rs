@@ -505,6 +505,15 @@ impl Grid {
         }
     }
 
+    /// Whether cell `design / method` is what the others are paired with: the reference design's
+    /// cells under `reference_design`, else the reference method's.
+    pub fn is_reference(&self, design: &Design, method: &str) -> bool {
+        match &self.reference_design {
+            Some(r) => design.label == *r,
+            None => method == self.reference,
+        }
+    }
+
     /// The result file of a cell.
     pub fn cell_path(&self, design: &Design, method: &str) -> PathBuf {
         self.out
@@ -1047,11 +1056,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
                 continue;
             };
             let p = &c.pooled;
-            let is_reference = match &grid.reference_design {
-                Some(r) => d.design.label == *r,
-                None => c.method == grid.reference,
-            };
-            let one_sided = if is_reference {
+            let one_sided = if grid.is_reference(&d.design, &c.method) {
                 String::new()
             } else {
                 format!(
@@ -1097,11 +1102,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         for d in &designs {
             for c in d.cells.iter().flatten() {
                 for ((map, s), (b, k)) in c.maps.iter().zip(&c.map_pairs) {
-                    let is_reference = match &grid.reference_design {
-                        Some(r) => d.design.label == *r,
-                        None => c.method == grid.reference,
-                    };
-                    let test = if is_reference {
+                    let test = if grid.is_reference(&d.design, &c.method) {
                         " | ".to_string()
                     } else {
                         format!("{b} / {k} | {:.2e}", stats::mcnemar_exact_one_sided(*b, *k))
