@@ -541,7 +541,7 @@ fn rerun_reproduces_a_result_file() {
 }
 
 #[test]
-fn gate_passes_unchanged_and_fails_a_worse_planner() {
+fn gate_passes_unchanged_and_fails_a_worse_method_flown_under_the_real_flags() {
     let suite = tmp("gate_suite.toml");
     std::fs::write(
         &suite,
@@ -577,11 +577,21 @@ fn gate_passes_unchanged_and_fails_a_worse_planner() {
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("gate passed"));
 
-    // Worse planner, changes declared intended: McNemar alone must fail it.
-    let o = with(&["--test-worsen-planner", "1", "--accept-changes"]);
+    // A worse method in the baseline's place, under the flags a user has: `straight` ignores the
+    // depth image and flies at the goal. Gated against depth255's baseline on the same flights
+    // (McNemar alone, as the outcomes are meant to change), it must fail.
+    let baseline_file = base.join("gatetest_depth255.json");
+    let o = simrun(&[
+        "gate",
+        "--method",
+        "straight",
+        "--against",
+        baseline_file.to_str().unwrap(),
+        "-q",
+    ]);
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(!o.status.success(), "{out}");
-    assert!(out.contains("collides more than its baseline"), "{out}");
+    assert!(!o.status.success(), "{out}{}", stderr(&o));
+    assert!(out.contains("FAIL straight against depth255"), "{out}");
 }
 
 #[test]

@@ -10,7 +10,7 @@ The flights are the command line's: the same suite, seed and flight index give t
 route and outcome.
 """
 
-from ._simrun import GIT_REVISION, __version__, methods
+from ._simrun import GIT_REVISION, __version__, maps, methods
 from .env import Env
 from .evaluate import evaluate
 from .results import Results, load_results, table
@@ -28,6 +28,7 @@ __all__ = [
     "Results",
     "table",
     "methods",
+    "maps",
     "__version__",
     "GIT_REVISION",
 ]

@@ -33,18 +33,27 @@ class Env(gym.Env):
         fly at the goal), turned into a velocity command exactly as the paper's pilot turns the
         planner's choice into one. ``"velocity"``: ``Box(4)``, world-frame velocity (m/s) and yaw
         rate (rad/s), clipped to ``VELOCITY_LOW``/``VELOCITY_HIGH``.
-    flights, seed, altitude_mode, canopy:
-        Overrides of the suite's, as the command line's flags.
+    flights, suite_seed, altitude_mode, canopy:
+        Overrides of the suite's, as the command line's ``--flights``, ``--seed``,
+        ``--altitude-mode`` and ``--canopy``. (``suite_seed`` chooses the suite's flights; Gymnasium's
+        ``reset(seed=...)`` seeds which flight an episode flies.)
     collision_penalty:
         Subtracted from the reward of the step that collides.
 
     Observations are a ``Dict``: ``rgb`` (uint8, HxWx3), ``depth`` (float32 metres along the optical
-    axis, ``inf`` where nothing is hit), ``pose`` (float32: position x, y, z in metres, world frame z
-    up, then the body-to-world quaternion x, y, z, w), ``velocity`` (float32, m/s, world frame) and
-    ``goal`` (float32, the route's goal, world frame).
+    axis, ``inf`` where nothing is hit), ``pose`` (float32: the camera's pose, the one the frame was
+    rendered from: its optical centre x, y, z in metres, world frame z up, at the drone's nose 0.15 m
+    ahead of the body's centre, then the camera-to-world quaternion x, y, z, w), ``velocity``
+    (float32, m/s, world frame) and ``goal`` (float32, the route's goal, world frame).
 
-    The reward is the step's progress towards the goal (the decrease of the horizontal distance, in
-    metres), minus ``collision_penalty`` on a collision. ``terminated`` on a collision or on
+    The camera is a pinhole with ``intrinsics`` ``(fx, fy, cx, cy)`` in pixels; its axes are ``x``
+    forward (the optical axis), ``y`` left, ``z`` up. Pixel ``(row, col)`` (centre at ``col + 0.5``,
+    ``row + 0.5``) sees the world point ``p + R @ (d * [1, -(col + 0.5 - cx) / fx, -(row + 0.5 - cy)
+    / fy])``, with ``p`` and ``R`` from ``pose`` and ``d`` its ``depth``; ``Env.points(obs)`` does
+    this for every pixel.
+
+    The reward is the step's progress towards the goal (the decrease of the body centre's horizontal
+    distance, in metres), minus ``collision_penalty`` on a collision. ``terminated`` on a collision or on
     reaching the goal (within the suite's reach radius), ``truncated`` when the route's time limit
     passes. ``info`` has ``flight``, ``time`` and ``status``; at the end also ``record``, the
     flight's record as in result files (its 64-bit ``world_seed`` as ``numpy.uint64``, so that
@@ -63,7 +72,7 @@ class Env(gym.Env):
         worlds: Optional[str] = None,
         action: str = "section",
         flights: Optional[int] = None,
-        seed: Optional[int] = None,
+        suite_seed: Optional[int] = None,
         altitude_mode: Optional[str] = None,
         canopy: Optional[bool] = None,
         collision_penalty: float = 10.0,
@@ -77,7 +86,7 @@ class Env(gym.Env):
             suite,
             None if worlds is None else str(worlds),
             flights,
-            seed,
+            suite_seed,
             altitude_mode,
             canopy,
         )
@@ -105,6 +114,33 @@ class Env(gym.Env):
         self._distance = 0.0
 
     @property
+    def intrinsics(self) -> tuple:
+        """The camera's pinhole intrinsics in pixels: ``(fx, fy, cx, cy)``."""
+        return self._session.intrinsics
+
+    def points(self, obs: dict) -> np.ndarray:
+        """The world point (x, y, z, metres) each pixel of ``obs`` sees, as an HxWx3 float64 array
+        (``inf`` where nothing is hit): its depth along the camera's ray, through ``pose``."""
+        fx, fy, cx, cy = self.intrinsics
+        depth = np.asarray(obs["depth"], dtype=np.float64)
+        h, w = depth.shape
+        rows, cols = np.mgrid[0:h, 0:w].astype(np.float64)
+        rays = np.stack([np.ones_like(cols), -(cols + 0.5 - cx) / fx, -(rows + 0.5 - cy) / fy], -1)
+        pose = np.asarray(obs["pose"], dtype=np.float64)
+        x, y, z, qw = pose[3:7]
+        rot = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)],
+                [2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)],
+                [2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        with np.errstate(invalid="ignore"):
+            points = pose[:3] + (depth[..., None] * rays) @ rot.T
+        points[~np.isfinite(depth)] = np.inf
+        return points
+
+    @property
     def flights(self) -> int:
         """The number of flights in the suite (valid ``options["flight"]`` values)."""
         return self._session.flights
@@ -114,7 +150,7 @@ class Env(gym.Env):
         return {
             "rgb": np.frombuffer(raw["rgb"], dtype=np.uint8).reshape(h, w, 3).copy(),
             "depth": np.frombuffer(raw["depth"], dtype=np.float32).reshape(h, w).copy(),
-            "pose": np.array(raw["position"] + raw["rotation"], dtype=np.float32),
+            "pose": np.array(raw["camera_position"] + raw["camera_rotation"], dtype=np.float32),
             "velocity": np.array(raw["velocity"], dtype=np.float32),
             "goal": np.array(raw["goal"], dtype=np.float32),
         }
@@ -194,7 +230,9 @@ class Env(gym.Env):
         return None
 
     def close(self):
+        """End the environment's flight thread; a closed environment cannot be reset again."""
         self._raw = None
+        self._session.close()
 
 
 def _batchable(value):

@@ -50,3 +50,9 @@ def test_outcomes_count_every_flight_once(repo):
         assert o["failure"] == pytest.approx(o["collision"] + o["timeout"])
         # Written before route completion was recorded.
         assert o["completion"] is None
+
+
+def test_the_maps_are_those_of_the_committed_table6_runs(repo):
+    # One map list, the embedded world files' (simrun_maps::MAPS), seen from Python.
+    raw = json.loads((repo / "results" / "table6" / "depth255.json").read_text())
+    assert simrun.maps() == [run["map"] for run in raw["runs"]]

@@ -116,7 +116,7 @@ pub fn write(e: &Estimate, out: &Path, color: bool, inputs: &[&Path]) -> Result<
     if color {
         all.push(out.with_extension("color.png"));
     }
-    crate::run::check_outputs_distinct(&all, inputs)?;
+    crate::results::check_outputs_distinct(&all, inputs)?;
     match &e.raw {
         Some((w, h, values, _)) => write_npy(&npy, values, *w, *h)?,
         None => write_npy(&npy, &e.planner, e.width, e.height)?,

@@ -11,11 +11,10 @@
 //!
 //! `--update` rewrites the baselines on purpose.
 
-use crate::run::{Progress, read_results, write_result};
+use crate::results::{read_results, write_result};
+use crate::run::Progress;
 use anyhow::{Context, Result, bail};
-use simrun_camera::Frame;
 use simrun_harness::{ResultFile, compare, stats};
-use simrun_methods::{DepthMethod, MethodError};
 use std::path::PathBuf;
 
 /// The suite of the measuring protocol's gate (`scenarios/measuring-gate.toml`: the protocol on the
@@ -44,7 +43,7 @@ pub fn default_suites() -> Vec<&'static str> {
 /// What to gate.
 #[derive(Clone, Debug)]
 pub struct Gate {
-    /// Suite name or file ([`crate::run::load_suite`]).
+    /// Suite name or file ([`crate::spec::load_suite`]).
     pub suite: String,
     pub methods: Vec<String>,
     /// Directory of the committed baselines (`<suite>_<method>.json`).
@@ -55,8 +54,6 @@ pub struct Gate {
     pub accept_changes: bool,
     pub threads: Option<usize>,
     pub worlds: Option<PathBuf>,
-    /// Test-only: make the planner worse (every k-th decision ignored), to show the gate catches it.
-    pub test_worsen_planner: u32,
 }
 
 /// What the gate found: a table of every method and map, and the reasons it fails (none: it passes).
@@ -69,10 +66,7 @@ pub struct Verdict {
 /// Rerun the suite for every gated method and judge it against its baseline (or, with `update`,
 /// write the baselines).
 pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
-    let suite = crate::run::load_suite(&a.suite)?;
-    if a.test_worsen_planner > 0 && a.update {
-        bail!("a worsened planner (a test of the gate) must not write baselines");
-    }
+    let suite = crate::spec::load_suite(&a.suite)?;
     let mut failures = Vec::new();
     let mut report = String::new();
     report.push_str(&header());
@@ -86,10 +80,7 @@ pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {
             worlds: a.worlds.clone(),
             ..Default::default()
         };
-        let mut plan = spec.plan()?;
-        if a.test_worsen_planner > 0 {
-            plan.factory = worsened(plan.factory, a.test_worsen_planner as usize);
-        }
+        let plan = spec.plan()?;
         let new = plan.execute(None, false, &crate::record::RecordOpts::default(), progress)?;
         let path = a.baseline.join(format!("{}_{method}.json", suite.name));
         if a.update {
@@ -200,54 +191,6 @@ pub fn against(
         ));
     }
     Ok(Verdict { report, failures })
-}
-
-/// The gate's own test: `method` with every `every`-th decision replaced by "straight to the goal", a
-/// planner that is worse by construction, which the gate must catch. Not a method anyone can fly.
-fn worsened(factory: simrun_methods::Factory, every: usize) -> simrun_methods::Factory {
-    std::sync::Arc::new(move || {
-        Ok(Box::new(Worsened {
-            inner: factory()?,
-            every,
-            ticks: 0,
-        }) as Box<dyn DepthMethod>)
-    })
-}
-
-struct Worsened {
-    inner: Box<dyn DepthMethod>,
-    every: usize,
-    ticks: usize,
-}
-
-impl DepthMethod for Worsened {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-    fn needs_rgb(&self) -> bool {
-        self.inner.needs_rgb()
-    }
-    fn needs_previous(&self) -> bool {
-        self.inner.needs_previous()
-    }
-    fn range(&self) -> Option<f32> {
-        self.inner.range()
-    }
-    fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
-        self.ticks += 1;
-        self.inner.estimate(frame, out)
-    }
-    fn flow(&self) -> Option<&simrun_methods::FlowField> {
-        self.inner.flow()
-    }
-    fn begin_flight(&mut self, seed: u64) {
-        self.ticks = 0;
-        self.inner.begin_flight(seed);
-    }
-    /// Asked once per tick, after `estimate`: the 1st, (k+1)-th, ... decision of a flight goes straight.
-    fn flies_straight(&self) -> bool {
-        self.inner.flies_straight() || (self.ticks.saturating_sub(1)).is_multiple_of(self.every)
-    }
 }
 
 /// Compare a run with its baseline; `Some(reason)` when the gate must fail.

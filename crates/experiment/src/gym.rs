@@ -58,10 +58,16 @@ pub struct Obs {
     pub rgb: Vec<u8>,
     /// Ground-truth depth along the optical axis (m), +inf where nothing is hit.
     pub depth: Vec<f32>,
-    /// World frame, z up (m).
+    /// The body's centre, world frame, z up (m).
     pub position: [f32; 3],
     /// Body to world rotation, as a quaternion `[x, y, z, w]`.
     pub rotation: [f32; 4],
+    /// The camera's pose, the one the frame was rendered from: its optical centre (world frame, m;
+    /// at the drone's nose, ahead of the body's centre) and its camera-to-world rotation `[x, y, z,
+    /// w]` (camera axes: `x` forward along the optical axis, `y` left, `z` up). A pixel's point is
+    /// `camera_position + camera_rotation * (depth * ray)`, with `ray` from [`Session::intrinsics`].
+    pub camera_position: [f32; 3],
+    pub camera_rotation: [f32; 4],
     /// World frame (m/s).
     pub velocity: [f32; 3],
     /// The route's goal, world frame (m).
@@ -127,6 +133,16 @@ impl Session {
     }
 
     /// The number of planner sections (rows, columns).
+    /// The camera's pinhole intrinsics (pixels): the image size, focal lengths and principal
+    /// point, as every flight of the session renders with (`simrun_camera::Intrinsics`).
+    pub fn intrinsics(&self) -> simrun_camera::Intrinsics {
+        simrun_camera::Intrinsics::from_hfov(
+            self.settings.camera_width,
+            self.settings.camera_height,
+            self.settings.camera_hfov_deg,
+        )
+    }
+
     pub fn sections(&self) -> (usize, usize) {
         (self.settings.planner.rows, self.settings.planner.cols)
     }
@@ -137,7 +153,9 @@ impl Session {
     }
 
     fn ask(&self, r: Request) -> Result<Obs> {
-        let tx = self.tx.as_ref().expect("open session");
+        let Some(tx) = self.tx.as_ref() else {
+            bail!("the session is closed");
+        };
         tx.send(r)
             .map_err(|_| anyhow!("the session's flight thread has stopped"))?;
         let rx = self.rx.lock().unwrap_or_else(|p| p.into_inner());
@@ -180,12 +198,25 @@ impl Session {
     }
 }
 
-impl Drop for Session {
-    fn drop(&mut self) {
+impl Session {
+    /// End the flight thread (and free its world and frame); later calls are errors. Dropping the
+    /// session does the same.
+    pub fn close(&mut self) {
         drop(self.tx.take());
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+
+    /// Whether [`Session::close`] has run.
+    pub fn is_closed(&self) -> bool {
+        self.thread.is_none()
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        self.close();
     }
 }
 
@@ -199,6 +230,8 @@ fn observe(flight: usize, f: &Flight, goal: [f32; 3], status: Status) -> Obs {
         depth: o.frame.depth.clone(),
         position: o.state.position.to_array(),
         rotation: o.state.rotation.to_array(),
+        camera_position: o.pose.position.to_array(),
+        camera_rotation: o.pose.rotation.to_array(),
         velocity: o.state.velocity.to_array(),
         goal,
         time: o.state.time,

@@ -4,8 +4,9 @@
 //! binding, a cluster job) chooses the settings and shows progress through the `Progress` traits.
 //!
 //! Modules:
-//! - [`run`]: what to fly ([`run::Plan`]), flying it with a journal so that it can be resumed, result
-//!   files and their fingerprints, flying a result again to check it reproduces;
+//! - [`run`]: what to fly ([`run::Plan`]), flying it with a journal so that it can be resumed, flying a
+//!   result again to check it reproduces;
+//! - [`results`]: result files read, checked and written, and their fingerprints;
 //! - [`journal`]: the flight journal;
 //! - [`spec`]: a run as its caller states it (names, files, overrides), turned into a plan;
 //! - [`restamp`]: a result file stamped with a new fingerprint once its flights are shown unchanged;
@@ -15,35 +16,29 @@
 //! - [`gate`]: the regression gate;
 //! - [`power`]: what a paired gate of so many flights catches;
 //! - [`sweep`]: grids of runs (designs times methods), their paired report and selection rule;
-//! - [`tables`]: the paper's Table 6 from result files;
 //! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
-//! - [`dataset`]: recording a training dataset;
-//! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
-//! - [`kitti`]: weights files evaluated on KITTI's raw data (Table 2), for users who have it;
-//! - [`record`]: recording options and the recording observer;
-//! - [`worlds`]: the world files built into the binary.
+//! - [`record`]: recording options and the recording observer.
+//!
+//! Elsewhere: the embedded world files and the map list are `simrun-maps`'; datasets, training and
+//! KITTI are `simrun-learning`'s; Table 6 and the other tables are `simrun-report`'s.
 
-pub mod dataset;
 pub mod estimate;
 pub mod gate;
 pub mod gym;
 pub mod journal;
-pub mod kitti;
-pub mod learn;
 pub mod power;
 pub mod record;
 pub mod restamp;
+pub mod results;
 pub mod run;
 pub mod shard;
 pub mod slurm;
 pub mod spec;
 pub mod sweep;
-pub mod tables;
-pub mod worlds;
 
 /// The git revision this library was built from (`-dirty` with uncommitted changes); result files
 /// carry it.
-pub const GIT_REVISION: &str = env!("SIMRUN_GIT_REVISION");
+pub use simrun_revision::GIT_REVISION;
 
 /// FNV-1a of the sources and data that define the simulated flights (world, physics, suites, world
 /// files): result files carry it, and equal fingerprints mean the same flights.

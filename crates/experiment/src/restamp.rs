@@ -16,7 +16,7 @@
 //!
 //! It must not fly anything, and it never changes a file's flights: only its `fingerprint` field.
 
-use crate::run::{fingerprint_of, read_results, write_result};
+use crate::results::{fingerprint_of, read_results, write_result};
 use anyhow::{Context, Result, bail};
 use simrun_harness::ResultFile;
 use simrun_harness::suite::{route, world_seed};
@@ -99,7 +99,7 @@ pub fn definition(path: &Path, worlds_dir: Option<&Path>, cache: &mut Cache) -> 
     h.eat(suite_text.as_bytes());
     let mut flights = 0;
     for run in &file.runs {
-        let cfg = crate::worlds::load(&run.map, worlds_dir)
+        let cfg = simrun_maps::load(&run.map, worlds_dir)
             .with_context(|| format!("{}: map `{}`", path.display(), run.map))?;
         h.eat(run.map.as_bytes());
         for f in &run.flights {

@@ -1,7 +1,9 @@
 //! Runs: a [`Plan`] (suite, settings, method, maps) flown with [`Plan::execute`] into a
-//! [`ResultFile`], journalled flight by flight so that an interrupted run resumes; result files read
-//! and written atomically; [`rerun`] flies a result file again and reports every flight that differs.
+//! [`ResultFile`], journalled flight by flight so that an interrupted run resumes; [`rerun`] flies a
+//! result file again and reports every flight that differs. Result files themselves (reading,
+//! checking, writing) are [`crate::results`]'.
 
+use crate::results::{file_identity, fingerprint_of, read_results, write_result};
 use anyhow::{Context, Result, bail};
 use simrun_camera::{CpuRenderer, Renderer};
 use simrun_harness::{FlightRecord, Hooks, ResultFile, Runner, Settings, Suite};
@@ -31,99 +33,8 @@ pub struct Silent;
 
 impl Progress for Silent {}
 
-/// A result file's counterpart of [`Plan::identity`]: the suite, method, weights and settings it was
-/// flown with, and the maps it holds.
-pub fn file_identity(f: &ResultFile) -> serde_json::Value {
-    serde_json::json!({
-        "suite": f.suite,
-        "method": f.method,
-        "weights": f.weights,
-        "settings": f.settings,
-        "maps": f.runs.iter().map(|r| &r.map).collect::<Vec<_>>(),
-    })
-}
-
-/// The output-path check every command shares: no output is one of the inputs (the same file however
-/// its path is written), and no two outputs are the same file. Errors name both paths.
-pub fn check_outputs_distinct(outputs: &[PathBuf], inputs: &[&Path]) -> Result<()> {
-    let key = |p: &Path| {
-        std::fs::canonicalize(p)
-            .or_else(|_| std::path::absolute(p))
-            .unwrap_or_else(|_| p.to_path_buf())
-    };
-    for (i, o) in outputs.iter().enumerate() {
-        for input in inputs {
-            if key(o) == key(input) {
-                bail!(
-                    "output {} is the input {}: writing it would destroy the input; give another output path",
-                    o.display(),
-                    input.display()
-                );
-            }
-        }
-        if let Some(other) = outputs[..i].iter().find(|p| key(p) == key(o)) {
-            bail!(
-                "outputs {} and {} are the same file",
-                other.display(),
-                o.display()
-            );
-        }
-    }
-    Ok(())
-}
-
 /// The most worker threads a run takes.
 pub const MAX_THREADS: usize = 1024;
-
-/// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
-/// [`simrun_methods::learned::locate`]).
-pub fn load_suite(name: &str) -> Result<Suite> {
-    Ok(load_suite_protocol(name)?.0)
-}
-
-/// A suite by name (as [`load_suite`]) with its protocol: the file's `[protocol]` table (the planner
-/// rule and the depth units; see [`crate::spec::Protocol`]), or the paper's when it has none.
-pub fn load_suite_protocol(name: &str) -> Result<(Suite, crate::spec::Protocol)> {
-    if name == "paper" {
-        return Ok((Suite::paper(), Default::default()));
-    }
-    use simrun_methods::learned::{locate, looked_in};
-    let p = Path::new(name);
-    let path = if p.exists() {
-        p.to_path_buf()
-    } else {
-        let in_dir = Path::new("scenarios").join(format!("{name}.toml"));
-        match locate(&in_dir) {
-            Some(found) => found,
-            None => bail!(
-                "unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml ({})",
-                looked_in(&in_dir)
-            ),
-        }
-    };
-    parse_suite_protocol(&path)
-}
-
-/// Read a suite file with its `[protocol]` table. The table is the experiment's (the scenario crate
-/// knows nothing of planners or depth units); the rest is the suite, parsed by the scenario crate.
-pub fn parse_suite_protocol(path: &Path) -> Result<(Suite, crate::spec::Protocol)> {
-    let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{shown}: cannot read suite file"))?;
-    let mut table: toml::Table =
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{shown}: malformed suite file: {e}"))?;
-    let Some(p) = table.remove("protocol") else {
-        return Ok((Suite::parse(&text, &shown)?, Default::default()));
-    };
-    let protocol: crate::spec::Protocol = p
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("{shown}: malformed [protocol] table: {e}"))?;
-    protocol
-        .validate()
-        .map_err(|e| anyhow::anyhow!("{shown}: [protocol]: {e}"))?;
-    let rest = toml::to_string(&table)?;
-    Ok((Suite::parse(&rest, &shown)?, protocol))
-}
 
 /// What to fly: everything a result file records about how it was produced.
 pub struct Plan {
@@ -201,7 +112,7 @@ impl Plan {
         let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
         let maps = maps
             .iter()
-            .map(|m| Ok((m.clone(), crate::worlds::load(m, worlds_dir)?)))
+            .map(|m| Ok((m.clone(), simrun_maps::load(m, worlds_dir)?)))
             .collect::<Result<Vec<_>>>()?;
         for (map, cfg) in &maps {
             check_geometry(&suite, map, cfg)?;
@@ -244,10 +155,10 @@ impl Plan {
                 "shard {index}/{count}: the index must be below the count (0/4 to 3/4 for 4 shards)"
             );
         }
-        if count > crate::shard::MAX_SHARDS {
+        if count > crate::results::MAX_SHARDS {
             bail!(
                 "shard count {count} exceeds the limit of {}",
-                crate::shard::MAX_SHARDS
+                crate::results::MAX_SHARDS
             );
         }
         self.shard = Some(simrun_harness::ShardInfo {
@@ -521,17 +432,6 @@ fn check_geometry(suite: &Suite, map: &str, cfg: &simrun_world::WorldConfig) -> 
     Ok(())
 }
 
-/// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
-/// and the suite.
-pub fn fingerprint_of(suite: &Suite) -> String {
-    let text = serde_json::to_string(suite).unwrap_or_default();
-    format!(
-        "{}-{:016x}",
-        crate::SIM_FINGERPRINT,
-        simrun_hash::fnv1a64(text.as_bytes())
-    )
-}
-
 /// Where a run writes its result file unless told: `out/<suite>_<map>_<method>_s<seed>.json`.
 pub fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
     PathBuf::from("out").join(format!(
@@ -608,7 +508,7 @@ pub fn rerun(
     };
     let digest = |w: &Option<String>| {
         w.as_deref()
-            .and_then(crate::tables::digest_of)
+            .and_then(crate::results::digest_of)
             .map(String::from)
     };
     if old.weights.is_some() && digest(&plan.weights) != digest(&old.weights) {
@@ -657,154 +557,4 @@ pub fn rerun(
         flights,
         differences,
     })
-}
-
-/// Write `value` as pretty JSON to `path` atomically (beside, then renamed).
-pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    write_text(path, &serde_json::to_string_pretty(value)?)
-}
-
-fn write_text(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    // Write beside and rename, so that a crash never leaves a truncated result file.
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
-}
-
-/// Write a result file atomically, only if it reads back as written: JSON has no NaN or infinity
-/// (serde writes them as `null`), so a non-finite number would give a file that `compare`, `rerun` and
-/// `table` refuse. The check is a parse of the text about to be written.
-pub fn write_result(path: &Path, file: &ResultFile) -> Result<()> {
-    let text = serde_json::to_string_pretty(file)?;
-    match serde_json::from_str::<ResultFile>(&text) {
-        Ok(b) if b == *file => {}
-        Ok(_) => bail!(
-            "refusing to write {}: the result would not read back as it is (a non-finite number?)",
-            path.display()
-        ),
-        Err(e) => bail!(
-            "refusing to write {}: the result would not read back ({e}; a non-finite number?)",
-            path.display()
-        ),
-    }
-    write_text(path, &text)
-}
-
-/// Read a result file, checked ([`check_result`]): every command and the Python package read
-/// results through here, so a file that parses but cannot be what simrun wrote is refused once,
-/// naming the file and the problem.
-pub fn read_results(path: &Path) -> Result<ResultFile> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let f: ResultFile = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a simrun result file", path.display()))?;
-    check_result(&f).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    Ok(f)
-}
-
-/// What a result file must hold to be one simrun wrote: `flights` and a shard's `count` within the
-/// limits a run takes; each run a map of the suite, once; its flights' indices unique, below
-/// `flights`, and of the file's shard when it is one (all `flights` of them when it is not: a map
-/// is written only when every flight of it is done); no empty run but a shard's with no flights;
-/// and the stored summary's counts those of the flights.
-pub fn check_result(f: &ResultFile) -> Result<(), String> {
-    let n = f.suite.flights;
-    if !(1..=simrun_harness::suite::MAX_FLIGHTS).contains(&n) {
-        return Err(format!(
-            "suite.flights {n} is outside 1 to {}",
-            simrun_harness::suite::MAX_FLIGHTS
-        ));
-    }
-    if let Some(s) = &f.shard
-        && !(1..=crate::shard::MAX_SHARDS).contains(&s.count)
-    {
-        return Err(format!(
-            "shard.count {} is outside 1 to {}",
-            s.count,
-            crate::shard::MAX_SHARDS
-        ));
-    }
-    if let Some(s) = &f.shard
-        && s.index >= s.count
-    {
-        return Err(format!(
-            "shard.index {} is not below shard.count {}",
-            s.index, s.count
-        ));
-    }
-    for (i, run) in f.runs.iter().enumerate() {
-        let map = &run.map;
-        if !f.suite.maps.contains(map) && !f.suite.maps.is_empty() {
-            return Err(format!("a run of map {map}, which the suite does not fly"));
-        }
-        if f.runs[..i].iter().any(|r| r.map == *map) {
-            return Err(format!("two runs of map {map}"));
-        }
-        let expected = match &f.shard {
-            Some(s) => (0..n).filter(|k| k % s.count == s.index).count(),
-            None => n,
-        };
-        // (A shard of more shards than flights holds none, and says so: that run is empty.)
-        if run.flights.is_empty() && expected > 0 {
-            return Err(format!("the run of map {map} has no flights"));
-        }
-        let mut seen = vec![false; n];
-        for fl in &run.flights {
-            let k = fl.index;
-            if k >= n {
-                return Err(format!(
-                    "{map}: flight index {k} is not below the suite's {n} flights"
-                ));
-            }
-            if std::mem::replace(&mut seen[k], true) {
-                return Err(format!("{map}: flight {k} appears twice"));
-            }
-            if let Some(s) = &f.shard
-                && k % s.count != s.index
-            {
-                return Err(format!(
-                    "{map}: flight {k} is not of shard {}/{} (its flights are those with index % {} == {})",
-                    s.index, s.count, s.count, s.index
-                ));
-            }
-        }
-        if run.flights.len() != expected {
-            return Err(format!(
-                "{map}: {} flights where the {} holds {expected}",
-                run.flights.len(),
-                if f.shard.is_some() {
-                    "shard"
-                } else {
-                    "suite (a file not marked as a shard)"
-                }
-            ));
-        }
-        let s = simrun_harness::Summary::of(&run.flights);
-        let stored = &run.summary;
-        if (s.flights, s.collisions, s.reached, s.timeouts)
-            != (
-                stored.flights,
-                stored.collisions,
-                stored.reached,
-                stored.timeouts,
-            )
-        {
-            return Err(format!(
-                "{map}: the stored summary ({} flights, {} collisions, {} reached, {} timeouts) is not that of its flights ({}, {}, {}, {})",
-                stored.flights,
-                stored.collisions,
-                stored.reached,
-                stored.timeouts,
-                s.flights,
-                s.collisions,
-                s.reached,
-                s.timeouts
-            ));
-        }
-    }
-    Ok(())
 }

@@ -11,7 +11,7 @@ use simrun_harness::{FlightRecord, MapRun, Perf, ResultFile, Summary};
 use std::path::PathBuf;
 
 /// The most shards a run may be split into.
-pub const MAX_SHARDS: usize = 100_000;
+pub use crate::results::MAX_SHARDS;
 
 /// `K/N` (shard K of N, K counted from 0).
 pub fn parse_spec(spec: &str) -> Result<(usize, usize), String> {
@@ -101,7 +101,7 @@ fn flights_hint(missing: &[usize], count: usize, flights: usize) -> String {
 pub fn merge(paths: &[PathBuf]) -> Result<ResultFile, MergeError> {
     let files = paths
         .iter()
-        .map(|p| Ok((p.clone(), crate::run::read_results(p)?)))
+        .map(|p| Ok((p.clone(), crate::results::read_results(p)?)))
         .collect::<anyhow::Result<Vec<_>>>()
         .map_err(MergeError::Read)?;
     merge_files(files)

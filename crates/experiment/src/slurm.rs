@@ -107,7 +107,7 @@ impl Job {
 
     /// The shard's file, when it is complete.
     fn complete(&self, k: usize) -> Option<ResultFile> {
-        let f = crate::run::read_results(&self.shard_file(k)).ok()?;
+        let f = crate::results::read_results(&self.shard_file(k)).ok()?;
         let s = f.shard.as_ref()?;
         (s.index == k && s.count == self.shards && crate::shard::incomplete(&f).is_none())
             .then_some(f)
@@ -249,7 +249,7 @@ impl Job {
     pub fn merge(&self) -> Result<ResultFile> {
         let files: Vec<PathBuf> = (0..self.shards).map(|k| self.shard_file(k)).collect();
         let merged = crate::shard::merge(&files)?;
-        crate::run::write_result(&self.out, &merged)?;
+        crate::results::write_result(&self.out, &merged)?;
         Ok(merged)
     }
 }

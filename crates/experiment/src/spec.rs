@@ -1,13 +1,64 @@
 //! A run as its caller states it ([`RunSpec`]: names, files and overrides, what the command line and
 //! the Python package take), turned into a [`Plan`] with every check made before any flight.
 
-use crate::run::{Plan, load_suite_protocol};
+use crate::run::Plan;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
+use simrun_harness::Suite;
 use simrun_harness::{AltitudeMode, RendererKind, Settings};
 use simrun_methods::DepthUnits;
 use simrun_planner::Rule;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
+/// [`simrun_methods::learned::locate`]).
+pub fn load_suite(name: &str) -> Result<Suite> {
+    Ok(load_suite_protocol(name)?.0)
+}
+
+/// A suite by name (as [`load_suite`]) with its protocol: the file's `[protocol]` table (the planner
+/// rule and the depth units; see [`Protocol`]), or the paper's when it has none.
+pub fn load_suite_protocol(name: &str) -> Result<(Suite, Protocol)> {
+    if name == "paper" {
+        return Ok((Suite::paper(), Default::default()));
+    }
+    use simrun_methods::learned::{locate, looked_in};
+    let p = Path::new(name);
+    let path = if p.exists() {
+        p.to_path_buf()
+    } else {
+        let in_dir = Path::new("scenarios").join(format!("{name}.toml"));
+        match locate(&in_dir) {
+            Some(found) => found,
+            None => bail!(
+                "unknown suite `{name}`: not `paper`, not a file, and no scenarios/{name}.toml ({})",
+                looked_in(&in_dir)
+            ),
+        }
+    };
+    parse_suite_protocol(&path)
+}
+
+/// Read a suite file with its `[protocol]` table. The table is the experiment's (the scenario crate
+/// knows nothing of planners or depth units); the rest is the suite, parsed by the scenario crate.
+pub fn parse_suite_protocol(path: &Path) -> Result<(Suite, Protocol)> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{shown}: cannot read suite file"))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{shown}: malformed suite file: {e}"))?;
+    let Some(p) = table.remove("protocol") else {
+        return Ok((Suite::parse(&text, &shown)?, Default::default()));
+    };
+    let protocol: Protocol = p
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{shown}: malformed [protocol] table: {e}"))?;
+    protocol
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{shown}: [protocol]: {e}"))?;
+    let rest = toml::to_string(&table)?;
+    Ok((Suite::parse(&rest, &shown)?, protocol))
+}
 
 /// The renderer as a user picks it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -187,44 +238,92 @@ impl Protocol {
     }
 }
 
-/// What to fly, before anything is loaded.
+/// What to fly, before anything is loaded. With the `cli` feature it is also the command line's run
+/// arguments (`simrun [run]`, `bench`, each Slurm task): each setting is declared once, here, and
+/// its doc comment is its `--help`. `threads` and `worlds` are the shared options every command
+/// takes, and the renderer is chosen as a [`RendererChoice`]; the command line fills those in.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct RunSpec {
-    /// A map, or `all` (the suite's maps).
+    /// Map to fly: blocks, city, coastline, neighborhood, or `all` (the suite's maps).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "city"))]
     pub map: String,
-    /// A method name or spec (`depth255`, `ours`, `depth255-rel:noise=0.3`, `onnx:MODEL.onnx`).
+    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, a learned estimator:
+    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin),
+    /// a rung of the ladder of known-bad depth (`depth255-rel:noise=0.3`), or onnx:MODEL.onnx (any
+    /// ONNX depth model, described by its sidecar MODEL.toml).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "depth255"))]
     pub method: String,
-    /// A learned method's weights file (default: `results/models/<method>.bin`).
+    /// Weights file of a learned method (default: results/models/<method>.bin).
+    #[cfg_attr(feature = "cli", arg(long))]
     pub weights: Option<PathBuf>,
-    /// `paper` or a suite file (see [`load_suite`]).
+    /// Suite: `paper` (built in) or a suite TOML file (see scenarios/).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "paper"))]
     pub suite: String,
-    /// Flights per map (default: the suite's).
+    /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
+    #[cfg_attr(feature = "cli", arg(long, allow_negative_numbers = true))]
     pub flights: Option<usize>,
     /// Suite seed (default: the suite's).
+    #[cfg_attr(feature = "cli", arg(long))]
     pub seed: Option<u64>,
     /// Worker threads (default: all cores).
+    #[cfg_attr(feature = "cli", arg(skip))]
     pub threads: Option<usize>,
     /// Directory of world files instead of the embedded ones.
+    #[cfg_attr(feature = "cli", arg(skip))]
     pub worlds: Option<PathBuf>,
-    /// The method's latency in ms (default: its modelled latency, or an ONNX model's measured one).
+    /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
+    /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20,
+    /// ours 12), or an ONNX model's measured one.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub latency_ms: Option<f32>,
-    /// Fly with the paper's inference time of the method on this device as its latency.
+    /// Latency from the paper's inference-time table instead: the method's time on the Jetson
+    /// Nano, the Xavier NX or the RTX 2070 SUPER (depth cameras 0; stamped into the result file).
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            long,
+            value_name = "DEVICE",
+            conflicts_with = "latency_ms",
+            value_parser = clap::builder::TypedValueParser::try_map(
+                clap::builder::PossibleValuesParser::new(["nano", "xavier", "rtx2070"]),
+                |s| simrun_methods::registry::Device::parse(&s)
+            )
+        )
+    )]
     pub latency_profile: Option<simrun_methods::registry::Device>,
+    /// The renderer (the command line picks it as a [`RendererChoice`]).
+    #[cfg_attr(feature = "cli", arg(skip = RendererKind::Cpu))]
     pub renderer: RendererKind,
-    /// The planner rule (default: the suite's protocol's, else the paper's).
+    /// Planner rule: paper (max-sum), perez, or clearance (needs --depth-units metric). Default:
+    /// the suite's protocol's, else paper.
+    #[cfg_attr(feature = "cli", arg(long, value_enum))]
     pub planner: Option<PlannerChoice>,
-    /// Perez's threat distance (default: the suite's protocol's, else 5).
+    /// Perez's rule: pixels nearer than this (in the method's units) are threats. Default: the
+    /// suite's protocol's, else 5.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub threat_distance: Option<f32>,
-    /// What the planner's image is in (default: the suite's protocol's, else native).
+    /// What the planner's image is in: native (the paper's: cameras in metres, learned methods
+    /// relative 0-255) or metric (every method in metres). Default: the suite's protocol's.
+    #[cfg_attr(feature = "cli", arg(long, value_name = "UNITS"))]
     pub depth_units: Option<DepthUnits>,
     /// Cruise speed in m/s (default: the suite's).
+    #[cfg_attr(feature = "cli", arg(long, value_name = "M/S"))]
     pub cruise_speed: Option<f32>,
-    /// Default: the suite's.
+    /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
+    /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
+    /// the suite's.
+    #[cfg_attr(feature = "cli", arg(long, value_name = "MODE"))]
     pub altitude_mode: Option<AltitudeMode>,
-    /// Whether tree crowns collide (default: the suite's).
+    /// Whether tree crowns collide (trunks always do). Default: the suite's.
+    #[cfg_attr(feature = "cli", arg(long, value_name = "BOOL"))]
     pub canopy: Option<bool>,
-    /// Route altitude range (default: the suite's).
+    /// Route altitude range: MIN,MAX in metres on every map, or `world` for each world file's own
+    /// range. Default: the suite's.
+    #[cfg_attr(feature = "cli", arg(long, value_name = "MIN,MAX|world"))]
     pub altitude: Option<AltitudeRange>,
+    /// Physics rate (Hz), 200 to 20,000.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Settings::default().physics_hz))]
     pub physics_hz: f32,
 }
 
@@ -354,7 +453,7 @@ impl RunSpec {
         if self.map == "all" {
             // The suite's maps: built in, or in the --worlds directory.
             for m in &maps {
-                crate::worlds::load(m, self.worlds.as_deref())
+                simrun_maps::load(m, self.worlds.as_deref())
                     .with_context(|| format!("suite `{}` lists map `{m}`", suite.name))?;
             }
         }
@@ -477,9 +576,7 @@ mod tests {
             ("[protocol]\nthreat_distance = -1.0\n", "threat_distance"),
         ] {
             let p = suite_file("bad", table);
-            let e = crate::run::load_suite_protocol(&p.display().to_string())
-                .err()
-                .unwrap();
+            let e = load_suite_protocol(&p.display().to_string()).err().unwrap();
             let e = crate::error_line(&e);
             assert!(
                 e.contains(needle) && e.contains("bad.toml"),

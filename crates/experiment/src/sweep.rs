@@ -32,7 +32,8 @@
 //! with the paper's rates from the methods registry). The calibration study, both ladders, the
 //! latency sweep and the measuring protocol's studies are all grid files in `scenarios/`.
 
-use crate::run::{Progress, read_results};
+use crate::results::read_results;
+use crate::run::Progress;
 use crate::spec::{PlannerChoice, RunSpec};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
@@ -175,8 +176,9 @@ fn paper_row(method: &str) -> Option<Vec<(&'static str, f64)>> {
     let t = simrun_methods::registry::info(method)?.table6?;
     let rates = t.paper?;
     Some(
-        ["blocks", "city", "coastline", "neighborhood"]
+        simrun_methods::registry::PAPER_MAPS
             .into_iter()
+            .map(|(map, _)| map)
             .zip(rates)
             .collect(),
     )
@@ -575,7 +577,7 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
     // grid's cells may have been flown under a suite file of another name.
     let mut want = plan.identity();
     want["suite"]["name"] = serde_json::json!(f.suite.name);
-    let got = crate::run::file_identity(&f);
+    let got = crate::results::file_identity(&f);
     let differ: Vec<&str> = ["suite", "method", "weights", "settings", "maps"]
         .into_iter()
         .filter(|k| want[k] != got[k])
@@ -1791,7 +1793,7 @@ rows = [
         .unwrap();
         // Collision % per map (of 100 flights) for one design's three cameras.
         let cell = |m: &str, coll: [usize; 4], worse: bool| {
-            let maps: Vec<(String, Summary)> = ["blocks", "city", "coastline", "neighborhood"]
+            let maps: Vec<(String, Summary)> = simrun_maps::MAPS
                 .iter()
                 .zip(coll)
                 .map(|(n, c)| (n.to_string(), summary(100, 100 - c)))

@@ -178,7 +178,7 @@ proptest! {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("r.json");
         std::fs::write(&path, apply(small_result(), &e)).unwrap();
-        match simrun_experiment::run::read_results(&path) {
+        match simrun_experiment::results::read_results(&path) {
             Ok(f) => {
                 let _ = simrun_harness::summary_table(&f.runs);
                 for r in &f.runs {
@@ -239,7 +239,7 @@ proptest! {
         let path = dir.join(format!("f{which}.toml"));
         std::fs::write(&path, apply(&base, &e)).unwrap();
         if which == 0 {
-            match simrun_experiment::run::parse_suite_protocol(&path) {
+            match simrun_experiment::spec::parse_suite_protocol(&path) {
                 Ok((suite, protocol)) => {
                     prop_assert!(suite.validate().is_ok() && protocol.validate().is_ok());
                 }

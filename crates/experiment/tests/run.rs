@@ -1,7 +1,8 @@
 //! The experiment as a library: plan, execute with a journal, read the result back, fly it again.
 
 use simrun_experiment::record::RecordOpts;
-use simrun_experiment::run::{Plan, Progress, Silent, read_results, rerun};
+use simrun_experiment::results::read_results;
+use simrun_experiment::run::{Plan, Progress, Silent, rerun};
 use simrun_harness::{Settings, Suite};
 use std::sync::Mutex;
 
@@ -81,7 +82,7 @@ fn a_plan_flies_writes_a_readable_result_and_reruns_identically() {
 
 #[test]
 fn a_result_that_would_not_read_back_is_not_written() {
-    use simrun_experiment::run::write_result;
+    use simrun_experiment::results::write_result;
     let dir = std::env::temp_dir().join(format!("simrun-roundtrip-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("run.json");
@@ -154,7 +155,7 @@ fn a_file_is_restamped_only_when_its_flights_are_shown_unchanged() {
     let stamp = |fp: &str| {
         let mut f = read_results(&out).unwrap();
         f.fingerprint = fp.into();
-        simrun_experiment::run::write_result(&out, &f).unwrap();
+        simrun_experiment::results::write_result(&out, &f).unwrap();
     };
     stamp(&old);
     let older = simrun_experiment::restamp::Definition {

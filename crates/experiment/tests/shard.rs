@@ -2,7 +2,8 @@
 //! files can be wrong is a clear error naming the files or flights.
 
 use simrun_experiment::record::RecordOpts;
-use simrun_experiment::run::{Plan, Silent, write_json};
+use simrun_experiment::results::write_json;
+use simrun_experiment::run::{Plan, Silent};
 use simrun_experiment::shard::{MergeError, merge, merge_files, parse_spec};
 use simrun_harness::{Perf, ResultFile, Settings, Suite};
 use std::path::PathBuf;

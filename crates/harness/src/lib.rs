@@ -23,15 +23,17 @@ pub mod flight;
 pub mod run;
 pub mod stats;
 pub mod step;
+pub mod types;
 pub use simrun_scenario as suite;
 
-pub use flight::{FlightRecord, Observer, ObserverError, Outcome, RendererKind, Settings};
+pub use flight::Observer;
 pub use run::{
     Hooks, MapRun, Perf, ResultFile, RunError, Runner, ShardInfo, Summary, bench_table,
     mean_completion, summary_table,
 };
 pub use step::{Event, Flight, Observation, Pilot, Steering};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
+pub use types::{FlightRecord, ObserverError, Outcome, RendererKind, Settings};
 
 use serde::{Deserialize, Serialize};
 

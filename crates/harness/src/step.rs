@@ -13,8 +13,8 @@
 //! [`crate::flight::fly`] is the loop `observation -> pilot -> flight.step`. Another agent (a Python
 //! policy, a different planner) can drive a [`Flight`] directly with its own commands.
 
-use crate::flight::{CollisionInfo, FlightError, FlightRecord, Outcome, Settings, Timing};
 use crate::suite::{AltitudeMode, Route, Suite, splitmix64};
+use crate::types::{CollisionInfo, FlightError, FlightRecord, Outcome, Settings, Timing};
 use glam::{Vec2, Vec3};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
 use simrun_methods::DepthMethod;

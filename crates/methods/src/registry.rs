@@ -28,12 +28,22 @@ pub enum Build {
     Straight,
 }
 
+/// The paper's maps and their titles, in the order of its tables: the order of a [`Table6`]'s
+/// `paper` rates. (simrun's own map list is `simrun_maps::MAPS`; a test of `simrun-report` checks
+/// that it holds each of these.)
+pub const PAPER_MAPS: [(&str, &str); 4] = [
+    ("blocks", "Blocks"),
+    ("city", "City"),
+    ("coastline", "Coastline"),
+    ("neighborhood", "Neighborhood"),
+];
+
 /// A method's column in the paper's Table 6.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Table6 {
     /// The column header.
     pub header: &'static str,
-    /// The paper's collision rates (%) on Blocks, City, Coastline, Neighborhood; `None` for a column
+    /// The paper's collision rates (%) on [`PAPER_MAPS`], in order; `None` for a column
     /// the paper does not have (shown as an extra column when its runs exist).
     pub paper: Option<[f64; 4]>,
 }

@@ -41,6 +41,8 @@ fn obs_dict<'py>(py: Python<'py>, o: &Obs) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("depth", PyBytes::new(py, &f32_bytes(&o.depth)))?;
     d.set_item("position", o.position.to_vec())?;
     d.set_item("rotation", o.rotation.to_vec())?;
+    d.set_item("camera_position", o.camera_position.to_vec())?;
+    d.set_item("camera_rotation", o.camera_rotation.to_vec())?;
     d.set_item("velocity", o.velocity.to_vec())?;
     d.set_item("goal", o.goal.to_vec())?;
     d.set_item("time", o.time)?;
@@ -110,6 +112,25 @@ impl PySession {
     fn image_size(&self) -> (usize, usize) {
         let s = &self.inner.settings;
         (s.camera_height, s.camera_width)
+    }
+
+    /// End the session's flight thread; later resets and steps raise.
+    fn close(&mut self, py: Python<'_>) {
+        let inner = &mut self.inner;
+        py.detach(|| inner.close());
+    }
+
+    /// Whether `close()` has run.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.is_closed()
+    }
+
+    /// Camera intrinsics in pixels: (fx, fy, cx, cy).
+    #[getter]
+    fn intrinsics(&self) -> (f32, f32, f32, f32) {
+        let k = self.inner.intrinsics();
+        (k.fx, k.fy, k.cx, k.cy)
     }
 
     /// Control period (s).
@@ -354,7 +375,7 @@ fn evaluate(
 /// A result file, read and checked by simrun's reader, as JSON.
 #[pyfunction]
 fn read_results(path: PathBuf) -> PyResult<String> {
-    let f = simrun_experiment::run::read_results(&path).map_err(value_error)?;
+    let f = simrun_experiment::results::read_results(&path).map_err(value_error)?;
     serde_json::to_string(&f).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
@@ -375,6 +396,12 @@ fn methods() -> Vec<String> {
         .collect()
 }
 
+/// The maps, in order (the embedded world files' names).
+#[pyfunction]
+fn maps() -> Vec<String> {
+    simrun_maps::MAPS.iter().map(|s| s.to_string()).collect()
+}
+
 #[pymodule]
 fn _simrun(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySession>()?;
@@ -382,6 +409,7 @@ fn _simrun(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_results, m)?)?;
     m.add_function(wrap_pyfunction!(summary_table, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(maps, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("GIT_REVISION", simrun_experiment::GIT_REVISION)?;
     Ok(())

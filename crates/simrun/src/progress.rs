@@ -1,8 +1,8 @@
 //! Progress on the terminal: one [`Bar`] for runs, dataset generation and training.
 
-use simrun_experiment::dataset::DatasetProgress;
-use simrun_experiment::learn::TrainProgress;
 use simrun_experiment::run::Progress;
+use simrun_learning::dataset::DatasetProgress;
+use simrun_learning::learn::TrainProgress;
 use std::io::IsTerminal;
 use std::sync::{Mutex, Once};
 use std::time::{Duration, Instant};

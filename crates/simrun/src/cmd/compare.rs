@@ -2,7 +2,7 @@
 //! per map.
 
 use anyhow::Result;
-use simrun_experiment::run::read_results;
+use simrun_experiment::results::read_results;
 use std::path::Path;
 
 pub fn compare_files(a: &Path, b: &Path) -> Result<()> {

@@ -1,9 +1,9 @@
-//! `simrun dataset`: record a training dataset (`simrun_experiment::dataset`), with a progress bar
+//! `simrun dataset`: record a training dataset (`simrun_learning::dataset`), with a progress bar
 //! and a summary of what was recorded.
 
 use anyhow::Result;
 use clap::Args;
-use simrun_experiment::dataset::Recipe;
+use simrun_learning::dataset::Recipe;
 use std::time::Instant;
 
 #[derive(Args, Debug, Clone)]
@@ -17,10 +17,10 @@ pub struct DatasetArgs {
 
 pub fn run(a: DatasetArgs) -> Result<()> {
     let t0 = Instant::now();
-    let g = simrun_experiment::dataset::generate(&a.recipe, &crate::progress::Bar::new(a.quiet))?;
+    let g = simrun_learning::dataset::generate(&a.recipe, &crate::progress::Bar::new(a.quiet))?;
     print!(
         "{}",
-        simrun_experiment::dataset::summary(&g.manifest, &a.recipe.out, g.flown)
+        simrun_learning::dataset::summary(&g.manifest, &a.recipe.out, g.flown)
     );
     println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
     Ok(())

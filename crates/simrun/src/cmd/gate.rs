@@ -34,7 +34,7 @@ pub struct GateArgs {
     pub update: bool,
     /// Gate one method against a result file instead (with --method): fly the file's suite, maps
     /// and protocol with it, and fail when it collides or fails more on the same flights.
-    #[arg(long, value_name = "RESULT.json", conflicts_with_all = ["update", "test_worsen_planner"])]
+    #[arg(long, value_name = "RESULT.json", conflicts_with = "update")]
     pub against: Option<PathBuf>,
     /// A learned method's weights (with --against; default: results/models/<method>.bin).
     #[arg(long, requires = "against")]
@@ -42,9 +42,6 @@ pub struct GateArgs {
     /// Outcome changes are intended (a planner or method change): gate on McNemar only.
     #[arg(long)]
     pub accept_changes: bool,
-    /// Test-only: make the planner worse (every k-th decision ignored), to show the gate catches it.
-    #[arg(long, hide = true, default_value_t = 0)]
-    pub test_worsen_planner: u32,
     #[command(flatten)]
     pub common: super::Common,
 }
@@ -88,7 +85,6 @@ pub fn run(a: GateArgs) -> Result<()> {
             accept_changes: a.accept_changes,
             threads: a.common.threads,
             worlds: a.common.worlds.clone(),
-            test_worsen_planner: a.test_worsen_planner,
         };
         let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
         all.report += &format!("suite {}:\n{}", gate.suite, v.report);

@@ -4,10 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use simrun_experiment::kitti::{KittiSpec, evaluate_kitti};
 use simrun_kitti::GroundTruth;
 use simrun_kitti::eval::Protocol;
 use simrun_kitti::split::{EIGEN_TEST, parse};
+use simrun_learning::kitti::{KittiSpec, evaluate_kitti};
 
 use crate::progress::Bar;
 

@@ -1,5 +1,5 @@
 //! `simrun train` and `simrun eval`: the arguments, progress bars and printing around
-//! `simrun_experiment::learn`.
+//! `simrun_learning::learn`.
 
 use std::path::PathBuf;
 
@@ -7,7 +7,7 @@ use crate::progress::Bar;
 use anyhow::Result;
 use clap::Args;
 use simrun_dataset::Split;
-use simrun_experiment::learn::{TableKind, TrainSpec, evaluate_files, write_markdown};
+use simrun_learning::learn::{TableKind, TrainSpec, evaluate_files, write_markdown};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
@@ -42,7 +42,7 @@ pub struct EvalArgs {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    let t = simrun_experiment::learn::train(&a.spec, &Bar::new(a.quiet))?;
+    let t = simrun_learning::learn::train(&a.spec, &Bar::new(a.quiet))?;
     let cfg = &t.config;
     println!(
         "trained {} ({}, {}x{}, ngf {}) for {} epochs, {} steps, {:.0} s of training: {}",

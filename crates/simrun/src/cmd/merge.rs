@@ -26,7 +26,7 @@ pub fn run(a: MergeArgs) -> Result<()> {
         );
     }
     let merged = simrun_experiment::shard::merge(&a.shards)?;
-    simrun_experiment::run::write_result(&a.out, &merged)?;
+    simrun_experiment::results::write_result(&a.out, &merged)?;
     print!("{}", summary_table(&merged.runs));
     if !a.quiet {
         eprintln!("merged {} shards into {}", a.shards.len(), a.out.display());

@@ -30,8 +30,8 @@ pub fn run(a: PowerArgs) -> Result<()> {
         bail!("--flights: each count must be 1 to 100000");
     }
     if let (Some(r), Some(n)) = (&a.reference, &a.new) {
-        let reference = simrun_experiment::run::read_results(r)?;
-        let new = simrun_experiment::run::read_results(n)?;
+        let reference = simrun_experiment::results::read_results(r)?;
+        let new = simrun_experiment::results::read_results(n)?;
         print!(
             "{}",
             simrun_experiment::power::paired_table(&reference, &new, &a.maps, &a.flights)?

@@ -6,80 +6,26 @@ use anyhow::{Result, bail};
 use clap::Args;
 use simrun_experiment::record;
 use simrun_experiment::run::{Plan, default_out};
-use simrun_experiment::spec::{PlannerChoice, RendererChoice, RunSpec};
+use simrun_experiment::spec::{RendererChoice, RunSpec};
 use simrun_harness::summary_table;
 use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Map to fly: blocks, city, coastline, neighborhood, or `all`.
-    #[arg(long, default_value = "city")]
-    pub map: String,
-    /// Depth method: depth10 (no return beyond 10 m), depth10-clamp, depth255, a learned estimator:
-    /// pix2pix, pix2pix-flow, cyclegan, ours (weights from --weights or results/models/<method>.bin),
-    /// or onnx:MODEL.onnx (any ONNX depth model, described by its sidecar MODEL.toml).
-    #[arg(long, default_value = "depth255")]
-    pub method: String,
-    /// Weights file of a learned method (default: results/models/<method>.bin).
-    #[arg(long)]
-    pub weights: Option<PathBuf>,
+    /// The run itself: map, method, suite and every setting (declared once, on the library's
+    /// `RunSpec`).
+    #[command(flatten)]
+    pub spec: RunSpec,
     /// The sidecar of an onnx: method, if not MODEL.toml beside the model (the method becomes
     /// `onnx:MODEL.onnx,config=FILE`).
     #[arg(long, value_name = "FILE")]
     pub onnx_config: Option<PathBuf>,
-    /// Flights per map (default: the suite's; 400 for the paper suite), 1 to 1,000,000.
-    #[arg(long, allow_negative_numbers = true)]
-    pub flights: Option<usize>,
-    /// Suite seed (default: the suite's).
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Suite: `paper` (built in) or a suite TOML file (see scenarios/).
-    #[arg(long, default_value = "paper")]
-    pub suite: String,
-    /// Latency of the depth method (ms of sim time from frame to command). Default: the method's
-    /// modelled CPU inference time (0 for depth cameras; pix2pix 8, pix2pix-flow 10, cyclegan 20, ours 12).
-    #[arg(long)]
-    pub latency_ms: Option<f32>,
-    /// Latency from the paper's inference-time table instead: the method's time on the Jetson
-    /// Nano, the Xavier NX or the RTX 2070 SUPER (depth cameras 0; stamped into the result file).
-    #[arg(long, value_name = "DEVICE", value_parser = ["nano", "xavier", "rtx2070"], conflicts_with = "latency_ms")]
-    pub latency_profile: Option<String>,
     /// Renderer: cpu (default), wgpu, or auto (wgpu where a real GPU exists).
     #[arg(long, value_enum, default_value = "cpu")]
     pub renderer: RendererChoice,
-    /// Planner rule: paper (max-sum), perez, or clearance (needs --depth-units metric). Default:
-    /// the suite's protocol's, else paper.
-    #[arg(long, value_enum)]
-    pub planner: Option<PlannerChoice>,
-    /// Perez's rule: pixels nearer than this (in the method's units) are threats. Default: the
-    /// suite's protocol's, else 5.
+    /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
     #[arg(long)]
-    pub threat_distance: Option<f32>,
-    /// What the planner's image is in: native (the paper's: cameras in metres, learned methods
-    /// relative 0-255) or metric (every method in metres). Default: the suite's protocol's.
-    #[arg(long, value_name = "UNITS")]
-    pub depth_units: Option<simrun_methods::DepthUnits>,
-    /// Cruise speed in m/s (default: the suite's).
-    #[arg(long, value_name = "M/S")]
-    pub cruise_speed: Option<f32>,
-    /// How the chosen direction is flown vertically: hold (the route's altitude, horizontal steering
-    /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
-    /// the suite's.
-    #[arg(long, value_name = "MODE")]
-    pub altitude_mode: Option<simrun_harness::AltitudeMode>,
-    /// Whether tree crowns collide (trunks always do). Default: the suite's.
-    #[arg(long, value_name = "BOOL")]
-    pub canopy: Option<bool>,
-    /// Route altitude range: MIN,MAX in metres on every map, or `world` for each world file's own
-    /// range. Default: the suite's.
-    #[arg(long, value_name = "MIN,MAX|world")]
-    pub altitude: Option<simrun_experiment::spec::AltitudeRange>,
-    /// Physics rate (Hz), 200 to 20,000.
-    #[arg(long, default_value_t = 200.0)]
-    pub physics_hz: f32,
+    pub out: Option<PathBuf>,
     /// Continue an interrupted run from its journal (`<out>.jsonl`).
     #[arg(long)]
     pub resume: bool,
@@ -108,47 +54,26 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
-    /// The run as the library states it. `auto` becomes wgpu where a hardware adapter exists.
+    /// The run as the library states it: the parsed `RunSpec` with the shared options (threads,
+    /// worlds), the renderer (`auto` becomes wgpu where a hardware adapter exists) and the ONNX
+    /// sidecar filled in.
     pub fn spec(&self) -> Result<RunSpec> {
         let (renderer, adapter) = self.renderer.resolve()?;
         if let (Some(ad), false) = (adapter, self.common.quiet) {
             eprintln!("renderer: wgpu on {ad}");
         }
+        let method = &self.spec.method;
         let method = match &self.onnx_config {
-            Some(c) if self.method.starts_with("onnx:") => {
-                format!("{},config={}", self.method, c.display())
-            }
-            Some(_) => bail!(
-                "--onnx-config applies to onnx: methods, not `{}`",
-                self.method
-            ),
-            None => self.method.clone(),
+            Some(c) if method.starts_with("onnx:") => format!("{method},config={}", c.display()),
+            Some(_) => bail!("--onnx-config applies to onnx: methods, not `{method}`"),
+            None => method.clone(),
         };
         Ok(RunSpec {
-            map: self.map.clone(),
             method,
-            weights: self.weights.clone(),
-            suite: self.suite.clone(),
-            flights: self.flights,
-            seed: self.seed,
             threads: self.common.threads,
             worlds: self.common.worlds.clone(),
-            latency_ms: self.latency_ms,
-            latency_profile: self
-                .latency_profile
-                .as_deref()
-                .map(simrun_methods::registry::Device::parse)
-                .transpose()
-                .map_err(anyhow::Error::msg)?,
             renderer,
-            planner: self.planner,
-            threat_distance: self.threat_distance,
-            depth_units: self.depth_units,
-            cruise_speed: self.cruise_speed,
-            altitude_mode: self.altitude_mode,
-            canopy: self.canopy,
-            altitude: self.altitude,
-            physics_hz: self.physics_hz,
+            ..self.spec.clone()
         })
     }
 }
@@ -157,7 +82,7 @@ impl RunArgs {
 pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
     let plan = a.spec()?.plan()?;
     // An ONNX model flies with its measured inference time as latency unless told one.
-    if let (Some(ms), None) = (plan.measured_latency_ms, a.latency_ms) {
+    if let (Some(ms), None) = (plan.measured_latency_ms, a.spec.latency_ms) {
         if a.shard.is_some() {
             bail!(
                 "--shard with an ONNX model needs --latency-ms: the measured inference time differs between machines, and every shard must fly with the same"
@@ -180,7 +105,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
         plan = plan.sharded(k, n)?;
     }
     let out = a.out.clone().unwrap_or_else(|| {
-        let whole = default_out(&plan.suite, &a.map, &a.method);
+        let whole = default_out(&plan.suite, &a.spec.map, &a.spec.method);
         match &plan.shard {
             Some(s) => whole.with_extension(format!("shard-{}-of-{}.json", s.index, s.count)),
             None => whole,
@@ -202,7 +127,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
     }
     let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.common.quiet))?;
     print!("{}", summary_table(&file.runs));
-    let rows = simrun_experiment::tables::rate_rows(file.runs.iter());
+    let rows = simrun_report::table6::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(
         &out.with_extension("svg"),
         &out.with_extension("png"),

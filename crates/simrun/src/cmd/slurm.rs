@@ -59,7 +59,7 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     let mut run_args = task_args(&words);
     if let (Some(ms), None) = (
         plan_from_args(r)?.sharded(0, a.shards)?.measured_latency_ms,
-        r.latency_ms,
+        r.spec.latency_ms,
     ) {
         run_args.extend(["--latency-ms".to_string(), ms.to_string()]);
     }

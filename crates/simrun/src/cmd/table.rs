@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use simrun_experiment::tables::{Cells, results_markdown, write_paper};
+use simrun_report::table6::{Cells, results_markdown, write_paper};
 
 #[derive(Args, Debug)]
 pub struct TableArgs {
@@ -54,7 +54,7 @@ pub fn run(a: TableArgs) -> Result<()> {
     }
     if let Some(md) = &a.markdown {
         let inputs: Vec<&std::path::Path> = a.files.iter().map(|p| p.as_path()).collect();
-        simrun_experiment::run::check_outputs_distinct(
+        simrun_experiment::results::check_outputs_distinct(
             &[
                 md.clone(),
                 md.with_extension("svg"),

@@ -293,7 +293,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
     let settings = Settings::default();
     let maps = MAPS
         .iter()
-        .map(|m| Ok((m.to_string(), crate::worlds::load(m, None)?)))
+        .map(|m| Ok((m.to_string(), simrun_maps::load(m, None)?)))
         .collect::<Result<Vec<_>>>()?;
     let requested = SplitCounts {
         train: a.train,
@@ -316,7 +316,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
         requested,
         maps.iter().map(|(m, _)| m.clone()).collect(),
         METHOD,
-        crate::GIT_REVISION,
+        simrun_revision::GIT_REVISION,
         &format!("simrun {}", env!("CARGO_PKG_VERSION")),
         provenance,
     );
@@ -326,12 +326,12 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
         Writer::create(&a.out, recipe)?
     };
     let had = writer.manifest().samples.len();
-    if a.resume && writer.manifest().git_revision != crate::GIT_REVISION {
+    if a.resume && writer.manifest().git_revision != simrun_revision::GIT_REVISION {
         progress.note(&format!(
             "warning: {} was begun by revision {}, this binary is {}",
             a.out.display(),
             writer.manifest().git_revision,
-            crate::GIT_REVISION
+            simrun_revision::GIT_REVISION
         ));
     }
     if writer.manifest().complete {

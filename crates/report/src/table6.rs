@@ -27,18 +27,10 @@ pub fn table6_extra() -> Vec<(&'static str, &'static str)> {
         .collect()
 }
 
-/// The paper's maps, in its order.
-pub const PAPER_MAPS: [(&str, &str); 4] = [
-    ("blocks", "Blocks"),
-    ("city", "City"),
-    ("coastline", "Coastline"),
-    ("neighborhood", "Neighborhood"),
-];
-
 /// The paper's Table 6 (AirSim, %): per map, its rates in the order of [`table6_columns`].
 pub fn paper_table6() -> Vec<(&'static str, &'static str, Vec<f64>)> {
     let cols = simrun_methods::registry::table6_columns();
-    PAPER_MAPS
+    simrun_methods::registry::PAPER_MAPS
         .iter()
         .enumerate()
         .map(|(k, (map, title))| {
@@ -112,7 +104,7 @@ impl Cells {
             files: vec![],
         };
         for p in paths {
-            let file = crate::run::read_results(p)?;
+            let file = simrun_experiment::results::read_results(p)?;
             for r in file.runs.clone() {
                 let key = (r.map.clone(), r.method.clone());
                 if let Some((_, other)) = cells.runs.get(&key) {
@@ -191,11 +183,6 @@ impl Cells {
         }
         maps
     }
-}
-
-/// The digest part of a `path#digest` weights label.
-pub fn digest_of(label: &str) -> Option<&str> {
-    label.rsplit_once('#').map(|(_, d)| d)
 }
 
 /// The README's block of Table 6 `name` sits between these two lines.
@@ -387,7 +374,7 @@ pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
         );
     }
     md.push_str("\nWhere each column comes from:\n\n");
-    let fingerprint = first.map(|f| crate::run::fingerprint_of(&f.suite));
+    let fingerprint = first.map(|f| simrun_experiment::results::fingerprint_of(&f.suite));
     for (m, h) in &columns {
         let files: Vec<&(PathBuf, ResultFile)> = maps
             .iter()
@@ -408,7 +395,7 @@ pub fn table6_markdown(cells: &Cells, results: &Path, name: &str) -> String {
                 let now = std::fs::read(path)
                     .ok()
                     .map(|b| format!("{:016x}", simrun_hash::fnv1a64(&b)));
-                if now.as_deref() != digest_of(w) {
+                if now.as_deref() != simrun_experiment::results::digest_of(w) {
                     notes.push(format!("**stale: `{path}` now holds other weights**"));
                 }
             }
@@ -528,7 +515,7 @@ pub fn write_paper(
     results: &Path,
     name: &str,
     data: Option<&Path>,
-    progress: &dyn crate::learn::TrainProgress,
+    progress: &dyn simrun_learning::learn::TrainProgress,
 ) -> Result<Vec<String>> {
     if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
         bail!(
@@ -610,18 +597,18 @@ pub fn write_paper(
     let paper_methods = ["pix2pix", "pix2pix-flow", "cyclegan", "ours"];
     for (kind, file, weights) in [
         (
-            crate::learn::TableKind::Table1,
+            simrun_learning::learn::TableKind::Table1,
             "table1.md",
             table1_files(&models, &paper_methods),
         ),
         (
-            crate::learn::TableKind::Table5,
+            simrun_learning::learn::TableKind::Table5,
             "table5.md",
             ablation_files(&models),
         ),
     ] {
         let out = results.join(file);
-        report.push(crate::learn::write_table(
+        report.push(simrun_learning::learn::write_table(
             kind, data, &weights, &out, progress,
         )?);
     }

@@ -18,8 +18,12 @@ use simrun_nets::model::{Generator, load_generator, save_generator};
 use simrun_nets::train::{Schedule, TrainSet, Trainer, epoch_batches, pretrain_features};
 use simrun_nets::{DepthMetrics, MetricsAcc, ModelKind, NetConfig};
 
-/// The maps of the proxy task's classes, in class order.
-const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+// The feature CNN's proxy task has one class per map: a new map needs a new network head (and new
+// weights), so the build stops here rather than train a head that cannot name it.
+const _: () = assert!(
+    simrun_maps::MAPS.len() == simrun_nets::disc::PROXY_CLASSES,
+    "the feature CNN's proxy classes are the maps: update simrun_nets::disc::PROXY_CLASSES"
+);
 
 /// What to train, and how. With the `cli` feature it is also the command line's `simrun train`
 /// arguments (the doc comments are their help).
@@ -198,7 +202,10 @@ fn encode_samples(
                 let small = |rgb: &[u8]| resize_rgb(rgb, s.width, s.height, cfg.size);
                 let input = enc.encode(Some(&small(&s.prev_rgb)), &small(&s.rgb))?;
                 let target = depth_target(&resize_depth_min(&s.depth, s.width, s.height, cfg.size));
-                let class = MAPS.iter().position(|m| *m == info.map).unwrap_or(0);
+                // The proxy task's class is the map's place in the one map list; a sample of a map
+                // simrun does not know is an error, never silently class 0.
+                let class = simrun_maps::index_of(&info.map)
+                    .with_context(|| format!("dataset sample of map `{}`", info.map))?;
                 progress.advance(None);
                 Ok(Encoded {
                     input,
@@ -542,7 +549,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         });
         let meta = serde_json::json!({
             "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
-            "git_revision": crate::GIT_REVISION, "init": init_stamp, "dataset": recipe,
+            "git_revision": simrun_revision::GIT_REVISION, "init": init_stamp, "dataset": recipe,
         });
         trainer.checkpoint(meta)?.write(&ckpt_path)?;
         append_line(&log_path, &line)?;
@@ -592,7 +599,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         "steps": step,
         "wall_s": wall,
         "threads": rayon::current_num_threads(),
-        "git_revision": crate::GIT_REVISION,
+        "git_revision": simrun_revision::GIT_REVISION,
         "val": last_val,
     });
     let weights = out.join("weights.bin");

@@ -1,10 +1,16 @@
-//! The world files built into the binary (so `simrun` runs from any directory), and loading a world
-//! directory from disk instead (`--worlds DIR`).
+//! The maps: the world files built into the binary (so `simrun` runs from any directory), the one
+//! list of map names ([`MAPS`], derived from them), and loading a world directory from disk instead
+//! (`--worlds DIR`).
+//!
+//! It knows the world files and the world crate's parser, nothing of suites, flights or methods. A
+//! new map is a world file in `worlds/` and one line in [`EMBEDDED`].
 
 use anyhow::{Result, bail};
 use simrun_world::{WorldConfig, parse_obj};
 use std::path::{Path, PathBuf};
 
+/// Each map's name and its embedded world file, in the order maps are listed everywhere (tables,
+/// `--map all`, training's class labels).
 const EMBEDDED: [(&str, &str); 4] = [
     ("blocks", include_str!("../../../worlds/blocks.toml")),
     ("city", include_str!("../../../worlds/city.toml")),
@@ -14,6 +20,25 @@ const EMBEDDED: [(&str, &str); 4] = [
         include_str!("../../../worlds/neighborhood.toml"),
     ),
 ];
+
+/// The maps, in order: the names of the embedded world files.
+pub const MAPS: [&str; EMBEDDED.len()] = {
+    let mut out = [""; EMBEDDED.len()];
+    let mut i = 0;
+    while i < EMBEDDED.len() {
+        out[i] = EMBEDDED[i].0;
+        i += 1;
+    }
+    out
+};
+
+/// The position of `map` in [`MAPS`] (training's class label), or an error naming the known maps.
+pub fn index_of(map: &str) -> Result<usize> {
+    match MAPS.iter().position(|m| *m == map) {
+        Some(i) => Ok(i),
+        None => bail!("unknown map `{map}`; known maps: {}", MAPS.join(", ")),
+    }
+}
 
 const EMBEDDED_MESHES: [(&str, &[u8]); 1] = [(
     "meshes/rock.obj",
@@ -51,4 +76,25 @@ pub fn load(map: &str, dir: Option<&Path>) -> Result<WorldConfig> {
         PathBuf::from("worlds"),
         &resolve,
     )?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_map_loads_and_the_list_is_the_embedded_files() {
+        assert_eq!(MAPS, ["blocks", "city", "coastline", "neighborhood"]);
+        for (i, m) in MAPS.iter().enumerate() {
+            load(m, None).unwrap();
+            assert_eq!(index_of(m).unwrap(), i);
+        }
+        let e = index_of("mars").unwrap_err().to_string();
+        assert!(
+            e.contains("unknown map `mars`") && e.contains("coastline"),
+            "{e}"
+        );
+        let e = load("mars", None).unwrap_err().to_string();
+        assert!(e.contains("unknown map `mars`"), "{e}");
+    }
 }

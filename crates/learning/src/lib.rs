@@ -1,0 +1,15 @@
+//! Learning: the part of the experiment that makes and judges networks rather than flying them.
+//!
+//! Modules:
+//! - [`dataset`]: recording a training dataset from flights (RGB, depth, poses; resumable);
+//! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
+//! - [`kitti`]: weights files evaluated on KITTI's raw data (Table 2), for users who have it.
+//!
+//! It must not know about result files, suites of runs, the gate or command lines: a caller (the
+//! `simrun` command line) chooses the settings and shows progress through the `Progress` traits
+//! ([`dataset::DatasetProgress`], [`learn::TrainProgress`]). The flights it records go through the
+//! harness, like any other flight.
+
+pub mod dataset;
+pub mod kitti;
+pub mod learn;

@@ -1,0 +1,21 @@
+//! Reports: tables made from what the experiment wrote, never from flying.
+//!
+//! Modules:
+//! - [`table6`]: the paper's Table 6 from result files (one run per map and method, McNemar's test of
+//!   `ours` against each other method), `results/<runs>.md` and the README's compact copy, and the
+//!   report of Tables 1 and 5 from weights files.
+//!
+//! It reads result files through `simrun_experiment::results` and evaluates weights through
+//! `simrun_learning`; it must not fly, train or know command lines.
+
+pub mod table6;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_map_of_the_papers_tables_is_a_simrun_map() {
+        for (map, _) in simrun_methods::registry::PAPER_MAPS {
+            assert!(simrun_maps::MAPS.contains(&map), "{map}");
+        }
+    }
+}
