@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from numbers import Integral
 from typing import Any, Optional
 
@@ -81,14 +82,17 @@ class Env(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: use None or 'rgb_array'")
         self.render_mode = render_mode
+        run = dict(
+            map=map,
+            suite=str(suite),
+            worlds=None if worlds is None else os.fspath(worlds),
+            flights=flights,
+            seed=suite_seed,
+            altitude_mode=altitude_mode,
+            canopy=canopy,
+        )
         self._session = _simrun.Session(
-            map,
-            suite,
-            None if worlds is None else str(worlds),
-            flights,
-            suite_seed,
-            altitude_mode,
-            canopy,
+            json.dumps({k: v for k, v in run.items() if v is not None})
         )
         h, w = self._session.image_size
         rows, cols = self._session.sections

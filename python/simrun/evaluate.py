@@ -26,6 +26,11 @@ def _name_of(f: Callable) -> str:
     return name.replace("<", "").replace(">", "").replace(" ", "_") or "estimator"
 
 
+def _run_json(run: dict) -> str:
+    """The run's settings as the JSON object the native module reads (unset ones left out)."""
+    return json.dumps({k: v for k, v in run.items() if v is not None})
+
+
 class _Adapter:
     """What the native module calls each control tick: bytes in, float32 bytes out, with the
     estimator's output checked here so that a mistake is a Python exception naming it."""
@@ -86,6 +91,7 @@ def evaluate(
     depth_units: Optional[str] = None,
     cruise_speed: Optional[float] = None,
     threat_distance: Optional[float] = None,
+    **settings,
 ) -> Results:
     """Fly ``flights`` flights of ``suite`` on ``map`` (or ``"all"``) and return the result, the
     structure the command line writes (``Results``, a ``dict``; ``.table()`` prints it).
@@ -120,6 +126,10 @@ def evaluate(
     ``"perez"``, ``"clearance"``), ``depth_units`` (``"native"``, ``"metric"``), ``cruise_speed``
     and ``threat_distance`` override it, as the command line's flags do. Under metric depth units a
     callable must return metres (``output="metric"``).
+
+    Any other setting of a run (``RunSpec``'s fields, the command line's flags: ``physics_hz=400``,
+    ``altitude=[2.0, 4.0]`` or ``"world"``, ``renderer="wgpu"``) is passed through as a keyword; an
+    unknown one is a ``ValueError`` naming it.
     """
     flights = _args.integer("flights", flights, 1, 1_000_000)
     seed = _args.integer("seed", seed, 0, 2**64 - 1)
@@ -130,7 +140,10 @@ def evaluate(
     canopy = _args.boolean("canopy", canopy)
     resume = bool(_args.boolean("resume", resume))
     progress = bool(_args.boolean("progress", progress))
-    common = dict(
+    # The run's settings, as `RunSpec` fields (crates/experiment/src/spec.rs): the one place they
+    # cross into the native module; `settings` passes any other field through (`physics_hz=400`,
+    # `altitude=[2.0, 4.0]`, `renderer="wgpu"`), and an unknown one is an error naming it.
+    run = dict(
         map=map,
         suite=str(suite),
         flights=flights,
@@ -138,9 +151,6 @@ def evaluate(
         threads=threads,
         worlds=None if worlds is None else os.fspath(worlds),
         latency_ms=latency_ms,
-        out=None if out is None else os.fspath(out),
-        resume=resume,
-        progress=progress,
         altitude_mode=altitude_mode,
         canopy=canopy,
         planner=planner,
@@ -148,16 +158,24 @@ def evaluate(
         cruise_speed=cruise_speed,
         threat_distance=threat_distance,
     )
+    for key, value in settings.items():
+        if key in run or key in ("method", "weights", "latency_profile"):
+            raise TypeError(f"evaluate() got {key!r} twice")
+        run[key] = value
+    common = dict(
+        out=None if out is None else os.fspath(out),
+        resume=resume,
+        progress=progress,
+    )
     if isinstance(estimator, str):
         if name is not None or output != "metric":
             raise ValueError("name and output apply to a callable estimator, not to a method name")
-        text = _simrun.evaluate(
-            None,
+        run.update(
             method=estimator,
             latency_profile=latency_profile,
             weights=None if weights is None else os.fspath(weights),
-            **common,
         )
+        text = _simrun.evaluate(None, _run_json(run), **common)
     elif callable(estimator):
         if weights is not None or latency_profile is not None:
             raise ValueError(
@@ -165,6 +183,7 @@ def evaluate(
             )
         text = _simrun.evaluate(
             _Adapter(estimator),
+            _run_json(run),
             name=name or _name_of(estimator),
             output=output,
             **common,

@@ -181,3 +181,17 @@ def test_the_measuring_protocol_from_keywords_and_a_metric_callable(tmp_path, si
         simrun.evaluate("depth255-rel", map="city", flights=1, suite=CI_SUITE, **protocol)
     with pytest.raises(ValueError, match="unknown planner"):
         simrun.evaluate("depth255", map="city", flights=1, planner="vfh")
+
+
+def test_any_run_setting_passes_through_as_a_keyword_and_an_unknown_one_is_named():
+    # The keywords become one RunSpec (the command line's settings) in one place: a setting
+    # evaluate() does not name, such as the physics rate, reaches the run.
+    r = simrun.evaluate("depth255", map="blocks", flights=1, suite=CI_SUITE, physics_hz=400.0,
+                        progress=False)
+    assert r["settings"]["physics_hz"] == 400.0
+    with pytest.raises(ValueError, match="unknown field `warp_speed`"):
+        simrun.evaluate("depth255", map="blocks", flights=1, suite=CI_SUITE, warp_speed=9)
+    with pytest.raises(ValueError, match="unknown planner `vfh`"):
+        simrun.evaluate("depth255", map="blocks", flights=1, suite=CI_SUITE, planner="vfh")
+    with pytest.raises(TypeError, match="twice"):
+        simrun.evaluate("depth255", map="blocks", flights=1, suite=CI_SUITE, method="depth10")

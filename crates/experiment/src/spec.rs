@@ -242,8 +242,13 @@ impl Protocol {
 /// arguments (`simrun [run]`, `bench`, each Slurm task): each setting is declared once, here, and
 /// its doc comment is its `--help`. `threads` and `worlds` are the shared options every command
 /// takes, and the renderer is chosen as a [`RendererChoice`]; the command line fills those in.
-#[derive(Clone, Debug)]
+///
+/// It is also what the Python package's keyword arguments become, in one place: a JSON object of
+/// any of these fields ([`RunSpec::from_json`]; unknown fields are errors, and the named choices are
+/// parsed as the command line parses them, with the same messages).
+#[derive(Clone, Debug, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
+#[serde(default, deny_unknown_fields)]
 pub struct RunSpec {
     /// Map to fly: blocks, city, coastline, neighborhood, or `all` (the suite's maps).
     #[cfg_attr(feature = "cli", arg(long, default_value = "city"))]
@@ -291,13 +296,16 @@ pub struct RunSpec {
             )
         )
     )]
+    #[serde(deserialize_with = "parsed")]
     pub latency_profile: Option<simrun_methods::registry::Device>,
     /// The renderer (the command line picks it as a [`RendererChoice`]).
     #[cfg_attr(feature = "cli", arg(skip = RendererKind::Cpu))]
+    #[serde(deserialize_with = "renderer")]
     pub renderer: RendererKind,
     /// Planner rule: paper (max-sum), perez, or clearance (needs --depth-units metric). Default:
     /// the suite's protocol's, else paper.
     #[cfg_attr(feature = "cli", arg(long, value_enum))]
+    #[serde(deserialize_with = "parsed")]
     pub planner: Option<PlannerChoice>,
     /// Perez's rule: pixels nearer than this (in the method's units) are threats. Default: the
     /// suite's protocol's, else 5.
@@ -306,6 +314,7 @@ pub struct RunSpec {
     /// What the planner's image is in: native (the paper's: cameras in metres, learned methods
     /// relative 0-255) or metric (every method in metres). Default: the suite's protocol's.
     #[cfg_attr(feature = "cli", arg(long, value_name = "UNITS"))]
+    #[serde(deserialize_with = "parsed")]
     pub depth_units: Option<DepthUnits>,
     /// Cruise speed in m/s (default: the suite's).
     #[cfg_attr(feature = "cli", arg(long, value_name = "M/S"))]
@@ -314,6 +323,7 @@ pub struct RunSpec {
     /// only), ceiling (3D, at most 3 m above the route's altitude), free (3D, no ceiling). Default:
     /// the suite's.
     #[cfg_attr(feature = "cli", arg(long, value_name = "MODE"))]
+    #[serde(deserialize_with = "parsed")]
     pub altitude_mode: Option<AltitudeMode>,
     /// Whether tree crowns collide (trunks always do). Default: the suite's.
     #[cfg_attr(feature = "cli", arg(long, value_name = "BOOL"))]
@@ -325,6 +335,38 @@ pub struct RunSpec {
     /// Physics rate (Hz), 200 to 20,000.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = Settings::default().physics_hz))]
     pub physics_hz: f32,
+}
+
+/// A named choice given as a string, parsed by its `FromStr` (the command line's parser and its
+/// messages).
+fn parsed<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: std::str::FromStr<Err = String>,
+{
+    match Option::<String>::deserialize(d)? {
+        None => Ok(None),
+        Some(s) => s.parse().map(Some).map_err(serde::de::Error::custom),
+    }
+}
+
+/// The renderer as a string: `cpu`, `wgpu` or `auto` ([`RendererChoice::resolve`]).
+fn renderer<'de, D: serde::Deserializer<'de>>(d: D) -> Result<RendererKind, D::Error> {
+    let s = String::deserialize(d)?;
+    let choice = match s.as_str() {
+        "cpu" => RendererChoice::Cpu,
+        "wgpu" => RendererChoice::Wgpu,
+        "auto" => RendererChoice::Auto,
+        _ => {
+            return Err(serde::de::Error::custom(format!(
+                "unknown renderer `{s}` (known: cpu, wgpu, auto)"
+            )));
+        }
+    };
+    choice
+        .resolve()
+        .map(|(kind, _)| kind)
+        .map_err(|e| serde::de::Error::custom(format!("{e:#}")))
 }
 
 impl Default for RunSpec {
@@ -354,6 +396,12 @@ impl Default for RunSpec {
 }
 
 impl RunSpec {
+    /// A run from a JSON object of its fields (the rest take their defaults): how the Python package
+    /// states a run. Errors name the field.
+    pub fn from_json(text: &str) -> Result<RunSpec> {
+        serde_json::from_str(text).map_err(|e| anyhow::anyhow!("run settings: {e}"))
+    }
+
     /// The suite with this spec's overrides.
     pub fn suite(&self) -> Result<simrun_harness::Suite> {
         Ok(self.suite_protocol()?.0)

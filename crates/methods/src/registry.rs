@@ -108,6 +108,13 @@ impl Device {
     }
 }
 
+impl std::str::FromStr for Device {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Device, String> {
+        Device::parse(s)
+    }
+}
+
 /// Method `name`'s inference time on `device` in the paper (ms): what `--latency-profile` flies
 /// with. An error for a method the paper does not time.
 pub fn paper_latency_ms(name: &str, device: Device) -> Result<f32, String> {

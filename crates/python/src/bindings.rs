@@ -8,7 +8,6 @@ use simrun_experiment::gym::{Action, Obs, Session};
 use simrun_experiment::record::RecordOpts;
 use simrun_experiment::run::{Progress, Silent};
 use simrun_experiment::spec::RunSpec;
-use simrun_harness::AltitudeMode;
 use simrun_methods::external::{Estimator, External, ExternalOutput, Input};
 use simrun_methods::{DepthMethod, Factory};
 use std::path::PathBuf;
@@ -18,14 +17,6 @@ use std::time::Duration;
 
 fn value_error(e: anyhow::Error) -> PyErr {
     PyValueError::new_err(simrun_experiment::error_line(&e))
-}
-
-fn altitude(mode: Option<&str>) -> PyResult<Option<AltitudeMode>> {
-    mode.map(|m| {
-        m.parse::<AltitudeMode>()
-            .map_err(|e| PyValueError::new_err(format!("altitude_mode: {e}")))
-    })
-    .transpose()
 }
 
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
@@ -65,32 +56,13 @@ struct PySession {
 
 #[pymethods]
 impl PySession {
+    /// A session of the run `run` describes (a JSON object of `RunSpec` fields, as `evaluate`
+    /// takes; its flights fly with no latency unless given one).
     #[new]
-    #[pyo3(signature = (map, suite="paper".to_string(), worlds=None, flights=None, seed=None, altitude_mode=None, canopy=None, physics_hz=200.0))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        map: String,
-        suite: String,
-        worlds: Option<PathBuf>,
-        flights: Option<usize>,
-        seed: Option<u64>,
-        altitude_mode: Option<String>,
-        canopy: Option<bool>,
-        physics_hz: f32,
-    ) -> PyResult<Self> {
-        let spec = RunSpec {
-            map,
-            suite,
-            worlds,
-            flights,
-            seed,
-            altitude_mode: altitude(altitude_mode.as_deref())?,
-            canopy,
-            physics_hz,
-            latency_ms: Some(0.0),
-            ..Default::default()
-        };
+    #[pyo3(signature = (run="{}".to_string()))]
+    fn new(py: Python<'_>, run: String) -> PyResult<Self> {
+        let mut spec = RunSpec::from_json(&run).map_err(value_error)?;
+        spec.latency_ms.get_or_insert(0.0);
         let inner = py.detach(|| Session::new(&spec)).map_err(value_error)?;
         Ok(PySession { inner })
     }
@@ -239,76 +211,32 @@ fn fail(failure: &Mutex<Option<PyErr>>, stop: &AtomicBool, e: PyErr) {
     }
 }
 
-/// Fly a run and return its result file as JSON (and write it to `out` when given).
+/// Fly a run and return its result file as JSON (and write it to `out` when given). `run` is the
+/// run's settings as a JSON object of `RunSpec` fields (`simrun.evaluate` makes it from its keyword
+/// arguments); the rest are about the Python estimator and the output.
 #[pyfunction]
-#[pyo3(signature = (estimator=None, method="depth255".to_string(), name=None, output="metric".to_string(), map="city".to_string(), suite="paper".to_string(), flights=None, seed=None, threads=None, worlds=None, latency_ms=None, latency_profile=None, weights=None, out=None, resume=false, progress=true, altitude_mode=None, canopy=None, planner=None, depth_units=None, cruise_speed=None, threat_distance=None))]
+#[pyo3(signature = (estimator=None, run="{}".to_string(), name=None, output="metric".to_string(), out=None, resume=false, progress=true))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     py: Python<'_>,
     estimator: Option<Py<PyAny>>,
-    method: String,
+    run: String,
     name: Option<String>,
     output: String,
-    map: String,
-    suite: String,
-    flights: Option<usize>,
-    seed: Option<u64>,
-    threads: Option<usize>,
-    worlds: Option<PathBuf>,
-    latency_ms: Option<f32>,
-    latency_profile: Option<String>,
-    weights: Option<PathBuf>,
     out: Option<PathBuf>,
     resume: bool,
     progress: bool,
-    altitude_mode: Option<String>,
-    canopy: Option<bool>,
-    planner: Option<String>,
-    depth_units: Option<String>,
-    cruise_speed: Option<f32>,
-    threat_distance: Option<f32>,
 ) -> PyResult<String> {
     let external = estimator.is_some();
-    let planner = planner
-        .map(|p| {
-            p.parse()
-                .map_err(|e: String| PyValueError::new_err(format!("planner: {e}")))
-        })
-        .transpose()?;
-    let depth_units = depth_units
-        .map(|u| {
-            u.parse()
-                .map_err(|e: String| PyValueError::new_err(format!("depth_units: {e}")))
-        })
-        .transpose()?;
-    let spec = RunSpec {
-        map,
-        // A Python estimator replaces the method once the plan is checked.
-        method: if external { "depth255".into() } else { method },
-        weights,
-        suite,
-        flights,
-        seed,
-        threads: Some(threads.unwrap_or(1)),
-        worlds,
-        latency_ms: if external {
-            Some(latency_ms.unwrap_or(0.0))
-        } else {
-            latency_ms
-        },
-        latency_profile: latency_profile
-            .as_deref()
-            .map(simrun_methods::registry::Device::parse)
-            .transpose()
-            .map_err(PyValueError::new_err)?,
-        altitude_mode: altitude(altitude_mode.as_deref())?,
-        canopy,
-        planner,
-        depth_units,
-        cruise_speed,
-        threat_distance,
-        ..Default::default()
-    };
+    let mut spec = RunSpec::from_json(&run).map_err(value_error)?;
+    // One worker thread unless asked: a Python callable holds the GIL anyway.
+    spec.threads.get_or_insert(1);
+    if external {
+        // A Python estimator replaces the method once the plan is checked, and flies with no
+        // latency unless given one.
+        spec.method = "depth255".into();
+        spec.latency_ms.get_or_insert(0.0);
+    }
     let mut plan = py.detach(|| spec.plan()).map_err(value_error)?;
     let failure = Arc::new(Mutex::new(None));
     let stop = Arc::new(AtomicBool::new(false));
