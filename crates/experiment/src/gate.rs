@@ -40,8 +40,47 @@ pub fn default_suites() -> Vec<&'static str> {
     vec!["ci", PROTOCOL_SUITE]
 }
 
+/// The gates `simrun gate` flies: `suite` alone when given, else `ci` alone when `methods` are
+/// given, else the [`default_suites`]; each with `methods`, or its [`default_methods`] when none
+/// are given. `template` gives the rest (baselines, update, threads, worlds).
+pub fn gates(suite: Option<&str>, methods: &[String], template: &Gate) -> Vec<Gate> {
+    let suites: Vec<String> = match suite {
+        Some(s) => vec![s.to_string()],
+        None if !methods.is_empty() => vec!["ci".to_string()],
+        None => default_suites().into_iter().map(String::from).collect(),
+    };
+    suites
+        .into_iter()
+        .map(|suite| Gate {
+            methods: if methods.is_empty() {
+                default_methods(&suite)
+            } else {
+                methods.to_vec()
+            },
+            suite,
+            ..template.clone()
+        })
+        .collect()
+}
+
+/// Run several gates and join their verdicts: each suite's report under its name, and each failure
+/// prefixed with its suite.
+pub fn run_all(gates: &[Gate], progress: &dyn Progress) -> Result<Verdict> {
+    let mut all = Verdict::default();
+    for gate in gates {
+        let v = run(gate, progress)?;
+        all.report += &format!("suite {}:\n{}", gate.suite, v.report);
+        all.failures.extend(
+            v.failures
+                .into_iter()
+                .map(|f| format!("{} {f}", gate.suite)),
+        );
+    }
+    Ok(all)
+}
+
 /// What to gate.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Gate {
     /// Suite name or file ([`crate::spec::load_suite`]).
     pub suite: String,
@@ -302,4 +341,49 @@ fn judge(
         )));
     }
     Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(g: &[Gate]) -> Vec<(String, Vec<String>)> {
+        g.iter()
+            .map(|g| (g.suite.clone(), g.methods.clone()))
+            .collect()
+    }
+
+    #[test]
+    fn the_default_gates_are_both_protocols_and_named_methods_gate_ci_alone() {
+        let t = Gate {
+            baseline: "b".into(),
+            threads: Some(3),
+            ..Default::default()
+        };
+        let cameras: Vec<String> = simrun_methods::registry::gated()
+            .into_iter()
+            .map(String::from)
+            .collect();
+        let g = gates(None, &[], &t);
+        assert_eq!(
+            names(&g),
+            vec![
+                ("ci".to_string(), cameras.clone()),
+                (
+                    PROTOCOL_SUITE.to_string(),
+                    vec!["depth255".into(), "ours".into()]
+                ),
+            ]
+        );
+        assert!(
+            g.iter()
+                .all(|g| g.baseline == std::path::Path::new("b") && g.threads == Some(3))
+        );
+        let m = vec!["straight".to_string()];
+        assert_eq!(names(&gates(None, &m, &t)), vec![("ci".into(), m.clone())]);
+        assert_eq!(
+            names(&gates(Some("mine.toml"), &[], &t)),
+            vec![("mine.toml".into(), cameras)]
+        );
+    }
 }

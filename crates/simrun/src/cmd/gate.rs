@@ -63,38 +63,17 @@ pub fn run(a: GateArgs) -> Result<()> {
         )?;
         return verdict(&v, false);
     }
-    let suites = match &a.suite {
-        Some(s) => vec![s.clone()],
-        None if !a.methods.is_empty() => vec!["ci".to_string()],
-        None => simrun_experiment::gate::default_suites()
-            .into_iter()
-            .map(String::from)
-            .collect(),
+    let template = Gate {
+        baseline: a.baseline.clone(),
+        update: a.update,
+        accept_changes: a.accept_changes,
+        threads: a.common.threads,
+        worlds: a.common.worlds.clone(),
+        ..Default::default()
     };
-    let mut all = simrun_experiment::gate::Verdict::default();
-    for suite in suites {
-        let gate = Gate {
-            methods: if a.methods.is_empty() {
-                simrun_experiment::gate::default_methods(&suite)
-            } else {
-                a.methods.clone()
-            },
-            suite,
-            baseline: a.baseline.clone(),
-            update: a.update,
-            accept_changes: a.accept_changes,
-            threads: a.common.threads,
-            worlds: a.common.worlds.clone(),
-        };
-        let v = simrun_experiment::gate::run(&gate, &crate::progress::Bar::new(a.common.quiet))?;
-        all.report += &format!("suite {}:\n{}", gate.suite, v.report);
-        all.failures.extend(
-            v.failures
-                .into_iter()
-                .map(|f| format!("{} {f}", gate.suite)),
-        );
-    }
-    verdict(&all, a.update)
+    let gates = simrun_experiment::gate::gates(a.suite.as_deref(), &a.methods, &template);
+    let v = simrun_experiment::gate::run_all(&gates, &crate::progress::Bar::new(a.common.quiet))?;
+    verdict(&v, a.update)
 }
 
 fn verdict(v: &simrun_experiment::gate::Verdict, update: bool) -> Result<()> {
