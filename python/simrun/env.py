@@ -152,8 +152,9 @@ class Env(gym.Env):
     def _obs(self, raw: dict) -> dict:
         h, w = raw["height"], raw["width"]
         return {
-            "rgb": np.frombuffer(raw["rgb"], dtype=np.uint8).reshape(h, w, 3).copy(),
-            "depth": np.frombuffer(raw["depth"], dtype=np.float32).reshape(h, w).copy(),
+            # Views of this step's own bytearrays (writable, shared with nothing): no copy.
+            "rgb": np.frombuffer(raw["rgb"], dtype=np.uint8).reshape(h, w, 3),
+            "depth": np.frombuffer(raw["depth"], dtype=np.float32).reshape(h, w),
             "pose": np.array(raw["camera_position"] + raw["camera_rotation"], dtype=np.float32),
             "velocity": np.array(raw["velocity"], dtype=np.float32),
             "goal": np.array(raw["goal"], dtype=np.float32),

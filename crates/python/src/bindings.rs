@@ -3,7 +3,7 @@
 use crate::Lines;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyByteArray, PyBytes, PyDict};
 use simrun_experiment::gym::{Action, Obs, Session};
 use simrun_experiment::record::RecordOpts;
 use simrun_experiment::run::{Progress, Silent};
@@ -19,8 +19,25 @@ fn value_error(e: anyhow::Error) -> PyErr {
     PyValueError::new_err(simrun_experiment::error_line(&e))
 }
 
-fn f32_bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_ne_bytes()).collect()
+/// `v` as native-endian float32 bytes, written straight into a new Python `bytes` (one copy).
+fn f32_pybytes<'py>(py: Python<'py>, v: &[f32]) -> PyResult<Bound<'py, PyBytes>> {
+    PyBytes::new_with(py, v.len() * 4, |buf| {
+        for (b, x) in buf.chunks_exact_mut(4).zip(v) {
+            b.copy_from_slice(&x.to_ne_bytes());
+        }
+        Ok(())
+    })
+}
+
+/// `v` as native-endian float32 bytes in a new `bytearray` (one copy; numpy views it writable
+/// without copying again).
+fn f32_bytearray<'py>(py: Python<'py>, v: &[f32]) -> PyResult<Bound<'py, PyByteArray>> {
+    PyByteArray::new_with(py, v.len() * 4, |buf| {
+        for (b, x) in buf.chunks_exact_mut(4).zip(v) {
+            b.copy_from_slice(&x.to_ne_bytes());
+        }
+        Ok(())
+    })
 }
 
 fn obs_dict<'py>(py: Python<'py>, o: &Obs) -> PyResult<Bound<'py, PyDict>> {
@@ -28,8 +45,9 @@ fn obs_dict<'py>(py: Python<'py>, o: &Obs) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("flight", o.flight)?;
     d.set_item("width", o.width)?;
     d.set_item("height", o.height)?;
-    d.set_item("rgb", PyBytes::new(py, &o.rgb))?;
-    d.set_item("depth", PyBytes::new(py, &f32_bytes(&o.depth)))?;
+    // Each observation's own buffers, which the Env wraps as numpy arrays without another copy.
+    d.set_item("rgb", PyByteArray::new(py, &o.rgb))?;
+    d.set_item("depth", f32_bytearray(py, &o.depth)?)?;
     d.set_item("position", o.position.to_vec())?;
     d.set_item("rotation", o.rotation.to_vec())?;
     d.set_item("camera_position", o.camera_position.to_vec())?;
@@ -165,17 +183,17 @@ impl Estimator for PyEstimator {
             return Err("stopped: the run was interrupted or another flight failed".into());
         }
         Python::attach(|py| {
-            let r = self
-                .call
-                .bind(py)
-                .call1((
-                    PyBytes::new(py, i.previous),
-                    PyBytes::new(py, i.rgb),
-                    PyBytes::new(py, &f32_bytes(i.depth)),
-                    i.width,
-                    i.height,
-                    i.tick,
-                ))
+            let r = f32_pybytes(py, i.depth)
+                .and_then(|depth| {
+                    self.call.bind(py).call1((
+                        PyBytes::new(py, i.previous),
+                        PyBytes::new(py, i.rgb),
+                        depth,
+                        i.width,
+                        i.height,
+                        i.tick,
+                    ))
+                })
                 .and_then(|obj| {
                     let b = obj.cast::<PyBytes>()?;
                     let bytes = b.as_bytes();
