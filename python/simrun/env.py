@@ -231,7 +231,9 @@ class Env(gym.Env):
 
     def render(self):
         if self.render_mode == "rgb_array" and self._raw is not None:
-            return self._obs(self._raw)["rgb"]
+            # A copy: the observation's own array views the same buffer, and an agent may have
+            # changed it in place.
+            return self._obs(self._raw)["rgb"].copy()
         return None
 
     def close(self):
