@@ -19,25 +19,23 @@ fn value_error(e: anyhow::Error) -> PyErr {
     PyValueError::new_err(simrun_experiment::error_line(&e))
 }
 
+/// Write `v` into `buf` as native-endian float32 bytes (`buf` is `4 * v.len()` long).
+fn write_f32s(buf: &mut [u8], v: &[f32]) -> PyResult<()> {
+    for (b, x) in buf.chunks_exact_mut(4).zip(v) {
+        b.copy_from_slice(&x.to_ne_bytes());
+    }
+    Ok(())
+}
+
 /// `v` as native-endian float32 bytes, written straight into a new Python `bytes` (one copy).
 fn f32_pybytes<'py>(py: Python<'py>, v: &[f32]) -> PyResult<Bound<'py, PyBytes>> {
-    PyBytes::new_with(py, v.len() * 4, |buf| {
-        for (b, x) in buf.chunks_exact_mut(4).zip(v) {
-            b.copy_from_slice(&x.to_ne_bytes());
-        }
-        Ok(())
-    })
+    PyBytes::new_with(py, v.len() * 4, |buf| write_f32s(buf, v))
 }
 
 /// `v` as native-endian float32 bytes in a new `bytearray` (one copy; numpy views it writable
 /// without copying again).
 fn f32_bytearray<'py>(py: Python<'py>, v: &[f32]) -> PyResult<Bound<'py, PyByteArray>> {
-    PyByteArray::new_with(py, v.len() * 4, |buf| {
-        for (b, x) in buf.chunks_exact_mut(4).zip(v) {
-            b.copy_from_slice(&x.to_ne_bytes());
-        }
-        Ok(())
-    })
+    PyByteArray::new_with(py, v.len() * 4, |buf| write_f32s(buf, v))
 }
 
 fn obs_dict<'py>(py: Python<'py>, o: &Obs) -> PyResult<Bound<'py, PyDict>> {
