@@ -173,10 +173,9 @@ pub struct ClosestRow {
 
 /// The paper's Table 6 collision rates (%) of `method`, by map name.
 fn paper_row(method: &str) -> Option<Vec<(&'static str, f64)>> {
-    let t = simrun_methods::registry::info(method)?.table6?;
-    let rates = t.paper?;
+    let rates = simrun_paper::table6(method)?;
     Some(
-        simrun_methods::registry::PAPER_MAPS
+        simrun_paper::MAPS
             .into_iter()
             .map(|(map, _)| map)
             .zip(rates)

@@ -36,7 +36,10 @@ fn fly_clearance(world: &World, route: &Route, mode: AltitudeMode, cruise: f32) 
     let scene = Scene::from_world(world);
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name_in("depth255", DepthUnits::Metric).unwrap(),
+        (simrun_methods::factory_in("depth255", None, DepthUnits::Metric)
+            .unwrap()
+            .0)()
+        .unwrap(),
         settings.planner,
     );
     fly(world, &scene, route, &settings, &suite, &mut tools, None)

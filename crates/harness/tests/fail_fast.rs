@@ -43,14 +43,14 @@ fn a_run_stops_at_its_first_failing_flight() {
     let observer = |_: &simrun_world::World, r: &simrun_harness::Route| {
         (r.index == 1).then(|| Box::new(Failing) as Box<dyn Observer>)
     };
-    let make_method = || simrun_methods::by_name("depth255");
+    let make_method = simrun_methods::factory("depth255", None).unwrap().0;
     let make_renderer =
         || Ok::<_, simrun_camera::RenderError>(Box::new(CpuRenderer::new()) as Box<dyn Renderer>);
     let runner = Runner {
         suite: &suite,
         settings: &settings,
         threads: 1,
-        make_method: &make_method,
+        make_method: &*make_method,
         make_renderer: &make_renderer,
         hooks: Hooks {
             on_flight: &on_flight,

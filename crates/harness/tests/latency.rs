@@ -17,7 +17,7 @@ fn flight_time(latency: f32) -> f64 {
     let suite = Suite::paper();
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name("depth255").unwrap(),
+        (simrun_methods::factory("depth255", None).unwrap().0)().unwrap(),
         settings.planner,
     );
     let (rec, _) = fly(&world, &scene, &route, &settings, &suite, &mut tools, None).unwrap();

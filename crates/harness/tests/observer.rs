@@ -47,7 +47,7 @@ fn an_observer_gets_colour_and_can_end_the_flight() {
     let suite = Suite::paper();
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name("depth255").unwrap(),
+        (simrun_methods::factory("depth255", None).unwrap().0)().unwrap(),
         settings.planner,
     );
     let mut o = Counter {

@@ -53,7 +53,7 @@ fn fly_with(
     let settings = Settings::default();
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name(method).unwrap(),
+        (simrun_methods::factory(method, None).unwrap().0)().unwrap(),
         settings.planner,
     );
     let scene = Scene::from_world(world);
@@ -157,7 +157,10 @@ fn a_flight_does_not_depend_on_the_flight_its_worker_flew_before() {
     let scene = Scene::from_world(&world);
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name("depth255-rel:noise=1,cell=4").unwrap(),
+        (simrun_methods::factory("depth255-rel:noise=1,cell=4", None)
+            .unwrap()
+            .0)()
+        .unwrap(),
         settings.planner,
     );
     let mut go = |r: &Route| {

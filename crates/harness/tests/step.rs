@@ -78,7 +78,7 @@ fn the_pilot_driven_by_hand_flies_what_fly_flies() {
     let scene = Scene::from_world(&world);
     let mut tools = Tools::new(
         Box::new(CpuRenderer::new()),
-        simrun_methods::by_name("depth255").unwrap(),
+        (simrun_methods::factory("depth255", None).unwrap().0)().unwrap(),
         settings.planner,
     );
     let (want, _) = fly(&world, &scene, &route, &settings, &suite, &mut tools, None).unwrap();
@@ -87,7 +87,7 @@ fn the_pilot_driven_by_hand_flies_what_fly_flies() {
         "the buildings must be avoided"
     );
 
-    let mut method = simrun_methods::by_name("depth255").unwrap();
+    let mut method = (simrun_methods::factory("depth255", None).unwrap().0)().unwrap();
     let mut planner = Planner::new(settings.planner);
     let mut estimate = Vec::new();
     let (mut renderer, mut frame) = (CpuRenderer::new(), Frame::default());

@@ -346,7 +346,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
         progress.note(&format!("resuming {} with {had} samples", a.out.display()));
     }
     progress.start(requested.total(), had);
-    let make_method = || simrun_methods::by_name(METHOD);
+    let make_method = simrun_methods::factory(METHOD, None)?.0;
     let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
         Ok(Box::new(CpuRenderer::new()))
     };
@@ -419,7 +419,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
                 suite: &suite,
                 settings: &settings,
                 threads,
-                make_method: &make_method,
+                make_method: &*make_method,
                 make_renderer: &make_renderer,
                 hooks: Hooks {
                     progress: &report,

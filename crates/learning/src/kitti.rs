@@ -113,19 +113,6 @@ pub fn evaluate_kitti(spec: &KittiSpec, progress: &dyn TrainProgress) -> Result<
     })
 }
 
-/// The paper's Table 2 (KITTI, Eigen split): RMSE, Rel, delta 1-3.
-pub const PAPER_TABLE2: [(&str, [f64; 5]); 6] = [
-    ("Eigen et al. [19]", [7.156, 1.515, 0.692, 0.899, 0.967]),
-    ("Liu et al. [23]", [6.986, 0.217, 0.647, 0.882, 0.961]),
-    (
-        "Kuznietsov et al. [18]",
-        [4.621, 0.113, 0.862, 0.960, 0.986],
-    ),
-    ("Shimada et al. [34]", [7.605, 0.154, 0.813, 0.958, 0.985]),
-    ("Xin et al. [36]", [5.752, 0.125, 0.869, 0.956, 0.980]),
-    ("Ours (the paper)", [4.712, 0.121, 0.870, 0.973, 0.992]),
-];
-
 fn cells(m: &Metrics) -> String {
     format!(
         "{:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3}",
@@ -210,7 +197,7 @@ impl KittiEval {
         );
         s.push_str("| Method | RMSE (m) | Rel | δ1 | δ2 | δ3 | Sq Rel | RMSE log |\n");
         s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|\n");
-        for (name, v) in PAPER_TABLE2 {
+        for (name, v) in simrun_paper::TABLE2 {
             let _ = writeln!(
                 s,
                 "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | - | - |",

@@ -630,25 +630,6 @@ fn append_line(path: &Path, line: &serde_json::Value) -> Result<()> {
     Ok(())
 }
 
-/// The paper's Table 1 and Table 5 (AirSim dataset): RMSE, Rel, delta1-3.
-pub const PAPER_TABLE1: [(&str, [f64; 5]); 4] = [
-    ("pix2pix", [5.924, 0.133, 0.882, 0.956, 0.977]),
-    ("pix2pix-flow", [5.917, 0.131, 0.886, 0.957, 0.982]),
-    ("cyclegan", [5.961, 0.135, 0.891, 0.960, 0.984]),
-    ("ours", [5.771, 0.131, 0.898, 0.970, 0.994]),
-];
-/// Table 5 rows keyed by (perceptual, attention, skips).
-pub const PAPER_TABLE5: [((bool, bool, bool), [f64; 5]); 8] = [
-    ((false, false, false), [6.721, 0.244, 0.774, 0.887, 0.928]),
-    ((true, false, false), [6.227, 0.237, 0.768, 0.883, 0.923]),
-    ((false, true, false), [6.290, 0.226, 0.771, 0.888, 0.929]),
-    ((false, false, true), [5.942, 0.134, 0.887, 0.956, 0.977]),
-    ((true, true, false), [6.287, 0.236, 0.768, 0.887, 0.930]),
-    ((true, false, true), [5.951, 0.206, 0.818, 0.915, 0.950]),
-    ((false, true, true), [5.929, 0.131, 0.887, 0.960, 0.986]),
-    ((true, true, true), [5.771, 0.131, 0.898, 0.970, 0.994]),
-];
-
 fn cells(m: &[f64; 5]) -> String {
     format!(
         "{:.3} | {:.3} | {:.3} | {:.3} | {:.3}",
@@ -814,10 +795,8 @@ pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
                 "| Method | RMSE | Rel. | δ1 | δ2 | δ3 | paper RMSE | paper Rel. | paper δ1 | paper δ2 | paper δ3 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             );
             for (i, (cfg, _, _, _, m)) in rows.iter().enumerate() {
-                let paper = PAPER_TABLE1
-                    .iter()
-                    .find(|(n, _)| *n == cfg.kind.name())
-                    .map_or("- | - | - | - | -".into(), |(_, p)| cells(p));
+                let paper = simrun_paper::table1(cfg.kind.name())
+                    .map_or("- | - | - | - | -".into(), |p| cells(&p));
                 t.push_str(&format!(
                     "| {} | {} | {paper} |\n",
                     row_label(ev, i),
@@ -837,10 +816,8 @@ pub fn table_markdown(kind: Option<TableKind>, ev: &Evaluation) -> String {
             let tick = |b: bool| if b { "✓" } else { "" };
             for (cfg, _, _, _, m) in rows {
                 let key = (cfg.perceptual, cfg.attention, cfg.skips);
-                let paper = PAPER_TABLE5
-                    .iter()
-                    .find(|(k, _)| *k == key)
-                    .map_or("- | - | - | - | -".into(), |(_, p)| cells(p));
+                let paper =
+                    simrun_paper::table5(key).map_or("- | - | - | - | -".into(), |p| cells(&p));
                 t.push_str(&format!(
                     "| {} | {} | {} | {} | {paper} |\n",
                     tick(key.0),

@@ -201,7 +201,7 @@ mod tests {
     fn ground_truth_through_metric_output_reads_as_the_ideal_camera() {
         let f = frame(vec![1.0, 9.5, 300.0, f32::INFINITY, 0.0]);
         let mut cam = Vec::new();
-        crate::by_name("depth255")
+        (crate::factory("depth255", None).unwrap().0)()
             .unwrap()
             .estimate(&f, &mut cam)
             .unwrap();

@@ -196,6 +196,24 @@ pub fn parse_metric(name: &str) -> Option<Result<Degrade, MethodError>> {
     }))
 }
 
+/// The `depth255-rel[:spec]` entry's per-flight constructor (its metric form is another entry).
+pub fn relative(name: &str, units: crate::DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError> {
+    let d = parse(name).ok_or_else(|| MethodError::Unknown(name.into()))??;
+    if units == crate::DepthUnits::Metric {
+        return Err(crate::relative_only(
+            name,
+            "`depth255-rel` is the ideal camera through the relative 0-255 normalisation; its metric form is `depth255:KEY=VALUE,...`",
+        ));
+    }
+    Ok(Box::new(RelCamera::new(d)))
+}
+
+/// The `depth255:spec` entry's per-flight constructor: the same degradations, left in metres.
+pub fn metric(name: &str, _units: crate::DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError> {
+    let d = parse_metric(name).ok_or_else(|| MethodError::Unknown(name.into()))??;
+    Ok(Box::new(RelCamera::metric(d)))
+}
+
 /// SplitMix64 stream of uniform and normal numbers.
 struct Stream(u64);
 

@@ -74,6 +74,28 @@ pub struct LearnedModel {
     fast: Arc<FastNet>,
 }
 
+/// A learned method's constructor : its weights loaded once, from
+/// `setup.weights` or [`default_weights`], for all flights.
+pub fn construct(
+    name: &str,
+    setup: &crate::Setup<'_>,
+) -> Result<(crate::Factory, Option<crate::ModelFile>), MethodError> {
+    let path = setup
+        .weights
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| default_weights(name));
+    let model = Arc::new(LearnedModel::load(name, &path)?);
+    let file = crate::ModelFile {
+        path: model.path.clone(),
+        digest: model.digest,
+        measured_latency_ms: None,
+    };
+    let units = setup.units;
+    let f: crate::Factory =
+        Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn crate::DepthMethod>));
+    Ok((f, Some(file)))
+}
+
 impl LearnedModel {
     /// Load the weights of method `name` from `path`; the file's network must be that method's.
     pub fn load(name: &str, path: &Path) -> Result<LearnedModel, MethodError> {
@@ -81,10 +103,8 @@ impl LearnedModel {
             method: name.into(),
             message,
         };
-        let kind = match crate::registry::info(name).map(|m| m.build) {
-            Some(crate::registry::Build::Learned(kind)) => kind,
-            _ => return Err(MethodError::Unknown(name.into())),
-        };
+        let kind = simrun_nets::ModelKind::from_name(name)
+            .ok_or_else(|| MethodError::Unknown(name.into()))?;
         let bytes = std::fs::read(path).map_err(|e| {
             let looked = if path == default_weights(name) && !path.exists() {
                 format!(" ({})", looked_in(path))

@@ -154,8 +154,6 @@ pub struct RawOutput<'a> {
 pub enum MethodError {
     #[error("unknown method `{0}`; known methods: {known}", known = registry::usages().join(", "))]
     Unknown(String),
-    #[error("method `{0}` needs a weights file: build it with `factory(name, weights)`")]
-    NotBuilt(String),
     #[error("method `{method}`: {message}")]
     Failed { method: String, message: String },
 }
@@ -221,12 +219,6 @@ pub fn read_camera(d: f32, range: f32, beyond: BeyondRange) -> f32 {
     }
 }
 
-/// Build a method by name (from its [`registry`] entry), in the paper's units. Learned methods need
-/// weights: build them with [`factory`].
-pub fn by_name(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
-    by_name_in(name, DepthUnits::Native)
-}
-
 /// The error for a method that only gives relative depth, asked for in metres.
 fn relative_only(name: &str, why: &str) -> MethodError {
     MethodError::Failed {
@@ -237,35 +229,26 @@ fn relative_only(name: &str, why: &str) -> MethodError {
     }
 }
 
-/// [`by_name`] in `units`.
-pub fn by_name_in(name: &str, units: DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError> {
-    let info = registry::info(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
-    match info.build {
-        registry::Build::Camera { range, beyond } => {
-            Ok(Box::new(DepthCamera::new(name, range, beyond)))
-        }
-        registry::Build::Constant => Ok(Box::new(ladder::Floor::constant())),
-        registry::Build::Straight => Ok(Box::new(ladder::Floor::straight())),
-        registry::Build::Learned(_) | registry::Build::Onnx => {
-            Err(MethodError::NotBuilt(name.into()))
-        }
-        registry::Build::Ladder => match ladder::parse(name) {
-            Some(_) if units == DepthUnits::Metric => Err(relative_only(
-                name,
-                "`depth255-rel` is the ideal camera through the relative 0-255 normalisation; its metric form is `depth255:KEY=VALUE,...`",
-            )),
-            Some(d) => Ok(Box::new(ladder::RelCamera::new(d?))),
-            None => Err(MethodError::Unknown(name.into())),
-        },
-        registry::Build::MetricLadder => match ladder::parse_metric(name) {
-            Some(d) => Ok(Box::new(ladder::RelCamera::metric(d?))),
-            None => Err(MethodError::Unknown(name.into())),
-        },
-    }
+/// What a constructor is given besides the method's spec: the run's settings that concern methods.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup<'a> {
+    /// A learned method's weights file (`None`: its default, [`learned::default_weights`]).
+    pub weights: Option<&'a Path>,
+    /// What the planner's image is in.
+    pub units: DepthUnits,
 }
+
+/// A method's constructor: from its spec as written (`depth10`, `depth255:noise=0.5`,
+/// `onnx:m.onnx`), a factory of one instance per flight, and the file it loaded (weights, an ONNX
+/// model), whose digest identifies it in results. Anything it loads is loaded here, once; a bad spec
+/// or file is an error here, before any flight.
+pub type Constructor = fn(&str, &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError>;
 
 /// Makes one method instance per flight.
 pub type Factory = Arc<dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Send + Sync>;
+
+/// Builds one method instance from its spec and the run's units.
+pub type Instance = fn(&str, DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError>;
 
 /// The default latency of method `name` in milliseconds of simulated time: what a flight waits between
 /// a frame and the command computed from it ([`registry::MethodInfo::latency_ms`]); 0 for an unknown
@@ -276,7 +259,7 @@ pub fn modelled_latency_ms(name: &str) -> f32 {
 
 /// Whether `name` is a learned method (it needs weights).
 pub fn is_learned(name: &str) -> bool {
-    registry::info(name).is_some_and(|m| matches!(m.build, registry::Build::Learned(_)))
+    registry::info(name).is_some_and(|m| m.model.is_some())
 }
 
 /// The file a method was loaded from: a learned method's weights or an ONNX model.
@@ -308,45 +291,22 @@ pub fn factory_in(
     weights: Option<&Path>,
     units: DepthUnits,
 ) -> Result<(Factory, Option<ModelFile>), MethodError> {
-    if is_learned(name) {
-        let path = weights
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| learned::default_weights(name));
-        let model = Arc::new(learned::LearnedModel::load(name, &path)?);
-        let file = ModelFile {
-            path: model.path.clone(),
-            digest: model.digest,
-            measured_latency_ms: None,
-        };
-        let f: Factory =
-            Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn DepthMethod>));
-        return Ok((f, Some(file)));
-    }
-    if registry::info(name).is_some_and(|m| m.build == registry::Build::Onnx) {
-        let model = Arc::new(onnx::OnnxModel::load(name)?);
-        if units == DepthUnits::Metric && model.sidecar.output.kind == onnx::OutputKind::Relative {
-            return Err(relative_only(
-                name,
-                "its sidecar says its output is of kind `relative` (depth up to an unknown scale)",
-            ));
-        }
-        let file = ModelFile {
-            path: model.path.clone(),
-            digest: model.digest,
-            measured_latency_ms: Some(model.latency_ms),
-        };
-        let f: Factory =
-            Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn DepthMethod>));
-        return Ok((f, Some(file)));
-    }
-    by_name_in(name, units)?;
-    let name = name.to_string();
-    Ok((Arc::new(move || by_name_in(&name, units)), None))
+    let info = registry::info(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
+    (info.make)(name, &Setup { weights, units })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One instance of `name` through its registry entry's constructor, in `units`.
+    fn one_in(name: &str, units: DepthUnits) -> Result<Box<dyn DepthMethod>, MethodError> {
+        factory_in(name, None, units).and_then(|(f, _)| f())
+    }
+
+    fn one(name: &str) -> Result<Box<dyn DepthMethod>, MethodError> {
+        one_in(name, DepthUnits::Native)
+    }
 
     fn frame(depth: Vec<f32>) -> Frame {
         Frame {
@@ -362,14 +322,14 @@ mod tests {
     fn depth10_has_no_return_beyond_range_and_the_clamp_variant_clamps() {
         let f = frame(vec![1.0, 9.5, 10.0, 42.0, f32::INFINITY]);
         let mut out = Vec::new();
-        by_name("depth10").unwrap().estimate(&f, &mut out).unwrap();
+        one("depth10").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 0.0, 0.0]);
-        by_name("depth10-clamp")
+        one("depth10-clamp")
             .unwrap()
             .estimate(&f, &mut out)
             .unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 10.0, 10.0]);
-        by_name("depth255").unwrap().estimate(&f, &mut out).unwrap();
+        one("depth255").unwrap().estimate(&f, &mut out).unwrap();
         assert_eq!(out, vec![1.0, 9.5, 10.0, 42.0, 255.0]);
     }
 
@@ -378,13 +338,13 @@ mod tests {
         let f = frame(vec![1.0, 9.5, 42.0, f32::INFINITY, f32::NAN]);
         let mut out = Vec::new();
         // The cameras read the same in either unit.
-        by_name_in("depth255", DepthUnits::Metric)
+        one_in("depth255", DepthUnits::Metric)
             .unwrap()
             .estimate(&f, &mut out)
             .unwrap();
         assert_eq!(out, vec![1.0, 9.5, 42.0, 255.0, 0.0]);
         // The relative oracle is refused, naming its metric form.
-        let e = by_name_in("depth255-rel:noise=0.5", DepthUnits::Metric)
+        let e = one_in("depth255-rel:noise=0.5", DepthUnits::Metric)
             .err()
             .unwrap()
             .to_string();
@@ -472,10 +432,8 @@ mod tests {
 
     #[test]
     fn unknown_and_unbuilt_methods_are_clear_errors() {
-        let e = by_name("lidar").err().unwrap().to_string();
+        let e = one("lidar").err().unwrap().to_string();
         assert!(e.contains("lidar") && e.contains("depth255"), "{e}");
-        let e = by_name("ours").err().unwrap().to_string();
-        assert!(e.contains("needs a weights file"), "{e}");
         let e = factory("ours", Some(Path::new("/nonexistent/ours.bin")))
             .err()
             .unwrap()

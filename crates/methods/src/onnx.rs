@@ -248,6 +248,30 @@ fn map_size(shape: &[usize]) -> Option<[usize; 2]> {
     }
 }
 
+/// The `onnx:MODEL.onnx` entry's constructor: the model and its sidecar loaded once for all
+/// flights. Under metric units a model of kind `relative` is refused here, before any flight.
+pub fn construct(
+    spec: &str,
+    setup: &crate::Setup<'_>,
+) -> Result<(crate::Factory, Option<crate::ModelFile>), MethodError> {
+    let model = Arc::new(OnnxModel::load(spec)?);
+    let units = setup.units;
+    if units == crate::DepthUnits::Metric && model.sidecar.output.kind == OutputKind::Relative {
+        return Err(crate::relative_only(
+            spec,
+            "its sidecar says its output is of kind `relative` (depth up to an unknown scale)",
+        ));
+    }
+    let file = crate::ModelFile {
+        path: model.path.clone(),
+        digest: model.digest,
+        measured_latency_ms: Some(model.latency_ms),
+    };
+    let f: crate::Factory =
+        Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn crate::DepthMethod>));
+    Ok((f, Some(file)))
+}
+
 impl OnnxModel {
     /// Load `onnx:PATH` (or a bare path) with its sidecar `PATH.toml`, or
     /// `onnx:PATH,config=SIDECAR.toml` with a sidecar from elsewhere (`--onnx-config`).

@@ -1,61 +1,51 @@
-//! The method registry: every depth method is declared here, once, with what the rest of simrun needs
-//! to know about it (its command-line name and usage, whether it needs colour or weights, its modelled
-//! latency, its column in the paper's Table 6 and the paper's rates there, whether the regression gate
-//! covers it). [`crate::by_name`], [`crate::factory`], [`crate::modelled_latency_ms`],
-//! [`crate::is_learned`], the error listing known methods, the Table 6 tables and the gate's default
-//! methods all read it: adding a method is one entry here plus its implementation.
+//! The method registry: every depth method is declared here, once, with its constructor and what
+//! the rest of simrun needs to know about it (its command-line name and usage, whether it needs
+//! colour or weights, its modelled latency, its column in Table 6, whether the regression gate
+//! covers it). [`crate::factory`], [`crate::modelled_latency_ms`], [`crate::is_learned`], the error
+//! listing known methods, the Table 6 tables and the gate's default methods all read it: adding a
+//! method is one entry here plus the file that implements it and its constructor. The paper's
+//! numbers for a method are in `simrun_paper`, found by the method's name.
+
+use std::sync::Arc;
 
 use simrun_nets::ModelKind;
 
-use crate::BeyondRange;
+use crate::{BeyondRange, Constructor, Factory, Instance, MethodError, ModelFile, Setup};
 
-/// How a method is built.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Build {
-    /// A ground-truth depth camera with a range and a reading beyond it.
-    Camera { range: f32, beyond: BeyondRange },
-    /// A trained network from a weights file.
-    Learned(ModelKind),
-    /// The ladder of known-bad depth: `name` alone, or `name:KEY=VALUE,...` (see [`crate::ladder`]).
-    Ladder,
-    /// The metric ladder: `depth255:KEY=VALUE,...`, the ideal camera degraded in metres.
-    MetricLadder,
-    /// A model exported to ONNX: `onnx:MODEL.onnx` with its sidecar `MODEL.toml` (see [`crate::onnx`]).
-    Onnx,
-    /// A uniform image (`constant`).
-    Constant,
-    /// Ignores the image and flies at the goal (`straight`).
-    Straight,
+/// How a name selects an entry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Params {
+    /// Exactly `name`.
+    None,
+    /// `name`, or `name:PARAMS`.
+    Optional,
+    /// Only `name:PARAMS` (the bare name is another entry, or nothing).
+    Required,
 }
 
-/// The paper's maps and their titles, in the order of its tables: the order of a [`Table6`]'s
-/// `paper` rates. (simrun's own map list is `simrun_maps::MAPS`; a test of `simrun-report` checks
-/// that it holds each of these.)
-pub const PAPER_MAPS: [(&str, &str); 4] = [
-    ("blocks", "Blocks"),
-    ("city", "City"),
-    ("coastline", "Coastline"),
-    ("neighborhood", "Neighborhood"),
-];
-
-/// A method's column in the paper's Table 6.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Table6 {
-    /// The column header.
-    pub header: &'static str,
-    /// The paper's collision rates (%) on [`PAPER_MAPS`], in order; `None` for a column
-    /// the paper does not have (shown as an extra column when its runs exist).
-    pub paper: Option<[f64; 4]>,
+/// Where `--latency-profile` finds a method's inference time on the paper's devices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PaperTime {
+    /// A sensor's reading or a synthetic image: no inference, 0 ms.
+    Zero,
+    /// The paper's Table 3 row of this network.
+    Table3(ModelKind),
+    /// The paper has no time for it.
+    Unknown,
 }
 
 /// Everything simrun knows about a method besides its implementation.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub struct MethodInfo {
     /// The `--method` name (for the ladder, the family's name).
     pub name: &'static str,
     /// How the name is written on the command line (the ladder's parameters).
     pub usage: &'static str,
-    pub build: Build,
+    pub params: Params,
+    /// Its constructor.
+    pub make: Constructor,
+    /// The network of a learned method (it needs a weights file).
+    pub model: Option<ModelKind>,
     /// Whether the method reads the frame's colour.
     pub needs_rgb: bool,
     /// The default latency (ms of simulated time between a frame and its command). Depth cameras: 0.
@@ -66,14 +56,15 @@ pub struct MethodInfo {
     /// for the resizing around the network. Constants, so that outcomes never depend on the machine's
     /// speed; an experiment setting, not a measurement of today's code (`--latency-ms` overrides it).
     pub latency_ms: f32,
-    /// The paper's inference time of the method (ms) on its three devices, in [`Device`] order, for
-    /// `--latency-profile`: its Table 3 (AirSim, 256x256), as `simrun_nets::zoo` holds it; 0 for the
-    /// depth cameras and the ladder (a sensor's reading, no inference); `None` where the paper has no
-    /// time (an ONNX model). Of the two tables the paper's text prints, Table 3 is the one with the
-    /// smaller times (the KITTI table's input has four times the pixels) and the one whose ratios
-    /// its text quotes (Kuznietsov et al. over ours: 2.95, 2.70, 2.67).
-    pub paper_ms: Option<[f32; 3]>,
-    pub table6: Option<Table6>,
+    /// Where the method's inference time on the paper's three devices is, for `--latency-profile`:
+    /// the paper's Table 3 (AirSim, 256x256) for a learned method. Of the two tables the paper's
+    /// text prints, Table 3 is the one with the smaller times (the KITTI table's input has four
+    /// times the pixels) and the one whose ratios its text quotes (Kuznietsov et al. over ours:
+    /// 2.95, 2.70, 2.67).
+    pub paper_time: PaperTime,
+    /// Its column header in Table 6 (the paper's rates, where it has them, are
+    /// `simrun_paper::table6(name)`).
+    pub table6: Option<&'static str>,
     /// Whether `simrun gate` covers it by default.
     pub gated: bool,
 }
@@ -119,35 +110,51 @@ impl std::str::FromStr for Device {
 /// with. An error for a method the paper does not time.
 pub fn paper_latency_ms(name: &str, device: Device) -> Result<f32, String> {
     let m = info(name).ok_or_else(|| format!("unknown method `{name}`"))?;
-    let t = m.paper_ms.ok_or_else(|| {
-        format!("the paper has no inference time for `{name}`; give --latency-ms instead of --latency-profile")
-    })?;
-    Ok(t[device as usize])
-}
-
-const fn camera(
-    name: &'static str,
-    range: f32,
-    beyond: BeyondRange,
-    table6: Option<Table6>,
-) -> MethodInfo {
-    MethodInfo {
-        name,
-        usage: name,
-        build: Build::Camera { range, beyond },
-        needs_rgb: false,
-        latency_ms: 0.0,
-        paper_ms: Some([0.0; 3]),
-        table6,
-        gated: true,
+    match m.paper_time {
+        PaperTime::Zero => Ok(0.0),
+        PaperTime::Table3(kind) => {
+            Ok(simrun_nets::zoo::Network::of_kind(kind).paper_table3()[device as usize] as f32)
+        }
+        PaperTime::Unknown => Err(format!(
+            "the paper has no inference time for `{name}`; give --latency-ms instead of --latency-profile"
+        )),
     }
 }
 
-/// The paper's Table 3 times of a learned method (`simrun_nets::zoo`, which also prints them beside
-/// ours in `results/table3.md`), for `--latency-profile`.
-const fn table3_ms(kind: ModelKind) -> [f32; 3] {
-    let t = simrun_nets::zoo::Network::of_kind(kind).paper_table3();
-    [t[0] as f32, t[1] as f32, t[2] as f32]
+/// A constructor's factory for a method that loads nothing: `make` is checked once on the spec
+/// (so a bad spec fails before any flight), then called per flight.
+fn per_flight(
+    spec: &str,
+    setup: &Setup<'_>,
+    make: Instance,
+) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    let units = setup.units;
+    make(spec, units)?;
+    let spec = spec.to_string();
+    Ok((Arc::new(move || make(&spec, units)), None))
+}
+
+/// An entry of a method that loads nothing and needs no colour.
+const fn synthetic(
+    name: &'static str,
+    usage: &'static str,
+    params: Params,
+    make: Constructor,
+    table6: Option<&'static str>,
+    gated: bool,
+) -> MethodInfo {
+    MethodInfo {
+        name,
+        usage,
+        params,
+        make,
+        model: None,
+        needs_rgb: false,
+        latency_ms: 0.0,
+        paper_time: PaperTime::Zero,
+        table6,
+        gated,
+    }
 }
 
 const fn learned(
@@ -155,145 +162,141 @@ const fn learned(
     name: &'static str,
     latency_ms: f32,
     header: &'static str,
-    paper: [f64; 4],
 ) -> MethodInfo {
     MethodInfo {
         name,
         usage: name,
-        build: Build::Learned(kind),
+        params: Params::None,
+        make: crate::learned::construct,
+        model: Some(kind),
         needs_rgb: true,
         latency_ms,
-        paper_ms: Some(table3_ms(kind)),
-        table6: Some(Table6 {
-            header,
-            paper: Some(paper),
-        }),
+        paper_time: PaperTime::Table3(kind),
+        table6: Some(header),
         gated: false,
     }
 }
 
+/// The depth cameras' constructors: each entry's range and reading beyond it.
+fn depth10(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, |n, _| {
+        Ok(Box::new(crate::DepthCamera::new(
+            n,
+            10.0,
+            BeyondRange::Zero,
+        )))
+    })
+}
+fn depth10_clamp(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, |n, _| {
+        Ok(Box::new(crate::DepthCamera::new(
+            n,
+            10.0,
+            BeyondRange::Clamp,
+        )))
+    })
+}
+fn depth255(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, |n, _| {
+        Ok(Box::new(crate::DepthCamera::new(
+            n,
+            255.0,
+            BeyondRange::Clamp,
+        )))
+    })
+}
+fn constant(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, |_, _| {
+        Ok(Box::new(crate::ladder::Floor::constant()))
+    })
+}
+fn straight(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, |_, _| {
+        Ok(Box::new(crate::ladder::Floor::straight()))
+    })
+}
+fn ladder(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, crate::ladder::relative)
+}
+fn metric_ladder(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+    per_flight(spec, s, crate::ladder::metric)
+}
+
 /// Every method, in the order of Table 6's columns (the paper's first, then the extra ones).
 pub const METHODS: &[MethodInfo] = &[
-    camera(
+    synthetic(
         "depth10",
-        10.0,
-        BeyondRange::Zero,
-        Some(Table6 {
-            header: "10 m",
-            paper: Some([58.75, 73.5, 70.5, 82.0]),
-        }),
+        "depth10",
+        Params::None,
+        depth10,
+        Some("10 m"),
+        true,
     ),
-    camera(
+    synthetic(
         "depth255",
-        255.0,
-        BeyondRange::Clamp,
-        Some(Table6 {
-            header: "255 m",
-            paper: Some([7.0, 26.0, 0.25, 7.0]),
-        }),
+        "depth255",
+        Params::None,
+        depth255,
+        Some("255 m"),
+        true,
     ),
-    learned(
-        ModelKind::Pix2pix,
-        "pix2pix",
-        8.0,
-        "Shimada [33] (pix2pix)",
-        [17.5, 34.75, 1.5, 2.5],
-    ),
+    learned(ModelKind::Pix2pix, "pix2pix", 8.0, "Shimada [33] (pix2pix)"),
     learned(
         ModelKind::Pix2pixFlow,
         "pix2pix-flow",
         10.0,
         "Shimada [34] (pix2pix-flow)",
-        [14.5, 34.0, 1.25, 1.0],
     ),
-    learned(
-        ModelKind::Cyclegan,
-        "cyclegan",
-        20.0,
-        "CycleGAN [46]",
-        [15.0, 36.5, 1.5, 5.5],
-    ),
-    learned(
-        ModelKind::Ours,
-        "ours",
-        12.0,
-        "Ours",
-        [5.5, 26.5, 0.0, 0.25],
-    ),
-    camera(
+    learned(ModelKind::Cyclegan, "cyclegan", 20.0, "CycleGAN [46]"),
+    learned(ModelKind::Ours, "ours", 12.0, "Ours"),
+    synthetic(
         "depth10-clamp",
-        10.0,
-        BeyondRange::Clamp,
-        Some(Table6 {
-            header: "10 m, clamped (extra)",
-            paper: None,
-        }),
+        "depth10-clamp",
+        Params::None,
+        depth10_clamp,
+        Some("10 m, clamped (extra)"),
+        true,
     ),
-    MethodInfo {
-        name: "depth255-rel",
-        usage: "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C]",
-        build: Build::Ladder,
-        needs_rgb: false,
-        latency_ms: 0.0,
-        paper_ms: Some([0.0; 3]),
-        table6: Some(Table6 {
-            header: "255 m, relative 0-255 (extra)",
-            paper: None,
-        }),
-        gated: false,
-    },
-    MethodInfo {
-        name: "depth255",
-        usage: "depth255:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C",
-        build: Build::MetricLadder,
-        needs_rgb: false,
-        latency_ms: 0.0,
-        paper_ms: Some([0.0; 3]),
-        table6: None,
-        gated: false,
-    },
-    MethodInfo {
-        name: "constant",
-        usage: "constant",
-        build: Build::Constant,
-        needs_rgb: false,
-        latency_ms: 0.0,
-        paper_ms: Some([0.0; 3]),
-        table6: None,
-        gated: false,
-    },
-    MethodInfo {
-        name: "straight",
-        usage: "straight",
-        build: Build::Straight,
-        needs_rgb: false,
-        latency_ms: 0.0,
-        paper_ms: Some([0.0; 3]),
-        table6: None,
-        gated: false,
-    },
+    synthetic(
+        "depth255-rel",
+        "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C]",
+        Params::Optional,
+        ladder,
+        Some("255 m, relative 0-255 (extra)"),
+        false,
+    ),
+    synthetic(
+        "depth255",
+        "depth255:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C",
+        Params::Required,
+        metric_ladder,
+        None,
+        false,
+    ),
+    synthetic("constant", "constant", Params::None, constant, None, false),
+    synthetic("straight", "straight", Params::None, straight, None, false),
     // Its latency is measured when the model loads (the median inference time), not modelled.
     MethodInfo {
         name: "onnx",
         usage: "onnx:MODEL.onnx",
-        build: Build::Onnx,
+        params: Params::Required,
+        make: crate::onnx::construct,
+        model: None,
         needs_rgb: true,
         latency_ms: 0.0,
-        paper_ms: None,
+        paper_time: PaperTime::Unknown,
         table6: None,
         gated: false,
     },
 ];
 
-/// The registry entry of a method name (a ladder spec `depth255-rel:...`, a metric ladder spec
-/// `depth255:...` and an ONNX model `onnx:MODEL.onnx` are their family's entry).
-pub fn info(name: &str) -> Option<&'static MethodInfo> {
-    METHODS.iter().find(|m| {
-        (m.name == name && m.build != Build::MetricLadder)
-            || (matches!(m.build, Build::Ladder | Build::Onnx | Build::MetricLadder)
-                && name
-                    .strip_prefix(m.name)
-                    .is_some_and(|rest| rest.starts_with(':')))
+/// The registry entry of a method spec: a name, or a family's `name:PARAMS` (a ladder spec
+/// `depth255-rel:...`, a metric ladder spec `depth255:...`, an ONNX model `onnx:MODEL.onnx`).
+pub fn info(spec: &str) -> Option<&'static MethodInfo> {
+    METHODS.iter().find(|m| match spec.strip_prefix(m.name) {
+        Some("") => m.params != Params::Required,
+        Some(rest) => m.params != Params::None && rest.starts_with(':'),
+        None => false,
     })
 }
 
@@ -307,9 +310,22 @@ pub fn gated() -> Vec<&'static str> {
     METHODS.iter().filter(|m| m.gated).map(|m| m.name).collect()
 }
 
+/// A method's column in Table 6: its header, and the paper's collision rates (%) on
+/// `simrun_paper::MAPS` where the paper has the column.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Table6 {
+    pub header: &'static str,
+    pub paper: Option<[f64; 4]>,
+}
+
 /// Table 6's columns: `(method, column)`, the paper's first.
 pub fn table6_columns() -> Vec<(&'static str, Table6)> {
-    let cols = METHODS.iter().filter_map(|m| m.table6.map(|t| (m.name, t)));
+    let cols = METHODS.iter().filter_map(|m| {
+        m.table6.map(|header| {
+            let paper = simrun_paper::table6(m.name);
+            (m.name, Table6 { header, paper })
+        })
+    });
     let (paper, extra): (Vec<_>, Vec<_>) = cols.partition(|(_, t)| t.paper.is_some());
     paper.into_iter().chain(extra).collect()
 }
@@ -324,34 +340,31 @@ mod tests {
     /// kind, and is listed when an unknown name is refused.
     #[test]
     fn every_registered_method_builds_and_every_consumer_sees_it() {
-        let refused = crate::by_name("no-such-method").err().unwrap().to_string();
+        let refused = crate::factory("no-such-method", None)
+            .err()
+            .unwrap()
+            .to_string();
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
         for m in METHODS {
             let weights = root.join(format!("results/models/{}.bin", m.name));
-            let learned = matches!(m.build, Build::Learned(_));
-            // An ONNX entry is built from a committed test model.
-            let spec = match m.build {
-                Build::Onnx => format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display()),
-                Build::MetricLadder => "depth255:noise=0.5".to_string(),
+            let learned = m.model.is_some();
+            // An ONNX entry is built from a committed test model; a family needing parameters
+            // from one of its specs.
+            let onnx = m.name == "onnx";
+            let spec = match m.params {
+                Params::Required if onnx => {
+                    format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display())
+                }
+                Params::Required => format!("{}:noise=0.5", m.name),
                 _ => m.name.to_string(),
             };
             let (factory, model) =
                 crate::factory(&spec, learned.then_some(weights.as_path())).unwrap();
-            assert_eq!(
-                model.is_some(),
-                learned || m.build == Build::Onnx,
-                "{}",
-                m.name
-            );
+            assert_eq!(model.is_some(), learned || onnx, "{}", m.name);
             let method = factory().unwrap();
             assert_eq!(method.name(), spec);
             assert_eq!(method.needs_rgb(), m.needs_rgb, "{}", m.name);
-            assert_eq!(
-                method.flies_straight(),
-                m.build == Build::Straight,
-                "{}",
-                m.name
-            );
+            assert_eq!(method.flies_straight(), m.name == "straight", "{}", m.name);
             assert_eq!(crate::is_learned(&spec), learned, "{}", m.name);
             assert_eq!(
                 crate::modelled_latency_ms(&spec),
@@ -359,14 +372,32 @@ mod tests {
                 "{}",
                 m.name
             );
-            assert_eq!(info(&spec), Some(m));
+            assert!(
+                info(&spec).is_some_and(|i| (i.name, i.params) == (m.name, m.params)),
+                "{spec}"
+            );
             assert!(
                 refused.contains(m.usage),
                 "{} missing from: {refused}",
                 m.name
             );
-            if let Build::Camera { range, .. } = m.build {
-                assert_eq!(method.range(), Some(range));
+            let camera_range = match m.name {
+                "depth10" | "depth10-clamp" => Some(10.0),
+                "depth255" => Some(255.0),
+                _ => None,
+            };
+            if let Some(range) = camera_range {
+                assert_eq!(method.range(), Some(range), "{spec}");
+            }
+            // Its time on the paper's devices is Table 3's for a learned method.
+            let nano = paper_latency_ms(&spec, Device::Nano);
+            match m.model {
+                Some(kind) => assert_eq!(
+                    nano.unwrap(),
+                    simrun_nets::zoo::Network::of_kind(kind).paper_table3()[0] as f32
+                ),
+                None if onnx => assert!(nano.is_err()),
+                None => assert_eq!(nano, Ok(0.0)),
             }
         }
         // A ladder spec is its family's entry; a near miss is no method.
@@ -375,6 +406,12 @@ mod tests {
             Some("depth255-rel")
         );
         assert!(info("depth255-relx").is_none());
+        assert_eq!(info("depth255").map(|m| m.params), Some(Params::None));
+        assert_eq!(
+            info("depth255:noise=1").map(|m| m.params),
+            Some(Params::Required)
+        );
+        assert!(info("onnx").is_none() && info("constant:x").is_none());
         // The paper's six Table 6 columns come first, the extra ones after.
         let cols = table6_columns();
         assert_eq!(cols.iter().filter(|(_, t)| t.paper.is_some()).count(), 6);

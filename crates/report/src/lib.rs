@@ -14,7 +14,7 @@ pub mod table6;
 mod tests {
     #[test]
     fn every_map_of_the_papers_tables_is_a_simrun_map() {
-        for (map, _) in simrun_methods::registry::PAPER_MAPS {
+        for (map, _) in simrun_paper::MAPS {
             assert!(simrun_maps::MAPS.contains(&map), "{map}");
         }
     }

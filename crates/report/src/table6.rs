@@ -30,7 +30,7 @@ pub fn table6_extra() -> Vec<(&'static str, &'static str)> {
 /// The paper's Table 6 (AirSim, %): per map, its rates in the order of [`table6_columns`].
 pub fn paper_table6() -> Vec<(&'static str, &'static str, Vec<f64>)> {
     let cols = simrun_methods::registry::table6_columns();
-    simrun_methods::registry::PAPER_MAPS
+    simrun_paper::MAPS
         .iter()
         .enumerate()
         .map(|(k, (map, title))| {

@@ -36,7 +36,7 @@ pub enum Network {
 }
 
 /// The paper's inference times, ms: Jetson Nano, Jetson Xavier NX, RTX 2070 SUPER.
-pub type PaperTimes = [f64; 3];
+pub type PaperTimes = simrun_paper::Times;
 
 impl Network {
     pub const ALL: [Network; 7] = [
@@ -100,30 +100,17 @@ impl Network {
         }
     }
 
-    /// Table 3 (AirSim, 256x256) of the paper. The methods' `--latency-profile` reads it too.
-    pub const fn paper_table3(self) -> PaperTimes {
-        match self {
-            Network::Eigen => [8.8, 5.1, 1.4],
-            Network::Pix2pix => [18.4, 13.4, 2.9],
-            Network::Pix2pixFlow => [18.0, 12.5, 2.7],
-            Network::Cyclegan => [32.1, 23.1, 4.5],
-            Network::Xin => [33.4, 22.2, 4.8],
-            Network::Kuznietsov => [70.1, 39.1, 9.6],
-            Network::Ours => [23.8, 14.5, 3.6],
-        }
+    /// Table 3 (AirSim, 256x256) of the paper ([`simrun_paper::TABLE3`]). The methods'
+    /// `--latency-profile` reads it too.
+    pub fn paper_table3(self) -> PaperTimes {
+        simrun_paper::table3(self.name())
+            .expect("the paper's Table 3 has every network of the comparison")
     }
 
-    /// Table 4 (KITTI, 256x1024) of the paper.
+    /// Table 4 (KITTI, 256x1024) of the paper ([`simrun_paper::TABLE4`]).
     pub fn paper_table4(self) -> PaperTimes {
-        match self {
-            Network::Eigen => [9.5, 7.0, 1.6],
-            Network::Pix2pix => [18.4, 12.9, 3.1],
-            Network::Pix2pixFlow => [17.7, 13.4, 3.0],
-            Network::Cyclegan => [34.5, 24.6, 5.7],
-            Network::Xin => [35.2, 24.8, 5.5],
-            Network::Kuznietsov => [76.3, 41.3, 12.0],
-            Network::Ours => [25.9, 16.4, 4.3],
-        }
+        simrun_paper::table4(self.name())
+            .expect("the paper's Table 4 has every network of the comparison")
     }
 
     /// The configuration of a flown method's network at an `h x w` input (`h <= w`, powers of two):
