@@ -1992,7 +1992,18 @@ methods = ["depth255", "depth255:noise=0.5"]
         "{partial}"
     );
     assert!(partial.contains("waits until every cell"), "{partial}");
-    let o = simrun(&["sweep", g]);
+    // --only flies just the cells of the methods named; an unknown one is refused.
+    let o = simrun(&["sweep", g, "--only", "constant"]);
+    assert!(stderr(&o).contains("0 cells flown"), "{}", stderr(&o));
+    assert!(!cell.exists());
+    let o = simrun(&["sweep", g, "--only", "depth255:noise=0.3"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--only depth255:noise=0.3: not a method of grid `tiny`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&["sweep", g, "--only", "constant,depth255:noise=0.5"]);
     assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
     // A cell's file holding only some of its maps, with no journal (a checkout of a run killed
@@ -2000,7 +2011,18 @@ methods = ["depth255", "depth255:noise=0.5"]
     let mut part = json(&cell);
     part["runs"].as_array_mut().unwrap().truncate(2);
     std::fs::write(&cell, serde_json::to_string(&part).unwrap()).unwrap();
-    let o = simrun(&["sweep", g]);
+    // --only flies just the cells of the methods named; an unknown one is refused.
+    let o = simrun(&["sweep", g, "--only", "constant"]);
+    assert!(stderr(&o).contains("0 cells flown"), "{}", stderr(&o));
+    assert!(!cell.exists());
+    let o = simrun(&["sweep", g, "--only", "depth255:noise=0.3"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--only depth255:noise=0.3: not a method of grid `tiny`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = simrun(&["sweep", g, "--only", "constant,depth255:noise=0.5"]);
     assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
     // The grid edited after its flights (the clearance design now at 3 m/s): its finished cells

@@ -434,6 +434,8 @@ fn check_geometry(suite: &Suite, map: &str, cfg: &simrun_world::WorldConfig) -> 
 
 /// Where a run writes its result file unless told: `out/<suite>_<map>_<method>_s<seed>.json`.
 pub fn default_out(suite: &Suite, map: &str, method: &str) -> PathBuf {
+    // An ONNX method names a path (`onnx:models/m.onnx`): its separators must not make folders.
+    let method = method.replace(['/', '\\'], "_");
     PathBuf::from("out").join(format!(
         "{}_{map}_{method}_s{}.json",
         suite.name, suite.seed

@@ -6,10 +6,13 @@
 //! `sbatch --array`; only the shards whose file is not complete are submitted, so submitting the same
 //! job again continues a failed or cancelled run from the shards' journals. [`Job::wait`] polls
 //! `squeue` until the array has left the queue, [`Job::failures`] names each failed task by index
-//! with its log, and [`Job::merge`] writes the run's file (see [`crate::shard`]). It knows nothing of
-//! the command line: the caller gives the arguments each task passes to `simrun run`.
+//! with its log, and [`Job::merge`] writes the run's file (see [`crate::shard`]). Every task flies the
+//! same run, the job's [`RunSpec`] written once to `RUN.shards/run.json` and read back by each task's
+//! `simrun run --spec`; besides it the caller gives only the output options tasks pass on
+//! (recording).
 
 use crate::run::Progress;
+use crate::spec::RunSpec;
 use anyhow::{Context, Result, bail};
 use simrun_harness::ResultFile;
 use std::path::{Path, PathBuf};
@@ -20,9 +23,12 @@ use std::process::Command;
 pub struct Job {
     /// The simrun binary every task runs (it must be reachable from the compute nodes).
     pub simrun: PathBuf,
-    /// The arguments of `simrun run` for the whole run, without `--out`, `--shard`, `--threads` and
-    /// `--resume` (the job adds those).
-    pub run_args: Vec<String>,
+    /// The run every shard flies (its `threads` is set per task, from `--cpus-per-task`). Relative
+    /// paths in it are relative to `workdir`.
+    pub spec: RunSpec,
+    /// Further `simrun run` options every task passes (recording), beside the job's own `--spec`,
+    /// `--out`, `--shard`, `--threads` and `--resume`.
+    pub task_args: Vec<String>,
     pub shards: usize,
     /// The merged result file.
     pub out: PathBuf,
@@ -30,7 +36,7 @@ pub struct Job {
     /// Each task's time limit, in Slurm's notation (`30`, `2:00:00`).
     pub time: Option<String>,
     pub cpus_per_task: usize,
-    /// The folder the tasks start in (relative paths in `run_args` are relative to it).
+    /// The folder the tasks start in (relative paths in `spec` and `task_args` are relative to it).
     pub workdir: PathBuf,
 }
 
@@ -101,6 +107,10 @@ impl Job {
     pub fn log_file(&self, k: usize) -> PathBuf {
         self.dir().join(format!("shard-{k}.log"))
     }
+    /// The run every task reads.
+    pub fn spec_file(&self) -> PathBuf {
+        self.dir().join("run.json")
+    }
     pub fn status_file(&self, k: usize) -> PathBuf {
         self.dir().join(format!("shard-{k}.status"))
     }
@@ -145,11 +155,15 @@ impl Job {
         }
         s += "k=$SLURM_ARRAY_TASK_ID\n";
         s += &format!("rm -f {}/shard-$k.status\n", q(&dir));
-        let args: Vec<String> = self.run_args.iter().map(|a| sh_quote(a)).collect();
+        let args: String = self
+            .task_args
+            .iter()
+            .map(|a| format!(" {}", sh_quote(a)))
+            .collect();
         s += &format!(
-            "{} run {} --shard $k/{} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --out {}/shard-$k.json --resume -q\n",
+            "{} run --spec {}{args} --shard $k/{} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --out {}/shard-$k.json --resume -q\n",
             q(&self.simrun),
-            args.join(" "),
+            q(&self.spec_file()),
             self.shards,
             q(&dir)
         );
@@ -169,6 +183,12 @@ impl Job {
         let dir = self.dir();
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
+        let spec = RunSpec {
+            threads: None,
+            ..self.spec.clone()
+        };
+        std::fs::write(self.spec_file(), spec.to_json())
+            .with_context(|| format!("cannot write {}", self.spec_file().display()))?;
         let script = dir.join("array.sh");
         std::fs::write(&script, self.array_script(&pending))
             .with_context(|| format!("cannot write {}", script.display()))?;
@@ -300,12 +320,12 @@ mod tests {
     fn the_script_flies_each_pending_shard_and_records_its_status() {
         let job = Job {
             simrun: "/opt/simrun bin/simrun".into(),
-            run_args: vec![
-                "--map".into(),
-                "all".into(),
-                "--flights".into(),
-                "12".into(),
-            ],
+            spec: RunSpec {
+                map: "all".into(),
+                flights: Some(12),
+                ..Default::default()
+            },
+            task_args: vec!["--record".into(), "rec dir".into()],
             shards: 4,
             out: "/data/run.json".into(),
             partition: Some("cpu".into()),
@@ -318,7 +338,7 @@ mod tests {
         assert!(s.contains("#SBATCH --partition=cpu\n"));
         assert!(s.contains("#SBATCH --output=/data/run.shards/shard-%a.log\n"));
         assert!(s.contains(
-            "'/opt/simrun bin/simrun' run --map all --flights 12 --shard $k/4 --threads \"${SLURM_CPUS_PER_TASK:-1}\" --out /data/run.shards/shard-$k.json --resume -q\n"
+            "'/opt/simrun bin/simrun' run --spec /data/run.shards/run.json --record 'rec dir' --shard $k/4 --threads \"${SLURM_CPUS_PER_TASK:-1}\" --out /data/run.shards/shard-$k.json --resume -q\n"
         ), "{s}");
         assert!(s.contains("echo $rc > /data/run.shards/shard-$k.status\n"));
         // Nothing on disk: every shard is pending, and each failure names its log.

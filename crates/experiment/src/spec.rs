@@ -72,6 +72,14 @@ pub enum RendererChoice {
 }
 
 impl RendererChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            RendererChoice::Cpu => "cpu",
+            RendererChoice::Wgpu => "wgpu",
+            RendererChoice::Auto => "auto",
+        }
+    }
+
     /// The renderer to fly with and, for wgpu, the adapter it will run on. Asking for wgpu where
     /// there is no adapter at all is an error.
     pub fn resolve(self) -> Result<(RendererKind, Option<String>)> {
@@ -89,6 +97,20 @@ impl RendererChoice {
                 "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
             ),
         }
+    }
+}
+
+impl std::str::FromStr for RendererChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        [
+            RendererChoice::Cpu,
+            RendererChoice::Wgpu,
+            RendererChoice::Auto,
+        ]
+        .into_iter()
+        .find(|c| c.name() == s)
+        .ok_or_else(|| format!("unknown renderer `{s}` (known: cpu, wgpu, auto)"))
     }
 }
 
@@ -246,7 +268,7 @@ impl Protocol {
 /// It is also what the Python package's keyword arguments become, in one place: a JSON object of
 /// any of these fields ([`RunSpec::from_json`]; unknown fields are errors, and the named choices are
 /// parsed as the command line parses them, with the same messages).
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 #[serde(default, deny_unknown_fields)]
 pub struct RunSpec {
@@ -296,7 +318,7 @@ pub struct RunSpec {
             )
         )
     )]
-    #[serde(deserialize_with = "parsed")]
+    #[serde(deserialize_with = "parsed", serialize_with = "device_name")]
     pub latency_profile: Option<simrun_methods::registry::Device>,
     /// The renderer (the command line picks it as a [`RendererChoice`]).
     #[cfg_attr(feature = "cli", arg(skip = RendererKind::Cpu))]
@@ -350,19 +372,19 @@ where
     }
 }
 
+/// A latency profile as its name (what [`parsed`] reads back).
+fn device_name<S: serde::Serializer>(
+    d: &Option<simrun_methods::registry::Device>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    d.map(|d| d.name()).serialize(s)
+}
+
 /// The renderer as a string: `cpu`, `wgpu` or `auto` ([`RendererChoice::resolve`]).
 fn renderer<'de, D: serde::Deserializer<'de>>(d: D) -> Result<RendererKind, D::Error> {
-    let s = String::deserialize(d)?;
-    let choice = match s.as_str() {
-        "cpu" => RendererChoice::Cpu,
-        "wgpu" => RendererChoice::Wgpu,
-        "auto" => RendererChoice::Auto,
-        _ => {
-            return Err(serde::de::Error::custom(format!(
-                "unknown renderer `{s}` (known: cpu, wgpu, auto)"
-            )));
-        }
-    };
+    let choice: RendererChoice = String::deserialize(d)?
+        .parse()
+        .map_err(serde::de::Error::custom)?;
     choice
         .resolve()
         .map(|(kind, _)| kind)
@@ -400,6 +422,12 @@ impl RunSpec {
     /// states a run. Errors name the field.
     pub fn from_json(text: &str) -> Result<RunSpec> {
         serde_json::from_str(text).map_err(|e| anyhow::anyhow!("run settings: {e}"))
+    }
+
+    /// The spec as the JSON object [`RunSpec::from_json`] reads back to the same run (the renderer
+    /// as resolved: `cpu` or `wgpu`). How a Slurm task is told its run.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a run spec is plain data")
     }
 
     /// The suite with this spec's overrides.
@@ -670,5 +698,45 @@ mod tests {
                 .unwrap_err()
                 .contains("nano, xavier or rtx2070")
         );
+    }
+
+    /// A spec written as JSON reads back to the same run, every field set; the renderer's names
+    /// are parsed once, with the command line's message.
+    #[test]
+    fn a_spec_round_trips_through_json() {
+        let spec = RunSpec {
+            map: "all".into(),
+            method: "depth255:noise=0.5".into(),
+            weights: Some("w/ours.bin".into()),
+            suite: "scenarios/ci.toml".into(),
+            flights: Some(12),
+            seed: Some(u64::MAX),
+            threads: Some(3),
+            worlds: Some("my worlds".into()),
+            latency_ms: None,
+            latency_profile: Some(Device::Xavier),
+            renderer: RendererKind::Cpu,
+            planner: Some(PlannerChoice::Clearance),
+            threat_distance: Some(7.5),
+            depth_units: Some(DepthUnits::Metric),
+            cruise_speed: Some(3.0),
+            altitude_mode: Some(AltitudeMode::Ceiling),
+            canopy: Some(false),
+            altitude: Some(AltitudeRange::Metres([2.0, 6.5])),
+            physics_hz: 400.0,
+        };
+        let back = RunSpec::from_json(&spec.to_json()).unwrap();
+        assert_eq!(format!("{back:?}"), format!("{spec:?}"));
+        let world = RunSpec {
+            altitude: Some(AltitudeRange::World),
+            latency_ms: Some(4.0),
+            latency_profile: None,
+            ..spec
+        };
+        let back = RunSpec::from_json(&world.to_json()).unwrap();
+        assert_eq!(format!("{back:?}"), format!("{world:?}"));
+        assert_eq!("auto".parse(), Ok(RendererChoice::Auto));
+        let e = RunSpec::from_json(r#"{"renderer": "vulkan"}"#).unwrap_err();
+        assert!(e.to_string().contains("known: cpu, wgpu, auto"), "{e}");
     }
 }

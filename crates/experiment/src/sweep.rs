@@ -594,8 +594,21 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
 }
 
 /// Fly every cell not yet finished, in the grid's order (designs, then methods), resuming cells
-/// with a journal. Returns the number of cells flown now.
-pub fn run(grid: &Grid, threads: Option<usize>, progress: &dyn Progress) -> Result<usize> {
+/// with a journal; with `only` given, just those methods' cells (in the same order). Returns the
+/// number of cells flown now.
+pub fn run(
+    grid: &Grid,
+    only: &[String],
+    threads: Option<usize>,
+    progress: &dyn Progress,
+) -> Result<usize> {
+    if let Some(m) = only.iter().find(|m| !grid.methods.contains(m)) {
+        bail!(
+            "--only {m}: not a method of grid `{}` (its methods: {})",
+            grid.name,
+            grid.methods.join(", ")
+        );
+    }
     let designs = grid.designs();
     let total = designs.len() * grid.methods.len();
     // Check every cell's plan before flying any (a bad method or override fails at once).
@@ -611,7 +624,7 @@ pub fn run(grid: &Grid, threads: Option<usize>, progress: &dyn Progress) -> Resu
         for m in &grid.methods {
             k += 1;
             let out = grid.cell_path(d, m);
-            if finished_cell(grid, d, m)?.is_some() {
+            if !(only.is_empty() || only.contains(m)) || finished_cell(grid, d, m)?.is_some() {
                 continue;
             }
             progress.note(&format!("cell {k}/{total}: {} / {m}", d.label));

@@ -2,7 +2,7 @@
 //! (`bench` also prints wall time, real-time factor and per-tick costs).
 
 use crate::progress::Bar;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use simrun_experiment::record;
 use simrun_experiment::run::{Plan, default_out};
@@ -16,6 +16,10 @@ pub struct RunArgs {
     /// `RunSpec`).
     #[command(flatten)]
     pub spec: RunSpec,
+    /// Fly the run a JSON file describes (a `RunSpec`, as `simrun slurm` writes one for its tasks)
+    /// instead of the run options; `--threads` still applies.
+    #[arg(long = "spec", value_name = "RUN.json", conflicts_with_all = ["RunSpec", "onnx_config", "renderer", "worlds"])]
+    pub spec_file: Option<PathBuf>,
     /// The sidecar of an onnx: method, if not MODEL.toml beside the model (the method becomes
     /// `onnx:MODEL.onnx,config=FILE`).
     #[arg(long, value_name = "FILE")]
@@ -58,6 +62,15 @@ impl RunArgs {
     /// worlds), the renderer (`auto` becomes wgpu where a hardware adapter exists) and the ONNX
     /// sidecar filled in.
     pub fn spec(&self) -> Result<RunSpec> {
+        if let Some(file) = &self.spec_file {
+            let text = std::fs::read_to_string(file)
+                .with_context(|| format!("cannot read {}", file.display()))?;
+            let spec = RunSpec::from_json(&text).with_context(|| format!("{}", file.display()))?;
+            return Ok(RunSpec {
+                threads: self.common.threads,
+                ..spec
+            });
+        }
         let (renderer, adapter) = self.renderer.resolve()?;
         if let (Some(ad), false) = (adapter, self.common.quiet) {
             eprintln!("renderer: wgpu on {ad}");
@@ -78,11 +91,12 @@ impl RunArgs {
     }
 }
 
-/// The plan of a run's arguments: the suite with the command line's overrides.
-pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
-    let plan = a.spec()?.plan()?;
+/// The run of the arguments and its plan: the suite with the command line's overrides.
+pub fn plan_from_args(a: &RunArgs) -> Result<(RunSpec, Plan)> {
+    let spec = a.spec()?;
+    let plan = spec.plan()?;
     // An ONNX model flies with its measured inference time as latency unless told one.
-    if let (Some(ms), None) = (plan.measured_latency_ms, a.spec.latency_ms) {
+    if let (Some(ms), None) = (plan.measured_latency_ms, spec.latency_ms) {
         if a.shard.is_some() {
             bail!(
                 "--shard with an ONNX model needs --latency-ms: the measured inference time differs between machines, and every shard must fly with the same"
@@ -95,17 +109,17 @@ pub fn plan_from_args(a: &RunArgs) -> Result<Plan> {
             );
         }
     }
-    Ok(plan)
+    Ok((spec, plan))
 }
 
 pub fn run(a: RunArgs, bench: bool) -> Result<()> {
-    let mut plan = plan_from_args(&a)?;
+    let (spec, mut plan) = plan_from_args(&a)?;
     if let Some(spec) = &a.shard {
         let (k, n) = simrun_experiment::shard::parse_spec(spec).map_err(anyhow::Error::msg)?;
         plan = plan.sharded(k, n)?;
     }
     let out = a.out.clone().unwrap_or_else(|| {
-        let whole = default_out(&plan.suite, &a.spec.map, &a.spec.method);
+        let whole = default_out(&plan.suite, &spec.map, &spec.method);
         match &plan.shard {
             Some(s) => whole.with_extension(format!("shard-{}-of-{}.json", s.index, s.count)),
             None => whole,

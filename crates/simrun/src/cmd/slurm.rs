@@ -50,23 +50,22 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     if !(a.poll.is_finite() && a.poll > 0.0) {
         bail!("--poll must be a positive number of seconds");
     }
-    // Every run argument is checked here, before anything is submitted. An ONNX model's latency is
-    // measured once, here, so that every shard flies with the same.
-    let words: Vec<String> = std::env::args()
-        .skip_while(|w| w != "slurm")
-        .skip(1)
-        .collect();
-    let mut run_args = task_args(&words);
-    if let (Some(ms), None) = (
-        plan_from_args(r)?.sharded(0, a.shards)?.measured_latency_ms,
-        r.spec.latency_ms,
+    // The run is checked here, before anything is submitted, and written once for every task. An
+    // ONNX model's latency is measured once, here, so that every shard flies with the same.
+    let (mut spec, plan) = plan_from_args(r)?;
+    let plan = plan.sharded(0, a.shards)?;
+    if let (Some(ms), None, None) = (
+        plan.measured_latency_ms,
+        spec.latency_ms,
+        spec.latency_profile,
     ) {
-        run_args.extend(["--latency-ms".to_string(), ms.to_string()]);
+        spec.latency_ms = Some(ms);
     }
     let cwd = std::env::current_dir().context("cannot read the current folder")?;
     let job = Job {
         simrun: std::env::current_exe().context("cannot find the simrun binary")?,
-        run_args,
+        spec,
+        task_args: task_args(r),
         shards: a.shards,
         out: if out.is_absolute() {
             out
@@ -116,42 +115,33 @@ fn merge(job: &Job) -> Result<()> {
     Ok(())
 }
 
-/// What each task passes to `simrun run`: the words after `simrun slurm` without the options of
-/// `slurm` itself and without those the job sets per task (`--out`, `--shard`, `--threads`,
-/// `--resume`, `--quiet`).
-fn task_args(words: &[String]) -> Vec<String> {
-    const WITH_VALUE: [&str; 8] = [
-        "--shards",
-        "--partition",
-        "--time",
-        "--cpus-per-task",
-        "--poll",
-        "--out",
-        "--shard",
-        "--threads",
-    ];
-    const FLAGS: [&str; 4] = ["--no-wait", "--resume", "--quiet", "-q"];
-    let mut out = vec![];
-    let mut it = words.iter();
-    while let Some(w) = it.next() {
-        let (name, inline) = w
-            .split_once('=')
-            .map_or((w.as_str(), false), |(n, _)| (n, true));
-        if WITH_VALUE.contains(&name) {
-            if !inline {
-                it.next();
-            }
-        } else if !FLAGS.contains(&w.as_str()) {
-            out.push(w.clone());
-        }
+/// The output options each task passes to `simrun run` beside the run itself: recording.
+fn task_args(r: &RunArgs) -> Vec<String> {
+    let path = |flag: &str, p: &Option<std::path::PathBuf>| {
+        p.iter()
+            .flat_map(|p| [flag.to_string(), p.display().to_string()])
+            .collect::<Vec<_>>()
+    };
+    let mut v = path("--record", &r.record);
+    v.extend(path("--frames", &r.frames));
+    if !r.record_flights.is_empty() {
+        let list: Vec<String> = r.record_flights.iter().map(|i| i.to_string()).collect();
+        v.extend(["--record-flights".into(), list.join(",")]);
     }
-    out
+    if r.record_collisions {
+        v.push("--record-collisions".into());
+    }
+    let compression = clap::ValueEnum::to_possible_value(&r.record_compression)
+        .expect("every compression has a name");
+    v.extend(["--record-compression".into(), compression.get_name().into()]);
+    v
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use clap::Parser;
+    use simrun_experiment::spec::RunSpec;
 
     #[derive(Parser)]
     struct Cli {
@@ -165,24 +155,54 @@ mod tests {
         slurm: SlurmArgs,
     }
 
-    /// Every task flies the run the `simrun slurm` command line describes.
+    /// Every task flies the run the `simrun slurm` command line describes: the spec it reads
+    /// back from the job's file, with the recording options, and nothing of `slurm`'s own.
     #[test]
-    fn each_task_gets_the_run_arguments_and_nothing_else() {
+    fn each_task_flies_the_run_and_nothing_else() {
         let words: Vec<String> =
             "--shards 4 --partition=cpu --time 30 --cpus-per-task 2 --no-wait \
-             --poll 0.5 --map all --method ours --weights w.bin --flights 12 --seed 7 --suite ci \
-             --worlds my_worlds --latency-profile xavier --renderer auto --planner perez \
+             --poll 0.5 --map all --method depth255:noise=0.5 --weights w.bin --flights 12 --seed 7 \
+             --suite ci --latency-profile xavier --planner perez \
              --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 \
-             --record-flights 1,2 --record-collisions --out=run.json -q"
+             --record rec --record-flights 1,2 --record-collisions --out=run.json -q"
                 .split_whitespace()
                 .map(String::from)
                 .collect();
-        let slurm = SlurmCli::parse_from(std::iter::once("simrun".into()).chain(words.clone()));
-        let mut whole = slurm.slurm.run;
-        let task = Cli::parse_from(std::iter::once("simrun".into()).chain(task_args(&words))).run;
+        let slurm = SlurmCli::parse_from(std::iter::once("simrun".into()).chain(words));
+        let whole = slurm.slurm.run;
+        let file =
+            std::env::temp_dir().join(format!("simrun-slurm-spec-{}.json", std::process::id()));
+        std::fs::write(&file, whole.spec().unwrap().to_json()).unwrap();
+        let task_words = [
+            "simrun".to_string(),
+            "--spec".into(),
+            file.display().to_string(),
+        ]
+        .into_iter()
+        .chain(task_args(&whole))
+        .chain(["--threads".into(), "2".into()]);
+        let task = Cli::parse_from(task_words).run;
+        let (flown, wanted) = (task.spec().unwrap(), whole.spec().unwrap());
+        assert_eq!(flown.threads, Some(2));
+        assert_eq!(
+            format!(
+                "{:?}",
+                RunSpec {
+                    threads: None,
+                    ..flown
+                }
+            ),
+            format!("{wanted:?}")
+        );
+        assert_eq!(
+            (task.record, task.record_flights, task.record_collisions),
+            (whole.record, whole.record_flights, whole.record_collisions)
+        );
         assert_eq!(task.out, None);
         assert!(!task.common.quiet);
-        (whole.out, whole.common.quiet) = (None, false);
-        assert_eq!(format!("{task:?}"), format!("{whole:?}"));
+        // A run given as a file takes no run options beside it.
+        let both = Cli::try_parse_from(["simrun", "--spec", "r.json", "--map", "blocks"]);
+        assert!(both.is_err());
+        std::fs::remove_file(&file).ok();
     }
 }

@@ -12,6 +12,10 @@ pub struct SweepArgs {
     /// Write the report from the cells already finished, flying nothing.
     #[arg(long)]
     report_only: bool,
+    /// Fly only these methods' cells (comma-separated, as the grid names them); the report still
+    /// covers every finished cell.
+    #[arg(long, value_delimiter = ',', value_name = "METHOD,...")]
+    only: Vec<String>,
     #[command(flatten)]
     common: super::Common,
 }
@@ -23,7 +27,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let grid = simrun_experiment::sweep::Grid::load(&a.grid)?;
     if !a.report_only {
         let bar = crate::progress::Bar::new(a.common.quiet);
-        let n = simrun_experiment::sweep::run(&grid, a.common.threads, &bar)?;
+        let n = simrun_experiment::sweep::run(&grid, &a.only, a.common.threads, &bar)?;
         if !a.common.quiet {
             eprintln!("simrun: {n} cells flown");
         }
