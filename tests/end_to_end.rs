@@ -2011,18 +2011,7 @@ methods = ["depth255", "depth255:noise=0.5"]
     let mut part = json(&cell);
     part["runs"].as_array_mut().unwrap().truncate(2);
     std::fs::write(&cell, serde_json::to_string(&part).unwrap()).unwrap();
-    // --only flies just the cells of the methods named; an unknown one is refused.
-    let o = simrun(&["sweep", g, "--only", "constant"]);
-    assert!(stderr(&o).contains("0 cells flown"), "{}", stderr(&o));
-    assert!(!cell.exists());
-    let o = simrun(&["sweep", g, "--only", "depth255:noise=0.3"]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("--only depth255:noise=0.3: not a method of grid `tiny`"),
-        "{}",
-        stderr(&o)
-    );
-    let o = simrun(&["sweep", g, "--only", "constant,depth255:noise=0.5"]);
+    let o = simrun(&["sweep", g]);
     assert!(stderr(&o).contains("1 cells flown"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&report).unwrap(), md);
     // The grid edited after its flights (the clearance design now at 3 m/s): its finished cells

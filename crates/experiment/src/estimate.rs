@@ -108,6 +108,26 @@ pub struct Outputs {
     pub color: Option<PathBuf>,
 }
 
+impl Outputs {
+    /// What was written from `e`, a line per file.
+    pub fn report(&self, e: &Estimate) -> String {
+        let units = e.raw.as_ref().map_or("the planner's image", |r| r.3);
+        let (w, h) = e.raw.as_ref().map_or((e.width, e.height), |r| (r.0, r.1));
+        let mut s = format!("{}: {w}x{h} {units} -> {}\n", e.method, self.npy.display());
+        s += &format!(
+            "{}: the planner's image, {}x{}, 0 nearest to 255 farthest -> {}\n",
+            e.method,
+            e.width,
+            e.height,
+            self.png.display()
+        );
+        if let Some(c) = &self.color {
+            s += &format!("{}: in colour -> {}\n", e.method, c.display());
+        }
+        s
+    }
+}
+
 /// Write an estimate's files next to the stem `out` (any extension is replaced); none of them may
 /// be one of `inputs` (the frames it was estimated from).
 pub fn write(e: &Estimate, out: &Path, color: bool, inputs: &[&Path]) -> Result<Outputs> {

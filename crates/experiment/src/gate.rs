@@ -102,6 +102,17 @@ pub struct Verdict {
     pub failures: Vec<String>,
 }
 
+impl Verdict {
+    /// The gate's last words: that it passed, or a `FAIL` line per failure.
+    pub fn conclusion(&self) -> String {
+        if self.failures.is_empty() {
+            return "gate passed: no method collides or fails more than its baseline".into();
+        }
+        let lines: Vec<String> = self.failures.iter().map(|f| format!("FAIL {f}")).collect();
+        lines.join("\n")
+    }
+}
+
 /// Rerun the suite for every gated method and judge it against its baseline (or, with `update`,
 /// write the baselines).
 pub fn run(a: &Gate, progress: &dyn Progress) -> Result<Verdict> {

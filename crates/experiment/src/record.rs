@@ -11,18 +11,52 @@ use simrun_record::{FlightRecorder, MapPath, SheetTick, contact_sheet, top_down_
 use simrun_world::World;
 use std::path::PathBuf;
 
-/// What to record, from the command line.
+/// What to record: with the `cli` feature, also the command line's recording options (their ids
+/// are prefixed, as a run's own `flights` is another option).
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct RecordOpts {
-    /// Directory for MCAP files (one per recorded flight).
+    /// Write an MCAP recording (Foxglove schemas) of each recorded flight into DIR.
+    #[cfg_attr(
+        feature = "cli",
+        arg(id = "record_dir", long = "record", value_name = "DIR")
+    )]
     pub dir: Option<PathBuf>,
-    /// Directory for pictures of recorded flights.
+    /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
+    #[cfg_attr(
+        feature = "cli",
+        arg(id = "record_frames", long = "frames", value_name = "DIR")
+    )]
     pub frames: Option<PathBuf>,
-    /// Flights to record (by index); empty with `collisions` false means none.
+    /// Flights to record, by index: `--record-flights 0,5,17`.
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            id = "record_flights",
+            long = "record-flights",
+            value_delimiter = ',',
+            value_name = "I,J,..."
+        )
+    )]
     pub flights: Vec<usize>,
-    /// Record every flight that collided (flown again with the recorder: flights are deterministic).
+    /// Record every flight that collided (flown again with the recorder attached: flights are
+    /// deterministic).
+    #[cfg_attr(
+        feature = "cli",
+        arg(id = "record_collisions", long = "record-collisions")
+    )]
     pub collisions: bool,
-    /// Chunk compression of the MCAP files.
+    /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
+    /// costs the same CPU time as zstd for 25 % larger files.
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            id = "record_compression",
+            long = "record-compression",
+            value_enum,
+            default_value = "zstd"
+        )
+    )]
     pub compression: simrun_record::Compression,
 }
 
@@ -39,6 +73,30 @@ impl Default for RecordOpts {
 }
 
 impl RecordOpts {
+    /// The command-line words that give these options (what a Slurm task passes on).
+    pub fn args(&self) -> Vec<String> {
+        let mut v = vec![];
+        let mut path = |flag: &str, p: &Option<PathBuf>| {
+            if let Some(p) = p {
+                v.extend([flag.to_string(), p.display().to_string()]);
+            }
+        };
+        path("--record", &self.dir);
+        path("--frames", &self.frames);
+        if !self.flights.is_empty() {
+            let list: Vec<String> = self.flights.iter().map(|i| i.to_string()).collect();
+            v.extend(["--record-flights".into(), list.join(",")]);
+        }
+        if self.collisions {
+            v.push("--record-collisions".into());
+        }
+        v.extend([
+            "--record-compression".into(),
+            self.compression.name().into(),
+        ]);
+        v
+    }
+
     pub fn active(&self) -> bool {
         self.dir.is_some() || self.frames.is_some()
     }
@@ -262,5 +320,35 @@ impl Observer for FlightObserver {
                 .map_err(|e| ObserverError::new(format!("recording: {e}")))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(all(test, feature = "cli"))]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        rec: RecordOpts,
+    }
+
+    /// The words a Slurm task is given read back to the same options.
+    #[test]
+    fn the_recording_options_round_trip_through_their_words() {
+        let opts = RecordOpts {
+            dir: Some("rec dir".into()),
+            frames: Some("pics".into()),
+            flights: vec![1, 5],
+            collisions: true,
+            compression: simrun_record::Compression::Lz4,
+        };
+        let back = |o: &RecordOpts| {
+            Cli::parse_from(std::iter::once("simrun".to_string()).chain(o.args())).rec
+        };
+        assert_eq!(format!("{:?}", back(&opts)), format!("{opts:?}"));
+        let none = RecordOpts::default();
+        assert_eq!(format!("{:?}", back(&none)), format!("{none:?}"));
     }
 }

@@ -139,6 +139,36 @@ pub enum Restamped {
     Changed { from: String, to: String },
 }
 
+/// [`restamp`] each of `results` with its line of the definitions file `proof` (as `--print`
+/// wrote it with the older binary); `changed` hears each file restamped. Returns how many were
+/// restamped and how many already carried this binary's fingerprint. A file without a line is an
+/// error.
+pub fn restamp_files(
+    results: &[PathBuf],
+    proof: &Path,
+    worlds_dir: Option<&Path>,
+    changed: &mut dyn FnMut(&Path, &str, &str),
+) -> Result<(usize, usize)> {
+    let text = std::fs::read_to_string(proof)
+        .with_context(|| format!("cannot read {}", proof.display()))?;
+    let proofs = Definition::parse_lines(&text, proof)?;
+    let mut cache = Cache::default();
+    let (mut restamped, mut current) = (0, 0);
+    for p in results {
+        let Some(d) = proofs.iter().find(|d| d.path == *p) else {
+            bail!("{}: {} has no line for it", p.display(), proof.display());
+        };
+        match restamp(p, d, worlds_dir, &mut cache)? {
+            Restamped::AlreadyCurrent => current += 1,
+            Restamped::Changed { from, to } => {
+                restamped += 1;
+                changed(p, &from, &to);
+            }
+        }
+    }
+    Ok((restamped, current))
+}
+
 /// Give `path` this binary's fingerprint if `proof` (its definition as an older binary computed it)
 /// shows its flights unchanged: the older binary's fingerprint is the one the file carries, and this
 /// binary computes the same digest. Otherwise an error says which check failed and the file is left

@@ -459,6 +459,38 @@ pub struct Rerun {
     pub differences: Vec<Difference>,
 }
 
+impl Rerun {
+    /// The verdict on the file at `path` this rerun flew: `reproduced: ...`, or an error listing
+    /// the first ten flights that differ.
+    pub fn verdict(&self, path: &Path) -> Result<String> {
+        if self.differences.is_empty() {
+            return Ok(format!(
+                "reproduced: all {} flights identical to {}",
+                self.flights,
+                path.display()
+            ));
+        }
+        let first: Vec<String> = self
+            .differences
+            .iter()
+            .take(10)
+            .map(|d| {
+                format!(
+                    "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
+                    d.map, d.was.index, d.was.outcome, d.was.time, d.now.outcome, d.now.time
+                )
+            })
+            .collect();
+        bail!(
+            "{} of {} flights differ from {}:\n{}",
+            self.differences.len(),
+            self.flights,
+            path.display(),
+            first.join("\n")
+        )
+    }
+}
+
 /// Fly a result file's runs again (all maps, or `map`) and compare every flight with the file's.
 pub fn rerun(
     path: &Path,

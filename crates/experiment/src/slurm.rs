@@ -40,6 +40,16 @@ pub struct Job {
     pub workdir: PathBuf,
 }
 
+/// How [`Job::run`] ended.
+#[derive(Debug)]
+pub enum Done {
+    /// Every shard finished and was merged into the job's `out`.
+    Merged(Box<ResultFile>),
+    /// Submitted without waiting: the array, and the merge job that runs once all its tasks
+    /// have succeeded.
+    Submitted { array: String, merge: String },
+}
+
 /// A shard whose task did not finish its file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Failure {
@@ -171,6 +181,44 @@ impl Job {
         s += &format!("echo $rc > {}/shard-$k.status\n", q(&dir));
         s += "exit $rc\n";
         s
+    }
+
+    /// The whole job: submit the pending shards (none pending: merge at once); then, with
+    /// `no_wait`, submit a merge job that depends on the array and return; else wait for the
+    /// array (polling every `poll`) and merge, or fail naming each shard that did not finish with
+    /// its log. Submitting again continues the shards from their journals.
+    pub fn run(
+        &self,
+        no_wait: bool,
+        poll: std::time::Duration,
+        progress: &dyn Progress,
+    ) -> Result<Done> {
+        let Some((id, submitted)) = self.submit()? else {
+            progress.note("every shard is already complete; merging");
+            return Ok(Done::Merged(Box::new(self.merge()?)));
+        };
+        progress.note(&format!(
+            "submitted job array {id}: shards {} of {}, logs in {}",
+            array_spec(&submitted),
+            self.shards,
+            self.dir().display()
+        ));
+        if no_wait {
+            let merge = self.submit_merge(&id)?;
+            return Ok(Done::Submitted { array: id, merge });
+        }
+        self.wait(&id, progress, poll)?;
+        let failed = self.failures();
+        if !failed.is_empty() {
+            let each: Vec<String> = failed.iter().map(|f| f.to_string()).collect();
+            bail!(
+                "{} of {} shards did not finish ({}); run the same command again to resubmit them (they continue from their journals)",
+                failed.len(),
+                self.shards,
+                each.join("; ")
+            );
+        }
+        Ok(Done::Merged(Box::new(self.merge()?)))
     }
 
     /// Write the array's script and submit the pending shards; returns the job id and the shards

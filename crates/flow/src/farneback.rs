@@ -27,30 +27,41 @@ use crate::image::GrayImage;
 
 /// Parameters of the estimator; the defaults are the paper's (and OpenCV's
 /// customary) `0.5, 3, 15, 3, 5, 1.2`, box window, no initial flow.
+///
+/// With the `cli` feature they are also `simrun flow`'s options, each doc comment its `--help`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct FarnebackParams {
     /// Scale between successive pyramid levels, in `(0, 1)`; 0.5 is the
     /// classical pyramid.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().pyr_scale))]
     pub pyr_scale: f64,
     /// Number of pyramid levels above the full-resolution one (0: only the
     /// original image). Levels whose smaller side would drop below 32 pixels
     /// are not used, as in OpenCV.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().levels))]
     pub levels: usize,
     /// Averaging window size (pixels); larger is more robust and smoother.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().winsize))]
     pub winsize: usize,
     /// Iterations per pyramid level.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().iterations))]
     pub iterations: usize,
     /// Polynomial expansion neighbourhood, 5 or 7: the fit uses a
     /// `(2 poly_n + 1)` square window (OpenCV's semantics).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().poly_n))]
     pub poly_n: usize,
     /// Standard deviation of the polynomial expansion's Gaussian
     /// applicability; OpenCV suggests 1.1 for `poly_n = 5` and 1.5 for 7.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = Self::default().poly_sigma))]
     pub poly_sigma: f64,
     /// Average with a Gaussian window instead of a box (OpenCV's
     /// `OPTFLOW_FARNEBACK_GAUSSIAN`): more accurate, slower.
+    #[cfg_attr(feature = "cli", arg(long))]
     pub gaussian: bool,
     /// Use the contents of the output field as the initial estimate
     /// (OpenCV's `OPTFLOW_USE_INITIAL_FLOW`); it must have the images' size.
+    #[cfg_attr(feature = "cli", arg(skip))]
     pub use_initial_flow: bool,
 }
 

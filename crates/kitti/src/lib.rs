@@ -65,12 +65,14 @@ pub struct Rgb {
     pub data: Vec<u8>,
 }
 
-/// Where a frame's ground truth comes from.
+/// Where a frame's ground truth comes from (with the `cli` feature, `--gt`'s values).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum GroundTruth {
-    /// The velodyne scan projected with the calibration files (the Eigen split's usual truth).
+    /// Velodyne scans projected with the calibration files (the Eigen split's usual truth).
     Velodyne,
-    /// KITTI depth's annotated map (`proj_depth/groundtruth`), denser and cleaner.
+    /// KITTI depth's annotated maps (denser and cleaner), placed as
+    /// DRIVE/proj_depth/groundtruth/image_02/FRAME.png.
     Annotated,
 }
 

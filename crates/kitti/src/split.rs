@@ -12,6 +12,23 @@ use crate::KittiError;
 /// literature lists it (here in the layout of monodepth2's `splits/eigen/test_files.txt`).
 pub const EIGEN_TEST: &str = include_str!("../data/eigen_test_files.txt");
 
+/// A list by name: `eigen` (the embedded [`EIGEN_TEST`]) or the path of a list file; with how a
+/// report names it.
+pub fn load(name: &str) -> Result<(Vec<Entry>, String), KittiError> {
+    if name == "eigen" {
+        let entries = parse(EIGEN_TEST, Path::new("eigen split"))?;
+        return Ok((entries, "the Eigen test split (697 frames)".into()));
+    }
+    let path = PathBuf::from(name);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        KittiError::file(
+            &path,
+            format!("neither `eigen` nor a readable list file ({e})"),
+        )
+    })?;
+    Ok((parse(&text, &path)?, format!("`{}`", path.display())))
+}
+
 /// One test frame.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Entry {

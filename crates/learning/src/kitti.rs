@@ -7,7 +7,7 @@
 //! ground truth.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use simrun_kitti::eval::{Metrics, Protocol, Summary, evaluate, resize_bilinear, summarize};
@@ -182,6 +182,15 @@ impl KittiEval {
                 String::new()
             }
         )
+    }
+
+    /// Write [`KittiEval::markdown`] to `path` (its folder made if missing).
+    pub fn write_markdown(&self, path: &Path, command: &str) -> Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+        }
+        std::fs::write(path, self.markdown(command))
+            .with_context(|| format!("cannot write {}", path.display()))
     }
 
     /// `results/table2.md`: the paper's rows, then ours.

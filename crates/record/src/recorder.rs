@@ -72,6 +72,17 @@ pub enum Compression {
     None,
 }
 
+impl Compression {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Compression::Zstd => "zstd",
+            Compression::Lz4 => "lz4",
+            Compression::None => "none",
+        }
+    }
+}
+
 /// How a recording is written. [`Default`] is what `simrun --record` uses.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordOptions {

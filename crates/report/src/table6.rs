@@ -451,6 +451,25 @@ fn map_table(md: &mut String, cells: &Cells, methods: &[String], cell: fn(&MapRu
     }
 }
 
+/// The Markdown table of result `files`: returned, or written to `out` with the rate plot beside it
+/// (`out` with `.svg` and `.png`; none of the three may be one of the inputs).
+pub fn write_results_table(files: &[PathBuf], out: Option<&Path>) -> Result<String> {
+    if let Some(md) = out {
+        let inputs: Vec<&Path> = files.iter().map(|p| p.as_path()).collect();
+        let outputs = [
+            md.to_path_buf(),
+            md.with_extension("svg"),
+            md.with_extension("png"),
+        ];
+        simrun_experiment::results::check_outputs_distinct(&outputs, &inputs)?;
+    }
+    let md = results_markdown(&Cells::read(files)?, out)?;
+    if let Some(path) = out {
+        std::fs::write(path, &md).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(md)
+}
+
 /// A Markdown table of result files: collision rate per map (rows) and method (columns), with 95 %
 /// intervals and timeouts, then success, collision and timeout rates. With `plot`, the rate plot is
 /// drawn beside that Markdown file and embedded; without, the plots each run drew beside its result

@@ -2,11 +2,10 @@
 //!
 //! The command line: `simrun --map city --method ours --flights 400` flies the suite and prints the
 //! collision rate. One module per subcommand under `cmd/` parses its arguments, calls
-//! `simrun-experiment` (runs, reruns, the gate, Table 6) and prints; `progress.rs` draws progress
-//! bars. This crate is the only one that knows about terminals.
+//! `simrun-experiment` (runs, reruns, the gate, Table 6) and prints; `simrun-progress` draws the
+//! progress bars. Only these two crates know about terminals.
 
 mod cmd;
-mod progress;
 
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;

@@ -66,6 +66,22 @@ impl Network {
         Network::ALL.into_iter().find(|n| n.name() == name)
     }
 
+    /// Networks by name (all of them for an empty list); an unknown name is an error listing them.
+    pub fn parse_list(names: &[String]) -> Result<Vec<Network>, String> {
+        if names.is_empty() {
+            return Ok(Network::ALL.to_vec());
+        }
+        names
+            .iter()
+            .map(|n| {
+                Network::from_name(n).ok_or_else(|| {
+                    let known = Network::ALL.map(|n| n.name()).join(", ");
+                    format!("unknown network `{n}` (one of: {known})")
+                })
+            })
+            .collect()
+    }
+
     /// The row's label in the paper's tables.
     pub fn paper_label(self) -> &'static str {
         match self {

@@ -23,6 +23,17 @@ pub struct Spec {
 }
 
 impl Spec {
+    /// Thread counts as asked for (0: all cores), repeats in a row dropped.
+    pub fn thread_counts(asked: &[usize]) -> Vec<usize> {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let mut threads: Vec<usize> = asked
+            .iter()
+            .map(|&t| if t == 0 { cores } else { t })
+            .collect();
+        threads.dedup();
+        threads
+    }
+
     /// Reject settings no table can be made with, before anything is timed.
     pub fn validate(&self) -> Result<(), String> {
         if let Some(t) = self.tables.iter().find(|t| !matches!(t, 3 | 4)) {

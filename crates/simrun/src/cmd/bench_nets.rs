@@ -5,11 +5,11 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use simrun_nets::zoo::bench::Protocol;
 use simrun_nets::zoo::{Network, PUBLISHED_NGF, run};
 
-use crate::progress::Bar;
+use simrun_progress::Bar;
 
 /// Arguments of the `bench-nets` subcommand.
 #[derive(clap::Args, Debug)]
@@ -51,54 +51,17 @@ pub struct BenchNetsArgs {
     pub quiet: bool,
 }
 
-/// Progress bars and one line per cell.
-struct Shown(Bar);
-
-impl run::Progress for Shown {
-    fn cell(&self, label: &str, runs: usize) {
-        self.0.begin(label, runs, "runs");
-    }
-    fn runs_done(&self, done: usize) {
-        self.0.set(done);
-    }
-    fn cell_done(&self, line: &str) {
-        self.0.done();
-        self.0.line(line);
-    }
-}
-
 pub fn run(a: BenchNetsArgs) -> Result<()> {
-    let nets: Vec<Network> = if a.nets.is_empty() {
-        Network::ALL.to_vec()
-    } else {
-        a.nets
-            .iter()
-            .map(|n| {
-                Network::from_name(n).with_context(|| {
-                    format!(
-                        "unknown network `{n}` (one of: {})",
-                        Network::ALL.map(|n| n.name()).join(", ")
-                    )
-                })
-            })
-            .collect::<Result<_>>()?
-    };
+    let nets = Network::parse_list(&a.nets).map_err(anyhow::Error::msg)?;
     if let Some(b) = a.budget_s
         && !(b.is_finite() && b >= 0.0)
     {
         bail!("--budget-s {b} must be a non-negative number of seconds");
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut threads: Vec<usize> = a
-        .threads
-        .iter()
-        .map(|&t| if t == 0 { cores } else { t })
-        .collect();
-    threads.dedup();
     let spec = run::Spec {
         tables: a.tables.clone(),
         nets,
-        threads,
+        threads: run::Spec::thread_counts(&a.threads),
         ngf: a.ngf,
         protocol: Protocol {
             warmup: a.warmup,
@@ -106,13 +69,10 @@ pub fn run(a: BenchNetsArgs) -> Result<()> {
             budget: a.budget_s.map(Duration::from_secs_f64),
             min_runs: a.min_runs.clamp(1, a.runs.max(1)),
         },
-        command: std::iter::once("simrun".to_string())
-            .chain(std::env::args().skip(1))
-            .collect::<Vec<_>>()
-            .join(" "),
+        command: super::command_line(),
     };
     let written =
-        run::run(&spec, &a.out, a.resume, &Shown(Bar::new(a.quiet))).map_err(anyhow::Error::msg)?;
+        run::run(&spec, &a.out, a.resume, &Bar::new(a.quiet)).map_err(anyhow::Error::msg)?;
     for (path, md) in written {
         print!("{md}");
         println!("(written to {})\n", path.display());

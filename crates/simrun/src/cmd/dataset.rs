@@ -17,7 +17,7 @@ pub struct DatasetArgs {
 
 pub fn run(a: DatasetArgs) -> Result<()> {
     let t0 = Instant::now();
-    let g = simrun_learning::dataset::generate(&a.recipe, &crate::progress::Bar::new(a.quiet))?;
+    let g = simrun_learning::dataset::generate(&a.recipe, &simrun_progress::Bar::new(a.quiet))?;
     print!(
         "{}",
         simrun_learning::dataset::summary(&g.manifest, &a.recipe.out, g.flown)

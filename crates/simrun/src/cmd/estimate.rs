@@ -29,18 +29,6 @@ pub fn run(a: EstimateArgs) -> Result<()> {
     use simrun_experiment::estimate;
     let e = estimate::estimate(&a.method, a.weights.as_deref(), &a.prev, &a.rgb)?;
     let files = estimate::write(&e, &a.out, a.png, &[&a.prev, &a.rgb])?;
-    let units = e.raw.as_ref().map_or("the planner's image", |r| r.3);
-    let (w, h) = e.raw.as_ref().map_or((e.width, e.height), |r| (r.0, r.1));
-    println!("{}: {w}x{h} {units} -> {}", e.method, files.npy.display());
-    println!(
-        "{}: the planner's image, {}x{}, 0 nearest to 255 farthest -> {}",
-        e.method,
-        e.width,
-        e.height,
-        files.png.display()
-    );
-    if let Some(c) = files.color {
-        println!("{}: in colour -> {}", e.method, c.display());
-    }
+    print!("{}", files.report(&e));
     Ok(())
 }

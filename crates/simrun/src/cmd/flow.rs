@@ -33,28 +33,8 @@ pub struct FlowArgs {
     /// Initial flow estimate (.flo, same size as the images).
     #[arg(long)]
     pub init: Option<PathBuf>,
-    /// Scale between pyramid levels, in (0, 1).
-    #[arg(long, default_value_t = 0.5)]
-    pub pyr_scale: f64,
-    /// Pyramid levels above the full-resolution one.
-    #[arg(long, default_value_t = 3)]
-    pub levels: usize,
-    /// Averaging window size in pixels.
-    #[arg(long, default_value_t = 15)]
-    pub winsize: usize,
-    /// Iterations per pyramid level.
-    #[arg(long, default_value_t = 3)]
-    pub iterations: usize,
-    /// Polynomial expansion neighbourhood (5 or 7).
-    #[arg(long, default_value_t = 5)]
-    pub poly_n: usize,
-    /// Polynomial expansion Gaussian sigma.
-    #[arg(long, default_value_t = 1.2)]
-    pub poly_sigma: f64,
-    /// Gaussian instead of box averaging window (OpenCV's
-    /// OPTFLOW_FARNEBACK_GAUSSIAN).
-    #[arg(long)]
-    pub gaussian: bool,
+    #[command(flatten)]
+    pub params: FarnebackParams,
     /// Compute the same flow N times (timing).
     #[arg(long, default_value_t = 1)]
     pub repeat: usize,
@@ -62,21 +42,11 @@ pub struct FlowArgs {
 
 /// Runs the `flow` subcommand.
 pub fn run(args: FlowArgs) -> Result<()> {
-    let params = FarnebackParams {
-        pyr_scale: args.pyr_scale,
-        levels: args.levels,
-        winsize: args.winsize,
-        iterations: args.iterations,
-        poly_n: args.poly_n,
-        poly_sigma: args.poly_sigma,
-        gaussian: args.gaussian,
-        use_initial_flow: false,
-    };
     let r = flow_files(
         &args.prev,
         &args.next,
         args.init.as_deref(),
-        params,
+        args.params,
         args.repeat,
         &mut |i, ms| println!("repeat {i}: {ms:.3} ms"),
     )?;

@@ -53,7 +53,7 @@ pub fn run(a: GateArgs) -> Result<()> {
                 "--against gates one method: give it with --method (e.g. --method onnx:new.onnx)"
             );
         };
-        let bar = crate::progress::Bar::new(a.common.quiet);
+        let bar = simrun_progress::Bar::new(a.common.quiet);
         let v = simrun_experiment::gate::against(
             method,
             a.weights.as_deref(),
@@ -72,22 +72,17 @@ pub fn run(a: GateArgs) -> Result<()> {
         ..Default::default()
     };
     let gates = simrun_experiment::gate::gates(a.suite.as_deref(), &a.methods, &template);
-    let v = simrun_experiment::gate::run_all(&gates, &crate::progress::Bar::new(a.common.quiet))?;
+    let v = simrun_experiment::gate::run_all(&gates, &simrun_progress::Bar::new(a.common.quiet))?;
     verdict(&v, a.update)
 }
 
 fn verdict(v: &simrun_experiment::gate::Verdict, update: bool) -> Result<()> {
     print!("{}", v.report);
-    if update {
+    if !update {
+        println!("{}", v.conclusion());
+    }
+    if update || v.failures.is_empty() {
         return Ok(());
     }
-    if v.failures.is_empty() {
-        println!("gate passed: no method collides or fails more than its baseline");
-        Ok(())
-    } else {
-        for f in &v.failures {
-            println!("FAIL {f}");
-        }
-        bail!("regression gate failed for {} method(s)", v.failures.len())
-    }
+    bail!("regression gate failed for {} method(s)", v.failures.len())
 }

@@ -3,22 +3,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use simrun_kitti::GroundTruth;
 use simrun_kitti::eval::Protocol;
-use simrun_kitti::split::{EIGEN_TEST, parse};
 use simrun_learning::kitti::{KittiSpec, evaluate_kitti};
 
-use crate::progress::Bar;
-
-/// Where the ground truth comes from.
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-pub enum Truth {
-    /// Velodyne scans projected with the calibration files (the Eigen split's usual truth).
-    Velodyne,
-    /// KITTI depth's annotated maps, placed as DRIVE/proj_depth/groundtruth/image_02/FRAME.png.
-    Annotated,
-}
+use simrun_progress::Bar;
 
 /// Arguments of the `eval-kitti` subcommand.
 #[derive(clap::Args, Debug)]
@@ -34,7 +24,7 @@ pub struct EvalKittiArgs {
     #[arg(long, required = true, num_args = 1..)]
     pub weights: Vec<PathBuf>,
     #[arg(long, value_enum, default_value = "velodyne")]
-    pub gt: Truth,
+    pub gt: GroundTruth,
     /// Scale each prediction by median(truth) / median(prediction) (for estimators without metric
     /// scale).
     #[arg(long)]
@@ -60,21 +50,7 @@ pub fn run(a: EvalKittiArgs) -> Result<()> {
     if !(a.cap.is_finite() && a.cap > simrun_kitti::eval::MIN_DEPTH) {
         anyhow::bail!("--cap {} must be a positive depth in metres", a.cap);
     }
-    let (mut entries, list_name) = if a.split == "eigen" {
-        (
-            parse(EIGEN_TEST, std::path::Path::new("eigen split"))?,
-            "the Eigen test split (697 frames)".to_string(),
-        )
-    } else {
-        let path = PathBuf::from(&a.split);
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "--split {}: neither `eigen` nor a readable list file",
-                path.display()
-            )
-        })?;
-        (parse(&text, &path)?, format!("`{}`", path.display()))
-    };
+    let (mut entries, list_name) = simrun_kitti::split::load(&a.split)?;
     if let Some(n) = a.limit {
         entries.truncate(n.max(1));
     }
@@ -82,10 +58,7 @@ pub fn run(a: EvalKittiArgs) -> Result<()> {
         root: a.kitti.clone(),
         entries,
         list_name,
-        truth: match a.gt {
-            Truth::Velodyne => GroundTruth::Velodyne,
-            Truth::Annotated => GroundTruth::Annotated,
-        },
+        truth: a.gt,
         protocol: Protocol {
             cap: a.cap,
             garg_crop: !a.no_crop,
@@ -96,15 +69,8 @@ pub fn run(a: EvalKittiArgs) -> Result<()> {
     let bar = Bar::new(a.quiet);
     let ev = evaluate_kitti(&spec, &bar)?;
     print!("{}", ev.report());
-    let command = std::iter::once("simrun".to_string())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ");
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-    }
-    std::fs::write(&a.out, ev.markdown(&command))
-        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    let command = super::command_line();
+    ev.write_markdown(&a.out, &command)?;
     println!("written to {}", a.out.display());
     Ok(())
 }

@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use crate::progress::Bar;
 use anyhow::Result;
 use clap::Args;
 use simrun_dataset::Split;
 use simrun_learning::learn::{TableKind, TrainSpec, evaluate_files, write_markdown};
+use simrun_progress::Bar;
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {

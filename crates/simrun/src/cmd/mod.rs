@@ -31,3 +31,11 @@ pub struct Common {
     #[arg(long, short)]
     pub quiet: bool,
 }
+
+/// The command line as typed (`simrun ...`), which the tables written say made them.
+pub fn command_line() -> String {
+    std::iter::once("simrun".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ")
+}

@@ -1,10 +1,10 @@
 //! `simrun rerun RESULT.json [--map M] [--restamp]`: fly a result file's runs again and check every
 //! flight.
 
-use crate::progress::Bar;
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::Args;
 use simrun_harness::summary_table;
+use simrun_progress::Bar;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -33,25 +33,7 @@ pub fn run(a: RerunArgs) -> Result<()> {
         &Bar::new(c.quiet),
     )?;
     print!("{}", summary_table(&r.new.runs));
-    for d in r.differences.iter().take(10) {
-        println!(
-            "{} flight {}: was {:?} at {:.2} s, now {:?} at {:.2} s",
-            d.map, d.was.index, d.was.outcome, d.was.time, d.now.outcome, d.now.time
-        );
-    }
-    if !r.differences.is_empty() {
-        bail!(
-            "{} of {} flights differ from {}",
-            r.differences.len(),
-            r.flights,
-            path.display()
-        );
-    }
-    println!(
-        "reproduced: all {} flights identical to {}",
-        r.flights,
-        path.display()
-    );
+    println!("{}", r.verdict(path)?);
     if a.restamp {
         use simrun_experiment::restamp::{Restamped, after_rerun};
         match after_rerun(path, &r)? {

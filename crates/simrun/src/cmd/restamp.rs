@@ -1,9 +1,9 @@
 //! `simrun restamp`: give result files this binary's fingerprint once an older binary's definitions
 //! show their flights unchanged (`--print` writes the definitions).
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::Args;
-use simrun_experiment::restamp::{Cache, Definition, Restamped, definition, restamp};
+use simrun_experiment::restamp::{Cache, definition, restamp_files};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -34,24 +34,12 @@ pub fn run(a: RestampArgs) -> Result<()> {
         }
         return Ok(());
     };
-    let text = std::fs::read_to_string(proof)
-        .with_context(|| format!("cannot read {}", proof.display()))?;
-    let proofs = Definition::parse_lines(&text, proof)?;
-    let (mut changed, mut current) = (0, 0);
-    for p in &a.results {
-        let Some(d) = proofs.iter().find(|d| d.path == *p) else {
-            bail!("{}: {} has no line for it", p.display(), proof.display());
-        };
-        match restamp(p, d, worlds, &mut cache)? {
-            Restamped::AlreadyCurrent => current += 1,
-            Restamped::Changed { from, to } => {
-                changed += 1;
-                if !a.quiet {
-                    eprintln!("{}: {from} -> {to}", p.display());
-                }
-            }
+    let quiet = a.quiet;
+    let (changed, current) = restamp_files(&a.results, proof, worlds, &mut |p, from, to| {
+        if !quiet {
+            eprintln!("{}: {from} -> {to}", p.display());
         }
-    }
+    })?;
     println!("restamped {changed} files; {current} already carried this binary's fingerprint");
     Ok(())
 }

@@ -1,13 +1,13 @@
 //! `simrun [run] ...` and `simrun bench ...`: fly a suite with one method and write its result file
 //! (`bench` also prints wall time, real-time factor and per-tick costs).
 
-use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use simrun_experiment::record;
 use simrun_experiment::run::{Plan, default_out};
 use simrun_experiment::spec::{RendererChoice, RunSpec};
 use simrun_harness::summary_table;
+use simrun_progress::Bar;
 use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
@@ -33,22 +33,8 @@ pub struct RunArgs {
     /// Continue an interrupted run from its journal (`<out>.jsonl`).
     #[arg(long)]
     pub resume: bool,
-    /// Write an MCAP recording (Foxglove schemas) of each recorded flight into DIR.
-    #[arg(long, value_name = "DIR")]
-    pub record: Option<PathBuf>,
-    /// Flights to record, by index: `--record-flights 0,5,17`.
-    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
-    pub record_flights: Vec<usize>,
-    /// Record every flight that collided (flown again with the recorder attached).
-    #[arg(long)]
-    pub record_collisions: bool,
-    /// Chunk compression of recordings: zstd (level 1), lz4 or none. On the development machine lz4
-    /// costs the same CPU time as zstd for 25 % larger files.
-    #[arg(long, value_enum, default_value = "zstd")]
-    pub record_compression: simrun_record::Compression,
-    /// Write a PNG contact sheet and a top-down map of each recorded flight into DIR.
-    #[arg(long, value_name = "DIR")]
-    pub frames: Option<PathBuf>,
+    #[command(flatten)]
+    pub record: record::RecordOpts,
     /// Fly only shard K of N: the flights i with i % N == K of every map, into a shard file that
     /// `simrun merge` joins with the others (see `simrun slurm`).
     #[arg(long, value_name = "K/N")]
@@ -125,13 +111,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
             None => whole,
         }
     });
-    let rec = record::RecordOpts {
-        dir: a.record.clone(),
-        frames: a.frames.clone(),
-        flights: a.record_flights.clone(),
-        collisions: a.record_collisions,
-        compression: a.record_compression,
-    };
+    let rec = &a.record;
     rec.prepare()?;
     if let Some(&i) = rec.flights.iter().find(|&&i| i >= plan.suite.flights) {
         bail!(
@@ -139,7 +119,7 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
             plan.suite.flights - 1
         );
     }
-    let file = plan.execute(Some(&out), a.resume, &rec, &Bar::new(a.common.quiet))?;
+    let file = plan.execute(Some(&out), a.resume, rec, &Bar::new(a.common.quiet))?;
     print!("{}", summary_table(&file.runs));
     let rows = simrun_report::table6::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(

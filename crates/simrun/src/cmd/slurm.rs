@@ -3,12 +3,11 @@
 //! dependent job). Submitting the same command again continues from the shards' journals.
 
 use crate::cmd::run::{RunArgs, plan_from_args};
-use crate::progress::Bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use simrun_experiment::run::Progress;
-use simrun_experiment::slurm::Job;
+use simrun_experiment::slurm::{Done, Job};
 use simrun_harness::summary_table;
+use simrun_progress::Bar;
 
 #[derive(Args, Debug)]
 pub struct SlurmArgs {
@@ -65,7 +64,7 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     let job = Job {
         simrun: std::env::current_exe().context("cannot find the simrun binary")?,
         spec,
-        task_args: task_args(r),
+        task_args: r.record.args(),
         shards: a.shards,
         out: if out.is_absolute() {
             out
@@ -77,64 +76,17 @@ pub fn run(a: SlurmArgs) -> Result<()> {
         cpus_per_task: a.cpus_per_task,
         workdir: cwd,
     };
-    let bar = Bar::new(r.common.quiet);
-    let Some((id, submitted)) = job.submit()? else {
-        bar.note("every shard is already complete; merging");
-        return merge(&job);
-    };
-    bar.note(&format!(
-        "submitted job array {id}: shards {} of {}, logs in {}",
-        simrun_experiment::slurm::array_spec(&submitted),
-        a.shards,
-        job.dir().display()
-    ));
-    if a.no_wait {
-        let m = job.submit_merge(&id)?;
-        println!("array {id}, merge job {m} (runs when every shard has succeeded)");
-        return Ok(());
-    }
-    job.wait(&id, &bar, std::time::Duration::from_secs_f64(a.poll))?;
-    let failed = job.failures();
-    if !failed.is_empty() {
-        for f in &failed {
-            eprintln!("simrun: {f}");
+    let poll = std::time::Duration::from_secs_f64(a.poll);
+    match job.run(a.no_wait, poll, &Bar::new(r.common.quiet))? {
+        Done::Merged(merged) => {
+            print!("{}", summary_table(&merged.runs));
+            eprintln!("merged {} shards into {}", job.shards, job.out.display());
         }
-        bail!(
-            "{} of {} shards did not finish; run the same command again to resubmit them (they continue from their journals)",
-            failed.len(),
-            a.shards
-        );
+        Done::Submitted { array, merge } => {
+            println!("array {array}, merge job {merge} (runs when every shard has succeeded)")
+        }
     }
-    merge(&job)
-}
-
-fn merge(job: &Job) -> Result<()> {
-    let merged = job.merge()?;
-    print!("{}", summary_table(&merged.runs));
-    eprintln!("merged {} shards into {}", job.shards, job.out.display());
     Ok(())
-}
-
-/// The output options each task passes to `simrun run` beside the run itself: recording.
-fn task_args(r: &RunArgs) -> Vec<String> {
-    let path = |flag: &str, p: &Option<std::path::PathBuf>| {
-        p.iter()
-            .flat_map(|p| [flag.to_string(), p.display().to_string()])
-            .collect::<Vec<_>>()
-    };
-    let mut v = path("--record", &r.record);
-    v.extend(path("--frames", &r.frames));
-    if !r.record_flights.is_empty() {
-        let list: Vec<String> = r.record_flights.iter().map(|i| i.to_string()).collect();
-        v.extend(["--record-flights".into(), list.join(",")]);
-    }
-    if r.record_collisions {
-        v.push("--record-collisions".into());
-    }
-    let compression = clap::ValueEnum::to_possible_value(&r.record_compression)
-        .expect("every compression has a name");
-    v.extend(["--record-compression".into(), compression.get_name().into()]);
-    v
 }
 
 #[cfg(test)]
@@ -159,28 +111,19 @@ mod tests {
     /// back from the job's file, with the recording options, and nothing of `slurm`'s own.
     #[test]
     fn each_task_flies_the_run_and_nothing_else() {
-        let words: Vec<String> =
-            "--shards 4 --partition=cpu --time 30 --cpus-per-task 2 --no-wait \
-             --poll 0.5 --map all --method depth255:noise=0.5 --weights w.bin --flights 12 --seed 7 \
-             --suite ci --latency-profile xavier --planner perez \
-             --threat-distance 7.5 --altitude-mode hold --canopy true --physics-hz 400 \
-             --record rec --record-flights 1,2 --record-collisions --out=run.json -q"
-                .split_whitespace()
-                .map(String::from)
-                .collect();
-        let slurm = SlurmCli::parse_from(std::iter::once("simrun".into()).chain(words));
-        let whole = slurm.slurm.run;
-        let file =
-            std::env::temp_dir().join(format!("simrun-slurm-spec-{}.json", std::process::id()));
+        let words = "--shards 4 --partition=cpu --time 30 --cpus-per-task 2 --no-wait --poll 0.5 \
+             --map all --method depth255:noise=0.5 --weights w.bin --flights 12 --seed 7 --suite ci \
+             --latency-profile xavier --planner perez --threat-distance 7.5 --altitude-mode hold \
+             --canopy true --physics-hz 400 --record rec --record-flights 1,2 --out=run.json -q";
+        let whole = SlurmCli::parse_from(["simrun"].into_iter().chain(words.split_whitespace()))
+            .slurm
+            .run;
+        let file = std::env::temp_dir().join(format!("simrun-slurm-{}.json", std::process::id()));
         std::fs::write(&file, whole.spec().unwrap().to_json()).unwrap();
-        let task_words = [
-            "simrun".to_string(),
-            "--spec".into(),
-            file.display().to_string(),
-        ]
-        .into_iter()
-        .chain(task_args(&whole))
-        .chain(["--threads".into(), "2".into()]);
+        let task_words = ["simrun", "--spec", file.to_str().unwrap(), "--threads", "2"]
+            .map(String::from)
+            .into_iter()
+            .chain(whole.record.args());
         let task = Cli::parse_from(task_words).run;
         let (flown, wanted) = (task.spec().unwrap(), whole.spec().unwrap());
         assert_eq!(flown.threads, Some(2));
@@ -194,15 +137,10 @@ mod tests {
             ),
             format!("{wanted:?}")
         );
-        assert_eq!(
-            (task.record, task.record_flights, task.record_collisions),
-            (whole.record, whole.record_flights, whole.record_collisions)
-        );
-        assert_eq!(task.out, None);
-        assert!(!task.common.quiet);
+        assert_eq!(format!("{:?}", task.record), format!("{:?}", whole.record));
+        assert!(task.out.is_none() && !task.common.quiet);
         // A run given as a file takes no run options beside it.
-        let both = Cli::try_parse_from(["simrun", "--spec", "r.json", "--map", "blocks"]);
-        assert!(both.is_err());
+        assert!(Cli::try_parse_from(["simrun", "--spec", "r.json", "--map", "blocks"]).is_err());
         std::fs::remove_file(&file).ok();
     }
 }

@@ -26,7 +26,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     }
     let grid = simrun_experiment::sweep::Grid::load(&a.grid)?;
     if !a.report_only {
-        let bar = crate::progress::Bar::new(a.common.quiet);
+        let bar = simrun_progress::Bar::new(a.common.quiet);
         let n = simrun_experiment::sweep::run(&grid, &a.only, a.common.threads, &bar)?;
         if !a.common.quiet {
             eprintln!("simrun: {n} cells flown");

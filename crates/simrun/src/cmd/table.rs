@@ -10,9 +10,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
-use simrun_report::table6::{Cells, results_markdown, write_paper};
+use simrun_report::table6::{write_paper, write_results_table};
 
 #[derive(Args, Debug)]
 pub struct TableArgs {
@@ -52,38 +52,21 @@ pub fn run(a: TableArgs) -> Result<()> {
     if a.files.is_empty() {
         bail!("give result files to tabulate (simrun table A.json B.json ...), or --paper");
     }
-    if let Some(md) = &a.markdown {
-        let inputs: Vec<&std::path::Path> = a.files.iter().map(|p| p.as_path()).collect();
-        simrun_experiment::results::check_outputs_distinct(
-            &[
-                md.clone(),
-                md.with_extension("svg"),
-                md.with_extension("png"),
-            ],
-            &inputs,
-        )?;
-    }
-    let cells = Cells::read(&a.files)?;
-    let md = results_markdown(&cells, a.markdown.as_deref())?;
+    let md = write_results_table(&a.files, a.markdown.as_deref())?;
     match &a.markdown {
-        Some(path) => {
-            std::fs::write(path, &md)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            if !a.quiet {
-                eprintln!(
-                    "table written to {} (plot {})",
-                    path.display(),
-                    path.with_extension("svg").display()
-                );
-            }
-        }
+        Some(path) if !a.quiet => eprintln!(
+            "table written to {} (plot {})",
+            path.display(),
+            path.with_extension("svg").display()
+        ),
+        Some(_) => {}
         None => print!("{md}"),
     }
     Ok(())
 }
 
 fn paper(a: &TableArgs) -> Result<()> {
-    let bars = crate::progress::Bar::new(a.quiet);
+    let bars = simrun_progress::Bar::new(a.quiet);
     for line in write_paper(&a.results, &a.runs, a.data.as_deref(), &bars)? {
         println!("{line}");
     }

@@ -1,4 +1,12 @@
-//! Progress on the terminal: one [`Bar`] for runs, dataset generation and training.
+//! # simrun-progress
+//!
+//! Progress of long jobs on the terminal: one [`Bar`] for runs, dataset generation, training and
+//! the networks' timing, implementing each job's progress trait (`simrun_experiment::run::Progress`,
+//! `simrun_learning`'s dataset and training traits, `simrun_nets::zoo::run::Progress`). With a
+//! terminal it draws a bar; in a log, a line at most once a minute.
+//!
+//! It knows terminals and those traits, nothing of what the jobs do; the libraries that report
+//! progress must not know it (they take the traits).
 
 use simrun_experiment::run::Progress;
 use simrun_learning::dataset::DatasetProgress;
@@ -220,6 +228,19 @@ impl TrainProgress for Bar {
     }
     fn note(&self, message: &str) {
         self.say(message);
+    }
+}
+
+impl simrun_nets::zoo::run::Progress for Bar {
+    fn cell(&self, label: &str, runs: usize) {
+        self.begin(label, runs, "runs");
+    }
+    fn runs_done(&self, done: usize) {
+        self.set(done);
+    }
+    fn cell_done(&self, line: &str) {
+        self.done();
+        self.line(line);
     }
 }
 
