@@ -393,6 +393,41 @@ impl Planner {
             .min(FAR)
     }
 
+    /// Every section's near distance in `image` (row-major sections) along the ray through the
+    /// section's centre, with the clearance rule's percentile and corridor radius (`c`): what the
+    /// rule reads of a frame, without a flight's state. The input of [`section_near_error`].
+    ///
+    /// # Panics
+    /// If `image` or `rays` do not have `width * height` entries.
+    pub fn section_nears(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        height: usize,
+        rays: &[[f32; 3]],
+        c: &Clearance,
+    ) -> Vec<f32> {
+        assert!(image.len() == width * height && rays.len() == width * height);
+        let cfg = self.config;
+        self.points_of(image, rays);
+        let mut out = Vec::with_capacity(cfg.rows * cfg.cols);
+        for row in 0..cfg.rows {
+            for col in 0..cfg.cols {
+                let r = cfg.section(row, col, width, height);
+                let ray = rays[(r.y0 + r.y1) / 2 * width + (r.x0 + r.x1) / 2];
+                let n = (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
+                let dir = [ray[0] / n, ray[1] / n, ray[2] / n];
+                out.push(self.corridor_near_points(
+                    width,
+                    r,
+                    dir,
+                    (c.percentile, c.radius + c.margin),
+                ));
+            }
+        }
+        out
+    }
+
     /// Choose a section with the clearance rule (the other rules ignore `view` and decide as
     /// [`Planner::decide`]): the sections in order of cost (ties to the one nearest the centre,
     /// then the upper, then the left), the first that is *clear* at `cruise` (m/s: its near
@@ -572,6 +607,23 @@ impl Planner {
             near: None,
         }
     }
+}
+
+/// The section-level error of a depth estimate (m): the mean absolute difference, over every
+/// section, between its near distance in `estimate` and in `truth` ([`Planner::section_nears`]),
+/// both metric. The open-loop number nearest to what the clearance rule reads.
+pub fn section_near_error(
+    planner: &mut Planner,
+    (estimate, truth): (&[f32], &[f32]),
+    width: usize,
+    height: usize,
+    rays: &[[f32; 3]],
+    c: &Clearance,
+) -> f64 {
+    let e = planner.section_nears(estimate, width, height, rays, c);
+    let t = planner.section_nears(truth, width, height, rays, c);
+    let sum: f64 = e.iter().zip(&t).map(|(a, b)| (a - b).abs() as f64).sum();
+    sum / e.len() as f64
 }
 
 #[cfg(test)]
@@ -902,5 +954,41 @@ mod tests {
         let img = image(|x, _| if x < 128 { f32::NAN } else { 10.0 });
         let d = Planner::new(PlannerConfig::default()).decide(&img, W, H);
         assert!(d.u > 128.0);
+    }
+
+    /// The section error on crafted images: zero for the truth itself, symmetric, and for a
+    /// fronto-parallel wall seen as sky every section is off by its near distance to FAR. The
+    /// central section of a wall at planar depth 10 m is 10 m away along its (forward) ray.
+    #[test]
+    fn the_section_error_measures_what_the_clearance_rule_reads() {
+        let rays = View::pinhole_rays(W, H);
+        let c = clearance();
+        let mut p = clearance_planner();
+        let wall = vec![10.0f32; W * H];
+        let sky = vec![f32::INFINITY; W * H];
+        let nears = p.section_nears(&wall, W, H, &rays, &c);
+        assert_eq!(nears.len(), 17 * 17);
+        let centre = nears[8 * 17 + 8];
+        assert!((9.9..=10.1).contains(&centre), "{centre}");
+        // Off-centre sections look at the wall obliquely: farther along their rays.
+        assert!(nears[0] > centre);
+        let e =
+            |a: &[f32], b: &[f32], p: &mut Planner| section_near_error(p, (a, b), W, H, &rays, &c);
+        assert_eq!(e(&wall, &wall, &mut p), 0.0);
+        let mean_gap: f64 =
+            nears.iter().map(|n| (FAR - n) as f64).sum::<f64>() / nears.len() as f64;
+        assert!((e(&sky, &wall, &mut p) - mean_gap).abs() < 1e-9);
+        assert_eq!(e(&sky, &wall, &mut p), e(&wall, &sky, &mut p));
+        // A pole of 3 m in the middle closes the central sections only.
+        let mut pole = wall.clone();
+        for y in 0..H {
+            for x in W / 2 - 2..W / 2 + 2 {
+                pole[y * W + x] = 3.0;
+            }
+        }
+        let with_pole = p.section_nears(&pole, W, H, &rays, &c);
+        assert!(with_pole[8 * 17 + 8] < 3.1, "{}", with_pole[8 * 17 + 8]);
+        assert_eq!(with_pole[8 * 17], nears[8 * 17]);
+        assert!(e(&pole, &wall, &mut p) > 0.0);
     }
 }
