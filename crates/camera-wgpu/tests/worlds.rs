@@ -90,7 +90,7 @@ fn project_worlds() {
     let mut cpu = CpuRenderer::new();
     let k = Intrinsics::default_drone();
     let mut failures = Vec::new();
-    for name in ["blocks", "city", "coastline", "neighborhood"] {
+    for name in simrun_maps::MAPS {
         let world = load(name);
         let scene = Scene::from_world(&world);
         let mesh = parry3d::shape::TriMesh::new(scene.positions.clone(), scene.triangles.clone())

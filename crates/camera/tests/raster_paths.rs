@@ -16,7 +16,7 @@ use simrun_camera::{CpuRenderer, Frame, Intrinsics, RasterPath, Renderer};
 #[path = "support/poses.rs"]
 mod poses;
 
-const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+use simrun_maps::MAPS;
 const POSES: usize = 40;
 
 fn fnv(frame: &Frame) -> u64 {

@@ -269,7 +269,7 @@ proptest! {
     /// accepted generates, within the obstacle limit and with finite positions only.
     #[test]
     fn world_files(which in 0..4usize, e in edits(), seed in any::<u64>()) {
-        let name = ["blocks", "city", "coastline", "neighborhood"][which];
+        let name = simrun_maps::MAPS[which];
         let base = std::fs::read(repo(&format!("worlds/{name}.toml"))).unwrap();
         let text = String::from_utf8_lossy(&apply(&base, &e)).into_owned();
         let parsed = simrun_world::WorldConfig::parse_with(
@@ -290,7 +290,7 @@ proptest! {
     #[test]
     fn world_generator(which in 0..4usize, seed in any::<u64>(),
                        nums in prop::collection::vec((any::<usize>(), plausible()), 1..5)) {
-        let name = ["blocks", "city", "coastline", "neighborhood"][which];
+        let name = simrun_maps::MAPS[which];
         let mut text = std::fs::read(repo(&format!("worlds/{name}.toml"))).unwrap();
         for (i, v) in &nums {
             let at = numbers(&text);

@@ -21,7 +21,7 @@ fn repo() -> PathBuf {
 fn sequences() -> Vec<(String, Vec<Frame>)> {
     let k = Intrinsics::from_hfov(256, 256, 90.0);
     let mut out = Vec::new();
-    for map in ["blocks", "city", "coastline", "neighborhood"] {
+    for map in simrun_harness::MAPS {
         let cfg = WorldConfig::load(&repo().join(format!("worlds/{map}.toml"))).unwrap();
         let world = generate(&cfg, 11);
         let scene = Scene::from_world(&world);

@@ -28,6 +28,7 @@ pub struct Suite {
     pub maps: Vec<String>,
     /// Range of straight-line start-goal distances (m).
     #[serde(default = "default_distance")]
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub distance: [f32; 2],
     /// Cruise speed (m/s).
     #[serde(default = "default_cruise")]
@@ -55,6 +56,7 @@ pub struct Suite {
     /// Route altitude range `[min, max]` (m) on every map, instead of each world file's own range.
     /// The paper does not state its flight altitude.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "simrun_world::strict::exactly_opt")]
     pub altitude: Option<[f32; 2]>,
 }
 
@@ -123,14 +125,16 @@ fn default_clearance() -> f32 {
     3.0
 }
 
-/// The four maps, in the paper's order.
-pub const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+/// The maps, in the paper's order: simrun's one list, derived from the embedded world files.
+pub use simrun_maps::MAPS;
 
 /// A route fixed by a scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RouteSpec {
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub start: [f32; 3],
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub goal: [f32; 3],
 }
 
@@ -139,7 +143,9 @@ pub struct RouteSpec {
 pub struct Route {
     pub index: usize,
     pub world_seed: u64,
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub start: [f32; 3],
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub goal: [f32; 3],
     /// Assigned altitude (m): start and goal height.
     pub altitude: f32,

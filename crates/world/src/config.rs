@@ -28,6 +28,7 @@ pub struct WorldConfig {
     /// Half the side of the square flight region (m).
     pub half_extent: f32,
     /// Range of flight altitudes (m above ground).
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub altitude: [f32; 2],
     #[serde(default)]
     pub atmosphere: Atmosphere,
@@ -58,13 +59,18 @@ pub struct WorldConfig {
 pub struct BlocksParams {
     pub wall_height: f32,
     pub cubes: usize,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub cube_size: [f32; 2],
     pub towers: usize,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub tower_width: [f32; 2],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub tower_height: [f32; 2],
     pub spheres: usize,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub sphere_radius: [f32; 2],
     pub cones: usize,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub cone_radius: [f32; 2],
     pub poles: usize,
 }
@@ -92,11 +98,15 @@ impl Default for BlocksParams {
 #[serde(deny_unknown_fields, default)]
 pub struct CityParams {
     /// Side length range of a city block (m).
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub block_size: [f32; 2],
     /// Street width range (m).
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub street_width: [f32; 2],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub building_height: [f32; 2],
     /// Buildings along each side of a block.
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub buildings_per_side: [usize; 2],
     /// Spacing of street lamps along streets (m).
     pub lamp_spacing: f32,
@@ -130,6 +140,7 @@ pub struct CoastlineParams {
     /// `x` coordinate of the shore (sea for larger `x`).
     pub shore_x: f32,
     pub rocks: usize,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub rock_radius: [f32; 2],
     pub palms: usize,
     pub poles: usize,
@@ -153,11 +164,16 @@ impl Default for CoastlineParams {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NeighborhoodParams {
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub lot_size: [f32; 2],
     pub street_width: f32,
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub house_size: [f32; 2],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub house_height: [f32; 2],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub trees_per_lot: [usize; 2],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub tree_height: [f32; 2],
     pub fence_probability: f32,
     pub power_pole_spacing: f32,
@@ -185,6 +201,7 @@ impl Default for NeighborhoodParams {
 #[serde(deny_unknown_fields, rename_all = "lowercase", tag = "type")]
 pub enum PlaceShape {
     Box {
+        #[serde(deserialize_with = "crate::strict::exactly")]
         size: [f32; 3],
     },
     Cylinder {
@@ -226,6 +243,7 @@ pub struct Placement {
     pub material: Material,
     /// Ground position `[x, y]`; the obstacle stands on the ground. Omit and set `count` to scatter.
     #[serde(default)]
+    #[serde(deserialize_with = "crate::strict::exactly_opt")]
     pub position: Option<[f32; 2]>,
     /// Number of copies scattered uniformly over the map (with random yaw), when `position` is absent.
     #[serde(default)]

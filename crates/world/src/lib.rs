@@ -18,6 +18,7 @@ mod config;
 mod generate;
 pub mod limits;
 mod mesh;
+pub mod strict;
 
 pub use config::{
     BlocksParams, CityParams, CoastlineParams, ConfigError, NeighborhoodParams, PlaceShape,

@@ -34,7 +34,7 @@ fn with(base: &str, key: &str, value: &str) -> String {
 
 #[test]
 fn the_embedded_worlds_are_within_every_limit() {
-    for name in ["blocks", "city", "coastline", "neighborhood"] {
+    for name in simrun_maps::MAPS {
         let cfg = parse(&world(name)).unwrap();
         let w = generate(&cfg, 7);
         assert!((w.obstacles.len() as f64) < limits::MAX_OBSTACLES / 10.0);

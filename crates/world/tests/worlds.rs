@@ -8,7 +8,7 @@ fn config(name: &str) -> WorldConfig {
     WorldConfig::load(&p).unwrap()
 }
 
-const MAPS: [&str; 4] = ["blocks", "city", "coastline", "neighborhood"];
+use simrun_maps::MAPS;
 
 #[test]
 fn same_seed_same_world_byte_for_byte() {
