@@ -370,6 +370,24 @@ pub fn route(suite: &Suite, map: &str, index: usize, world: &World) -> Result<Ro
 mod tests {
     use super::*;
 
+    /// A `[min, max]` or a coordinate with extra values is an error naming the file, never
+    /// truncated.
+    #[test]
+    fn a_list_longer_than_its_field_is_an_error() {
+        let ci = include_str!("../../../scenarios/ci.toml");
+        let long = ci.replace("distance = [40.0, 150.0]", "distance = [40.0, 150.0, 7.0]");
+        assert_ne!(long, ci);
+        let e = Suite::parse(&long, "long.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("long.toml") && e.contains("exactly 2 values, got 3"),
+            "{e}"
+        );
+        let route =
+            format!("{ci}\n[[routes]]\nstart = [0.0, 0.0, 3.0, 1.0]\ngoal = [50.0, 0.0, 3.0]\n");
+        let e = Suite::parse(&route, "r.toml").unwrap_err().to_string();
+        assert!(e.contains("exactly 3 values, got 4"), "{e}");
+    }
+
     #[test]
     fn seeds_differ_by_map_index_and_stream() {
         let a = flight_seed(1, "city", 0, "world");

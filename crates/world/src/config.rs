@@ -427,4 +427,26 @@ ground = { color = [90, 110, 70], pattern = { type = "plain" } }
         let e = WorldConfig::parse(&text, Path::new("t.toml"), PathBuf::new()).unwrap_err();
         assert!(e.to_string().contains("altitude"), "{e}");
     }
+
+    /// A fixed-length list with more values than it takes is an error naming the file, never
+    /// truncated: the range, a colour, a generator's range.
+    #[test]
+    fn a_list_longer_than_its_field_is_an_error() {
+        for (from, to) in [
+            ("[2.0, 5.0]", "[2.0, 5.0, 40.0]"),
+            ("[90, 110, 70]", "[90, 110, 70, 255]"),
+        ] {
+            let text = MINIMAL.replace(from, to);
+            let e = WorldConfig::parse(&text, Path::new("t.toml"), PathBuf::new())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("t.toml") && (e.contains("got 3") || e.contains("got 4")),
+                "{e}"
+            );
+        }
+        let text = format!("{MINIMAL}[blocks]\ncube_size = [1.0, 2.0, 3.0]\n");
+        let e = WorldConfig::parse(&text, Path::new("t.toml"), PathBuf::new()).unwrap_err();
+        assert!(e.to_string().contains("exactly 2 values, got 3"), "{e}");
+    }
 }

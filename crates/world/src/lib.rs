@@ -97,6 +97,7 @@ pub enum Pattern {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Material {
     /// Base colour, sRGB.
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub color: [u8; 3],
     pub pattern: Pattern,
 }
@@ -201,9 +202,12 @@ impl Obstacle {
 #[serde(deny_unknown_fields)]
 pub struct Atmosphere {
     /// Direction towards the sun (need not be normalised).
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub sun_direction: [f32; 3],
     /// Sky colour at the horizon and at the zenith.
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub sky_horizon: [u8; 3],
+    #[serde(deserialize_with = "crate::strict::exactly")]
     pub sky_zenith: [u8; 3],
     /// Distance (m) at which fog reaches 63 % (exponential fog). 0 disables fog.
     pub fog_distance: f32,
