@@ -74,7 +74,7 @@ pub struct LearnedModel {
     fast: Arc<FastNet>,
 }
 
-/// A learned method's constructor : its weights loaded once, from
+/// A learned method's constructor (its registry entry's `make`): its weights loaded once, from
 /// `setup.weights` or [`default_weights`], for all flights.
 pub fn construct(
     name: &str,
