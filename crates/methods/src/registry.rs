@@ -177,32 +177,19 @@ const fn learned(
     }
 }
 
-/// The depth cameras' constructors: each entry's range and reading beyond it.
-fn depth10(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
+/// A depth camera's constructor: its range in metres and whether it reads 0 beyond it
+/// ([`BeyondRange::Zero`]) or clamps ([`BeyondRange::Clamp`]).
+fn camera<const RANGE_M: u32, const ZERO_BEYOND: bool>(
+    spec: &str,
+    s: &Setup<'_>,
+) -> Result<(Factory, Option<ModelFile>), MethodError> {
     per_flight(spec, s, |n, _| {
-        Ok(Box::new(crate::DepthCamera::new(
-            n,
-            10.0,
-            BeyondRange::Zero,
-        )))
-    })
-}
-fn depth10_clamp(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
-    per_flight(spec, s, |n, _| {
-        Ok(Box::new(crate::DepthCamera::new(
-            n,
-            10.0,
-            BeyondRange::Clamp,
-        )))
-    })
-}
-fn depth255(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
-    per_flight(spec, s, |n, _| {
-        Ok(Box::new(crate::DepthCamera::new(
-            n,
-            255.0,
-            BeyondRange::Clamp,
-        )))
+        let beyond = if ZERO_BEYOND {
+            BeyondRange::Zero
+        } else {
+            BeyondRange::Clamp
+        };
+        Ok(Box::new(crate::DepthCamera::new(n, RANGE_M as f32, beyond)))
     })
 }
 fn constant(spec: &str, s: &Setup<'_>) -> Result<(Factory, Option<ModelFile>), MethodError> {
@@ -228,7 +215,7 @@ pub const METHODS: &[MethodInfo] = &[
         "depth10",
         "depth10",
         Params::None,
-        depth10,
+        camera::<10, true>,
         Some("10 m"),
         true,
     ),
@@ -236,7 +223,7 @@ pub const METHODS: &[MethodInfo] = &[
         "depth255",
         "depth255",
         Params::None,
-        depth255,
+        camera::<255, false>,
         Some("255 m"),
         true,
     ),
@@ -253,7 +240,7 @@ pub const METHODS: &[MethodInfo] = &[
         "depth10-clamp",
         "depth10-clamp",
         Params::None,
-        depth10_clamp,
+        camera::<10, false>,
         Some("10 m, clamped (extra)"),
         true,
     ),
