@@ -216,11 +216,15 @@ pub fn against(
         plan.settings.latency = ms / 1000.0;
     }
     // The clearance rule's reaction time includes the method's latency.
-    if let simrun_planner::Rule::Clearance(_) = plan.settings.planner.rule {
-        plan.settings.planner.rule = simrun_planner::Rule::Clearance(
-            simrun_harness::step::clearance_constants(&plan.settings),
-        );
-    }
+    // (Refreshing keeps the file's threat distance: the one given here is not used.)
+    plan.settings.planner.rule = plan
+        .settings
+        .planner
+        .rule
+        .refreshed(&crate::spec::rule_inputs(
+            crate::spec::DEFAULT_THREAT_DISTANCE,
+            &plan.settings,
+        ));
     if plan.fingerprint() != base.fingerprint {
         progress.note(&format!(
             "{} was flown by a simulator with another fingerprint ({}; this one {}): its flights may differ from these",

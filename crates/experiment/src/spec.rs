@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use simrun_harness::Suite;
 use simrun_harness::{AltitudeMode, RendererKind, Settings};
 use simrun_methods::DepthUnits;
-use simrun_planner::Rule;
+use simrun_planner::{MaxSum, Rule, RuleEntry, RuleInputs, SectionRule};
 use std::path::{Path, PathBuf};
 
 /// A suite by name: `paper`, a file, or `scenarios/<name>.toml` (found as weights are:
@@ -114,18 +114,30 @@ impl std::str::FromStr for RendererChoice {
     }
 }
 
-/// The planner rule as a user picks it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
-pub enum PlannerChoice {
+/// The planner rule as a user picks it: a name in the planner's list of rules
+/// ([`Rule::entries`]: `paper`, `perez`, `clearance`), in files and on the command line alike.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlannerChoice(&'static str);
+
+impl Default for PlannerChoice {
     /// The paper's rule: the section with the largest total depth.
-    #[default]
-    Paper,
-    /// Perez's rule: the least share of threat pixels; hover when none is safe.
-    Perez,
-    /// The goal-directed clearance rule: the open section nearest the goal (needs metric depth).
-    Clearance,
+    fn default() -> Self {
+        PlannerChoice(<MaxSum as SectionRule>::NAME)
+    }
+}
+
+impl Serialize for PlannerChoice {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for PlannerChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
 }
 
 /// The route altitude range a run overrides the suite's with: each world file's own range, or one
@@ -191,40 +203,33 @@ pub const DEFAULT_THREAT_DISTANCE: f32 = 5.0;
 
 impl PlannerChoice {
     pub fn name(self) -> &'static str {
-        match self {
-            PlannerChoice::Paper => "paper",
-            PlannerChoice::Perez => "perez",
-            PlannerChoice::Clearance => "clearance",
-        }
+        self.0
+    }
+
+    /// The planner's entry of this rule.
+    pub fn entry(self) -> RuleEntry {
+        Rule::entry(self.0).expect("a PlannerChoice names a known rule")
     }
 
     /// The rule for a flight with `settings` (their latency is part of the clearance rule's
     /// reaction time); `threat_distance` (in the method's units) is Perez's threat threshold.
     pub fn rule(self, threat_distance: f32, settings: &Settings) -> Rule {
-        match self {
-            PlannerChoice::Paper => Rule::MaxSum,
-            PlannerChoice::Perez => Rule::Threat {
-                threshold: threat_distance,
-                max_share: 0.15,
-            },
-            PlannerChoice::Clearance => {
-                Rule::Clearance(simrun_harness::step::clearance_constants(settings))
-            }
-        }
+        (self.entry().make)(&rule_inputs(threat_distance, settings))
+    }
+}
+
+/// What the planner's rules are built from for a flight with `settings`.
+pub fn rule_inputs(threat_distance: f32, settings: &Settings) -> RuleInputs {
+    RuleInputs {
+        threat_distance,
+        clearance: simrun_harness::step::clearance_constants(settings),
     }
 }
 
 impl std::str::FromStr for PlannerChoice {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "paper" => Ok(PlannerChoice::Paper),
-            "perez" => Ok(PlannerChoice::Perez),
-            "clearance" => Ok(PlannerChoice::Clearance),
-            _ => Err(format!(
-                "unknown planner `{s}` (known: paper, perez, clearance)"
-            )),
-        }
+        Rule::entry(s).map(|e| PlannerChoice(e.name))
     }
 }
 
@@ -234,7 +239,7 @@ impl std::str::FromStr for PlannerChoice {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Protocol {
-    /// The planner rule: `paper` (max-sum), `perez` or `clearance`.
+    /// The planner rule: `paper` (max-sum), `perez`, `clearance` (any name of [`Rule::entries`]).
     #[serde(default)]
     pub planner: PlannerChoice,
     /// Perez's threat distance (in the method's units; default 5).
@@ -253,8 +258,11 @@ impl Protocol {
         {
             return Err(format!("threat_distance must be positive, got {t}"));
         }
-        if self.planner == PlannerChoice::Clearance && self.depth_units != DepthUnits::Metric {
-            return Err("the clearance planner reads metres: set depth_units = \"metric\"".into());
+        if self.planner.entry().metric && self.depth_units != DepthUnits::Metric {
+            return Err(format!(
+                "the {} planner reads metres: set depth_units = \"metric\"",
+                self.planner.name()
+            ));
         }
         Ok(())
     }
@@ -326,7 +334,7 @@ pub struct RunSpec {
     pub renderer: RendererKind,
     /// Planner rule: paper (max-sum), perez, or clearance (needs --depth-units metric). Default:
     /// the suite's protocol's, else paper.
-    #[cfg_attr(feature = "cli", arg(long, value_enum))]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "RULE"))]
     #[serde(deserialize_with = "parsed")]
     pub planner: Option<PlannerChoice>,
     /// Perez's rule: pixels nearer than this (in the method's units) are threats. Default: the
@@ -588,7 +596,10 @@ mod tests {
         };
         let (suite, protocol) = spec.suite_protocol().unwrap();
         assert_eq!((suite.name.as_str(), suite.flights), ("measuring", 3));
-        assert_eq!(protocol.planner, PlannerChoice::Clearance);
+        assert_eq!(
+            protocol.planner,
+            "clearance".parse::<PlannerChoice>().unwrap()
+        );
         let s = spec.settings().unwrap();
         assert_eq!(s.depth_units, DepthUnits::Metric);
         assert!(
@@ -615,7 +626,7 @@ mod tests {
         .unwrap_err();
         assert!(e.to_string().contains("reads metres"), "{e}");
         let s = RunSpec {
-            planner: Some(PlannerChoice::Perez),
+            planner: Some("perez".parse::<PlannerChoice>().unwrap()),
             threat_distance: Some(10.0),
             ..spec.clone()
         }
@@ -623,10 +634,10 @@ mod tests {
         .unwrap();
         assert_eq!(
             s.planner.rule,
-            Rule::Threat {
+            Rule::Threat(simrun_planner::Threat {
                 threshold: 10.0,
                 max_share: 0.15
-            }
+            })
         );
         // A suite without a protocol flies the paper's, and its result settings read as before.
         let plain = suite_file("plain", "");
@@ -638,7 +649,7 @@ mod tests {
         .unwrap();
         assert_eq!(
             (s.planner.rule, s.depth_units),
-            (Rule::MaxSum, DepthUnits::Native)
+            (Rule::MaxSum(MaxSum {}), DepthUnits::Native)
         );
         assert!(!serde_json::to_string(&s).unwrap().contains("depth_units"));
     }
@@ -716,7 +727,7 @@ mod tests {
             latency_ms: None,
             latency_profile: Some(Device::Xavier),
             renderer: RendererKind::Cpu,
-            planner: Some(PlannerChoice::Clearance),
+            planner: Some("clearance".parse::<PlannerChoice>().unwrap()),
             threat_distance: Some(7.5),
             depth_units: Some(DepthUnits::Metric),
             cruise_speed: Some(3.0),

@@ -1588,7 +1588,10 @@ tie = "depth255:noise=0.25"
             labels,
             ["clearance-3", "clearance-5", "maxsum-3", "maxsum-5"]
         );
-        assert_eq!(d[1].overrides.planner, Some(PlannerChoice::Clearance));
+        assert_eq!(
+            d[1].overrides.planner,
+            Some("clearance".parse::<PlannerChoice>().unwrap())
+        );
         assert_eq!(d[1].overrides.cruise_speed, Some(5.0));
         assert!(
             d.iter()
@@ -1602,7 +1605,12 @@ tie = "depth255:noise=0.25"
                 spec.flights,
                 spec.map.as_str()
             ),
-            (Some(PlannerChoice::Paper), Some(3.0), Some(2), "all")
+            (
+                Some("paper".parse::<PlannerChoice>().unwrap()),
+                Some(3.0),
+                Some(2),
+                "all"
+            )
         );
         assert_eq!(
             g.cell_path(&d[0], "depth255:noise=0.25"),

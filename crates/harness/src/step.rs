@@ -19,7 +19,7 @@ use glam::{Vec2, Vec3};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
 use simrun_methods::DepthMethod;
 use simrun_physics::{Command, ControllerGains, DroneState, FlightSim, QuadParams};
-use simrun_planner::{Clearance, Decision, Planner, Rule};
+use simrun_planner::{Clearance, Decision, Planner};
 use simrun_world::World;
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -528,10 +528,7 @@ impl Steering {
             ceiling: route.altitude + settings.altitude_band,
             cruise_speed: suite.cruise_speed,
             mode: suite.altitude_mode,
-            clearance: match settings.planner.rule {
-                Rule::Clearance(c) => Some(c),
-                _ => None,
-            },
+            clearance: settings.planner.rule.clearance(),
             rays: Vec::new(),
         }
         .with_rays()

@@ -5,13 +5,12 @@
 //! (628 x 252 px of Perez's 1280 x 720 images), with centres evenly spaced from `(w/2, h/2)` to
 //! `(W - w/2, H - h/2)`. Section sums come from one integral image per frame.
 //!
-//! Two rules pick a section ([`Rule`]):
+//! Three rules pick a section ([`Rule`]), one file each in [`rules`] (which says how to add one):
 //! - [`Rule::MaxSum`] (the paper's, the default): the section with the largest total pixel value, i.e. the
 //!   farthest free direction;
 //! - [`Rule::Threat`] (Perez's): the section with the smallest share of "threat" pixels (nearer than a
 //!   threshold); when even the best section has at least `max_share` (15 %) threat pixels the drone
-//!   hovers and yaws.
-//!
+//!   hovers and yaws;
 //! - [`Rule::Clearance`] (goal-directed, of the vector-field-histogram family that reactive drones
 //!   use; it needs metric depth): the drone would fly along each section's direction (given by the
 //!   caller, [`View`]) inside a *corridor*, a cylinder of the drone's radius plus a margin around
@@ -51,94 +50,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// How a section is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "rule")]
-pub enum Rule {
-    /// Largest total pixel value (Shimada et al.).
-    MaxSum,
-    /// Smallest share of pixels below `threshold`; hover when the best share is `>= max_share` (Perez).
-    Threat { threshold: f32, max_share: f32 },
-    /// The open section nearest the preferred direction; hover when none is open (needs metres).
-    Clearance(Clearance),
-}
-
-/// The clearance rule's constants (see the crate doc for where they come from).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Clearance {
-    /// A section's near distance is this quantile of its corridor's pixels (0 to 1; 0.05: the 5th
-    /// percentile).
-    pub percentile: f32,
-    /// The largest braking deceleration the drone can hold (m/s^2).
-    pub deceleration: f32,
-    /// The velocity loop's gain (1/s): below `deceleration / velocity_gain` the drone brakes
-    /// exponentially, with this rate.
-    pub velocity_gain: f32,
-    /// Time from the frame to braking (s).
-    pub reaction: f32,
-    /// The drone's radius (m).
-    pub radius: f32,
-    /// Clearance kept beyond the radius (m).
-    pub margin: f32,
-    /// The slowest speed worth flying (m/s): a section is open when it can be flown at this speed.
-    pub min_speed: f32,
-    /// How far ahead, in seconds at the cruise speed, a clear section is free beyond its stopping
-    /// distance (s).
-    pub lookahead: f32,
-}
-
-impl Clearance {
-    /// Distance flown from the frame to a stop from speed `v` (m): `v t` during the reaction, then
-    /// braking at the deceleration limit `a` down to `v_s = a / k` (the speed below which the
-    /// velocity loop of gain `k` no longer saturates), then `v_s / k` of exponential braking:
-    /// `v t + (v^2 - v_s^2) / (2 a) + v_s / k` above `v_s`, `v t + v / k` below.
-    pub fn stopping_distance(&self, v: f32) -> f32 {
-        let (a, k) = (self.deceleration, self.velocity_gain);
-        let vs = a / k;
-        let braking = if v > vs {
-            (v * v - vs * vs) / (2.0 * a) + vs / k
-        } else {
-            v / k
-        };
-        v * self.reaction + braking
-    }
-
-    /// The near distance a section needs to be flown at speed `v`: stopping distance, radius and
-    /// margin (m).
-    pub fn required(&self, v: f32) -> f32 {
-        self.stopping_distance(v) + self.radius + self.margin
-    }
-
-    /// The near distance of a *clear* section at cruise speed `v`: [`Clearance::required`] plus
-    /// the lookahead's distance (m).
-    pub fn clear(&self, v: f32) -> f32 {
-        self.required(v) + v * self.lookahead
-    }
-
-    /// Whether a section with near distance `near` (m) is open.
-    pub fn is_open(&self, near: f32) -> bool {
-        near >= self.required(self.min_speed)
-    }
-
-    /// The fastest speed, at most `cruise`, whose [`Clearance::required`] distance is within `near`
-    /// (0 when even standing still does not fit): [`Clearance::stopping_distance`] inverted.
-    pub fn speed_for(&self, near: f32, cruise: f32) -> f32 {
-        let room = near - self.radius - self.margin;
-        if room.is_nan() || room <= 0.0 {
-            return 0.0;
-        }
-        let (a, k, t) = (self.deceleration, self.velocity_gain, self.reaction);
-        let vs = a / k;
-        let v = if room <= vs * (t + 1.0 / k) {
-            room / (t + 1.0 / k)
-        } else {
-            // v^2 / (2a) + v t + (v_s / k - v_s^2 / (2a)) = room
-            let c0 = vs / k - vs * vs / (2.0 * a);
-            a * (-t + (t * t + 2.0 * (room - c0) / a).sqrt())
-        };
-        v.min(cruise).max(0.0)
-    }
-}
+pub mod rules;
+pub use rules::{Clearance, Frame, MaxSum, Rule, RuleEntry, RuleInputs, SectionRule, Threat};
 
 /// A section's entry in a [`View`]: its cost and the unit direction the drone would fly along it.
 pub type SectionEntry = (f32, [f32; 3]);
@@ -189,7 +102,7 @@ impl Default for PlannerConfig {
             cols: 17,
             section_width: 628.0 / 1280.0,
             section_height: 252.0 / 720.0,
-            rule: Rule::MaxSum,
+            rule: Rule::MaxSum(MaxSum {}),
         }
     }
 }
@@ -267,17 +180,33 @@ impl PlannerConfig {
         if row >= self.rows || col >= self.cols || width == 0 || height == 0 {
             return None;
         }
+        Some(self.scored(row, col, width, height, 0.0, false))
+    }
+}
+
+impl PlannerConfig {
+    /// The decision for section `(row, col)` chosen by a rule with `score` (and `hover`): its
+    /// centre pixel, whether it is the centre section, no near distance.
+    pub fn scored(
+        &self,
+        row: usize,
+        col: usize,
+        width: usize,
+        height: usize,
+        score: f64,
+        hover: bool,
+    ) -> Decision {
         let r = self.section(row, col, width, height);
-        Some(Decision {
+        Decision {
             row,
             col,
             u: (r.x0 + r.x1) as f32 * 0.5,
             v: (r.y0 + r.y1) as f32 * 0.5,
-            score: 0.0,
+            score,
             centre: row == self.rows / 2 && col == self.cols / 2,
-            hover: false,
+            hover,
             near: None,
-        })
+        }
     }
 }
 
@@ -428,92 +357,6 @@ impl Planner {
         out
     }
 
-    /// Choose a section with the clearance rule (the other rules ignore `view` and decide as
-    /// [`Planner::decide`]): the sections in order of cost (ties to the one nearest the centre,
-    /// then the upper, then the left), the first that is *clear* at `cruise` (m/s: its near
-    /// distance at least [`Clearance::clear`] at that speed); with none clear, the first that
-    /// is open (at the slowest speed); with none open, hover, the decision the lowest-cost section.
-    ///
-    /// # Panics
-    /// If `image.len() != width * height`, the image is empty, or `view` does not have one ray per
-    /// pixel and one entry per section.
-    pub fn decide_toward(
-        &mut self,
-        image: &[f32],
-        width: usize,
-        height: usize,
-        view: &View,
-        cruise: f32,
-    ) -> Decision {
-        let Rule::Clearance(c) = self.config.rule else {
-            return self.decide(image, width, height);
-        };
-        let cfg = self.config;
-        assert!(width > 0 && height > 0 && image.len() == width * height);
-        assert!(view.rays.len() == width * height && view.sections.len() == cfg.rows * cfg.cols);
-        let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
-        let mut order: Vec<(f32, usize, usize, usize)> = (0..cfg.rows)
-            .flat_map(|row| (0..cfg.cols).map(move |col| (row, col)))
-            .filter_map(|(row, col)| {
-                let k = view.sections[row * cfg.cols + col].0;
-                let d2 = row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2);
-                (k.is_finite()).then_some((k, d2, row, col))
-            })
-            .collect();
-        order.sort_by(|a, b| {
-            a.0.total_cmp(&b.0)
-                .then(a.1.cmp(&b.1))
-                .then(a.2.cmp(&b.2))
-                .then(a.3.cmp(&b.3))
-        });
-        let mut first: Option<(usize, usize, f32)> = None;
-        let mut open: Option<(usize, usize, f32)> = None;
-        let clear = c.clear(cruise);
-        self.points_of(image, view.rays);
-        for &(_, _, row, col) in &order {
-            let r = cfg.section(row, col, width, height);
-            let dir = view.sections[row * cfg.cols + col].1;
-            let near =
-                self.corridor_near_points(width, r, dir, (c.percentile, c.radius + c.margin));
-            if first.is_none() {
-                first = Some((row, col, near));
-            }
-            if near >= clear {
-                return Self::clearance_decision(cfg, row, col, near, false, width, height);
-            }
-            if open.is_none() && c.is_open(near) {
-                open = Some((row, col, near));
-            }
-        }
-        if let Some((row, col, near)) = open {
-            return Self::clearance_decision(cfg, row, col, near, false, width, height);
-        }
-        let (row, col, near) = first.unwrap_or((cr, cc, 0.0));
-        Self::clearance_decision(cfg, row, col, near, true, width, height)
-    }
-
-    fn clearance_decision(
-        cfg: PlannerConfig,
-        row: usize,
-        col: usize,
-        near: f32,
-        hover: bool,
-        width: usize,
-        height: usize,
-    ) -> Decision {
-        let r = cfg.section(row, col, width, height);
-        Decision {
-            row,
-            col,
-            u: (r.x0 + r.x1) as f32 * 0.5,
-            v: (r.y0 + r.y1) as f32 * 0.5,
-            score: near as f64,
-            centre: row == cfg.rows / 2 && col == cfg.cols / 2,
-            hover,
-            near: Some(near),
-        }
-    }
-
     /// Build the integral image of `f(pixel)`; non-finite pixels count as 0 (nearest).
     fn integrate(&mut self, image: &[f32], width: usize, height: usize, f: impl Fn(f32) -> f64) {
         let stride = width + 1;
@@ -536,7 +379,41 @@ impl Planner {
         i[r.y1 * s + r.x1] - i[r.y0 * s + r.x1] - i[r.y1 * s + r.x0] + i[r.y0 * s + r.x0]
     }
 
-    /// Choose a section of a `width` x `height` image (row-major).
+    /// The section with the best score of the current integral image: each section's score is
+    /// `score(sum, rect)` of its pixel sum, the highest wins (the lowest when `lower`), ties to
+    /// the section nearest the centre, then the upper, then the left one. `(score, row, col)`.
+    fn best_section(
+        &self,
+        width: usize,
+        height: usize,
+        score: impl Fn(f64, SectionRect) -> f64,
+        lower: bool,
+    ) -> (f64, usize, usize) {
+        let cfg = self.config;
+        let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
+        let mut best: Option<(f64, usize, usize, usize)> = None; // (score, dist2, row, col)
+        for row in 0..cfg.rows {
+            for col in 0..cfg.cols {
+                let r = cfg.section(row, col, width, height);
+                let s = score(self.rect_sum(r, width), r);
+                let d2 = row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2);
+                let better = match best {
+                    None => true,
+                    Some((bs, bd, _, _)) => {
+                        let strictly = if lower { s < bs } else { s > bs };
+                        strictly || (s == bs && d2 < bd)
+                    }
+                };
+                if better {
+                    best = Some((s, d2, row, col));
+                }
+            }
+        }
+        let (s, _, row, col) = best.expect("at least one section");
+        (s, row, col)
+    }
+
+    /// Choose a section of a `width` x `height` image (row-major) with the configured rule.
     ///
     /// # Panics
     /// If `image.len() != width * height` or the image is empty.
@@ -545,67 +422,43 @@ impl Planner {
     /// section's direction its centre pixel's ray, and prefers the sections nearest the image
     /// centre (straight ahead).
     pub fn decide(&mut self, image: &[f32], width: usize, height: usize) -> Decision {
-        assert!(width > 0 && height > 0 && image.len() == width * height);
-        let cfg = self.config;
-        match cfg.rule {
-            Rule::Clearance(_) => {
-                let rays = View::pinhole_rays(width, height);
-                let sections = straight_ahead(&cfg, width, height, &rays);
-                let view = View {
-                    rays: &rays,
-                    sections: &sections,
-                };
-                return self.decide_toward(image, width, height, &view, 0.0);
-            }
-            Rule::MaxSum => self.integrate(image, width, height, |p| p as f64),
-            Rule::Threat { threshold, .. } => {
-                self.integrate(
-                    image,
-                    width,
-                    height,
-                    |p| if p < threshold { 1.0 } else { 0.0 },
-                )
-            }
-        }
-        let (cr, cc) = (cfg.rows / 2, cfg.cols / 2);
-        let mut best: Option<(f64, usize, usize, usize)> = None; // (score, dist2, row, col)
-        for row in 0..cfg.rows {
-            for col in 0..cfg.cols {
-                let r = cfg.section(row, col, width, height);
-                let sum = self.rect_sum(r, width);
-                let score = match cfg.rule {
-                    Rule::Threat { .. } => sum / ((r.x1 - r.x0) * (r.y1 - r.y0)) as f64,
-                    _ => sum,
-                };
-                let d2 = row.abs_diff(cr).pow(2) + col.abs_diff(cc).pow(2);
-                let better = match best {
-                    None => true,
-                    Some((bs, bd, _, _)) => {
-                        let strictly = match cfg.rule {
-                            Rule::Threat { .. } => score < bs,
-                            _ => score > bs,
-                        };
-                        strictly || (score == bs && d2 < bd)
-                    }
-                };
-                if better {
-                    best = Some((score, d2, row, col));
-                }
-            }
-        }
-        let (score, _, row, col) = best.expect("at least one section");
-        let r = cfg.section(row, col, width, height);
-        let hover = matches!(cfg.rule, Rule::Threat { max_share, .. } if score >= max_share as f64);
-        Decision {
-            row,
-            col,
-            u: (r.x0 + r.x1) as f32 * 0.5,
-            v: (r.y0 + r.y1) as f32 * 0.5,
-            score,
-            centre: row == cr && col == cc,
-            hover,
-            near: None,
-        }
+        self.decide_frame(&Frame {
+            image,
+            width,
+            height,
+            toward: None,
+        })
+    }
+
+    /// Choose a section with the configured rule, giving a goal-directed rule (the clearance
+    /// rule) the camera's `view` of the sections and the `cruise` speed (m/s); the other rules
+    /// ignore both and decide as [`Planner::decide`].
+    ///
+    /// # Panics
+    /// If `image.len() != width * height`, the image is empty, or (for the clearance rule) `view`
+    /// does not have one ray per pixel and one entry per section.
+    pub fn decide_toward(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        height: usize,
+        view: &View,
+        cruise: f32,
+    ) -> Decision {
+        self.decide_frame(&Frame {
+            image,
+            width,
+            height,
+            toward: Some((view, cruise)),
+        })
+    }
+
+    fn decide_frame(&mut self, frame: &Frame) -> Decision {
+        assert!(
+            frame.width > 0 && frame.height > 0 && frame.image.len() == frame.width * frame.height
+        );
+        let rule = self.config.rule;
+        rule.decide(self, frame)
     }
 }
 
@@ -730,10 +583,10 @@ mod tests {
     #[test]
     fn threat_rule_picks_least_threat_and_hovers_when_blocked() {
         let cfg = PlannerConfig {
-            rule: Rule::Threat {
+            rule: Rule::Threat(Threat {
                 threshold: 5.0,
                 max_share: 0.15,
-            },
+            }),
             ..Default::default()
         };
         let img = image(|x, _| if x < 100 { 2.0 } else { 50.0 });
