@@ -479,6 +479,24 @@ pub fn section_near_error(
     sum / e.len() as f64
 }
 
+/// The planner-level agreement of a depth estimate on one frame: whether the planner's rule,
+/// deciding on `estimate`, picks the section it picks on `truth` (both in the rule's units), as
+/// [`Planner::decide_toward`] with `view` and `cruise` (m/s) decides (only the clearance rule
+/// reads them; for a test frame, [`View::pinhole_rays`] and [`straight_ahead`] with the suite's
+/// cruise speed). Over a test split, the share of frames that agree is the open-loop number
+/// nearest to what a flight's planner does with the estimate.
+pub fn same_section(
+    planner: &mut Planner,
+    (estimate, truth): (&[f32], &[f32]),
+    width: usize,
+    height: usize,
+    (view, cruise): (&View, f32),
+) -> bool {
+    let e = planner.decide_toward(estimate, width, height, view, cruise);
+    let t = planner.decide_toward(truth, width, height, view, cruise);
+    (e.row, e.col) == (t.row, t.col)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -807,6 +825,63 @@ mod tests {
         let img = image(|x, _| if x < 128 { f32::NAN } else { 10.0 });
         let d = Planner::new(PlannerConfig::default()).decide(&img, W, H);
         assert!(d.u > 128.0);
+    }
+
+    /// Agreement on crafted images, per rule. Under max-sum an estimate that keeps the far side
+    /// where it is agrees however wrong its values, and one that moves it does not. A pole 6 m
+    /// ahead of an open 60 m background is no threat at Perez's 5 m (agrees with the open view)
+    /// but closes the clearance rule's central corridors at 5 m/s (disagrees); at 2 m it is a
+    /// threat too.
+    #[test]
+    fn planner_agreement_counts_the_same_chosen_section() {
+        let rays = View::pinhole_rays(W, H);
+        let sections = straight_ahead(&PlannerConfig::default(), W, H, &rays);
+        let view = View {
+            rays: &rays,
+            sections: &sections,
+        };
+        let v = (&view, 5.0);
+        let truth = image(|x, _| if x < 100 { 3.0 } else { 60.0 });
+        let scaled: Vec<f32> = truth.iter().map(|v| v * 0.5 + 1.0).collect();
+        let flipped = image(|x, _| if x >= W - 100 { 3.0 } else { 60.0 });
+        let mut max_sum = Planner::new(PlannerConfig::default());
+        assert!(same_section(&mut max_sum, (&truth, &truth), W, H, v));
+        assert!(same_section(&mut max_sum, (&scaled, &truth), W, H, v));
+        assert!(!same_section(&mut max_sum, (&flipped, &truth), W, H, v));
+        let pole_at = |d: f32| {
+            image(|x, _| {
+                if (W / 2 - 3..W / 2 + 3).contains(&x) {
+                    d
+                } else {
+                    60.0
+                }
+            })
+        };
+        let open = vec![60.0f32; W * H];
+        let mut threat = Planner::new(PlannerConfig {
+            rule: Rule::Threat(Threat {
+                threshold: 5.0,
+                max_share: 0.15,
+            }),
+            ..Default::default()
+        });
+        let mut clearance = clearance_planner();
+        assert!(same_section(&mut threat, (&open, &pole_at(6.0)), W, H, v));
+        assert!(!same_section(
+            &mut clearance,
+            (&open, &pole_at(6.0)),
+            W,
+            H,
+            v
+        ));
+        assert!(same_section(
+            &mut clearance,
+            (&pole_at(6.0), &pole_at(6.0)),
+            W,
+            H,
+            v
+        ));
+        assert!(!same_section(&mut threat, (&open, &pole_at(2.0)), W, H, v));
     }
 
     /// The section error on crafted images: zero for the truth itself, symmetric, and for a
