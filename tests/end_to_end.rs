@@ -2419,3 +2419,85 @@ fn a_markdown_table_never_replaces_the_result_files_it_reads() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(md.exists() && dir.join("r.svg").exists());
 }
+
+#[test]
+fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval() {
+    // A tiny dataset (6 test samples); the ideal camera against itself, a noisy rung, and the
+    // committed `ours` weights, whose RMSE through the methods' path must be `simrun eval`'s.
+    let root = tmp("openloop");
+    let _ = std::fs::remove_dir_all(&root);
+    let data = root.join("data");
+    let d = data.to_str().unwrap();
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "2",
+        "--val",
+        "2",
+        "--test",
+        "6",
+        "--max-per-flight",
+        "3",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = root.join("openloop.json");
+    let weights = repo("results/models/ours.bin");
+    let with_weights = format!("ours@{weights}");
+    let o = simrun(&[
+        "openloop",
+        "--data",
+        d,
+        "--estimators",
+        "depth255",
+        "noisy=depth255:noise=2",
+        &with_weights,
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        table.contains("| ours@ours |") && table.contains("| noisy |"),
+        "{table}"
+    );
+    let v = json(&out);
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    let summary = |i: usize| &rows[i]["summary"];
+    let f = |x: &serde_json::Value| x.as_f64().unwrap();
+    // The ideal camera against itself: no error, every rule agrees on every frame.
+    let ideal = summary(0);
+    assert_eq!(ideal["samples"], 6);
+    assert_eq!(rows[0]["scores"].as_array().unwrap().len(), 6);
+    assert_eq!(f(&ideal["all"]["rmse"]), 0.0, "{ideal}");
+    assert_eq!(f(&ideal["all"]["delta1"]), 1.0);
+    assert_eq!(ideal["agree"], serde_json::json!([1.0, 1.0, 1.0]));
+    assert_eq!(f(&ideal["section_error_m"]), 0.0);
+    // Noise of sigma 2 (errors of x7.4): large depth and section errors.
+    let noisy = summary(1);
+    assert!(f(&noisy["all"]["rmse"]) > 1.0, "{noisy}");
+    assert!(f(&noisy["all"]["delta1"]) < 0.5, "{noisy}");
+    assert!(f(&noisy["section_error_m"]) > 0.5, "{noisy}");
+    // The network through the methods' path gives `simrun eval`'s metrics on the same split.
+    let o = simrun(&["eval", "--weights", &weights, "--data", d, "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let eval = String::from_utf8_lossy(&o.stdout).to_string();
+    let line = eval.lines().find(|l| l.starts_with("ours")).unwrap();
+    let rmse: f64 = line
+        .split_whitespace()
+        .skip_while(|w| *w != "RMSE")
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let ours = f(&summary(2)["all"]["rmse"]);
+    assert!(
+        (ours - rmse).abs() <= 1e-3 * rmse.max(1.0),
+        "openloop {ours} vs eval {rmse}: {line}"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}

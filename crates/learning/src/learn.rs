@@ -222,7 +222,7 @@ fn encode_samples(
 
 /// The samples of `split`; with a `limit`, that many spread evenly over the split (the manifest lists
 /// samples map by map, so its first N would all be Blocks).
-fn take(data: &Dataset, split: Split, limit: Option<usize>) -> Vec<&SampleInfo> {
+pub(crate) fn take(data: &Dataset, split: Split, limit: Option<usize>) -> Vec<&SampleInfo> {
     let v = data.samples(split);
     match limit {
         Some(n) if n < v.len() => (0..n).map(|i| v[i * v.len() / n]).collect(),

@@ -3,7 +3,9 @@
 //! Modules:
 //! - [`dataset`]: recording a training dataset from flights (RGB, depth, poses; resumable);
 //! - [`learn`]: training sessions (checkpoints, resume) and evaluation (Tables 1 and 5);
-//! - [`kitti`]: weights files evaluated on KITTI's raw data (Table 2), for users who have it.
+//! - [`kitti`]: weights files evaluated on KITTI's raw data (Table 2), for users who have it;
+//! - [`openloop`]: any method's open-loop metrics on a dataset split, the fixed list of the
+//!   depth-vs-crashes study.
 //!
 //! It must not know about result files, suites of runs, the gate or command lines: a caller (the
 //! `simrun` command line) chooses the settings and shows progress through the `Progress` traits
@@ -13,3 +15,4 @@
 pub mod dataset;
 pub mod kitti;
 pub mod learn;
+pub mod openloop;

@@ -26,7 +26,9 @@ pub struct DepthMetrics {
     pub pixels: u64,
 }
 
-#[derive(Clone, Debug, Default)]
+/// Sums of the metrics over pixels (serializable, so that per-sample sums can be kept and merged
+/// in any resample).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MetricsAcc {
     sq: f64,
     rel: f64,

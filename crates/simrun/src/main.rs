@@ -10,8 +10,8 @@ mod cmd;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, power, rerun, restamp,
-    run, slurm, sweep, table,
+    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, openloop, power,
+    rerun, restamp, run, slurm, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -73,6 +73,8 @@ enum Cmd {
     Train(learn::TrainArgs),
     /// Depth error and accuracy (RMSE, Rel, delta1-3) of weights files on a dataset split.
     Eval(learn::EvalArgs),
+    /// Open-loop metrics of any estimators on a dataset split: depth error overall and near, planner agreement per rule, section error.
+    Openloop(openloop::OpenloopArgs),
     /// Table 2: weights files on KITTI's raw data (Eigen split, Garg crop, 80 m cap); writes results/table2.md.
     EvalKitti(kitti::EvalKittiArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
@@ -102,6 +104,7 @@ fn main() {
         Some(Cmd::Dataset(a)) => dataset::run(a),
         Some(Cmd::Train(a)) => learn::train(a),
         Some(Cmd::Eval(a)) => learn::eval(a),
+        Some(Cmd::Openloop(a)) => openloop::run(a),
         Some(Cmd::EvalKitti(a)) => kitti::run(a),
         Some(Cmd::Table(a)) => table::run(a),
     };

@@ -10,6 +10,7 @@ pub mod gate;
 pub mod kitti;
 pub mod learn;
 pub mod merge;
+pub mod openloop;
 pub mod power;
 pub mod rerun;
 pub mod restamp;

@@ -1,0 +1,431 @@
+//! Open-loop metrics of any depth method on a split of a dataset: the numbers the depth-vs-crashes
+//! study correlates with the flights' failure rates. Every method goes through the same path it
+//! flies through (the methods crate's constructors and `estimate`), so a learned network, a rung of
+//! the ladder (`depth255:noise=0.5`) and an ONNX model are measured alike, at the camera's full
+//! resolution.
+//!
+//! The list is fixed ([`Score`], [`Summary`]), before any correlation is computed:
+//! - RMSE, Rel and delta1-3 of the metric estimate over every valid pixel (Table 1's);
+//! - the same over the pixels whose truth is nearer than 10 m and than 20 m ([`NEAR_M`]);
+//! - the planner-level agreement, per rule: the share of frames on which the rule picks the same
+//!   section on the estimate as on the ideal camera's image. The paper's max-sum rule and Perez's
+//!   (threat distance 5) read each method's native units, as under the paper's protocol; the
+//!   clearance rule reads metres, straight ahead at the cruise speed, as under the measuring
+//!   protocol;
+//! - the section-level error: the mean absolute difference of each section's corridor near
+//!   distance between the metric estimate and the ideal camera's (m).
+//!
+//! Per-sample values are kept ([`Score`]), so that a caller can bootstrap over test samples.
+//!
+//! What it must not know: result files, suites, flights. The clearance rule's constants come from
+//! the caller.
+
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use simrun_camera::Frame;
+use simrun_dataset::{Dataset, Split};
+use simrun_methods::{DepthMethod, DepthUnits};
+use simrun_nets::metrics::{DepthMetrics, MetricsAcc};
+use simrun_planner::{
+    Clearance, MaxSum, Planner, PlannerConfig, Rule, SectionEntry, Threat, View, same_section,
+    section_near_error, straight_ahead,
+};
+use std::path::{Path, PathBuf};
+
+use crate::learn::TrainProgress;
+
+/// The truth caps of the near-pixel metrics (m).
+pub const NEAR_M: [f32; 2] = [10.0, 20.0];
+
+/// The rules of the agreement metric, in [`Score::agree`]'s order.
+pub const RULES: [&str; 3] = ["paper", "perez", "clearance"];
+
+/// The method every estimate is compared with in the planner-level metrics: the ideal camera.
+pub const IDEAL: &str = "depth255";
+
+/// One estimator of a study's population: a label, a method and its weights (learned methods).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimator {
+    pub label: String,
+    pub method: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights: Option<PathBuf>,
+}
+
+impl std::str::FromStr for Estimator {
+    type Err = String;
+    /// `METHOD`, `METHOD@WEIGHTS` or `LABEL=METHOD[@WEIGHTS]` (the label defaults to the method,
+    /// with the weights file's stem when there is one).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (label, rest) = match s.split_once('=') {
+            Some((l, r)) if !l.is_empty() && !l.contains(':') => (Some(l), r),
+            _ => (None, s),
+        };
+        let (method, weights) = match rest.split_once('@') {
+            Some((m, w)) if !w.is_empty() => (m, Some(PathBuf::from(w))),
+            Some(_) => return Err(format!("estimator `{s}`: no weights file after `@`")),
+            None => (rest, None),
+        };
+        if method.is_empty() {
+            return Err(format!(
+                "estimator `{s}`: give METHOD, METHOD@WEIGHTS or LABEL=METHOD[@WEIGHTS]"
+            ));
+        }
+        let label = match (label, &weights) {
+            (Some(l), _) => l.to_string(),
+            (None, Some(w)) => format!(
+                "{method}@{}",
+                w.file_stem().map_or("?".into(), |f| f.to_string_lossy())
+            ),
+            (None, None) => method.to_string(),
+        };
+        Ok(Estimator {
+            label,
+            method: method.to_string(),
+            weights,
+        })
+    }
+}
+
+/// What the open-loop evaluation reads besides the estimators.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    /// The dataset's directory.
+    pub data: PathBuf,
+    pub split: Split,
+    /// At most this many samples, evenly spread over the split (as `simrun eval --limit`).
+    pub limit: Option<usize>,
+    /// The clearance rule's constants (the drone's physics).
+    pub clearance: Clearance,
+    /// The clearance rule's cruise speed (m/s).
+    pub cruise: f32,
+    /// Perez's threat distance, in each method's native units.
+    pub threat_distance: f32,
+}
+
+/// One sample's values of the fixed list (see the module doc).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Score {
+    /// Every valid pixel.
+    pub all: MetricsAcc,
+    /// The pixels of truth under [`NEAR_M`]'s caps.
+    pub near: [MetricsAcc; 2],
+    /// Per rule of [`RULES`]: the same section as on the ideal camera's image.
+    pub agree: [bool; 3],
+    /// The section-level error (m).
+    pub section_error_m: f64,
+}
+
+/// The fixed list over a set of samples.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub samples: usize,
+    pub all: DepthMetrics,
+    pub near10: DepthMetrics,
+    pub near20: DepthMetrics,
+    /// Share of frames in agreement, per rule of [`RULES`].
+    pub agree: [f64; 3],
+    pub section_error_m: f64,
+}
+
+impl Summary {
+    /// The fixed list over `scores` (all of them, each once per occurrence in `pick`; `None`:
+    /// every score once), so a bootstrap resample is a `pick`.
+    pub fn of(scores: &[Score], pick: Option<&[usize]>) -> Summary {
+        let all_indices: Vec<usize>;
+        let pick = match pick {
+            Some(p) => p,
+            None => {
+                all_indices = (0..scores.len()).collect();
+                &all_indices
+            }
+        };
+        let (mut all, mut n10, mut n20) = (
+            MetricsAcc::default(),
+            MetricsAcc::near(NEAR_M[0]),
+            MetricsAcc::near(NEAR_M[1]),
+        );
+        let (mut agree, mut section) = ([0usize; 3], 0.0);
+        for &i in pick {
+            let s = &scores[i];
+            all.merge(&s.all);
+            n10.merge(&s.near[0]);
+            n20.merge(&s.near[1]);
+            for (a, &b) in agree.iter_mut().zip(&s.agree) {
+                *a += b as usize;
+            }
+            section += s.section_error_m;
+        }
+        let n = pick.len().max(1) as f64;
+        Summary {
+            samples: pick.len(),
+            all: all.finish(),
+            near10: n10.finish(),
+            near20: n20.finish(),
+            agree: agree.map(|a| a as f64 / n),
+            section_error_m: section / n,
+        }
+    }
+}
+
+/// One estimator's scores on the split.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Evaluated {
+    pub estimator: Estimator,
+    /// The weights or model file loaded, as `path#digest`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    pub summary: Summary,
+    /// Per sample, in the split's order.
+    pub scores: Vec<Score>,
+}
+
+/// A method's two instances: its native units (the paper's protocol) and metres.
+struct Pair {
+    native: Box<dyn DepthMethod>,
+    metric: Box<dyn DepthMethod>,
+    model: Option<String>,
+}
+
+fn instances(e: &Estimator) -> Result<Pair> {
+    let make = |units| -> Result<_> {
+        let (factory, model) = simrun_methods::factory_in(&e.method, e.weights.as_deref(), units)
+            .with_context(|| format!("estimator `{}`", e.label))?;
+        let one = factory().with_context(|| format!("estimator `{}`", e.label))?;
+        Ok((one, model))
+    };
+    let (native, model) = make(DepthUnits::Native)?;
+    let (metric, _) = make(DepthUnits::Metric)?;
+    Ok(Pair {
+        native,
+        metric,
+        model: model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest)),
+    })
+}
+
+/// `method`'s estimate of the current frame, after it has seen the previous one when it wants it
+/// (the dataset has no depth of the previous frame: methods that want one read only its colour).
+fn estimate(
+    method: &mut dyn DepthMethod,
+    seed: u64,
+    (prev, cur): (&Frame, &Frame),
+    out: &mut Vec<f32>,
+) -> Result<()> {
+    method.begin_flight(seed);
+    if method.needs_previous() {
+        method.estimate(prev, out)?;
+    }
+    method.estimate(cur, out)?;
+    if out.len() != cur.width * cur.height {
+        bail!(
+            "{} gave {} values for a {}x{} frame",
+            method.name(),
+            out.len(),
+            cur.width,
+            cur.height
+        );
+    }
+    Ok(())
+}
+
+/// The planners of the agreement metric, in [`RULES`]' order.
+fn planners(spec: &Spec) -> [Planner; 3] {
+    let with = |rule: Rule| {
+        Planner::new(PlannerConfig {
+            rule,
+            ..Default::default()
+        })
+    };
+    [
+        with(Rule::MaxSum(MaxSum {})),
+        with(Rule::Threat(Threat {
+            threshold: spec.threat_distance,
+            max_share: 0.15,
+        })),
+        with(Rule::Clearance(spec.clearance)),
+    ]
+}
+
+/// Evaluate `estimators` on the split (one progress unit a sample).
+pub fn evaluate(
+    spec: &Spec,
+    estimators: &[Estimator],
+    progress: &dyn TrainProgress,
+) -> Result<Vec<Evaluated>> {
+    if estimators.is_empty() {
+        bail!("no estimators to evaluate");
+    }
+    let data = Dataset::open(&spec.data)?;
+    let infos = crate::learn::take(&data, spec.split, spec.limit);
+    if infos.is_empty() {
+        bail!("{}: the {} split is empty", spec.data.display(), spec.split);
+    }
+    let (w, h) = (data.manifest.width, data.manifest.height);
+    let ideal = instances(&Estimator {
+        label: IDEAL.into(),
+        method: IDEAL.into(),
+        weights: None,
+    })?;
+    let mut ideal = (ideal.native, ideal.metric);
+    let mut pairs = estimators
+        .iter()
+        .map(instances)
+        .collect::<Result<Vec<_>>>()?;
+    let mut scores: Vec<Vec<Score>> = vec![Vec::with_capacity(infos.len()); estimators.len()];
+    let mut planners = planners(spec);
+    let rays = View::pinhole_rays(w, h);
+    let sections: Vec<SectionEntry> = straight_ahead(&PlannerConfig::default(), w, h, &rays);
+    let view = View {
+        rays: &rays,
+        sections: &sections,
+    };
+    let (mut truth_n, mut truth_m, mut est_n, mut est_m) = (vec![], vec![], vec![], vec![]);
+    progress.phase(
+        &format!("open-loop, {} estimators", estimators.len()),
+        infos.len(),
+        "samples",
+    );
+    for info in &infos {
+        let sample = data.load(info)?;
+        let frame = |rgb: &[u8]| Frame {
+            width: w,
+            height: h,
+            rgb: rgb.to_vec(),
+            depth: sample.depth.clone(),
+            has_rgb: true,
+        };
+        let (prev, cur) = (frame(&sample.prev_rgb), frame(&sample.rgb));
+        let seed = simrun_hash::fnv1a64(info.stem.as_bytes());
+        let frames = (&prev, &cur);
+        estimate(ideal.0.as_mut(), seed, frames, &mut truth_n)?;
+        estimate(ideal.1.as_mut(), seed, frames, &mut truth_m)?;
+        for (pair, out) in pairs.iter_mut().zip(scores.iter_mut()) {
+            estimate(pair.native.as_mut(), seed, frames, &mut est_n)?;
+            estimate(pair.metric.as_mut(), seed, frames, &mut est_m)?;
+            let mut s = Score {
+                near: [MetricsAcc::near(NEAR_M[0]), MetricsAcc::near(NEAR_M[1])],
+                ..Default::default()
+            };
+            s.all.add(&est_m, &sample.depth);
+            for acc in &mut s.near {
+                acc.add(&est_m, &sample.depth);
+            }
+            let [paper, perez, clearance] = &mut planners;
+            s.agree = [
+                same_section(paper, (&est_n, &truth_n), w, h, (&view, spec.cruise)),
+                same_section(perez, (&est_n, &truth_n), w, h, (&view, spec.cruise)),
+                same_section(clearance, (&est_m, &truth_m), w, h, (&view, spec.cruise)),
+            ];
+            s.section_error_m =
+                section_near_error(clearance, (&est_m, &truth_m), w, h, &rays, &spec.clearance);
+            out.push(s);
+        }
+        progress.advance(None);
+    }
+    progress.end_phase();
+    Ok(estimators
+        .iter()
+        .zip(pairs)
+        .zip(scores)
+        .map(|((e, pair), scores)| Evaluated {
+            estimator: e.clone(),
+            model: pair.model,
+            summary: Summary::of(&scores, None),
+            scores,
+        })
+        .collect())
+}
+
+/// The Markdown table of `rows`' summaries.
+pub fn markdown(rows: &[Evaluated], split: Split, data: &Path) -> String {
+    let mut md = format!(
+        "Open-loop metrics on the {split} split of `{}` ({} samples): RMSE (m), Rel and delta1 of the metric estimate over every valid pixel and over the pixels of truth under 10 m and 20 m; the share of frames on which each planner rule picks the ideal camera's section (paper and perez on native units, clearance on metres); the mean section-level near-distance error (m).\n\n",
+        data.display(),
+        rows.first().map_or(0, |r| r.summary.samples)
+    );
+    md += "| estimator | RMSE | Rel | δ1 | RMSE <10 m | Rel <10 m | δ1 <10 m | RMSE <20 m | δ1 <20 m | agree paper | agree perez | agree clearance | section error m |\n";
+    md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in rows {
+        let s = &r.summary;
+        md += &format!(
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+            r.estimator.label,
+            s.all.rmse,
+            s.all.rel,
+            s.all.delta1,
+            s.near10.rmse,
+            s.near10.rel,
+            s.near10.delta1,
+            s.near20.rmse,
+            s.near20.delta1,
+            s.agree[0],
+            s.agree[1],
+            s.agree[2],
+            s.section_error_m
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn estimators_parse_with_labels_and_weights() {
+        let e: Estimator = "depth255:noise=0.5".parse().unwrap();
+        assert_eq!((e.label.as_str(), e.weights), ("depth255:noise=0.5", None));
+        let e: Estimator = "ours@results/models/epoch2/ours.bin".parse().unwrap();
+        assert_eq!(e.label, "ours@ours");
+        assert_eq!(e.method, "ours");
+        assert_eq!(
+            e.weights.unwrap(),
+            Path::new("results/models/epoch2/ours.bin")
+        );
+        let e: Estimator = "ours-2ep=ours@results/models/epoch2/ours.bin"
+            .parse()
+            .unwrap();
+        assert_eq!((e.label.as_str(), e.method.as_str()), ("ours-2ep", "ours"));
+        assert!("ours@".parse::<Estimator>().is_err());
+        assert!("x=".parse::<Estimator>().is_err());
+    }
+
+    /// A summary merges the per-sample sums (so RMSE is over pixels, not a mean of per-sample
+    /// RMSEs), counts agreement per rule, and a resample counts a sample as often as it is picked.
+    #[test]
+    fn a_summary_merges_samples_and_a_resample_repeats_them() {
+        let score = |e: f32, agree: [bool; 3], section: f64| {
+            let mut s = Score {
+                near: [MetricsAcc::near(NEAR_M[0]), MetricsAcc::near(NEAR_M[1])],
+                agree,
+                section_error_m: section,
+                ..Default::default()
+            };
+            let (est, truth) = (vec![5.0 + e, 30.0 + e], vec![5.0, 30.0]);
+            s.all.add(&est, &truth);
+            for acc in &mut s.near {
+                acc.add(&est, &truth);
+            }
+            s
+        };
+        let scores = [
+            score(0.0, [true, true, false], 0.0),
+            score(2.0, [false, true, true], 4.0),
+        ];
+        let all = Summary::of(&scores, None);
+        assert_eq!(all.samples, 2);
+        // Errors 0, 0, 2, 2 over four pixels: RMSE sqrt(8 / 4).
+        assert!((all.all.rmse - 2f64.sqrt()).abs() < 1e-9, "{all:?}");
+        // Under 10 m only the 5 m pixels: errors 0 and 2.
+        assert!((all.near10.rmse - 2f64.sqrt()).abs() < 1e-9);
+        assert_eq!(all.near10.pixels, 2);
+        assert_eq!(all.near20.pixels, 2);
+        assert_eq!(all.agree, [0.5, 1.0, 0.5]);
+        assert_eq!(all.section_error_m, 2.0);
+        let twice_second = Summary::of(&scores, Some(&[1, 1]));
+        assert_eq!(twice_second.samples, 2);
+        assert!((twice_second.all.rmse - 2.0).abs() < 1e-9);
+        assert_eq!(twice_second.agree, [0.0, 1.0, 1.0]);
+        assert_eq!(twice_second.section_error_m, 4.0);
+    }
+}
