@@ -40,6 +40,65 @@ pub struct Job {
     pub workdir: PathBuf,
 }
 
+/// The job array's own options (with the `cli` feature, `simrun slurm`'s).
+#[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
+pub struct Submit {
+    /// Number of shards: tasks of the job array.
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub shards: usize,
+    /// Slurm partition (default: the cluster's).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub partition: Option<String>,
+    /// Time limit of each task, in Slurm's notation (e.g. 30 or 2:00:00).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub time: Option<String>,
+    /// CPUs per task; each shard flies on that many threads.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
+    pub cpus_per_task: usize,
+    /// Submit and return: a job that depends on the array (afterok) merges the shards.
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub no_wait: bool,
+    /// Seconds between two looks at the queue while waiting.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 2.0))]
+    pub poll: f64,
+}
+
+impl Submit {
+    /// The job of `spec`, merged into `out` (relative to the current folder), each task also
+    /// passing `task_args`. The run is checked here, before anything is submitted (its plan is
+    /// built), and an ONNX model's latency is measured once, here, so that every shard flies
+    /// with the same.
+    pub fn job(&self, mut spec: RunSpec, out: &Path, task_args: Vec<String>) -> Result<Job> {
+        if self.shards == 0 {
+            bail!("--shards must be at least 1");
+        }
+        if !(self.poll.is_finite() && self.poll > 0.0) {
+            bail!("--poll must be a positive number of seconds");
+        }
+        let plan = spec.plan()?.sharded(0, self.shards)?;
+        if let (Some(ms), None, None) = (
+            plan.measured_latency_ms,
+            spec.latency_ms,
+            spec.latency_profile,
+        ) {
+            spec.latency_ms = Some(ms);
+        }
+        let cwd = std::env::current_dir().context("cannot read the current folder")?;
+        Ok(Job {
+            simrun: std::env::current_exe().context("cannot find the simrun binary")?,
+            spec,
+            task_args,
+            shards: self.shards,
+            out: cwd.join(out),
+            partition: self.partition.clone(),
+            time: self.time.clone(),
+            cpus_per_task: self.cpus_per_task,
+            workdir: cwd,
+        })
+    }
+}
+
 /// How [`Job::run`] ended.
 #[derive(Debug)]
 pub enum Done {

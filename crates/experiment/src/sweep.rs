@@ -39,6 +39,7 @@ use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use simrun_harness::{AltitudeMode, MapRun, ResultFile, Summary, stats};
 use simrun_methods::DepthUnits;
+use simrun_methods::estimator::Estimator;
 use std::path::{Path, PathBuf};
 
 /// A grid file. Unknown keys are errors.
@@ -57,7 +58,8 @@ pub struct Grid {
     pub out: PathBuf,
     /// The report (Markdown), with its plot beside it (`.svg`, `.png`).
     pub report: PathBuf,
-    /// The methods every design is flown with.
+    /// The methods every design is flown with: method names, or estimators with their weights
+    /// (`LABEL=METHOD@WEIGHTS`), whose label names the cell.
     pub methods: Vec<String>,
     /// The method every other is paired with (one of `methods`).
     pub reference: String,
@@ -485,12 +487,19 @@ impl Grid {
         out
     }
 
-    /// The run of one cell.
+    /// The run of one cell. `method` is an entry of `methods`: a method, or an estimator with
+    /// its weights (`LABEL=METHOD@WEIGHTS`, [`simrun_methods::estimator::Estimator`]; the label
+    /// names the cell).
     pub fn spec(&self, design: &Design, method: &str, threads: Option<usize>) -> RunSpec {
         let o = &design.overrides;
+        let (method, weights) = match method.parse::<Estimator>() {
+            Ok(e) => (e.method, e.weights),
+            Err(_) => (method.to_string(), None),
+        };
         RunSpec {
             map: "all".into(),
-            method: method.into(),
+            method,
+            weights,
             suite: self.suite.clone(),
             flights: self.flights,
             threads,
@@ -519,8 +528,15 @@ impl Grid {
     pub fn cell_path(&self, design: &Design, method: &str) -> PathBuf {
         self.out
             .join(&design.label)
-            .join(format!("{}.json", file_stem(method)))
+            .join(format!("{}.json", file_stem(&label_of(method))))
     }
+}
+
+/// The label of a `methods` entry: an estimator's label, else the entry itself.
+pub fn label_of(entry: &str) -> String {
+    entry
+        .parse::<Estimator>()
+        .map_or_else(|_| entry.to_string(), |e| e.label)
 }
 
 fn label_char(c: char) -> bool {
@@ -948,7 +964,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         }
     }
     // The summary: one row per design.
-    let short = |m: &str| format!("`{m}`");
+    let short = |m: &str| format!("`{}`", label_of(m));
     md += "| design | ";
     md += &grid
         .methods
@@ -1616,6 +1632,19 @@ tie = "depth255:noise=0.25"
             g.cell_path(&d[0], "depth255:noise=0.25"),
             Path::new("o/clearance-3/depth255_noise_0.25.json")
         );
+        // An estimator with its weights: the cell flies the method with them, named by its label.
+        let entry = "ours-2ep=ours@results/models/epoch2/ours.bin";
+        let spec = g.spec(&d[0], entry, None);
+        assert_eq!(spec.method, "ours");
+        assert_eq!(
+            spec.weights.as_deref(),
+            Some(Path::new("results/models/epoch2/ours.bin"))
+        );
+        assert_eq!(
+            g.cell_path(&d[0], entry),
+            Path::new("o/clearance-3/ours-2ep.json")
+        );
+        assert_eq!(g.spec(&d[0], "ours", None).weights, None);
     }
 
     #[test]

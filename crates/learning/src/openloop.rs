@@ -43,64 +43,65 @@ pub const RULES: [&str; 3] = ["paper", "perez", "clearance"];
 /// The method every estimate is compared with in the planner-level metrics: the ideal camera.
 pub const IDEAL: &str = "depth255";
 
-/// One estimator of a study's population: a label, a method and its weights (learned methods).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Estimator {
-    pub label: String,
-    pub method: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub weights: Option<PathBuf>,
+pub use simrun_methods::estimator::Estimator;
+
+/// An open-loop evaluation: the estimators, the split, the planner settings of the agreement
+/// metric, and where to write. With the `cli` feature it is also `simrun openloop`'s arguments.
+#[derive(Clone, Debug)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
+pub struct Spec {
+    /// Estimators: METHOD, METHOD@WEIGHTS or LABEL=METHOD[@WEIGHTS] (e.g. depth255:noise=0.5,
+    /// ours@results/models/epoch2/ours.bin, onnx:model.onnx).
+    #[cfg_attr(feature = "cli", arg(long, required = true, num_args = 1..))]
+    pub estimators: Vec<Estimator>,
+    /// Dataset directory written by `simrun dataset`.
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub data: PathBuf,
+    /// Split to evaluate.
+    #[cfg_attr(feature = "cli", arg(long, default_value = "test"))]
+    pub split: Split,
+    /// Use only N samples, spread evenly over the split (all maps).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub limit: Option<usize>,
+    /// The clearance rule's cruise speed (m/s); the measuring protocol's by default. Its other
+    /// constants are the default drone's, with no latency.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 3.0))]
+    pub cruise_speed: f32,
+    /// Perez's threat distance, in each method's native units.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 5.0))]
+    pub threat_distance: f32,
+    /// Write every estimator's summary and per-sample values here (JSON).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub out: Option<PathBuf>,
+    /// Write the summary table here (Markdown).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub markdown: Option<PathBuf>,
 }
 
-impl std::str::FromStr for Estimator {
-    type Err = String;
-    /// `METHOD`, `METHOD@WEIGHTS` or `LABEL=METHOD[@WEIGHTS]` (the label defaults to the method,
-    /// with the weights file's stem when there is one).
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (label, rest) = match s.split_once('=') {
-            Some((l, r)) if !l.is_empty() && !l.contains(':') => (Some(l), r),
-            _ => (None, s),
-        };
-        let (method, weights) = match rest.split_once('@') {
-            Some((m, w)) if !w.is_empty() => (m, Some(PathBuf::from(w))),
-            Some(_) => return Err(format!("estimator `{s}`: no weights file after `@`")),
-            None => (rest, None),
-        };
-        if method.is_empty() {
-            return Err(format!(
-                "estimator `{s}`: give METHOD, METHOD@WEIGHTS or LABEL=METHOD[@WEIGHTS]"
-            ));
-        }
-        let label = match (label, &weights) {
-            (Some(l), _) => l.to_string(),
-            (None, Some(w)) => format!(
-                "{method}@{}",
-                w.file_stem().map_or("?".into(), |f| f.to_string_lossy())
-            ),
-            (None, None) => method.to_string(),
-        };
-        Ok(Estimator {
-            label,
-            method: method.to_string(),
-            weights,
-        })
+impl Spec {
+    /// The clearance rule's constants: the default drone's, with no latency.
+    pub fn clearance(&self) -> Clearance {
+        simrun_harness::step::clearance_constants(&simrun_harness::Settings::default())
     }
 }
 
-/// What the open-loop evaluation reads besides the estimators.
-#[derive(Clone, Debug)]
-pub struct Spec {
-    /// The dataset's directory.
-    pub data: PathBuf,
-    pub split: Split,
-    /// At most this many samples, evenly spread over the split (as `simrun eval --limit`).
-    pub limit: Option<usize>,
-    /// The clearance rule's constants (the drone's physics).
-    pub clearance: Clearance,
-    /// The clearance rule's cruise speed (m/s).
-    pub cruise: f32,
-    /// Perez's threat distance, in each method's native units.
-    pub threat_distance: f32,
+/// Evaluate, write `spec.out` and `spec.markdown` when given, and return the table.
+pub fn run(spec: &Spec, progress: &dyn TrainProgress) -> Result<String> {
+    if let (Some(o), Some(m)) = (&spec.out, &spec.markdown)
+        && o == m
+    {
+        bail!("--out and --markdown are the same file {}", o.display());
+    }
+    let rows = evaluate(spec, progress)?;
+    let md = markdown(&rows, spec.split, &spec.data);
+    if let Some(path) = &spec.out {
+        std::fs::write(path, serde_json::to_string(&rows)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &spec.markdown {
+        std::fs::write(path, &md).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(md)
 }
 
 /// One sample's values of the fixed list (see the module doc).
@@ -242,16 +243,14 @@ fn planners(spec: &Spec) -> [Planner; 3] {
             threshold: spec.threat_distance,
             max_share: 0.15,
         })),
-        with(Rule::Clearance(spec.clearance)),
+        with(Rule::Clearance(spec.clearance())),
     ]
 }
 
-/// Evaluate `estimators` on the split (one progress unit a sample).
-pub fn evaluate(
-    spec: &Spec,
-    estimators: &[Estimator],
-    progress: &dyn TrainProgress,
-) -> Result<Vec<Evaluated>> {
+/// Evaluate the spec's estimators on its split (one progress unit a sample).
+pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluated>> {
+    let estimators = &spec.estimators;
+    let constants = spec.clearance();
     if estimators.is_empty() {
         bail!("no estimators to evaluate");
     }
@@ -312,12 +311,18 @@ pub fn evaluate(
             }
             let [paper, perez, clearance] = &mut planners;
             s.agree = [
-                same_section(paper, (&est_n, &truth_n), w, h, (&view, spec.cruise)),
-                same_section(perez, (&est_n, &truth_n), w, h, (&view, spec.cruise)),
-                same_section(clearance, (&est_m, &truth_m), w, h, (&view, spec.cruise)),
+                same_section(paper, (&est_n, &truth_n), w, h, (&view, spec.cruise_speed)),
+                same_section(perez, (&est_n, &truth_n), w, h, (&view, spec.cruise_speed)),
+                same_section(
+                    clearance,
+                    (&est_m, &truth_m),
+                    w,
+                    h,
+                    (&view, spec.cruise_speed),
+                ),
             ];
             s.section_error_m =
-                section_near_error(clearance, (&est_m, &truth_m), w, h, &rays, &spec.clearance);
+                section_near_error(clearance, (&est_m, &truth_m), w, h, &rays, &constants);
             out.push(s);
         }
         progress.advance(None);
@@ -370,25 +375,6 @@ pub fn markdown(rows: &[Evaluated], split: Split, data: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn estimators_parse_with_labels_and_weights() {
-        let e: Estimator = "depth255:noise=0.5".parse().unwrap();
-        assert_eq!((e.label.as_str(), e.weights), ("depth255:noise=0.5", None));
-        let e: Estimator = "ours@results/models/epoch2/ours.bin".parse().unwrap();
-        assert_eq!(e.label, "ours@ours");
-        assert_eq!(e.method, "ours");
-        assert_eq!(
-            e.weights.unwrap(),
-            Path::new("results/models/epoch2/ours.bin")
-        );
-        let e: Estimator = "ours-2ep=ours@results/models/epoch2/ours.bin"
-            .parse()
-            .unwrap();
-        assert_eq!((e.label.as_str(), e.method.as_str()), ("ours-2ep", "ours"));
-        assert!("ours@".parse::<Estimator>().is_err());
-        assert!("x=".parse::<Estimator>().is_err());
-    }
 
     /// A summary merges the per-sample sums (so RMSE is over pixels, not a mean of per-sample
     /// RMSEs), counts agreement per rule, and a resample counts a sample as often as it is picked.

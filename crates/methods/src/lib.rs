@@ -32,6 +32,7 @@
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
+pub mod estimator;
 pub mod external;
 pub mod ladder;
 pub mod learned;

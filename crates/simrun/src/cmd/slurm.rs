@@ -2,33 +2,17 @@
 //! shards, wait for it and merge the shards into RUN.json (or, with `--no-wait`, leave the merge to a
 //! dependent job). Submitting the same command again continues from the shards' journals.
 
-use crate::cmd::run::{RunArgs, plan_from_args};
-use anyhow::{Context, Result, bail};
+use crate::cmd::run::RunArgs;
+use anyhow::{Result, bail};
 use clap::Args;
-use simrun_experiment::slurm::{Done, Job};
+use simrun_experiment::slurm::{Done, Submit};
 use simrun_harness::summary_table;
 use simrun_progress::Bar;
 
 #[derive(Args, Debug)]
 pub struct SlurmArgs {
-    /// Number of shards: tasks of the job array.
-    #[arg(long)]
-    pub shards: usize,
-    /// Slurm partition (default: the cluster's).
-    #[arg(long)]
-    pub partition: Option<String>,
-    /// Time limit of each task, in Slurm's notation (e.g. 30 or 2:00:00).
-    #[arg(long)]
-    pub time: Option<String>,
-    /// CPUs per task; each shard flies on that many threads.
-    #[arg(long, default_value_t = 1)]
-    pub cpus_per_task: usize,
-    /// Submit and return: a job that depends on the array (afterok) merges the shards.
-    #[arg(long)]
-    pub no_wait: bool,
-    /// Seconds between two looks at the queue while waiting.
-    #[arg(long, default_value_t = 2.0)]
-    pub poll: f64,
+    #[command(flatten)]
+    pub submit: Submit,
     #[command(flatten)]
     pub run: RunArgs,
 }
@@ -43,41 +27,9 @@ pub fn run(a: SlurmArgs) -> Result<()> {
             "--shard, --resume and --threads are set per task by simrun slurm (threads: --cpus-per-task)"
         );
     }
-    if a.shards == 0 {
-        bail!("--shards must be at least 1");
-    }
-    if !(a.poll.is_finite() && a.poll > 0.0) {
-        bail!("--poll must be a positive number of seconds");
-    }
-    // The run is checked here, before anything is submitted, and written once for every task. An
-    // ONNX model's latency is measured once, here, so that every shard flies with the same.
-    let (mut spec, plan) = plan_from_args(r)?;
-    let plan = plan.sharded(0, a.shards)?;
-    if let (Some(ms), None, None) = (
-        plan.measured_latency_ms,
-        spec.latency_ms,
-        spec.latency_profile,
-    ) {
-        spec.latency_ms = Some(ms);
-    }
-    let cwd = std::env::current_dir().context("cannot read the current folder")?;
-    let job = Job {
-        simrun: std::env::current_exe().context("cannot find the simrun binary")?,
-        spec,
-        task_args: r.record.args(),
-        shards: a.shards,
-        out: if out.is_absolute() {
-            out
-        } else {
-            cwd.join(out)
-        },
-        partition: a.partition.clone(),
-        time: a.time.clone(),
-        cpus_per_task: a.cpus_per_task,
-        workdir: cwd,
-    };
-    let poll = std::time::Duration::from_secs_f64(a.poll);
-    match job.run(a.no_wait, poll, &Bar::new(r.common.quiet))? {
+    let job = a.submit.job(r.spec()?, &out, r.record.args())?;
+    let poll = std::time::Duration::from_secs_f64(a.submit.poll);
+    match job.run(a.submit.no_wait, poll, &Bar::new(r.common.quiet))? {
         Done::Merged(merged) => {
             print!("{}", summary_table(&merged.runs));
             eprintln!("merged {} shards into {}", job.shards, job.out.display());
