@@ -153,6 +153,26 @@ def test_an_output_whose_shape_follows_the_pixels_is_refused_by_name(tmp_path):
     assert "panicked" not in str(e.value)
 
 
+def test_an_output_whose_shape_changes_on_a_later_frame_is_an_error_not_a_panic(tmp_path):
+    from onnx import TensorProto, helper, numpy_helper
+
+    # NonZero of the dark pixels: tract runs it, and its output is [4, n] with n the number of
+    # pixels darker than 0.5, 1024 on the all-zero input of the load and fewer on a rendered frame.
+    # Checked on every inference (OnnxModel::infer); read as a [4, 1024] map, it would index
+    # past the output's end.
+    nodes = [
+        helper.make_node("ReduceMean", ["input"], ["m"], axes=[1], keepdims=1),
+        helper.make_node("Less", ["m", "half"], ["dark"]),
+        helper.make_node("NonZero", ["dark"], ["idx"]),
+        helper.make_node("Cast", ["idx"], ["y"], to=TensorProto.FLOAT),
+    ]
+    inits = [numpy_helper.from_array(np.array(0.5, dtype=np.float32), "half")]
+    model = onnx_model(tmp_path / "nonzero.onnx", nodes, inits, [4, "n"])
+    with pytest.raises(Exception, match="output on this frame has shape") as e:
+        simrun.evaluate(model, map="blocks", suite=CI_SUITE, flights=1, latency_ms=0, progress=False)
+    assert "panicked" not in str(e.value)
+
+
 def test_an_output_scale_that_overflows_is_an_error(tmp_path, repo):
     import shutil
 
