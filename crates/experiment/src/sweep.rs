@@ -618,7 +618,12 @@ pub fn run(
     threads: Option<usize>,
     progress: &dyn Progress,
 ) -> Result<usize> {
-    if let Some(m) = only.iter().find(|m| !grid.methods.contains(m)) {
+    // `--only` names a method entry or its label (`ours-2ep` for `ours-2ep=ours@...`).
+    let picked = |e: &String| only.iter().any(|o| o == e || *o == label_of(e));
+    if let Some(m) = only
+        .iter()
+        .find(|o| !grid.methods.iter().any(|e| e == *o || label_of(e) == **o))
+    {
         bail!(
             "--only {m}: not a method of grid `{}` (its methods: {})",
             grid.name,
@@ -640,10 +645,10 @@ pub fn run(
         for m in &grid.methods {
             k += 1;
             let out = grid.cell_path(d, m);
-            if !(only.is_empty() || only.contains(m)) || finished_cell(grid, d, m)?.is_some() {
+            if !(only.is_empty() || picked(m)) || finished_cell(grid, d, m)?.is_some() {
                 continue;
             }
-            progress.note(&format!("cell {k}/{total}: {} / {m}", d.label));
+            progress.note(&format!("cell {k}/{total}: {} / {}", d.label, label_of(m)));
             let plan = grid
                 .spec(d, m, threads)
                 .plan()
@@ -1082,7 +1087,11 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     for d in &designs {
         for (m, c) in grid.methods.iter().zip(&d.cells) {
             let Some(c) = c else {
-                md += &format!("| {} | `{m}` | not flown | | | | | | | |\n", d.design.label);
+                md += &format!(
+                    "| {} | `{}` | not flown | | | | | | | |\n",
+                    d.design.label,
+                    label_of(m)
+                );
                 continue;
             };
             let p = &c.pooled;
@@ -1097,7 +1106,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             md += &format!(
                 "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} | {one_sided} |\n",
                 d.design.label,
-                c.method,
+                label_of(&c.method),
                 p.flights,
                 pct_ci(p.success_rate(), p.success_ci95()),
                 pct_ci(p.collision_rate, p.collision_rate_ci95),
@@ -1113,7 +1122,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             let ci = grid.outcome.ci95(p);
             rows.push(simrun_record::RateRow {
                 map: d.design.label.clone(),
-                method: m.clone(),
+                method: label_of(m),
                 rate: grid.outcome.rate(p),
                 lo: ci[0],
                 hi: ci[1],
@@ -1478,7 +1487,7 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
         .collect();
     md += &format!("| design | ladder {} % (by sigma) |", grid.outcome.short());
     for m in &others {
-        md += &format!(" `{m}` |");
+        md += &format!(" `{}` |", label_of(m));
     }
     md += "\n|---|---|";
     md += &"---|".repeat(others.len());
