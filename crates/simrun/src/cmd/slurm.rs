@@ -27,7 +27,12 @@ pub fn run(a: SlurmArgs) -> Result<()> {
             "--shard, --resume and --threads are set per task by simrun slurm (threads: --cpus-per-task)"
         );
     }
-    let job = a.submit.job(r.spec()?, &out, r.record.args())?;
+    let spec = r.spec()?;
+    let given = spec.latency_ms.is_some() || spec.latency_profile.is_some();
+    let job = a.submit.job(spec, &out, r.record.args())?;
+    if let (false, Some(ms), false) = (given, job.spec.latency_ms, r.common.quiet) {
+        eprintln!("simrun: median inference {ms:.2} ms, flown as every shard's latency");
+    }
     let poll = std::time::Duration::from_secs_f64(a.submit.poll);
     match job.run(a.submit.no_wait, poll, &Bar::new(r.common.quiet))? {
         Done::Merged(merged) => {
