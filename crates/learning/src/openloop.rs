@@ -27,7 +27,7 @@ use simrun_dataset::{Dataset, Split};
 use simrun_methods::{DepthMethod, DepthUnits};
 use simrun_nets::metrics::{DepthMetrics, MetricsAcc};
 use simrun_planner::{
-    Clearance, MaxSum, Planner, PlannerConfig, Rule, SectionEntry, Threat, View, same_section,
+    Clearance, Planner, PlannerConfig, Rule, RuleInputs, SectionEntry, View, same_section,
     section_near_error, straight_ahead,
 };
 use std::path::{Path, PathBuf};
@@ -229,22 +229,22 @@ fn estimate(
     Ok(())
 }
 
-/// The planners of the agreement metric, in [`RULES`]' order.
-fn planners(spec: &Spec) -> [Planner; 3] {
-    let with = |rule: Rule| {
-        Planner::new(PlannerConfig {
-            rule,
-            ..Default::default()
-        })
+/// The planners of the agreement metric, in [`RULES`]' order, built as a flight's are: from the
+/// planner's registry with the user's threat distance and the clearance constants.
+fn planners(spec: &Spec, clearance: Clearance) -> Result<[Planner; 3]> {
+    let inputs = RuleInputs {
+        threat_distance: spec.threat_distance,
+        clearance,
     };
-    [
-        with(Rule::MaxSum(MaxSum {})),
-        with(Rule::Threat(Threat {
-            threshold: spec.threat_distance,
-            max_share: 0.15,
-        })),
-        with(Rule::Clearance(spec.clearance())),
-    ]
+    let mut out = Vec::with_capacity(RULES.len());
+    for name in RULES {
+        let entry = Rule::entry(name).map_err(anyhow::Error::msg)?;
+        out.push(Planner::new(PlannerConfig {
+            rule: (entry.make)(&inputs),
+            ..Default::default()
+        }));
+    }
+    Ok(out.try_into().expect("one planner per rule"))
 }
 
 /// Evaluate the spec's estimators on its split (one progress unit a sample).
@@ -271,7 +271,7 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
         .map(instances)
         .collect::<Result<Vec<_>>>()?;
     let mut scores: Vec<Vec<Score>> = vec![Vec::with_capacity(infos.len()); estimators.len()];
-    let mut planners = planners(spec);
+    let mut planners = planners(spec, constants)?;
     let rays = View::pinhole_rays(w, h);
     let sections: Vec<SectionEntry> = straight_ahead(&PlannerConfig::default(), w, h, &rays);
     let view = View {
