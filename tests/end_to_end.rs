@@ -2501,3 +2501,68 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     );
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// Issue 37: a batched run (`--batch B`, flights in lockstep, one batch of estimates a tick) gives
+/// the unbatched run's result file apart from `perf`, at any batch and thread count, for a built-in
+/// learned network and for an ONNX model with a dynamic batch dimension; `perf` says how full the
+/// batches were. (The Python callable's test is in python/tests/test_batch.py.)
+#[test]
+fn batched_runs_give_the_unbatched_flights_at_any_batch_and_thread_count() {
+    let onnx = format!(
+        "onnx:{}",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/onnx/mono_unet_batch.onnx")
+            .display()
+    );
+    for method in ["pix2pix", onnx.as_str()] {
+        let run = |extra: &[&str], name: &str| {
+            let out = tmp(&format!("batch-{}-{name}.json", method.len()));
+            let mut args = vec![
+                "--map",
+                "coastline",
+                "--suite",
+                "ci",
+                "--method",
+                method,
+                "--flights",
+                "4",
+                "--latency-ms",
+                "10",
+                "-q",
+                "--out",
+                out.to_str().unwrap(),
+            ];
+            args.extend_from_slice(extra);
+            let o = simrun(&args);
+            assert!(o.status.success(), "{method} {extra:?}: {}", stderr(&o));
+            json(&out)
+        };
+        let plain = run(&["--threads", "1"], "plain");
+        assert!(plain["runs"][0]["perf"].get("batch").is_none());
+        for b in ["1", "3", "16"] {
+            for t in ["1", "2"] {
+                let r = run(&["--batch", b, "--threads", t], &format!("{b}-{t}"));
+                let perf = &r["runs"][0]["perf"];
+                assert_eq!(perf["batch"].as_u64().unwrap().to_string(), b);
+                let mean = perf["mean_batch"].as_f64().unwrap();
+                assert!(
+                    mean >= 1.0 && mean <= b.parse::<f64>().unwrap().min(4.0),
+                    "{mean}"
+                );
+                assert_eq!(
+                    without_perf(r),
+                    without_perf(plain.clone()),
+                    "{method} at batch {b}, {t} threads"
+                );
+            }
+        }
+    }
+    // A method with nothing to batch is refused, naming the ones that batch.
+    let o = simrun(&["--map", "coastline", "--flights", "1", "--batch", "4", "-q"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("does not run batched") && stderr(&o).contains("onnx:MODEL.onnx"),
+        "{}",
+        stderr(&o)
+    );
+}

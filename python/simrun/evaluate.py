@@ -31,6 +31,28 @@ def _run_json(run: dict) -> str:
     return json.dumps({k: v for k, v in run.items() if v is not None})
 
 
+def _checked(out, shape: tuple, what: str) -> np.ndarray:
+    """The estimator's output as a contiguous float32 array of ``shape``, or an exception naming
+    what is wrong with it."""
+    a = np.asarray(out)
+    if a.ndim == len(shape) + 1 and a.shape[-1] == 1:
+        a = a[..., 0]
+    if a.shape != shape:
+        raise ValueError(
+            f"the estimator returned an array of shape {a.shape}{what}; "
+            f"it must be {shape}, one depth per pixel"
+        )
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise TypeError(f"the estimator returned an array of dtype {a.dtype}; it must be numeric")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _bad_depth(value, where: str) -> ValueError:
+    return ValueError(
+        f"the estimator returned {value} at {where}: depth must be >= 0 (inf for the sky), never NaN"
+    )
+
+
 class _Adapter:
     """What the native module calls each control tick: bytes in, float32 bytes out, with the
     estimator's output checked here so that a mistake is a Python exception naming it."""
@@ -47,23 +69,45 @@ class _Adapter:
             out = self.estimator(prev_img, img, depth=truth)
         else:
             out = self.estimator(prev_img, img)
-        a = np.asarray(out)
-        if a.ndim == 3 and a.shape[2] == 1:
-            a = a[..., 0]
-        if a.shape != (height, width):
-            raise ValueError(
-                f"the estimator returned an array of shape {a.shape}; "
-                f"it must be ({height}, {width}), one depth per pixel"
-            )
-        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-            raise TypeError(f"the estimator returned an array of dtype {a.dtype}; it must be numeric")
-        a = np.ascontiguousarray(a, dtype=np.float32)
+        a = _checked(out, (height, width), "")
         bad = np.isnan(a) | (a < 0)
         if bad.any():
             y, x = np.argwhere(bad)[0]
-            raise ValueError(
-                f"the estimator returned {a[y, x]} at pixel (x {x}, y {y}) of tick {tick}: "
-                "depth must be >= 0 (inf for the sky), never NaN"
+            raise _bad_depth(a[y, x], f"pixel (x {x}, y {y}) of tick {tick}")
+        return a.tobytes()
+
+
+def _view(buffer: bytearray, dtype, shape: tuple) -> np.ndarray:
+    """A read-only numpy view of the first frames of a batch buffer (no copy)."""
+    count = int(np.prod(shape))
+    a = np.frombuffer(buffer, dtype=dtype, count=count).reshape(shape)
+    a.flags.writeable = False
+    return a
+
+
+class _BatchAdapter:
+    """What the native module calls once a batch (``evaluate(f, batch=B)``): the batch's frames in
+    three buffers the native module allocated once and refills in place, viewed here as numpy
+    arrays of ``n`` frames without a copy; float32 bytes of ``n`` depth maps out, checked."""
+
+    def __init__(self, estimator: Callable):
+        self.estimator = estimator
+        self.wants_depth = _accepts_depth(estimator)
+
+    def __call__(self, previous, rgb, depth, ticks, n: int, width: int, height: int):
+        prev_img = _view(previous, np.uint8, (n, height, width, 3))
+        img = _view(rgb, np.uint8, (n, height, width, 3))
+        if self.wants_depth:
+            truth = _view(depth, np.float32, (n, height, width))
+            out = self.estimator(prev_img, img, depth=truth)
+        else:
+            out = self.estimator(prev_img, img)
+        a = _checked(out, (n, height, width), f" for a batch of {n} frames")
+        bad = np.isnan(a) | (a < 0)
+        if bad.any():
+            k, y, x = np.argwhere(bad)[0]
+            raise _bad_depth(
+                a[k, y, x], f"pixel (x {x}, y {y}) of frame {k} of the batch (tick {ticks[k]} of its flight)"
             )
         return a.tobytes()
 
@@ -91,6 +135,7 @@ def evaluate(
     depth_units: Optional[str] = None,
     cruise_speed: Optional[float] = None,
     threat_distance: Optional[float] = None,
+    batch: Optional[int] = None,
     **settings,
 ) -> Results:
     """Fly ``flights`` flights of ``suite`` on ``map`` (or ``"all"``) and return the result, the
@@ -127,6 +172,14 @@ def evaluate(
     and ``threat_distance`` override it, as the command line's flags do. Under metric depth units a
     callable must return metres (``output="metric"``).
 
+    ``batch=B`` flies up to ``B`` flights in lockstep and calls a callable once a tick with all their
+    frames: ``prev_rgb`` and ``rgb`` are then (b, H, W, 3) uint8 arrays with b <= B, ``depth`` (if
+    asked for) is (b, H, W), and it returns (b, H, W) depth, one map per frame, in order. Each frame
+    must be estimated on its own (the batch's make-up changes from tick to tick), so the flights and
+    outcomes are those of the unbatched run. The arrays are views of buffers reused by the next
+    batch: copy what you keep. For a method name, ``batch`` batches a learned network or an ONNX
+    model as ``--batch`` does.
+
     Any other setting of a run (``RunSpec``'s fields, the command line's flags: ``physics_hz=400``,
     ``altitude=[2.0, 4.0]`` or ``"world"``, ``renderer="wgpu"``) is passed through as a keyword; an
     unknown one is a ``ValueError`` naming it.
@@ -137,6 +190,7 @@ def evaluate(
     latency_ms = _args.number("latency_ms", latency_ms, 0.0)
     cruise_speed = _args.number("cruise_speed", cruise_speed, 0.0, above=True)
     threat_distance = _args.number("threat_distance", threat_distance, 0.0, above=True)
+    batch = _args.integer("batch", batch, 1, 4096)
     canopy = _args.boolean("canopy", canopy)
     resume = bool(_args.boolean("resume", resume))
     progress = bool(_args.boolean("progress", progress))
@@ -157,6 +211,7 @@ def evaluate(
         depth_units=depth_units,
         cruise_speed=cruise_speed,
         threat_distance=threat_distance,
+        batch=batch,
     )
     for key, value in settings.items():
         if key in run or key in ("method", "weights", "latency_profile"):
@@ -182,7 +237,7 @@ def evaluate(
                 "weights and latency_profile apply to built-in methods, not to a callable"
             )
         text = _simrun.evaluate(
-            _Adapter(estimator),
+            _Adapter(estimator) if batch is None else _BatchAdapter(estimator),
             _run_json(run),
             name=name or _name_of(estimator),
             output=output,

@@ -12,6 +12,9 @@ Models:
   Relu, ConvTranspose, Concat, Resize, Sigmoid; metric depth 0-60 m, 1x1x32x32.
 - flow_net: RGB plus the Farnebaeck flow (NHWC, 1x32x32x5, BGR 0-255 with mean/std), inverse depth
   out, 1x32x32x1. Like `ours`, it sees the previous frame through the flow.
+- mono_unet_batch: mono_unet's graph (its own random weights) with a dynamic batch dimension `N`
+  (Nx3x32x32 in, Nx1x32x32 out): what `--batch B` stacks B frames into (its reference is a batch
+  of 2).
 """
 import json
 import sys
@@ -104,6 +107,12 @@ def mono_unet():
     return net.model("input", [1, 3, 32, 32], y, [1, 1, 32, 32], "mono_unet")
 
 
+def mono_unet_batch():
+    net = Net()
+    y = net.op("Mul", [unet(net, "input", 3), net.const(60.0)])
+    return net.model("input", ["N", 3, 32, 32], y, ["N", 1, 32, 32], "mono_unet_batch")
+
+
 def flow_net():
     net = Net()
     nchw = net.op("Transpose", ["input"], perm=[0, 3, 1, 2])
@@ -125,7 +134,8 @@ def main():
     check = "--check" in sys.argv
     worst = 0.0
     for name, make, shape in [("mono_unet", mono_unet, [1, 3, 32, 32]),
-                              ("flow_net", flow_net, [1, 32, 32, 5])]:
+                              ("flow_net", flow_net, [1, 32, 32, 5]),
+                              ("mono_unet_batch", mono_unet_batch, [2, 3, 32, 32])]:
         path = HERE / f"{name}.onnx"
         ref_path = HERE / f"{name}.ref.json"
         if not check:

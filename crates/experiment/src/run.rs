@@ -52,6 +52,12 @@ pub struct Plan {
     /// An ONNX model's median inference time, measured when it loaded (ms): the latency a caller
     /// uses unless told one (`settings.latency`, stamped into the result file).
     pub measured_latency_ms: Option<f32>,
+    /// A batched run's lockstep ([`Plan::batched`]); `None`: unbatched.
+    pub batch: Option<std::sync::Arc<dyn simrun_methods::batch::Slots>>,
+    /// The batch the method asks for unless told otherwise (an ONNX sidecar's `batch`).
+    pub default_batch: Option<usize>,
+    /// Something the user should read before the flights (a model that cannot batch).
+    pub note: Option<String>,
 }
 
 impl Plan {
@@ -109,6 +115,7 @@ impl Plan {
         let method = factory()?.name().to_string();
         let method = method.as_str();
         let measured_latency_ms = model.as_ref().and_then(|m| m.measured_latency_ms);
+        let default_batch = model.as_ref().and_then(|m| m.batch);
         let weights = model.map(|m| format!("{}#{:016x}", m.path.display(), m.digest));
         let maps = maps
             .iter()
@@ -132,7 +139,34 @@ impl Plan {
             threads,
             shard: None,
             measured_latency_ms,
+            batch: None,
+            default_batch,
+            note: None,
         })
+    }
+
+    /// This plan batched at `asked` (`--batch`; `None`: the method's default, if it has one): up to
+    /// that many flights fly in lockstep, their frames estimated in one batch a tick, with the same
+    /// flights and outcomes as unbatched. A method that cannot run batched is an error; an ONNX
+    /// model whose input has a batch of 1 runs unbatched, with a note saying so.
+    pub fn batched(mut self, asked: Option<usize>, weights: Option<&Path>) -> Result<Plan> {
+        let asked = asked.or(self.default_batch);
+        if asked.is_none() {
+            return Ok(self);
+        }
+        let b = simrun_methods::batched_in(
+            &self.method,
+            weights,
+            self.settings.depth_units,
+            asked,
+            self.threads,
+        )?;
+        self.note = b.note;
+        if let Some(batched) = b.batched {
+            self.factory = batched.factory;
+            self.batch = Some(batched.slots);
+        }
+        Ok(self)
     }
 
     /// This plan with another method: an estimator built outside simrun (a Python callable; see
@@ -143,7 +177,18 @@ impl Plan {
         self.factory = factory;
         self.weights = None;
         self.measured_latency_ms = None;
+        self.batch = None;
+        self.default_batch = None;
+        self.note = None;
         self
+    }
+
+    /// [`Plan::with_method`] for a batched estimator (a Python callable of
+    /// `simrun.evaluate(f, batch=B)`): its per-flight methods and their lockstep.
+    pub fn with_batched(self, name: &str, batched: simrun_methods::batch::Batched) -> Plan {
+        let mut plan = self.with_method(name, batched.factory);
+        plan.batch = Some(batched.slots);
+        plan
     }
 
     /// The plan of shard `index` of `count`: flights `i` with `i % count == index` of every map. Its
@@ -297,6 +342,9 @@ impl Plan {
             }
         };
         let empty = std::collections::BTreeMap::new();
+        if let Some(note) = &self.note {
+            progress.note(note);
+        }
         for (map, cfg) in &self.maps {
             let label = format!("{map} / {}", self.method);
             progress.start(&label);
@@ -347,6 +395,7 @@ impl Plan {
                     done: done_here,
                     observer: &chosen,
                 },
+                batch: self.batch.clone(),
             };
             let result = runner.run_flights(map, cfg, &indices);
             progress.finish();

@@ -304,6 +304,12 @@ pub struct RunSpec {
     /// Worker threads (default: all cores).
     #[cfg_attr(feature = "cli", arg(skip))]
     pub threads: Option<usize>,
+    /// Fly up to B flights in lockstep and estimate their frames in one batch a tick (the learned
+    /// networks and onnx: models; Python callables with `simrun.evaluate(f, batch=B)`). The flights
+    /// and outcomes are those of the unbatched run. Default: unbatched, or an ONNX sidecar's
+    /// `batch`.
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub batch: Option<usize>,
     /// Directory of world files instead of the embedded ones.
     #[cfg_attr(feature = "cli", arg(skip))]
     pub worlds: Option<PathBuf>,
@@ -409,6 +415,7 @@ impl Default for RunSpec {
             flights: None,
             seed: None,
             threads: None,
+            batch: None,
             worlds: None,
             latency_ms: None,
             latency_profile: None,
@@ -548,7 +555,8 @@ impl RunSpec {
             &maps,
             self.worlds.as_deref(),
             self.threads,
-        )?;
+        )?
+        .batched(self.batch, self.weights.as_deref())?;
         if let (Some(ms), None, None) = (
             plan.measured_latency_ms,
             self.latency_ms,
@@ -723,6 +731,7 @@ mod tests {
             flights: Some(12),
             seed: Some(u64::MAX),
             threads: Some(3),
+            batch: Some(16),
             worlds: Some("my worlds".into()),
             latency_ms: None,
             latency_profile: Some(Device::Xavier),

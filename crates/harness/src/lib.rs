@@ -7,7 +7,9 @@
 //! planner decides, the command (after the method's latency) drives the controller, and physics runs
 //! until the next tick. It runs many flights in parallel with rayon ([`run::Runner::run_map`], or
 //! any set of flights with [`run::Runner::run_flights`]) with results independent of the thread
-//! count, summarises them (every flight a success, a collision or a timeout, with Wilson intervals,
+//! count, or in lockstep for a batched method (up to `B` flights at once, one slot thread each,
+//! their estimates made in one batch a tick through the method's `simrun_methods::batch::Lockstep`,
+//! a finished flight's slot taking the next flight; the same flights and outcomes at any `B`), summarises them (every flight a success, a collision or a timeout, with Wilson intervals,
 //! and its route completion), compares methods flight by flight (McNemar's exact test on collisions
 //! and on failures, [`compare`]) and defines the JSON result files.
 //!

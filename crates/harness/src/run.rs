@@ -6,9 +6,11 @@ use crate::suite::{Route, Suite, SuiteError, route, world_seed};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use simrun_camera::{RenderError, Renderer, Scene};
+use simrun_methods::batch::Slots;
 use simrun_methods::{DepthMethod, MethodError};
 use simrun_world::{World, WorldConfig, generate};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
@@ -139,6 +141,20 @@ pub struct Perf {
     pub physics_ms_per_tick: f64,
     pub physics_us_per_step: f64,
     pub world_setup_ms_per_flight: f64,
+    /// A batched run's batch size (`--batch`; 0: unbatched) and the mean number of flights in its
+    /// batches.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub batch: usize,
+    #[serde(default, skip_serializing_if = "is_zero_f")]
+    pub mean_batch: f64,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_zero_f(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Perf {
@@ -164,6 +180,8 @@ impl Perf {
             physics_ms_per_tick: stages.physics_s * 1e3 / ticks,
             physics_us_per_step: stages.physics_s * 1e6 / stages.physics_steps.max(1) as f64,
             world_setup_ms_per_flight: setup_ms / flights.max(1) as f64,
+            batch: 0,
+            mean_batch: 0.0,
         }
     }
 
@@ -305,6 +323,10 @@ pub struct Runner<'a> {
     pub make_method: &'a (dyn Fn() -> Result<Box<dyn DepthMethod>, MethodError> + Sync),
     pub make_renderer: &'a (dyn Fn() -> Result<Box<dyn Renderer>, RenderError> + Sync),
     pub hooks: Hooks<'a>,
+    /// A batched run: the method's lockstep (`make_method`'s methods share it). Up to its size of
+    /// flights fly at once, one per slot thread, their estimates made in one batch a tick; the
+    /// flights and their outcomes are those of the unbatched run.
+    pub batch: Option<Arc<dyn Slots>>,
 }
 
 impl Runner<'_> {
@@ -350,74 +372,89 @@ impl Runner<'_> {
         // error (or an interrupted method) ends the run at once rather than after every flight.
         let failed = AtomicBool::new(false);
         let t0 = Instant::now();
-        let results: Vec<Result<Option<FlightRecord>, RunError>> = pool.install(|| {
-            indices
-                .par_iter()
-                .copied()
-                .map_init(
-                    || {
-                        let method = (self.make_method)().map_err(|e| e.to_string())?;
-                        let renderer = (self.make_renderer)()
-                            .map_err(|e| format!("cannot start the renderer: {e}"))?;
-                        Ok::<_, String>(Tools::new(renderer, method, settings.planner))
-                    },
-                    |tools, i| {
-                        if let Some(f) = hooks.done.get(&i) {
-                            return Ok(Some(f.clone()));
+        let make_tools = || {
+            let method = (self.make_method)().map_err(|e| e.to_string())?;
+            let renderer =
+                (self.make_renderer)().map_err(|e| format!("cannot start the renderer: {e}"))?;
+            Ok::<_, String>(Tools::new(renderer, method, settings.planner))
+        };
+        let fly_one = |tools: &mut Result<Tools, String>, i: usize| {
+            if let Some(f) = hooks.done.get(&i) {
+                return Ok(Some(f.clone()));
+            }
+            if failed.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let tools = tools.as_mut().map_err(|e| RunError::Setup(e.clone()))?;
+            let ts = Instant::now();
+            let ws = world_seed(suite, map, i);
+            let world = generate(config, ws);
+            let scene = Scene::from_world(&world);
+            let r = route(suite, map, i, &world)?;
+            let setup = ts.elapsed().as_secs_f64();
+            let mut observer = (hooks.observer)(&world, &r);
+            let (rec, timing) = fly(
+                &world,
+                &scene,
+                &r,
+                settings,
+                suite,
+                tools,
+                observer.as_mut().map(|o| &mut **o as &mut dyn Observer),
+            )
+            .map_err(|error| RunError::Flight {
+                map: map.into(),
+                index: i,
+                world_seed: ws,
+                error,
+            })?;
+            if let Some(o) = observer.as_mut() {
+                o.finish(&rec).map_err(|e| RunError::Flight {
+                    map: map.into(),
+                    index: i,
+                    world_seed: ws,
+                    error: e.into(),
+                })?;
+            }
+            (hooks.on_flight)(&rec);
+            {
+                let mut p = perf.lock().unwrap();
+                p.0.add(&timing);
+                p.1 += setup;
+                p.2 += rec.time;
+            }
+            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+            (hooks.progress)(k, n);
+            Ok(Some(rec))
+        };
+        let results: Vec<Result<Option<FlightRecord>, RunError>> = match &self.batch {
+            None => pool.install(|| {
+                indices
+                    .par_iter()
+                    .copied()
+                    .map_init(make_tools, |tools, i| fly_one(tools, i))
+                    .inspect(|r| {
+                        if r.is_err() {
+                            failed.store(true, Ordering::Relaxed);
                         }
-                        if failed.load(Ordering::Relaxed) {
-                            return Ok(None);
-                        }
-                        let tools = tools.as_mut().map_err(|e| RunError::Setup(e.clone()))?;
-                        let ts = Instant::now();
-                        let ws = world_seed(suite, map, i);
-                        let world = generate(config, ws);
-                        let scene = Scene::from_world(&world);
-                        let r = route(suite, map, i, &world)?;
-                        let setup = ts.elapsed().as_secs_f64();
-                        let mut observer = (hooks.observer)(&world, &r);
-                        let (rec, timing) = fly(
-                            &world,
-                            &scene,
-                            &r,
-                            settings,
-                            suite,
-                            tools,
-                            observer.as_mut().map(|o| &mut **o as &mut dyn Observer),
-                        )
-                        .map_err(|error| RunError::Flight {
-                            map: map.into(),
-                            index: i,
-                            world_seed: ws,
-                            error,
-                        })?;
-                        if let Some(o) = observer.as_mut() {
-                            o.finish(&rec).map_err(|e| RunError::Flight {
-                                map: map.into(),
-                                index: i,
-                                world_seed: ws,
-                                error: e.into(),
-                            })?;
-                        }
-                        (hooks.on_flight)(&rec);
-                        {
-                            let mut p = perf.lock().unwrap();
-                            p.0.add(&timing);
-                            p.1 += setup;
-                            p.2 += rec.time;
-                        }
-                        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        (hooks.progress)(k, n);
-                        Ok(Some(rec))
-                    },
-                )
-                .inspect(|r| {
+                    })
+                    .collect()
+            }),
+            Some(slots) => lockstep(
+                &**slots,
+                self.threads,
+                indices,
+                n - resumed,
+                |tools, i| {
+                    let r = fly_one(tools, i);
                     if r.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
-                })
-                .collect()
-        });
+                    r
+                },
+                make_tools,
+            ),
+        };
         let threads = self.threads;
         let wall = t0.elapsed().as_secs_f64();
         let mut flights = Vec::with_capacity(n);
@@ -439,7 +476,17 @@ impl Runner<'_> {
         let summary = Summary::of(&flights);
         let (stages, setup, flown_time) = perf.into_inner().unwrap();
         let flown = flights.len() - resumed;
-        let perf = Perf::from_stages(stages, wall, threads.max(1), flown_time, setup * 1e3, flown);
+        let mut perf =
+            Perf::from_stages(stages, wall, threads.max(1), flown_time, setup * 1e3, flown);
+        if let Some(slots) = &self.batch {
+            let (batches, items) = slots.counts();
+            perf.batch = slots.size();
+            perf.mean_batch = if batches > 0 {
+                items as f64 / batches as f64
+            } else {
+                0.0
+            };
+        }
         Ok(MapRun {
             map: map.into(),
             method: method_name,
@@ -449,6 +496,51 @@ impl Runner<'_> {
             perf,
         })
     }
+}
+
+/// The lockstep scheduler of a batched run: up to `slots.size()` slot threads, each flying the
+/// next flight not yet flown (a finished flight's slot takes the next one, so the batch stays
+/// full), with `threads` of them computing at once ([`Slots`]); `fly` flies flight `i` with the
+/// slot's tools. Results come in the order of `indices`, as the unbatched runner's.
+fn lockstep<T, R: Send>(
+    slots: &dyn Slots,
+    threads: usize,
+    indices: &[usize],
+    to_fly: usize,
+    fly: impl Fn(&mut T, usize) -> R + Sync,
+    make_tools: impl Fn() -> T + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::with_capacity(indices.len()));
+    // A resumed flight is taken as it is, at once, by the slot that draws it.
+    let n_slots = slots.size().min(to_fly).max(1);
+    slots.begin(n_slots, threads);
+    /// Leaves the lockstep when the slot ends, however it ends (a panic included), so that the
+    /// other slots' batches never wait for it.
+    struct Leave<'s>(&'s dyn Slots);
+    impl Drop for Leave<'_> {
+        fn drop(&mut self) {
+            self.0.leave();
+        }
+    }
+    std::thread::scope(|sc| {
+        for _ in 0..n_slots {
+            sc.spawn(|| {
+                let _leave = Leave(slots);
+                slots.enter();
+                let mut tools = make_tools();
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&i) = indices.get(k) else { break };
+                    let r = fly(&mut tools, i);
+                    out.lock().unwrap_or_else(|p| p.into_inner()).push((k, r));
+                }
+            });
+        }
+    });
+    let mut out = out.into_inner().unwrap_or_else(|p| p.into_inner());
+    out.sort_by_key(|(k, _)| *k);
+    out.into_iter().map(|(_, r)| r).collect()
 }
 
 /// Digest of a world config: the world generated from seed 0 stands for the file's content.
@@ -490,6 +582,12 @@ pub fn bench_table(runs: &[MapRun]) -> String {
         ));
     }
     s.push_str("(per-tick costs are CPU time per control tick, summed over threads; physics covers one control period)\n");
+    for r in runs.iter().filter(|r| r.perf.batch > 0) {
+        s.push_str(&format!(
+            "{}: batched, batch {}, {:.2} flights a batch on average; its method ms is the wall time a flight waits for its batch (the batch's run and the other flights' rendering and physics)\n",
+            r.map, r.perf.batch, r.perf.mean_batch
+        ));
+    }
     s
 }
 

@@ -57,6 +57,7 @@ fn a_run_stops_at_its_first_failing_flight() {
             observer: &observer,
             ..Hooks::none()
         },
+        batch: None,
     };
     let (err, finished) = runner.run_map("blocks", &cfg).unwrap_err();
     assert!(

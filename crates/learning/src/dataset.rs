@@ -426,6 +426,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
                     observer: &observer,
                     ..Hooks::none()
                 },
+                batch: None,
             };
             runner
                 .run_flights(map, cfg, &batch)

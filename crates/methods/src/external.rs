@@ -46,6 +46,21 @@ where
     }
 }
 
+/// An [`Estimator`] of a batched run: it hands each flight's input to the run's
+/// [`crate::batch::Lockstep`], whose [`crate::batch::Core`] runs the batch (the Python callable of
+/// `simrun.evaluate(callable, batch=B)`). The [`External`] around it keeps each flight's previous
+/// frame and tick and checks each output, as in an unbatched run.
+pub struct ViaLockstep<C: crate::batch::Core>(pub std::sync::Arc<crate::batch::Lockstep<C>>);
+
+impl<C> Estimator for ViaLockstep<C>
+where
+    C: for<'a> crate::batch::Core<Item<'a> = Input<'a>> + 'static,
+{
+    fn estimate(&mut self, input: &Input, out: &mut Vec<f32>) -> Result<(), String> {
+        self.0.estimate(input, out)
+    }
+}
+
 /// How an external estimator's values are read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExternalOutput {

@@ -89,11 +89,113 @@ pub fn construct(
         path: model.path.clone(),
         digest: model.digest,
         measured_latency_ms: None,
+        batch: None,
     };
     let units = setup.units;
     let f: crate::Factory =
         Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn crate::DepthMethod>));
     Ok((f, Some(file)))
+}
+
+/// A learned method's batched constructor: each flight encodes its own frame (resizing, and the
+/// optical flow from its own previous frame), and the batch's inputs go through the network in
+/// one [`NetCore`] pass. No batch asked: unbatched.
+pub fn construct_batched(
+    name: &str,
+    setup: &crate::Setup<'_>,
+    asked: Option<usize>,
+    threads: usize,
+) -> Result<crate::Batching, MethodError> {
+    let Some(b) = asked else {
+        return Ok(crate::Batching {
+            batched: None,
+            note: None,
+        });
+    };
+    let path = setup
+        .weights
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| default_weights(name));
+    let model = Arc::new(LearnedModel::load(name, &path)?);
+    let core = NetCore::new(model.fast.clone(), model.config.size, b, threads).map_err(|e| {
+        MethodError::Failed {
+            method: name.into(),
+            message: e,
+        }
+    })?;
+    let ls = crate::batch::Lockstep::new(core, b);
+    let units = setup.units;
+    let shared = ls.clone();
+    let factory: crate::Factory = Arc::new(move || {
+        let mut m = model.method_in(units);
+        m.batch = Some(shared.clone());
+        Ok(Box::new(m) as Box<dyn crate::DepthMethod>)
+    });
+    Ok(crate::Batching {
+        batched: Some(crate::batch::Batched { factory, slots: ls }),
+        note: None,
+    })
+}
+
+/// A learned network's pass of a batched run: each place's input through the compiled network,
+/// the places of a batch spread over the run's threads, each place with its own workspace. The
+/// compiled network is batch-1 code, so on the CPU a batch computes what the flights would have
+/// computed one by one, on as many threads; it runs a built-in network in the same lockstep as an
+/// ONNX model or a Python callable.
+pub struct NetCore {
+    fast: Arc<FastNet>,
+    size: usize,
+    inputs: Vec<simrun_nets::input::NetInput>,
+    places: Vec<(simrun_nets::fast::Workspace, Vec<f32>, Vec<f32>)>,
+    pool: rayon::ThreadPool,
+}
+
+impl NetCore {
+    /// The pass of batches of up to `b` inputs of a `size x size` network, on `threads` threads.
+    pub fn new(
+        fast: Arc<FastNet>,
+        size: usize,
+        b: usize,
+        threads: usize,
+    ) -> Result<NetCore, String> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .build()
+            .map_err(|e| format!("cannot build the network's thread pool: {e}"))?;
+        Ok(NetCore {
+            fast,
+            size,
+            inputs: vec![Default::default(); b],
+            places: (0..b).map(|_| Default::default()).collect(),
+            pool,
+        })
+    }
+}
+
+impl crate::batch::Core for NetCore {
+    type Item<'a> = simrun_nets::input::NetInput;
+    fn put(&mut self, k: usize, item: &simrun_nets::input::NetInput) -> Result<(), String> {
+        self.inputs[k].image.clone_from(&item.image);
+        self.inputs[k].flow.clone_from(&item.flow);
+        Ok(())
+    }
+    fn run(&mut self, n: usize) -> Result<(), String> {
+        use rayon::prelude::*;
+        let (fast, size) = (&self.fast, self.size);
+        let (places, inputs) = (&mut self.places[..n], &self.inputs[..n]);
+        self.pool.install(|| {
+            places
+                .par_iter_mut()
+                .zip(inputs)
+                .for_each(|((ws, raw, out), input)| {
+                    simrun_nets::estimator::metres(fast, ws, size, input, raw, out)
+                })
+        });
+        Ok(())
+    }
+    fn take(&mut self, k: usize, out: &mut Vec<f32>) {
+        out.clone_from(&self.places[k].2);
+    }
 }
 
 impl LearnedModel {
@@ -159,6 +261,7 @@ impl LearnedModel {
                 simrun_nets::cpu(),
             ),
             raw: Vec::new(),
+            batch: None,
         }
     }
 }
@@ -170,6 +273,8 @@ pub struct LearnedMethod {
     estimator: Estimator,
     /// The network's last output (m, at its own size).
     raw: Vec<f32>,
+    /// The batched run's rendezvous, in a batched run.
+    batch: Option<Arc<crate::batch::Lockstep<NetCore>>>,
 }
 
 /// Rescale `metres` to span 0..=255 (nearest pixel 0, farthest 255); a constant map reads 255.
@@ -221,13 +326,25 @@ impl DepthMethod for LearnedMethod {
                 message: "the renderer gave no colour frame".into(),
             });
         }
-        let mut metres = self
-            .estimator
-            .estimate(&frame.rgb, frame.width, frame.height)
-            .map_err(|e| MethodError::Failed {
-                method: self.model.name.clone(),
-                message: e.to_string(),
-            })?;
+        let fail = |message: String| MethodError::Failed {
+            method: self.model.name.clone(),
+            message,
+        };
+        let mut metres = match &self.batch {
+            None => self
+                .estimator
+                .estimate(&frame.rgb, frame.width, frame.height)
+                .map_err(|e| fail(e.to_string()))?,
+            Some(ls) => {
+                let input = self
+                    .estimator
+                    .encode_next(&frame.rgb, frame.width, frame.height)
+                    .map_err(|e| fail(e.to_string()))?;
+                let mut m = Vec::new();
+                ls.estimate(&input, &mut m).map_err(fail)?;
+                m
+            }
+        };
         self.raw.clear();
         self.raw.extend_from_slice(&metres);
         crate::to_planner_units(&mut metres, self.units);

@@ -20,6 +20,12 @@
 //! - The metric ladder (`depth255:noise=S,...`, [`ladder`]): the same degradations of the ideal
 //!   camera, left in metres.
 //!
+//! Batched runs ([`batch`], `--batch B`): a batchable method (the learned networks, ONNX models, a
+//! Python callable) splits into its per-flight part (resizing, flow, the previous frame), which
+//! each flight's method instance keeps, and a batched core that runs once a tick on every flight's
+//! input at a [`batch::Lockstep`]; [`batched_in`] builds it, and a method without a batched form
+//! is refused there.
+//!
 //! What the planner's image is in is a protocol setting ([`DepthUnits`]): under `native` (the
 //! paper's protocol) every method gives what the paper's did, metres from the depth cameras and a
 //! per-frame relative 0-255 map from the learned estimators; under `metric` every method gives
@@ -32,6 +38,7 @@
 //!
 //! This crate reads camera frames and knows nothing about physics, planners or the harness.
 
+pub mod batch;
 pub mod estimator;
 pub mod external;
 pub mod ladder;
@@ -271,6 +278,62 @@ pub struct ModelFile {
     pub digest: u64,
     /// The median inference time measured at load (ONNX models), in ms.
     pub measured_latency_ms: Option<f32>,
+    /// The batch a batched run uses unless told otherwise (an ONNX sidecar's `batch`).
+    pub batch: Option<usize>,
+}
+
+/// The largest batch a batched run takes (`--batch`).
+pub const MAX_BATCH: usize = 4096;
+
+/// How a run's method is batched: its batched form (per-flight methods sharing one
+/// [`batch::Lockstep`]), or none, and a note for the user (why it runs unbatched after all).
+pub struct Batching {
+    pub batched: Option<batch::Batched>,
+    pub note: Option<String>,
+}
+
+/// A batchable method's constructor: from its spec, the run's setup, the batch asked for (`None`:
+/// the method's own default, e.g. an ONNX sidecar's `batch`) and the run's worker threads.
+pub type BatchConstructor =
+    fn(&str, &Setup<'_>, Option<usize>, usize) -> Result<Batching, MethodError>;
+
+/// The batched form of method `name` for a run of batch `asked` on `threads` threads (see
+/// [`Batching`]). A method that cannot run batched is an error naming those that can.
+pub fn batched_in(
+    name: &str,
+    weights: Option<&Path>,
+    units: DepthUnits,
+    asked: Option<usize>,
+    threads: usize,
+) -> Result<Batching, MethodError> {
+    let info = registry::info(name).ok_or_else(|| MethodError::Unknown(name.into()))?;
+    if let Some(b) = asked
+        && !(1..=MAX_BATCH).contains(&b)
+    {
+        return Err(MethodError::Failed {
+            method: name.into(),
+            message: format!("batch {b}: give 1 to {MAX_BATCH}"),
+        });
+    }
+    match (info.batched, asked) {
+        (Some(make), _) => make(name, &Setup { weights, units }, asked, threads),
+        (None, None) => Ok(Batching {
+            batched: None,
+            note: None,
+        }),
+        (None, Some(b)) => Err(MethodError::Failed {
+            method: name.into(),
+            message: format!(
+                "--batch {b}: `{name}` does not run batched (it has no network to batch); the batchable methods are the learned networks ({}), onnx:MODEL.onnx models and Python callables (simrun.evaluate(callable, batch=B))",
+                registry::METHODS
+                    .iter()
+                    .filter(|m| m.model.is_some())
+                    .map(|m| m.name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }),
+    }
 }
 
 /// A factory for method `name`. Learned methods load their weights here, once (from `weights`, or

@@ -23,6 +23,8 @@ use serde::Deserialize;
 use simrun_camera::Frame;
 use simrun_flow::{Farneback, FarnebackParams, FlowField};
 use tract_onnx::prelude::*;
+use tract_onnx::tract_hir::infer::Factoid;
+use tract_onnx::tract_hir::internal::DimLike;
 
 use crate::{DepthMethod, MethodError};
 
@@ -56,6 +58,69 @@ pub enum PixelScale {
     Unit,
     /// 0 to 255.
     Byte,
+}
+
+/// The values of an output of `b` maps of `size`, flattened; checked on every inference, not only
+/// at load: a model whose output shape depends on its input's values would otherwise be read out of
+/// bounds on some later frame.
+fn checked_output(out: &Tensor, b: usize, size: [usize; 2]) -> Result<Vec<f32>, String> {
+    let got = out.shape();
+    if batch_map_size(got, b) != Some(size) {
+        return Err(format!(
+            "the model's output on this frame has shape {got:?}, not the {size:?} depth map{} it gave at load (an output shape that depends on the input's values is not supported)",
+            if b > 1 { " per frame" } else { "" }
+        ));
+    }
+    let view = out
+        .to_plain_array_view::<f32>()
+        .map_err(|e| e.to_string())?;
+    Ok(view.iter().copied().collect())
+}
+
+/// The model's pass of a batched run: the flights' input tensors stacked along the batch
+/// dimension and run through tract once. A batch smaller than the plan's is padded with copies of
+/// its first frame (their outputs are dropped).
+pub struct OnnxCore {
+    plan: Arc<TypedRunnableModel>,
+    shape: Vec<usize>,
+    per: usize,
+    map: usize,
+    size: usize,
+    output_size: [usize; 2],
+    input: Vec<f32>,
+    output: Vec<f32>,
+}
+
+impl crate::batch::Core for OnnxCore {
+    type Item<'a> = [f32];
+    fn put(&mut self, k: usize, item: &[f32]) -> Result<(), String> {
+        if item.len() != self.per {
+            return Err(format!(
+                "an input of {} values, not {}",
+                item.len(),
+                self.per
+            ));
+        }
+        self.input[k * self.per..(k + 1) * self.per].copy_from_slice(item);
+        Ok(())
+    }
+    fn run(&mut self, n: usize) -> Result<(), String> {
+        let per = self.per;
+        for k in n.max(1)..self.size {
+            self.input.copy_within(0..per, k * per);
+        }
+        let t = Tensor::from_shape(&self.shape, &self.input).map_err(|e| e.to_string())?;
+        let out = self
+            .plan
+            .run(tvec![t.into()])
+            .map_err(|e| format!("{e:#}"))?;
+        self.output = checked_output(&out[0], self.size, self.output_size)?;
+        Ok(())
+    }
+    fn take(&mut self, k: usize, out: &mut Vec<f32>) {
+        out.clear();
+        out.extend_from_slice(&self.output[k * self.map..(k + 1) * self.map]);
+    }
 }
 
 /// A group of input channels.
@@ -130,6 +195,10 @@ pub struct OutputSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sidecar {
+    /// The batch a batched run of this model uses unless `--batch` says otherwise (the model's
+    /// input must have a batch dimension of that size, or a dynamic one).
+    #[serde(default)]
+    pub batch: Option<usize>,
     pub input: InputSpec,
     pub output: OutputSpec,
 }
@@ -194,6 +263,11 @@ impl Sidecar {
         if !(s.input.flow_scale.is_finite() && s.output.scale.is_finite() && s.output.scale > 0.0) {
             return bad("input.flow_scale must be finite and output.scale finite and > 0".into());
         }
+        if let Some(b) = s.batch
+            && !(1..=crate::MAX_BATCH).contains(&b)
+        {
+            return bad(format!("batch = {b}: give 1 to {}", crate::MAX_BATCH));
+        }
         Ok(s)
     }
 
@@ -202,12 +276,17 @@ impl Sidecar {
         self.input.order.iter().map(|g| g.channels()).sum()
     }
 
-    /// The input tensor's shape.
+    /// The input tensor's shape for one frame.
     pub fn input_shape(&self) -> [usize; 4] {
+        self.batch_shape(1)
+    }
+
+    /// The input tensor's shape for a batch of `n` frames.
+    pub fn batch_shape(&self, n: usize) -> [usize; 4] {
         let ([h, w], c) = (self.input.size, self.in_channels());
         match self.input.layout {
-            Layout::Nchw => [1, c, h, w],
-            Layout::Nhwc => [1, h, w, c],
+            Layout::Nchw => [n, c, h, w],
+            Layout::Nhwc => [n, h, w, c],
         }
     }
 }
@@ -228,7 +307,24 @@ pub struct OnnxModel {
     pub output_size: [usize; 2],
     /// Median wall time of one inference, measured at load (ms).
     pub latency_ms: f32,
+    /// The batch dimension of the model's input.
+    pub batch_dim: BatchDim,
+    /// The model file, for the plan of a batched run.
+    bytes: Arc<[u8]>,
+    /// The batch the model's own plan runs at: 1, or its fixed batch.
+    own: usize,
     plan: Arc<TypedRunnableModel>,
+}
+
+/// The batch dimension of a model's input, as the model declares it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BatchDim {
+    /// A batch of 1: the model runs one frame at a time.
+    None,
+    /// A fixed batch of this many frames.
+    Fixed(usize),
+    /// A dynamic batch (a symbol, or undeclared): any batch.
+    Dynamic,
 }
 
 impl std::fmt::Debug for OnnxModel {
@@ -246,6 +342,56 @@ fn map_size(shape: &[usize]) -> Option<[usize; 2]> {
         [h, w] | [1, h, w] | [1, 1, h, w] | [1, h, w, 1] if *h > 0 && *w > 0 => Some([*h, *w]),
         _ => None,
     }
+}
+
+/// The size of each of `b` depth maps in an output of `shape` (the batch first).
+fn batch_map_size(shape: &[usize], b: usize) -> Option<[usize; 2]> {
+    match shape {
+        _ if b == 1 => map_size(shape),
+        [n, rest @ ..] if *n == b && rest.len() >= 2 => {
+            let mut one = vec![1];
+            one.extend_from_slice(rest);
+            map_size(&one)
+        }
+        _ => None,
+    }
+}
+
+/// tract's runnable plan of the model in `bytes` on an input of `shape`, with every tensor whose
+/// shape tract knows after optimisation checked against simrun's budget before any is allocated:
+/// an upsampling or tiling bomb is an error here, not an abort in the allocator.
+fn plan_for(bytes: &[u8], shape: &[usize], path: &Path) -> Result<Arc<TypedRunnableModel>, String> {
+    let cannot = |e: tract_onnx::prelude::TractError| {
+        format!(
+            "{}: tract cannot run the model on input {shape:?} (the sidecar's input.size, layout and order, and the batch): {e:#}",
+            path.display()
+        )
+    };
+    let typed = tract_onnx::onnx()
+        .model_for_read(&mut &bytes[..])
+        .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
+        .and_then(|m| m.into_optimized())
+        .map_err(cannot)?;
+    for node in typed.nodes() {
+        for o in &node.outputs {
+            let Some(dims) = o.fact.shape.as_concrete() else {
+                continue;
+            };
+            let bytes = dims
+                .iter()
+                .try_fold(o.fact.datum_type.size_of(), |a, &d| a.checked_mul(d));
+            if bytes.is_none_or(|b| b > MAX_TENSOR_BYTES) {
+                return Err(format!(
+                    "{}: node `{}` makes a tensor of shape {dims:?} ({}), over simrun's budget of {} MiB a tensor",
+                    path.display(),
+                    node.name,
+                    bytes.map_or("beyond 2^64 bytes".into(), |b| format!("{} MiB", b >> 20)),
+                    MAX_TENSOR_BYTES >> 20
+                ));
+            }
+        }
+    }
+    typed.into_runnable().map_err(cannot)
 }
 
 /// The `onnx:MODEL.onnx` entry's constructor: the model and its sidecar loaded once for all
@@ -266,10 +412,46 @@ pub fn construct(
         path: model.path.clone(),
         digest: model.digest,
         measured_latency_ms: Some(model.latency_ms),
+        batch: model.sidecar.batch,
     };
     let f: crate::Factory =
         Arc::new(move || Ok(Box::new(model.method_in(units)) as Box<dyn crate::DepthMethod>));
     Ok((f, Some(file)))
+}
+
+/// The `onnx:` entry's batched constructor: the model stacked `B` frames a run through tract,
+/// when its input has a dynamic batch dimension or a fixed one of `B`; a model with a batch of 1
+/// runs unbatched, with a note saying so.
+pub fn construct_batched(
+    spec: &str,
+    setup: &crate::Setup<'_>,
+    asked: Option<usize>,
+    _threads: usize,
+) -> Result<crate::Batching, MethodError> {
+    let model = Arc::new(OnnxModel::load(spec)?);
+    let fail = |message: String| MethodError::Failed {
+        method: model.name.clone(),
+        message,
+    };
+    let (b, note) = model.batch_for(asked).map_err(fail)?;
+    let Some(b) = b else {
+        return Ok(crate::Batching {
+            batched: None,
+            note,
+        });
+    };
+    let ls = crate::batch::Lockstep::new(model.core(b).map_err(fail)?, b);
+    let units = setup.units;
+    let shared = ls.clone();
+    let factory: crate::Factory = Arc::new(move || {
+        let mut m = model.method_in(units);
+        m.batch = Some(shared.clone());
+        Ok(Box::new(m) as Box<dyn crate::DepthMethod>)
+    });
+    Ok(crate::Batching {
+        batched: Some(crate::batch::Batched { factory, slots: ls }),
+        note,
+    })
 }
 
 impl OnnxModel {
@@ -317,87 +499,61 @@ impl OnnxModel {
             )));
         }
         // A model that states its input shape must be given that shape (a fully convolutional one
-        // would run at another size, but not as the exporter meant).
-        let declared = model
-            .input_fact(0)
-            .ok()
-            .and_then(|f| f.shape.as_concrete_finite().ok().flatten());
+        // would run at another size, but not as the exporter meant), apart from its batch.
+        let fact = model.input_fact(0).ok();
+        let batch_dim = match fact
+            .and_then(|f| f.shape.dim(0))
+            .and_then(|d| d.concretize())
+            .and_then(|d| d.to_usize().ok())
+        {
+            None => BatchDim::Dynamic,
+            Some(1) => BatchDim::None,
+            Some(n) => BatchDim::Fixed(n),
+        };
+        let declared = fact.and_then(|f| {
+            let dims: Option<Vec<usize>> = f
+                .shape
+                .dims()
+                .skip(1)
+                .map(|d| d.concretize().and_then(|d| d.to_usize().ok()))
+                .collect();
+            (!f.shape.is_open()).then_some(dims).flatten()
+        });
         if let Some(d) = declared
-            && d.as_slice() != shape
+            && (d.len() != 3 || d.as_slice() != &shape[1..])
+        {
+            let batch = match batch_dim {
+                BatchDim::Dynamic => "N".to_string(),
+                BatchDim::None => "1".to_string(),
+                BatchDim::Fixed(n) => n.to_string(),
+            };
+            let dims: Vec<String> = d.iter().map(|v| v.to_string()).collect();
+            return Err(fail(format!(
+                "{}: the model's input is [{batch}, {}], but the sidecar {} describes {shape:?} (input.size, layout and order; the batch apart)",
+                path.display(),
+                dims.join(", "),
+                side.display(),
+            )));
+        }
+        if let (Some(b), BatchDim::None) = (sidecar.batch, batch_dim)
+            && b > 1
         {
             return Err(fail(format!(
-                "{}: the model's input is {:?}, but the sidecar {} describes {shape:?} (input.size, layout and order)",
+                "{}: the sidecar {} asks for batch = {b}, but the model's input has a batch of 1 (export it with a dynamic batch dimension)",
                 path.display(),
-                d.as_slice(),
                 side.display()
             )));
         }
-        let cannot = |e: tract_onnx::prelude::TractError| {
-            fail(format!(
-                "{}: tract cannot run the model on input {shape:?} (the sidecar's input.size, layout and order): {e:#}",
-                path.display()
-            ))
+        // A model of a fixed batch runs at that batch (one frame is padded to it).
+        let own = match batch_dim {
+            BatchDim::Fixed(n) => n,
+            _ => 1,
         };
-        let typed = model
-            .with_input_fact(0, f32::fact(shape).into())
-            .and_then(|m| m.into_optimized())
-            .map_err(cannot)?;
-        // Every tensor whose shape tract knows after optimisation, before any is allocated: an
-        // upsampling or tiling bomb is an error here, not an abort in the allocator.
-        for node in typed.nodes() {
-            for o in &node.outputs {
-                let Some(dims) = o.fact.shape.as_concrete() else {
-                    continue;
-                };
-                let bytes = dims
-                    .iter()
-                    .try_fold(o.fact.datum_type.size_of(), |a, &d| a.checked_mul(d));
-                if bytes.is_none_or(|b| b > MAX_TENSOR_BYTES) {
-                    return Err(fail(format!(
-                        "{}: node `{}` makes a tensor of shape {dims:?} ({}), over simrun's budget of {} MiB a tensor",
-                        path.display(),
-                        node.name,
-                        bytes.map_or("beyond 2^64 bytes".into(), |b| format!("{} MiB", b >> 20)),
-                        MAX_TENSOR_BYTES >> 20
-                    )));
-                }
-            }
-        }
-        let plan = typed.into_runnable().map_err(cannot)?;
-        let zeros = vec![0f32; shape.iter().product()];
-        let run_once = |plan: &Arc<TypedRunnableModel>| -> Result<Vec<usize>, String> {
-            let t = Tensor::from_shape(&shape, &zeros).map_err(|e| e.to_string())?;
-            let out = plan.run(tvec![t.into()]).map_err(|e| format!("{e:#}"))?;
-            let first = out.first().ok_or("no output")?;
-            if first.datum_type() != f32::datum_type() {
-                return Err(format!("output is {:?}, not f32", first.datum_type()));
-            }
-            Ok(first.shape().to_vec())
-        };
-        let out_shape = run_once(&plan).map_err(|e| {
-            fail(format!(
-                "{}: the model fails on input {shape:?}: {e}",
-                path.display()
-            ))
-        })?;
-        let output_size = map_size(&out_shape).ok_or_else(|| {
-            fail(format!(
-                "{}: output shape {out_shape:?} is not one depth map (HxW, 1xHxW, 1x1xHxW or 1xHxWx1)",
-                path.display()
-            ))
-        })?;
-        // The latency: the median of a few timed runs after the one above.
-        let mut times: Vec<f64> = (0..9)
-            .map(|_| {
-                let t0 = Instant::now();
-                let _ = run_once(&plan);
-                t0.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        Ok(OnnxModel {
-            name,
-            path,
+        let model_bytes: Arc<[u8]> = bytes.clone().into();
+        let plan = plan_for(&model_bytes, &sidecar.batch_shape(own), &path).map_err(fail)?;
+        let mut m = OnnxModel {
+            name: name.clone(),
+            path: path.clone(),
             digest: {
                 let mut both = bytes;
                 both.push(0);
@@ -405,34 +561,123 @@ impl OnnxModel {
                 simrun_hash::fnv1a64(&both)
             },
             sidecar,
-            output_size,
-            latency_ms: times[times.len() / 2] as f32,
+            output_size: [0, 0],
+            latency_ms: 0.0,
+            batch_dim,
+            bytes: model_bytes,
+            own,
             plan,
-        })
+        };
+        let out_shape = m.run_zeros().map_err(|e| {
+            fail(format!(
+                "{}: the model fails on input {:?}: {e}",
+                path.display(),
+                m.sidecar.batch_shape(own)
+            ))
+        })?;
+        m.output_size = batch_map_size(&out_shape, own).ok_or_else(|| {
+            fail(format!(
+                "{}: output shape {out_shape:?} is not one depth map per frame (HxW, 1xHxW, 1x1xHxW or 1xHxWx1, with the batch first)",
+                path.display()
+            ))
+        })?;
+        // The latency: the median of a few timed runs after the one above.
+        let mut times: Vec<f64> = (0..9)
+            .map(|_| {
+                let t0 = Instant::now();
+                let _ = m.run_zeros();
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        m.latency_ms = times[times.len() / 2] as f32;
+        Ok(m)
     }
 
-    /// Run the model on one input tensor (the sidecar's shape, flattened); returns the output
-    /// flattened. The raw door, used to compare with other runtimes.
-    pub fn infer(&self, input: &[f32]) -> Result<Vec<f32>, String> {
-        let t =
-            Tensor::from_shape(&self.sidecar.input_shape(), input).map_err(|e| e.to_string())?;
+    /// The model's own plan on an input of zeros: the output's shape.
+    fn run_zeros(&self) -> Result<Vec<usize>, String> {
+        let shape = self.sidecar.batch_shape(self.own);
+        let t = Tensor::zero::<f32>(&shape).map_err(|e| e.to_string())?;
         let out = self
             .plan
             .run(tvec![t.into()])
             .map_err(|e| format!("{e:#}"))?;
-        // Checked on every inference, not only at load: a model whose output shape depends on its
-        // input's values would otherwise be read out of bounds on some later frame.
-        let got = out[0].shape();
-        if map_size(got) != Some(self.output_size) {
-            return Err(format!(
-                "the model's output on this frame has shape {got:?}, not the {:?} depth map it gave at load (an output shape that depends on the input's values is not supported)",
-                self.output_size
-            ));
+        let first = out.first().ok_or("no output")?;
+        if first.datum_type() != f32::datum_type() {
+            return Err(format!("output is {:?}, not f32", first.datum_type()));
         }
-        let view = out[0]
-            .to_plain_array_view::<f32>()
+        Ok(first.shape().to_vec())
+    }
+
+    /// The batch a batched run flies at when asked for `asked` (`--batch`; `None`: the sidecar's
+    /// `batch`), with a note when the model cannot run it: `None` for an unbatched run.
+    pub fn batch_for(
+        &self,
+        asked: Option<usize>,
+    ) -> Result<(Option<usize>, Option<String>), String> {
+        let Some(b) = asked.or(self.sidecar.batch) else {
+            return Ok((None, None));
+        };
+        match self.batch_dim {
+            BatchDim::Dynamic => Ok((Some(b), None)),
+            BatchDim::Fixed(n) if n == b => Ok((Some(b), None)),
+            BatchDim::Fixed(n) => Err(format!(
+                "{}: the model's input has a fixed batch of {n}; fly it with --batch {n}, not {b}",
+                self.path.display()
+            )),
+            BatchDim::None => Ok((
+                None,
+                (b > 1).then(|| {
+                    format!(
+                        "{}: the model's input has a batch of 1, so it runs one frame at a time (batch 1), not batched at {b}; export it with a dynamic batch dimension to batch it",
+                        self.path.display()
+                    )
+                }),
+            )),
+        }
+    }
+
+    /// The batched network pass of a run at batch `b` (see [`OnnxModel::batch_for`]).
+    pub fn core(&self, b: usize) -> Result<OnnxCore, String> {
+        let plan = if b == self.own {
+            self.plan.clone()
+        } else {
+            plan_for(&self.bytes, &self.sidecar.batch_shape(b), &self.path)?
+        };
+        let per: usize = self.sidecar.input_shape().iter().product();
+        let [h, w] = self.output_size;
+        Ok(OnnxCore {
+            plan,
+            shape: self.sidecar.batch_shape(b).to_vec(),
+            per,
+            map: h * w,
+            size: b,
+            output_size: self.output_size,
+            input: vec![0.0; per * b],
+            output: Vec::new(),
+        })
+    }
+
+    /// Run the model on one input tensor (the sidecar's shape, flattened); returns the output
+    /// flattened. The raw door, used to compare with other runtimes. A model of a fixed batch runs
+    /// the frame padded to its batch.
+    pub fn infer(&self, input: &[f32]) -> Result<Vec<f32>, String> {
+        let padded;
+        let input = if self.own > 1 {
+            padded = input.repeat(self.own);
+            &padded[..]
+        } else {
+            input
+        };
+        let t = Tensor::from_shape(&self.sidecar.batch_shape(self.own), input)
             .map_err(|e| e.to_string())?;
-        Ok(view.iter().copied().collect())
+        let out = self
+            .plan
+            .run(tvec![t.into()])
+            .map_err(|e| format!("{e:#}"))?;
+        let mut values = checked_output(&out[0], self.own, self.output_size)?;
+        values.truncate(self.output_size[0] * self.output_size[1]);
+        Ok(values)
     }
 
     /// A fresh per-flight method (its own previous frame and flow state), in the paper's units.
@@ -452,6 +697,7 @@ impl OnnxModel {
             have_flow: false,
             input: Vec::new(),
             raw: Vec::new(),
+            batch: None,
         }
     }
 }
@@ -468,6 +714,8 @@ pub struct OnnxMethod {
     input: Vec<f32>,
     /// The model's last raw output.
     raw: Vec<f32>,
+    /// The batched run's rendezvous, in a batched run.
+    batch: Option<Arc<crate::batch::Lockstep<OnnxCore>>>,
 }
 
 impl OnnxMethod {
@@ -588,7 +836,14 @@ impl DepthMethod for OnnxMethod {
         let [h, w] = self.model.sidecar.input.size;
         let cur = simrun_nets::input::resize_rgb_to(&frame.rgb, frame.width, frame.height, w, h);
         self.encode(&cur).map_err(fail)?;
-        let mut values = self.model.infer(&self.input).map_err(fail)?;
+        let mut values = match &self.batch {
+            None => self.model.infer(&self.input),
+            Some(ls) => {
+                let mut v = Vec::new();
+                ls.estimate(&self.input[..], &mut v).map(|()| v)
+            }
+        }
+        .map_err(fail)?;
         self.prev = Some(cur);
         self.raw.clear();
         self.raw.extend_from_slice(&values);

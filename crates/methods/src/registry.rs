@@ -10,7 +10,9 @@ use std::sync::Arc;
 
 use simrun_nets::ModelKind;
 
-use crate::{BeyondRange, Constructor, Factory, Instance, MethodError, ModelFile, Setup};
+use crate::{
+    BatchConstructor, BeyondRange, Constructor, Factory, Instance, MethodError, ModelFile, Setup,
+};
 
 /// How a name selects an entry.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -44,6 +46,8 @@ pub struct MethodInfo {
     pub params: Params,
     /// Its constructor.
     pub make: Constructor,
+    /// Its batched constructor, if it runs batched (`--batch`).
+    pub batched: Option<BatchConstructor>,
     /// The network of a learned method (it needs a weights file).
     pub model: Option<ModelKind>,
     /// Whether the method reads the frame's colour.
@@ -148,6 +152,7 @@ const fn synthetic(
         usage,
         params,
         make,
+        batched: None,
         model: None,
         needs_rgb: false,
         latency_ms: 0.0,
@@ -168,6 +173,7 @@ const fn learned(
         usage: name,
         params: Params::None,
         make: crate::learned::construct,
+        batched: Some(crate::learned::construct_batched),
         model: Some(kind),
         needs_rgb: true,
         latency_ms,
@@ -268,6 +274,7 @@ pub const METHODS: &[MethodInfo] = &[
         usage: "onnx:MODEL.onnx",
         params: Params::Required,
         make: crate::onnx::construct,
+        batched: Some(crate::onnx::construct_batched),
         model: None,
         needs_rgb: true,
         latency_ms: 0.0,

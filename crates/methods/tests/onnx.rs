@@ -232,3 +232,74 @@ fn a_sidecar_from_elsewhere_is_read_and_named() {
     assert!(e.contains("nope.toml") && e.contains("sidecar"), "{e}");
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+/// Issue 37: a model's batch dimension is read from its input (mono_unet's is 1, mono_unet_batch's
+/// dynamic); the batched pass matches onnxruntime on the committed batch-of-2 reference, and each
+/// frame of a batch, padded or not, gets the output it gets alone.
+#[test]
+fn a_dynamic_batch_runs_stacked_frames_as_it_runs_each_alone() {
+    use simrun_methods::batch::Core;
+    use simrun_methods::onnx::BatchDim;
+    let spec = |name: &str| format!("onnx:{}", dir().join(format!("{name}.onnx")).display());
+    let single = OnnxModel::load(&spec("mono_unet")).unwrap();
+    assert_eq!(single.batch_dim, BatchDim::None);
+    let (b, note) = single.batch_for(Some(4)).unwrap();
+    assert!(b.is_none() && note.unwrap().contains("one frame at a time"));
+    assert_eq!(single.batch_for(None).unwrap(), (None, None));
+    let model = OnnxModel::load(&spec("mono_unet_batch")).unwrap();
+    assert_eq!(model.batch_dim, BatchDim::Dynamic);
+    assert_eq!(model.batch_for(Some(3)).unwrap(), (Some(3), None));
+    let r: Reference = serde_json::from_str(
+        &std::fs::read_to_string(dir().join("mono_unet_batch.ref.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(r.input_shape, [2, 3, 32, 32]);
+    let per = 3 * 32 * 32;
+    let mut core = model.core(3).unwrap();
+    for k in 0..2 {
+        core.put(k, &r.input[k * per..(k + 1) * per]).unwrap();
+    }
+    // Two frames in a batch of three: the third place is padding.
+    core.run(2).unwrap();
+    let scale = r.output.iter().fold(0f32, |m, v| m.max(v.abs()));
+    for k in 0..2 {
+        let mut out = Vec::new();
+        core.take(k, &mut out);
+        let want = &r.output[k * 1024..(k + 1) * 1024];
+        let worst = out
+            .iter()
+            .zip(want)
+            .fold(0f32, |m, (a, b)| m.max((a - b).abs()))
+            / scale;
+        assert!(worst <= 1e-4, "frame {k}: {worst}");
+        // Exactly what the frame gives alone.
+        assert_eq!(out, model.infer(&r.input[k * per..(k + 1) * per]).unwrap());
+    }
+    assert!(core.put(0, &r.input[..10]).is_err());
+    // A sidecar's batch: its default batch, refused out of range or on a model with a batch of 1.
+    let tmp = std::env::temp_dir().join(format!("simrun-onnx-batch-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let side = std::fs::read_to_string(dir().join("mono_unet.toml")).unwrap();
+    for (name, batch, want) in [
+        ("mono_unet_batch", "batch = 5\n", None),
+        (
+            "mono_unet_batch",
+            "batch = 0\n",
+            Some("batch = 0: give 1 to"),
+        ),
+        ("mono_unet", "batch = 5\n", Some("has a batch of 1")),
+    ] {
+        let p = tmp.join(format!("{name}.onnx"));
+        std::fs::copy(dir().join(format!("{name}.onnx")), &p).unwrap();
+        std::fs::write(p.with_extension("toml"), format!("{batch}{side}")).unwrap();
+        let got = OnnxModel::load(&format!("onnx:{}", p.display()));
+        match want {
+            None => assert_eq!(got.unwrap().batch_for(None).unwrap(), (Some(5), None)),
+            Some(w) => {
+                let e = got.unwrap_err().to_string();
+                assert!(e.contains(w) && e.contains(name), "{e}");
+            }
+        }
+    }
+    std::fs::remove_dir_all(&tmp).ok();
+}

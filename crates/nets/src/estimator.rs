@@ -74,15 +74,21 @@ impl Estimator {
 
     /// Run the network on one encoded input; depth in metres, `size x size`.
     pub fn run(&mut self, input: &NetInput) -> Vec<f32> {
-        let s = self.cfg.size;
-        self.fast.forward(
+        let mut out = Vec::new();
+        metres(
+            &self.fast,
             &mut self.workspace,
-            s,
-            &input.image,
-            &input.flow,
+            self.cfg.size,
+            input,
             &mut self.raw,
+            &mut out,
         );
-        self.raw.iter().map(|&v| to_metres(v)).collect()
+        out
+    }
+
+    /// The compiled network (shared with a batched run's network pass).
+    pub fn fast(&self) -> &Arc<FastNet> {
+        &self.fast
     }
 
     /// [`Estimator::run`] through the burn module (the reference the fast path is tested against).
@@ -127,7 +133,10 @@ impl Estimator {
         Ok(self.run_reference(&input))
     }
 
-    fn encode_next(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<NetInput, NetError> {
+    /// The network input for the next frame of a sequence (`w x h` RGB), as [`Estimator::estimate`]
+    /// makes it (the flow from the previous frame), without running the network: a batched run
+    /// runs it on many flights' inputs at once ([`metres`]).
+    pub fn encode_next(&mut self, rgb: &[u8], w: usize, h: usize) -> Result<NetInput, NetError> {
         let small = resize_rgb(rgb, w, h, self.cfg.size);
         let input = self.encoder.encode(self.prev.as_deref(), &small)?;
         if self.encoder.needs_flow() {
@@ -135,4 +144,20 @@ impl Estimator {
         }
         Ok(input)
     }
+}
+
+/// Depth in metres (`size x size`, into `out`) of one encoded input through the compiled network,
+/// with `ws` and `raw` as scratch: what [`Estimator::run`] computes, for callers that keep their own
+/// workspaces (a batched run, one per place of the batch).
+pub fn metres(
+    fast: &FastNet,
+    ws: &mut Workspace,
+    size: usize,
+    input: &NetInput,
+    raw: &mut Vec<f32>,
+    out: &mut Vec<f32>,
+) {
+    fast.forward(ws, size, &input.image, &input.flow, raw);
+    out.clear();
+    out.extend(raw.iter().map(|&v| to_metres(v)));
 }

@@ -8,7 +8,8 @@ use simrun_experiment::gym::{Action, Obs, Session};
 use simrun_experiment::record::RecordOpts;
 use simrun_experiment::run::{Progress, Silent};
 use simrun_experiment::spec::RunSpec;
-use simrun_methods::external::{Estimator, External, ExternalOutput, Input};
+use simrun_methods::batch::{Batched, Lockstep};
+use simrun_methods::external::{Estimator, External, ExternalOutput, Input, ViaLockstep};
 use simrun_methods::{DepthMethod, Factory};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -217,6 +218,123 @@ impl Estimator for PyEstimator {
     }
 }
 
+/// A Python callable of a batched run (`simrun.evaluate(f, batch=B)`): the flights' frames are
+/// copied once, into three `bytearray`s allocated once for `B` frames (previous colour, colour,
+/// ground-truth depth as float32), and the callable's adapter is called once a batch, with the GIL
+/// held, as `call(previous, rgb, depth, ticks, n, width, height) -> bytes` (n x H x W float32).
+struct PyBatch {
+    call: Py<PyAny>,
+    failure: Arc<Mutex<Option<PyErr>>>,
+    stop: Arc<AtomicBool>,
+    size: usize,
+    /// `(width, height)` of the frames the buffers hold.
+    dims: (usize, usize),
+    buffers: Option<[Py<PyByteArray>; 3]>,
+    ticks: Vec<usize>,
+    out: Vec<f32>,
+}
+
+impl PyBatch {
+    fn new(
+        call: Py<PyAny>,
+        failure: Arc<Mutex<Option<PyErr>>>,
+        stop: Arc<AtomicBool>,
+        size: usize,
+    ) -> Self {
+        PyBatch {
+            call,
+            failure,
+            stop,
+            size,
+            dims: (0, 0),
+            buffers: None,
+            ticks: vec![0; size],
+            out: Vec::new(),
+        }
+    }
+
+    fn failed(&self, e: PyErr) -> String {
+        let message = e.to_string();
+        fail(&self.failure, &self.stop, e);
+        message
+    }
+}
+
+impl simrun_methods::batch::Core for PyBatch {
+    type Item<'a> = Input<'a>;
+    fn put(&mut self, k: usize, i: &Input) -> Result<(), String> {
+        let (w, h) = (i.width, i.height);
+        let n = w * h;
+        Python::attach(|py| {
+            if self.buffers.is_none() || self.dims != (w, h) {
+                let zeros =
+                    |len: usize| PyByteArray::new_with(py, len, |_| Ok(())).map(Bound::unbind);
+                let b = self.size;
+                self.buffers = Some([zeros(b * n * 3)?, zeros(b * n * 3)?, zeros(b * n * 4)?]);
+                self.dims = (w, h);
+            }
+            let [prev, rgb, depth] = self.buffers.as_ref().expect("allocated above");
+            // SAFETY: the GIL is held and no Python code runs while the slices are alive; the
+            // adapter's numpy views of these buffers are made during a call and never resize them.
+            unsafe {
+                prev.bind(py).as_bytes_mut()[k * n * 3..(k + 1) * n * 3]
+                    .copy_from_slice(i.previous);
+                rgb.bind(py).as_bytes_mut()[k * n * 3..(k + 1) * n * 3].copy_from_slice(i.rgb);
+                write_f32s(
+                    &mut depth.bind(py).as_bytes_mut()[k * n * 4..(k + 1) * n * 4],
+                    i.depth,
+                )?;
+            }
+            self.ticks[k] = i.tick;
+            Ok(())
+        })
+        .map_err(|e| self.failed(e))
+    }
+    fn run(&mut self, n: usize) -> Result<(), String> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err("stopped: the run was interrupted or another flight failed".into());
+        }
+        let (w, h) = self.dims;
+        let Some(buffers) = &self.buffers else {
+            return Ok(());
+        };
+        let r = Python::attach(|py| {
+            let [prev, rgb, depth] = buffers;
+            let obj = self.call.bind(py).call1((
+                prev.bind(py),
+                rgb.bind(py),
+                depth.bind(py),
+                self.ticks[..n].to_vec(),
+                n,
+                w,
+                h,
+            ))?;
+            let b = obj.cast::<PyBytes>()?;
+            let bytes = b.as_bytes();
+            if bytes.len() != n * w * h * 4 {
+                return Err(PyValueError::new_err(format!(
+                    "the estimator adapter returned {} bytes for a batch of {n} frames of {w}x{h} (expected {} float32 values)",
+                    bytes.len(),
+                    n * w * h
+                )));
+            }
+            self.out.clear();
+            self.out.extend(
+                bytes
+                    .chunks_exact(4)
+                    .map(|c| f32::from_ne_bytes([c[0], c[1], c[2], c[3]])),
+            );
+            Ok(())
+        });
+        r.map_err(|e| self.failed(e))
+    }
+    fn take(&mut self, k: usize, out: &mut Vec<f32>) {
+        let n = self.dims.0 * self.dims.1;
+        out.clear();
+        out.extend_from_slice(&self.out[k * n..(k + 1) * n]);
+    }
+}
+
 /// Stop every flight at its next tick, keeping `e` if it is the run's first failure (it is raised
 /// to the caller of `evaluate`).
 fn fail(failure: &Mutex<Option<PyErr>>, stop: &AtomicBool, e: PyErr) {
@@ -245,6 +363,16 @@ fn evaluate(
 ) -> PyResult<String> {
     let external = estimator.is_some();
     let mut spec = RunSpec::from_json(&run).map_err(value_error)?;
+    // A callable's batch is the callable's, not the placeholder method's.
+    let batch = if external { spec.batch.take() } else { None };
+    if let Some(b) = batch
+        && !(1..=simrun_methods::MAX_BATCH).contains(&b)
+    {
+        return Err(PyValueError::new_err(format!(
+            "batch={b}: give 1 to {}",
+            simrun_methods::MAX_BATCH
+        )));
+    }
     // One worker thread unless asked: a Python callable holds the GIL anyway.
     spec.threads.get_or_insert(1);
     if external {
@@ -267,16 +395,26 @@ fn evaluate(
         }
         let label = format!("python:{}", name.as_deref().unwrap_or("estimator"));
         let (f, s, l) = (failure.clone(), stop.clone(), label.clone());
-        let factory: Factory = Arc::new(move || {
-            let call = Python::attach(|py| call.clone_ref(py));
-            let e = PyEstimator {
-                call,
-                failure: f.clone(),
-                stop: s.clone(),
-            };
-            Ok(Box::new(External::new(&l, Box::new(e), kind)) as Box<dyn DepthMethod>)
-        });
-        plan = plan.with_method(&label, factory);
+        if let Some(b) = batch {
+            let ls = Lockstep::new(PyBatch::new(call, f, s, b), b);
+            let shared = ls.clone();
+            let factory: Factory = Arc::new(move || {
+                let e = ViaLockstep(shared.clone());
+                Ok(Box::new(External::new(&l, Box::new(e), kind)) as Box<dyn DepthMethod>)
+            });
+            plan = plan.with_batched(&label, Batched { factory, slots: ls });
+        } else {
+            let factory: Factory = Arc::new(move || {
+                let call = Python::attach(|py| call.clone_ref(py));
+                let e = PyEstimator {
+                    call,
+                    failure: f.clone(),
+                    stop: s.clone(),
+                };
+                Ok(Box::new(External::new(&l, Box::new(e), kind)) as Box<dyn DepthMethod>)
+            });
+            plan = plan.with_method(&label, factory);
+        }
     }
     // The output path is an argument: checked here, before any flight, as a ValueError (the
     // run checks it again).
