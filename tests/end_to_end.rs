@@ -2499,6 +2499,58 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
         (ours - rmse).abs() <= 1e-3 * rmse.max(1.0),
         "openloop {ours} vs eval {rmse}: {line}"
     );
+    // The journal went once the file was written.
+    let journal = root.join("openloop.json.jsonl");
+    assert!(!journal.exists());
+    // Interrupted at its third estimator (a missing weights file), a run keeps the first two in
+    // its journal; resumed, it takes them from there (a journalled value altered by hand comes
+    // through), unless the planner settings differ.
+    let out2 = root.join("resumed.json");
+    let journal = root.join("resumed.json.jsonl");
+    let openloop = |third: &str, extra: &[&str]| {
+        let mut a = vec![
+            "openloop",
+            "--data",
+            d,
+            "--estimators",
+            "depth255",
+            "noisy=depth255:noise=2",
+            third,
+            "--out",
+            out2.to_str().unwrap(),
+            "-q",
+        ];
+        a.extend_from_slice(extra);
+        simrun(&a)
+    };
+    let o = openloop("ours@/nonexistent/ours.bin", &[]);
+    assert!(!o.status.success() && stderr(&o).contains("/nonexistent/ours.bin does not exist"));
+    assert_eq!(std::fs::read_to_string(&journal).unwrap_or_default(), "");
+    let torn = root.join("torn.bin");
+    let bytes = std::fs::read(&weights).unwrap();
+    std::fs::write(&torn, &bytes[..bytes.len() / 2]).unwrap();
+    let o = openloop(&format!("ours@{}", torn.display()), &[]);
+    assert!(!o.status.success() && stderr(&o).contains("torn.bin"));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&journal)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    let mut altered = lines.clone();
+    altered[1]["evaluated"]["summary"]["section_error_m"] = serde_json::json!(123.0);
+    let text: Vec<String> = altered.iter().map(|v| v.to_string()).collect();
+    std::fs::write(&journal, text.join("\n") + "\n").unwrap();
+    let o = openloop(&with_weights, &["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&out2);
+    assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
+    assert_eq!(v[2]["summary"], rows[2]["summary"]);
+    assert!(!journal.exists());
+    std::fs::write(&journal, text.join("\n") + "\n").unwrap();
+    let o = openloop(&with_weights, &["--resume", "--cruise-speed", "4"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_ne!(f(&json(&out2)[1]["summary"]["section_error_m"]), 123.0);
     std::fs::remove_dir_all(&root).unwrap();
 }
 

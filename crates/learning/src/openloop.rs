@@ -70,9 +70,14 @@ pub struct Spec {
     /// Perez's threat distance, in each method's native units.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 5.0))]
     pub threat_distance: f32,
-    /// Write every estimator's summary and per-sample values here (JSON).
+    /// Write every estimator's summary and per-sample values here (JSON). Each estimator is
+    /// journalled to OUT.jsonl as it finishes, so that an interrupted run resumes (`--resume`).
     #[cfg_attr(feature = "cli", arg(long))]
     pub out: Option<PathBuf>,
+    /// Continue an interrupted run: estimators journalled in OUT.jsonl with the same data, split,
+    /// limit, planner settings and model file are taken from it, not estimated again.
+    #[cfg_attr(feature = "cli", arg(long, requires = "out"))]
+    pub resume: bool,
     /// Write the summary table here (Markdown).
     #[cfg_attr(feature = "cli", arg(long))]
     pub markdown: Option<PathBuf>,
@@ -97,11 +102,57 @@ pub fn run(spec: &Spec, progress: &dyn TrainProgress) -> Result<String> {
     if let Some(path) = &spec.out {
         std::fs::write(path, serde_json::to_string(&rows)?)
             .with_context(|| format!("cannot write {}", path.display()))?;
+        // The journal's work is in the file now.
+        let _ = std::fs::remove_file(journal_path(path));
     }
     if let Some(path) = &spec.markdown {
         std::fs::write(path, &md).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(md)
+}
+
+/// The journal of an open-loop run writing `out`: `OUT.jsonl`, one finished estimator a line.
+pub fn journal_path(out: &Path) -> PathBuf {
+    let mut p = out.as_os_str().to_owned();
+    p.push(".jsonl");
+    PathBuf::from(p)
+}
+
+/// What an estimator's scores depend on besides the estimator and its model file: a journalled
+/// estimator is reused only under the same.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Conditions {
+    data: PathBuf,
+    /// FNV-1a of the stems of the samples scored, in order.
+    samples: u64,
+    split: Split,
+    limit: Option<usize>,
+    cruise_speed: f32,
+    threat_distance: f32,
+}
+
+/// One journal line: a finished estimator under its context.
+#[derive(Debug, Serialize, Deserialize)]
+struct Line {
+    context: Conditions,
+    evaluated: Evaluated,
+}
+
+/// The journal's lines that parse (a line torn by a kill is dropped, and counted).
+fn read_journal(path: &Path) -> Result<(Vec<Line>, usize)> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((vec![], 0)),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let (mut lines, mut torn) = (Vec::new(), 0);
+    for l in text.lines().filter(|l| !l.trim().is_empty()) {
+        match serde_json::from_str::<Line>(l) {
+            Ok(line) => lines.push(line),
+            Err(_) => torn += 1,
+        }
+    }
+    Ok((lines, torn))
 }
 
 /// One sample's values of the fixed list (see the module doc).
@@ -260,17 +311,59 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
         bail!("{}: the {} split is empty", spec.data.display(), spec.split);
     }
     let (w, h) = (data.manifest.width, data.manifest.height);
-    let ideal = instances(&Estimator {
-        label: IDEAL.into(),
-        method: IDEAL.into(),
-        weights: None,
-    })?;
-    let mut ideal = (ideal.native, ideal.metric);
-    let mut pairs = estimators
-        .iter()
-        .map(instances)
-        .collect::<Result<Vec<_>>>()?;
-    let mut scores: Vec<Vec<Score>> = vec![Vec::with_capacity(infos.len()); estimators.len()];
+    let context = Conditions {
+        data: spec.data.clone(),
+        samples: simrun_hash::fnv1a64(
+            infos
+                .iter()
+                .map(|i| i.stem.as_str())
+                .collect::<Vec<_>>()
+                .join("\n")
+                .as_bytes(),
+        ),
+        split: spec.split,
+        limit: spec.limit,
+        cruise_speed: spec.cruise_speed,
+        threat_distance: spec.threat_distance,
+    };
+    // A missing file is an error before any work (a corrupt one when its estimator's turn comes,
+    // with the estimators before it kept in the journal).
+    for e in estimators {
+        for file in e.weights.as_deref().into_iter().chain(
+            e.method
+                .strip_prefix(simrun_methods::onnx::PREFIX)
+                .map(Path::new)
+                .filter(|_| !e.method.contains(",config=")),
+        ) {
+            if !file.exists() {
+                bail!("estimator `{}`: {} does not exist", e.label, file.display());
+            }
+        }
+    }
+    let journal = spec.out.as_deref().map(journal_path);
+    let mut kept = Vec::new();
+    if let Some(j) = &journal {
+        if spec.resume {
+            let (lines, torn) = read_journal(j)?;
+            if torn > 0 {
+                progress.note(&format!(
+                    "{}: {torn} torn line(s) dropped (an interrupted write); those estimators run again",
+                    j.display()
+                ));
+            }
+            kept = lines;
+        } else {
+            std::fs::write(j, "").with_context(|| format!("cannot write {}", j.display()))?;
+        }
+    }
+    let mut ideal = {
+        let p = instances(&Estimator {
+            label: IDEAL.into(),
+            method: IDEAL.into(),
+            weights: None,
+        })?;
+        (p.native, p.metric)
+    };
     let mut planners = planners(spec, constants)?;
     let rays = View::pinhole_rays(w, h);
     let sections: Vec<SectionEntry> = straight_ahead(&PlannerConfig::default(), w, h, &rays);
@@ -281,24 +374,40 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
     let (mut truth_n, mut truth_m, mut est_n, mut est_m) = (vec![], vec![], vec![], vec![]);
     progress.phase(
         &format!("open-loop, {} estimators", estimators.len()),
-        infos.len(),
+        infos.len() * estimators.len(),
         "samples",
     );
-    for info in &infos {
-        let sample = data.load(info)?;
-        let frame = |rgb: &[u8]| Frame {
-            width: w,
-            height: h,
-            rgb: rgb.to_vec(),
-            depth: sample.depth.clone(),
-            has_rgb: true,
-        };
-        let (prev, cur) = (frame(&sample.prev_rgb), frame(&sample.rgb));
-        let seed = simrun_hash::fnv1a64(info.stem.as_bytes());
-        let frames = (&prev, &cur);
-        estimate(ideal.0.as_mut(), seed, frames, &mut truth_n)?;
-        estimate(ideal.1.as_mut(), seed, frames, &mut truth_m)?;
-        for (pair, out) in pairs.iter_mut().zip(scores.iter_mut()) {
+    let mut rows = Vec::with_capacity(estimators.len());
+    for e in estimators {
+        let mut pair = instances(e)?;
+        if let Some(k) = kept.iter().position(|l| {
+            l.context == context && l.evaluated.estimator == *e && l.evaluated.model == pair.model
+        }) {
+            progress.note(&format!(
+                "{}: taken from the journal, not estimated again",
+                e.label
+            ));
+            for _ in &infos {
+                progress.advance(None);
+            }
+            rows.push(kept.swap_remove(k).evaluated);
+            continue;
+        }
+        let mut scores = Vec::with_capacity(infos.len());
+        for info in &infos {
+            let sample = data.load(info)?;
+            let frame = |rgb: &[u8]| Frame {
+                width: w,
+                height: h,
+                rgb: rgb.to_vec(),
+                depth: sample.depth.clone(),
+                has_rgb: true,
+            };
+            let (prev, cur) = (frame(&sample.prev_rgb), frame(&sample.rgb));
+            let seed = simrun_hash::fnv1a64(info.stem.as_bytes());
+            let frames = (&prev, &cur);
+            estimate(ideal.0.as_mut(), seed, frames, &mut truth_n)?;
+            estimate(ideal.1.as_mut(), seed, frames, &mut truth_m)?;
             estimate(pair.native.as_mut(), seed, frames, &mut est_n)?;
             estimate(pair.metric.as_mut(), seed, frames, &mut est_m)?;
             let mut s = Score {
@@ -323,22 +432,35 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
             ];
             s.section_error_m =
                 section_near_error(clearance, (&est_m, &truth_m), w, h, &rays, &constants);
-            out.push(s);
+            scores.push(s);
+            progress.advance(None);
         }
-        progress.advance(None);
-    }
-    progress.end_phase();
-    Ok(estimators
-        .iter()
-        .zip(pairs)
-        .zip(scores)
-        .map(|((e, pair), scores)| Evaluated {
+        let evaluated = Evaluated {
             estimator: e.clone(),
-            model: pair.model,
+            model: pair.model.take(),
             summary: Summary::of(&scores, None),
             scores,
-        })
-        .collect())
+        };
+        if let Some(j) = &journal {
+            use std::io::Write;
+            let line = serde_json::to_string(&Line {
+                context: context.clone(),
+                evaluated,
+            })?;
+            std::fs::OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(j)
+                .and_then(|mut f| writeln!(f, "{line}"))
+                .with_context(|| format!("cannot append to {}", j.display()))?;
+            let back: Line = serde_json::from_str(&line)?;
+            rows.push(back.evaluated);
+        } else {
+            rows.push(evaluated);
+        }
+    }
+    progress.end_phase();
+    Ok(rows)
 }
 
 /// The Markdown table of `rows`' summaries.

@@ -97,7 +97,10 @@ impl<C: Core> Lockstep<C> {
     /// Run the gathered batch (every live slot has handed its input in, or it is full).
     fn fire(&self, s: &mut State<C>) {
         let n = s.filled;
-        s.outcome = s.core.run(n);
+        // A panic in a core is a bug, but it must not leave the other slots waiting forever.
+        let core = &mut s.core;
+        s.outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| core.run(n)))
+            .unwrap_or_else(|_| Err("the batched estimate panicked".into()));
         s.items += n as u64;
         s.filled = 0;
         s.generation += 1;
