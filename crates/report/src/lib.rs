@@ -4,10 +4,13 @@
 //! - [`table6`]: the paper's Table 6 from result files (one run per map and method, McNemar's test of
 //!   `ours` against each other method), `results/<runs>.md` and the README's compact copy, and the
 //!   report of Tables 1 and 5 from weights files.
+//! - [`depth_vs_crashes`]: issue 34's analysis, Spearman's rho of each open-loop metric against the
+//!   failure rate per protocol with paired bootstrap intervals, `results/depth-vs-crashes.md`.
 //!
 //! It reads result files through `simrun_experiment::results` and evaluates weights through
 //! `simrun_learning`; it must not fly, train or know command lines.
 
+pub mod depth_vs_crashes;
 pub mod table6;
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
     bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, openloop, power,
-    rerun, restamp, run, slurm, sweep, table,
+    rerun, restamp, run, slurm, study, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -75,6 +75,8 @@ enum Cmd {
     Eval(learn::EvalArgs),
     /// Open-loop metrics of any estimators on a dataset split: depth error overall and near, planner agreement per rule, section error.
     Openloop(openloop::OpenloopArgs),
+    /// The depth-vs-crashes analysis: Spearman's rho of every open-loop metric against the failure rate, per protocol, with bootstrap intervals; writes results/depth-vs-crashes.md.
+    Study(study::StudyArgs),
     /// Table 2: weights files on KITTI's raw data (Eigen split, Garg crop, 80 m cap); writes results/table2.md.
     EvalKitti(kitti::EvalKittiArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
@@ -105,6 +107,7 @@ fn main() {
         Some(Cmd::Train(a)) => learn::train(a),
         Some(Cmd::Eval(a)) => learn::eval(a),
         Some(Cmd::Openloop(a)) => openloop::run(a),
+        Some(Cmd::Study(a)) => study::run(a),
         Some(Cmd::EvalKitti(a)) => kitti::run(a),
         Some(Cmd::Table(a)) => table::run(a),
     };

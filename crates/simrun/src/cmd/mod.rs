@@ -16,6 +16,7 @@ pub mod rerun;
 pub mod restamp;
 pub mod run;
 pub mod slurm;
+pub mod study;
 pub mod sweep;
 pub mod table;
 

@@ -1,0 +1,509 @@
+//! The analysis of the depth-vs-crashes study (issue 34), as `scenarios/depth-vs-crashes-grid.toml`
+//! pre-registers it: for each protocol (the grid's designs) and each open-loop metric of
+//! `simrun_learning::openloop`, Spearman's rho over the population of estimators between the
+//! metric and the failure rate (and the collision rate), maps pooled, with a 95 % percentile
+//! bootstrap interval: each of 2000 resamples (seed 34) draws flights with replacement, the same
+//! flight indices for every estimator (so the pairing is kept), and test samples with replacement,
+//! the same for every estimator. Every metric is entered as an error (larger is worse: `1 - delta`,
+//! `1 - agreement`), so that a metric that predicts crashes has a positive rho and "the best
+//! predictor" is the one of largest rho under the measuring protocol. Each learned estimator's
+//! noise-equivalent sigma comes from the grid's ladder.
+//!
+//! Estimators are those with both a finished cell under the protocol and an open-loop row; the
+//! report says how many cells are flown, and is written whatever the numbers are.
+
+use anyhow::{Context, Result, bail};
+use simrun_experiment::sweep::{Grid, finished_cell, label_of, sigma_of};
+use simrun_harness::{FlightRecord, Outcome};
+use simrun_learning::openloop::{Evaluated, Summary};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Bootstrap resamples and their seed (pre-registered).
+pub const RESAMPLES: usize = 2000;
+pub const SEED: u64 = 34;
+
+/// An open-loop metric: its name, and its value (as an error) in a summary.
+pub type Metric = (&'static str, fn(&Summary) -> f64);
+
+/// The open-loop metrics, each as an error (larger is worse), in the report's order.
+pub const METRICS: [Metric; 19] = [
+    ("RMSE", |s| s.all.rmse),
+    ("Rel", |s| s.all.rel),
+    ("1 - delta1", |s| 1.0 - s.all.delta1),
+    ("1 - delta2", |s| 1.0 - s.all.delta2),
+    ("1 - delta3", |s| 1.0 - s.all.delta3),
+    ("RMSE < 10 m", |s| s.near10.rmse),
+    ("Rel < 10 m", |s| s.near10.rel),
+    ("1 - delta1 < 10 m", |s| 1.0 - s.near10.delta1),
+    ("1 - delta2 < 10 m", |s| 1.0 - s.near10.delta2),
+    ("1 - delta3 < 10 m", |s| 1.0 - s.near10.delta3),
+    ("RMSE < 20 m", |s| s.near20.rmse),
+    ("Rel < 20 m", |s| s.near20.rel),
+    ("1 - delta1 < 20 m", |s| 1.0 - s.near20.delta1),
+    ("1 - delta2 < 20 m", |s| 1.0 - s.near20.delta2),
+    ("1 - delta3 < 20 m", |s| 1.0 - s.near20.delta3),
+    ("1 - agreement, paper rule", |s| 1.0 - s.agree[0]),
+    ("1 - agreement, Perez rule", |s| 1.0 - s.agree[1]),
+    ("1 - agreement, clearance rule", |s| 1.0 - s.agree[2]),
+    ("section near-distance error (m)", |s| s.section_error_m),
+];
+
+/// Ranks of `v` (1-based), ties given their mean rank.
+pub fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && v[order[j + 1]] == v[order[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            r[k] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rho of `x` and `y`: Pearson's correlation of their ranks (ties averaged). `None`
+/// when either is constant or there are fewer than 3 pairs.
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.len() < 3 {
+        return None;
+    }
+    let (rx, ry) = (ranks(x), ranks(y));
+    let n = x.len() as f64;
+    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in rx.iter().zip(&ry) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
+}
+
+/// The 2.5th and 97.5th percentiles of `v` (sorted in place; NaN-free).
+fn percentile_ci(v: &mut [f64]) -> Option<[f64; 2]> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+    Some([at(0.025), at(0.975)])
+}
+
+/// One estimator of a protocol: its flights (maps pooled, in a fixed order) and its open-loop
+/// samples.
+struct Member<'a> {
+    label: String,
+    /// Per pooled flight: (failed, collided).
+    flights: Vec<(bool, bool)>,
+    openloop: &'a Evaluated,
+}
+
+/// A rho and its interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rho {
+    pub rho: Option<f64>,
+    pub ci95: Option<[f64; 2]>,
+}
+
+impl Rho {
+    fn cell(&self) -> String {
+        match (self.rho, self.ci95) {
+            (Some(r), Some([lo, hi])) => format!("{r:+.3} [{lo:+.3}, {hi:+.3}]"),
+            (Some(r), None) => format!("{r:+.3}"),
+            _ => "-".into(),
+        }
+    }
+
+    /// Whether the interval lies above 0.
+    pub fn above_zero(&self) -> bool {
+        self.ci95.is_some_and(|[lo, _]| lo > 0.0)
+    }
+}
+
+/// One protocol's analysis.
+#[derive(Clone, Debug)]
+pub struct Protocol {
+    pub label: String,
+    /// The estimators analysed (flown and measured open loop).
+    pub estimators: Vec<String>,
+    /// Per metric of [`METRICS`]: rho against the failure rate and against the collision rate.
+    pub rho: Vec<(Rho, Rho)>,
+    /// Per estimator: failure rate, collision rate and each metric's value.
+    pub points: Vec<(String, f64, f64, Vec<f64>)>,
+}
+
+/// The whole analysis.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub protocols: Vec<Protocol>,
+    /// Cells finished, of all the grid's cells.
+    pub cells: (usize, usize),
+    /// Learned estimators' noise-equivalent sigma under the protocol that has a ladder curve
+    /// (label, sigma in words).
+    pub sigmas: Vec<(String, String, String)>,
+    pub resamples: usize,
+}
+
+fn pooled(f: &simrun_harness::ResultFile) -> Vec<(bool, bool)> {
+    let mut flights: Vec<(&str, &FlightRecord)> = f
+        .runs
+        .iter()
+        .flat_map(|r| r.flights.iter().map(move |x| (r.map.as_str(), x)))
+        .collect();
+    flights.sort_by(|a, b| (a.0, a.1.index).cmp(&(b.0, b.1.index)));
+    flights
+        .iter()
+        .map(|(_, x)| {
+            (
+                x.outcome != Outcome::Reached,
+                x.outcome == Outcome::Collision,
+            )
+        })
+        .collect()
+}
+
+fn rate(flights: &[(bool, bool)], pick: &[usize], which: fn(&(bool, bool)) -> bool) -> f64 {
+    let n = pick.len().max(1) as f64;
+    pick.iter().filter(|&&i| which(&flights[i])).count() as f64 / n
+}
+
+/// The analysis of `grid`'s finished cells against the open-loop rows `openloop`, with
+/// `resamples` bootstrap resamples.
+pub fn analyse(grid: &Grid, openloop: &[Evaluated], resamples: usize) -> Result<Analysis> {
+    let by_label: BTreeMap<&str, &Evaluated> = openloop
+        .iter()
+        .map(|e| (e.estimator.label.as_str(), e))
+        .collect();
+    let designs = grid.designs();
+    let (mut done, mut total) = (0, 0);
+    let mut protocols = Vec::new();
+    let mut sigmas = Vec::new();
+    for d in &designs {
+        let mut members = Vec::new();
+        let mut rates = BTreeMap::new();
+        for m in &grid.methods {
+            total += 1;
+            let Some(f) = finished_cell(grid, d, m)? else {
+                continue;
+            };
+            done += 1;
+            let label = label_of(m);
+            let flights = pooled(&f);
+            let all: Vec<usize> = (0..flights.len()).collect();
+            rates.insert(label.clone(), rate(&flights, &all, |f| f.0));
+            if let Some(e) = by_label.get(label.as_str()) {
+                members.push(Member {
+                    label,
+                    flights,
+                    openloop: e,
+                });
+            }
+        }
+        if let Some(first) = members.first() {
+            let (nf, ns) = (first.flights.len(), first.openloop.scores.len());
+            if let Some(m) = members
+                .iter()
+                .find(|m| m.flights.len() != nf || m.openloop.scores.len() != ns)
+            {
+                bail!(
+                    "design `{}`: `{}` has {} flights and {} open-loop samples, `{}` {nf} and {ns}: they are not paired",
+                    d.label,
+                    m.label,
+                    m.flights.len(),
+                    m.openloop.scores.len(),
+                    first.label
+                );
+            }
+        }
+        protocols.push(protocol(&d.label, &members, resamples));
+        // Noise-equivalent sigmas of the learned estimators, from the ladder's failure rates.
+        if let Some(ladder) = &grid.ladder {
+            let curve: Option<Vec<(f64, f64)>> = ladder
+                .sigmas
+                .iter()
+                .zip(&ladder.methods)
+                .map(|(s, m)| rates.get(&label_of(m)).map(|r| (*s, *r)))
+                .collect();
+            if let Some(curve) = curve {
+                for m in &grid.methods {
+                    let label = label_of(m);
+                    let spec = m.parse::<simrun_methods::estimator::Estimator>().ok();
+                    let learned = spec.is_some_and(|e| simrun_methods::is_learned(&e.method));
+                    if let (true, Some(r)) = (learned, rates.get(&label)) {
+                        sigmas.push((d.label.clone(), label, sigma_of(&curve, *r).to_string()));
+                    }
+                }
+            }
+        }
+    }
+    Ok(Analysis {
+        protocols,
+        cells: (done, total),
+        sigmas,
+        resamples,
+    })
+}
+
+fn protocol(label: &str, members: &[Member], resamples: usize) -> Protocol {
+    let values = |flights: Option<&[usize]>, samples: Option<&[usize]>| {
+        let mut fail = Vec::new();
+        let mut coll = Vec::new();
+        let mut metrics = vec![Vec::new(); METRICS.len()];
+        for m in members {
+            let all: Vec<usize>;
+            let pick = match flights {
+                Some(p) => p,
+                None => {
+                    all = (0..m.flights.len()).collect();
+                    &all
+                }
+            };
+            fail.push(rate(&m.flights, pick, |f| f.0));
+            coll.push(rate(&m.flights, pick, |f| f.1));
+            let s = Summary::of(&m.openloop.scores, samples);
+            for (k, (_, f)) in METRICS.iter().enumerate() {
+                metrics[k].push(f(&s));
+            }
+        }
+        (fail, coll, metrics)
+    };
+    let (fail, coll, metrics) = values(None, None);
+    let mut boot: Vec<(Vec<f64>, Vec<f64>)> = vec![(Vec::new(), Vec::new()); METRICS.len()];
+    if let Some(first) = members.first() {
+        let (nf, ns) = (first.flights.len(), first.openloop.scores.len());
+        for r in 0..resamples as u64 {
+            let draw = |n: usize, stream: u64| -> Vec<usize> {
+                (0..n as u64)
+                    .map(|i| {
+                        let x = simrun_harness::suite::splitmix64(
+                            SEED ^ (r << 40) ^ (stream << 36) ^ i,
+                        );
+                        (x % n as u64) as usize
+                    })
+                    .collect()
+            };
+            let (fp, sp) = (draw(nf, 1), draw(ns, 2));
+            let (f, c, m) = values(Some(&fp), Some(&sp));
+            for (k, xs) in m.iter().enumerate() {
+                if let Some(v) = spearman(xs, &f) {
+                    boot[k].0.push(v);
+                }
+                if let Some(v) = spearman(xs, &c) {
+                    boot[k].1.push(v);
+                }
+            }
+        }
+    }
+    let rho = metrics
+        .iter()
+        .zip(boot.iter_mut())
+        .map(|(xs, (bf, bc))| {
+            (
+                Rho {
+                    rho: spearman(xs, &fail),
+                    ci95: percentile_ci(bf),
+                },
+                Rho {
+                    rho: spearman(xs, &coll),
+                    ci95: percentile_ci(bc),
+                },
+            )
+        })
+        .collect();
+    let points = members
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            (
+                m.label.clone(),
+                fail[i],
+                coll[i],
+                metrics.iter().map(|v| v[i]).collect(),
+            )
+        })
+        .collect();
+    Protocol {
+        label: label.into(),
+        estimators: members.iter().map(|m| m.label.clone()).collect(),
+        rho,
+        points,
+    }
+}
+
+/// The report's Markdown.
+pub fn markdown(a: &Analysis, grid_path: &Path, openloop_path: &Path) -> String {
+    let mut s = String::from("# Does better depth mean fewer crashes? (issue 34)\n\n");
+    s.push_str(&format!(
+        "Made by `simrun study {} --openloop {}` from the grid's finished cells and the open-loop file; the analysis is the one pre-registered in the grid file's header. Spearman's rho over the estimators between each open-loop metric (entered as an error: larger is worse) and the failure rate (collision or timeout, maps pooled) or the collision rate, with a 95 % percentile bootstrap interval over {} resamples (seed {SEED}) that draw flights (paired across estimators) and test samples (the same for every estimator).\n\n",
+        grid_path.display(),
+        openloop_path.display(),
+        a.resamples
+    ));
+    let (done, total) = a.cells;
+    s.push_str(&format!("**Cells flown: {done} of {total}.**"));
+    if done < total {
+        s.push_str(" The study is not finished: every number below covers only the estimators flown so far, and the hypothesis is not judged until every cell is flown.");
+    }
+    s.push_str("\n\n");
+    for p in &a.protocols {
+        s.push_str(&format!(
+            "## Protocol `{}`: {} estimators\n\n",
+            p.label,
+            p.estimators.len()
+        ));
+        if p.estimators.len() < 3 {
+            s.push_str("Fewer than 3 estimators flown and measured: no correlation yet.\n\n");
+            continue;
+        }
+        s.push_str("| open-loop metric (as an error) | rho vs failure [95 % CI] | rho vs collision [95 % CI] |\n|---|---|---|\n");
+        for ((name, _), (f, c)) in METRICS.iter().zip(&p.rho) {
+            s.push_str(&format!("| {name} | {} | {} |\n", f.cell(), c.cell()));
+        }
+        let best = METRICS
+            .iter()
+            .zip(&p.rho)
+            .filter_map(|((n, _), (f, _))| f.rho.map(|r| (*n, r)))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((n, r)) = best {
+            s.push_str(&format!(
+                "\nLargest rho against the failure rate: {n} ({r:+.3}).\n\n"
+            ));
+        }
+    }
+    if done == total {
+        let rmse = |label: &str| {
+            a.protocols
+                .iter()
+                .find(|p| p.label == label)
+                .map(|p| p.rho[0].0)
+        };
+        if let (Some(m), Some(p)) = (rmse("measuring"), rmse("paper")) {
+            let holds = m.rho.is_some_and(|r| r > 0.0) && m.above_zero() && !p.above_zero();
+            s.push_str(&format!(
+                "**Primary hypothesis** (under the measuring protocol rho(RMSE, failure) > 0 with the CI excluding 0; under the paper protocol it does not): **{}** (measuring {}, paper {}).\n\n",
+                if holds { "supported" } else { "not supported" },
+                m.cell(),
+                p.cell()
+            ));
+        }
+    }
+    if !a.sigmas.is_empty() {
+        s.push_str("## Noise-equivalent sigma of the learned estimators\n\n| protocol | estimator | sigma |\n|---|---|---|\n");
+        for (p, l, sg) in &a.sigmas {
+            s.push_str(&format!("| {p} | {l} | {sg} |\n"));
+        }
+        s.push('\n');
+    }
+    for p in a.protocols.iter().filter(|p| !p.points.is_empty()) {
+        s.push_str(&format!(
+            "## Protocol `{}`: each estimator\n\n| estimator | failure % | collision % | RMSE | 1 - delta1 | section error (m) |\n|---|---|---|---|---|---|\n",
+            p.label
+        ));
+        for (l, f, c, m) in &p.points {
+            s.push_str(&format!(
+                "| {l} | {:.2} | {:.2} | {:.3} | {:.4} | {:.3} |\n",
+                100.0 * f,
+                100.0 * c,
+                m[0],
+                m[2],
+                m[18]
+            ));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Analyse and write the report to `out`.
+pub fn write(grid_path: &Path, openloop_path: &Path, out: &Path) -> Result<String> {
+    let grid = Grid::load(grid_path)?;
+    let text = std::fs::read_to_string(openloop_path)
+        .with_context(|| format!("cannot read {}", openloop_path.display()))?;
+    let rows: Vec<Evaluated> = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: not an open-loop file of `simrun openloop --out`",
+            openloop_path.display()
+        )
+    })?;
+    let a = analyse(&grid, &rows, RESAMPLES)?;
+    let md = markdown(&a, grid_path, openloop_path);
+    std::fs::write(out, &md).with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_is_one_for_a_monotone_relation_and_averages_ties() {
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let y = [1.0, 4.0, 9.0, 16.0, 100.0];
+        assert_eq!(spearman(&x, &y), Some(1.0));
+        let rev: Vec<f64> = y.iter().rev().copied().collect();
+        assert_eq!(spearman(&x, &rev), Some(-1.0));
+        assert_eq!(ranks(&[3.0, 1.0, 3.0, 2.0]), vec![3.5, 1.0, 3.5, 2.0]);
+        // By hand: ranks x 1 2 3 4, y 1 3.5 3.5 2 (y = 1, 4, 4, 2); means 2.5 and 2.5;
+        // deviations x -1.5 -0.5 0.5 1.5, y -1.5 1 1 -0.5; sum of products 2.25 - 0.5 + 0.5 - 0.75
+        // = 1.5, sxx 5, syy 4.5.
+        let r = spearman(&[1.0, 2.0, 3.0, 4.0], &[1.0, 4.0, 4.0, 2.0]).unwrap();
+        assert!((r - 1.5 / (5.0f64 * 4.5).sqrt()).abs() < 1e-12, "{r}");
+        assert_eq!(spearman(&x, &[2.0; 5]), None);
+        assert_eq!(spearman(&x[..2], &y[..2]), None);
+    }
+
+    #[test]
+    fn the_bootstrap_interval_holds_the_estimate_and_tightens_with_a_clear_relation() {
+        // Three estimators whose errors order their failures, one flight outcome list each.
+        use simrun_learning::openloop::Score;
+        use simrun_nets::metrics::MetricsAcc;
+        let score = |err: f32| {
+            let mut s = Score {
+                near: [MetricsAcc::near(10.0), MetricsAcc::near(20.0)],
+                ..Default::default()
+            };
+            let truth = [5.0f32, 8.0, 12.0, 30.0];
+            let est: Vec<f32> = truth.iter().map(|t| t + err).collect();
+            s.all.add(&est, &truth);
+            s.near[0].add(&est, &truth);
+            s.near[1].add(&est, &truth);
+            s.section_error_m = err as f64;
+            s
+        };
+        let evals: Vec<Evaluated> = (0..4)
+            .map(|k| Evaluated {
+                estimator: format!("e{k}=depth255").parse().unwrap(),
+                model: None,
+                summary: Summary::of(&[score(k as f32)], None),
+                scores: (0..20).map(|i| score(k as f32 + 0.01 * i as f32)).collect(),
+            })
+            .collect();
+        let members: Vec<Member> = evals
+            .iter()
+            .enumerate()
+            .map(|(k, e)| Member {
+                label: e.estimator.label.clone(),
+                // Estimator k fails on the first 10 * k of 50 flights.
+                flights: (0..50).map(|i| (i < 10 * k, i < 5 * k)).collect(),
+                openloop: e,
+            })
+            .collect();
+        let p = protocol("measuring", &members, 200);
+        let (f, c) = p.rho[0];
+        assert_eq!(f.rho, Some(1.0));
+        assert_eq!(c.rho, Some(1.0));
+        let [lo, hi] = f.ci95.unwrap();
+        assert!(lo > 0.0 && hi <= 1.0 + 1e-12, "{lo} {hi}");
+        assert!(f.above_zero());
+        assert_eq!(p.points.len(), 4);
+        assert!((p.points[2].1 - 0.4).abs() < 1e-12);
+    }
+}
