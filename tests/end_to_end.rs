@@ -2566,18 +2566,30 @@ fn batched_runs_give_the_unbatched_flights_at_any_batch_and_thread_count() {
             .join("../../tests/onnx/mono_unet_batch.onnx")
             .display()
     );
-    for method in ["pix2pix", onnx.as_str()] {
+    // The ci suite with short routes (15-30 m), so that the fourteen runs stay short.
+    let suite = tmp("batch-suite.toml");
+    let ci = std::fs::read_to_string(repo("scenarios/ci.toml")).unwrap();
+    std::fs::write(
+        &suite,
+        ci.replace("distance = [40.0, 150.0]", "distance = [15.0, 30.0]")
+            .replace("name = \"ci\"", "name = \"ci-short\""),
+    )
+    .unwrap();
+    let suite = suite.to_str().unwrap();
+    // The network is the slow one: 3 flights (batches of 1 and 3); the ONNX model 6, so that a
+    // batch of 3 refills its slots from the flights left.
+    for (method, flights) in [("pix2pix", "3"), (onnx.as_str(), "6")] {
         let run = |extra: &[&str], name: &str| {
             let out = tmp(&format!("batch-{}-{name}.json", method.len()));
             let mut args = vec![
                 "--map",
                 "coastline",
                 "--suite",
-                "ci",
+                suite,
                 "--method",
                 method,
                 "--flights",
-                "4",
+                flights,
                 "--latency-ms",
                 "10",
                 "-q",
@@ -2597,10 +2609,8 @@ fn batched_runs_give_the_unbatched_flights_at_any_batch_and_thread_count() {
                 let perf = &r["runs"][0]["perf"];
                 assert_eq!(perf["batch"].as_u64().unwrap().to_string(), b);
                 let mean = perf["mean_batch"].as_f64().unwrap();
-                assert!(
-                    mean >= 1.0 && mean <= b.parse::<f64>().unwrap().min(4.0),
-                    "{mean}"
-                );
+                let most = b.parse::<f64>().unwrap().min(flights.parse().unwrap());
+                assert!(mean >= 1.0 && mean <= most, "{mean}");
                 assert_eq!(
                     without_perf(r),
                     without_perf(plain.clone()),

@@ -34,7 +34,7 @@ def rate(label, run):
 
 
 def constant(prev_rgb, rgb):
-    return np.full(rgb.shape[:2], 50.0, np.float32)
+    return np.full(rgb.shape[:-1], 50.0, np.float32)
 
 
 def brightness(prev_rgb, rgb):

@@ -28,15 +28,24 @@ class Recorder:
         return np.minimum(depth, 255.0) * shade
 
 
-FLY = dict(map="coastline", flights=4, suite=CI_SUITE, progress=False, name="recorder")
+FLY = dict(map="coastline", flights=4, progress=False, name="recorder")
 
 
-def test_batched_callables_fly_the_unbatched_flights_at_any_batch_and_thread_count():
-    plain = simrun.evaluate(Recorder(), threads=1, **FLY)
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    """The ci suite with short routes (15-30 m), so that the seven runs stay short."""
+    text = open(CI_SUITE).read().replace("distance = [40.0, 150.0]", "distance = [15.0, 30.0]")
+    path = tmp_path_factory.mktemp("suite") / "ci-short.toml"
+    path.write_text(text.replace('name = "ci"', 'name = "ci-short"'))
+    return str(path)
+
+
+def test_batched_callables_fly_the_unbatched_flights_at_any_batch_and_thread_count(short):
+    plain = simrun.evaluate(Recorder(), threads=1, suite=short, **FLY)
     for batch in (1, 3, 16):
         for threads in (1, 2):
             rec = Recorder()
-            r = simrun.evaluate(rec, batch=batch, threads=threads, **FLY)
+            r = simrun.evaluate(rec, batch=batch, threads=threads, suite=short, **FLY)
             assert strip(r) == strip(plain), f"batch {batch}, {threads} threads"
             sizes = [s[0] for s in rec.shapes]
             assert all(len(s) == 4 for s in rec.shapes)
@@ -44,12 +53,13 @@ def test_batched_callables_fly_the_unbatched_flights_at_any_batch_and_thread_cou
             assert r["runs"][0]["perf"]["batch"] == batch
 
 
-def test_a_wrong_batch_output_is_an_error_naming_the_frame():
+def test_a_wrong_batch_output_is_an_error_naming_the_frame(short):
+    fly = dict(FLY, suite=short)
     def wrong_shape(prev_rgb, rgb):
         return np.ones(rgb.shape[1:3], np.float32)
 
     with pytest.raises(ValueError, match="for a batch of"):
-        simrun.evaluate(wrong_shape, batch=2, **FLY)
+        simrun.evaluate(wrong_shape, batch=2, **fly)
 
     def nan_in_second(prev_rgb, rgb):
         out = np.ones(rgb.shape[:3], np.float32)
@@ -58,11 +68,12 @@ def test_a_wrong_batch_output_is_an_error_naming_the_frame():
         return out
 
     with pytest.raises(ValueError, match=r"pixel \(x 3, y 2\) of frame 1 of the batch"):
-        simrun.evaluate(nan_in_second, batch=2, **FLY)
+        simrun.evaluate(nan_in_second, batch=2, **fly)
     with pytest.raises(ValueError, match="batch must be an integer"):
-        simrun.evaluate(nan_in_second, batch=0, **FLY)
+        simrun.evaluate(nan_in_second, batch=0, **fly)
 
 
-def test_a_method_name_batches_as_the_command_line_does():
+def test_a_method_name_batches_as_the_command_line_does(short):
+    fly = {k: v for k, v in FLY.items() if k != "name"}
     with pytest.raises(ValueError, match="does not run batched"):
-        simrun.evaluate("depth255", batch=2, **{k: v for k, v in FLY.items() if k != "name"})
+        simrun.evaluate("depth255", batch=2, suite=short, **fly)

@@ -65,7 +65,11 @@ struct State<C> {
 pub struct Lockstep<C: Core> {
     size: usize,
     state: Mutex<State<C>>,
+    /// Signalled when a batch has run (every waiter of it wakes).
     turn: Condvar,
+    /// Signalled when a thread token comes free (one waiter wakes: a batch of many slots must not
+    /// wake them all for each of a few tokens).
+    token: Condvar,
 }
 
 impl<C: Core> Lockstep<C> {
@@ -83,6 +87,7 @@ impl<C: Core> Lockstep<C> {
                 items: 0,
             }),
             turn: Condvar::new(),
+            token: Condvar::new(),
         })
     }
 
@@ -92,6 +97,21 @@ impl<C: Core> Lockstep<C> {
 
     fn wait<'g>(&self, g: MutexGuard<'g, State<C>>) -> MutexGuard<'g, State<C>> {
         self.turn.wait(g).unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Take a thread token, waiting for one to come free.
+    fn take_token<'g>(&self, mut g: MutexGuard<'g, State<C>>) -> MutexGuard<'g, State<C>> {
+        while g.free == 0 {
+            g = self.token.wait(g).unwrap_or_else(|p| p.into_inner());
+        }
+        g.free -= 1;
+        g
+    }
+
+    /// Give a thread token back.
+    fn give_token(&self, s: &mut State<C>) {
+        s.free += 1;
+        self.token.notify_one();
     }
 
     /// Run the gathered batch (every live slot has handed its input in, or it is full).
@@ -111,8 +131,7 @@ impl<C: Core> Lockstep<C> {
     /// `out`. Called from a slot's thread, holding a token (given back while it waits).
     pub fn estimate(&self, item: &C::Item<'_>, out: &mut Vec<f32>) -> Result<(), String> {
         let mut s = self.lock();
-        s.free += 1;
-        self.turn.notify_all();
+        self.give_token(&mut s);
         let k = s.filled;
         let mut r = s.core.put(k, item);
         if r.is_ok() {
@@ -130,10 +149,7 @@ impl<C: Core> Lockstep<C> {
                 s.core.take(k, out);
             }
         }
-        while s.free == 0 {
-            s = self.wait(s);
-        }
-        s.free -= 1;
+        drop(self.take_token(s));
         r
     }
 }
@@ -151,20 +167,15 @@ impl<C: Core> Slots for Lockstep<C> {
         s.generation = 0;
     }
     fn enter(&self) {
-        let mut s = self.lock();
-        while s.free == 0 {
-            s = self.wait(s);
-        }
-        s.free -= 1;
+        drop(self.take_token(self.lock()));
     }
     fn leave(&self) {
         let mut s = self.lock();
         s.live = s.live.saturating_sub(1);
-        s.free += 1;
+        self.give_token(&mut s);
         if s.filled > 0 && s.filled >= s.live {
             self.fire(&mut s);
         }
-        self.turn.notify_all();
     }
     fn counts(&self) -> (u64, u64) {
         let s = self.lock();

@@ -78,17 +78,38 @@ fn checked_output(out: &Tensor, b: usize, size: [usize; 2]) -> Result<Vec<f32>, 
 }
 
 /// The model's pass of a batched run: the flights' input tensors stacked along the batch
-/// dimension and run through tract once. A batch smaller than the plan's is padded with copies of
-/// its first frame (their outputs are dropped).
+/// dimension and run through tract once. A model with a dynamic batch has a plan for each power of
+/// two below the run's batch and for the batch itself, each made when first needed, and a batch
+/// runs on the smallest that holds it, padded with copies of its first frame (their outputs are
+/// dropped); a model of a fixed batch always runs at it.
 pub struct OnnxCore {
-    plan: Arc<TypedRunnableModel>,
-    shape: Vec<usize>,
+    model: Arc<OnnxModel>,
+    plans: Vec<(usize, Option<Arc<TypedRunnableModel>>)>,
     per: usize,
     map: usize,
-    size: usize,
-    output_size: [usize; 2],
     input: Vec<f32>,
     output: Vec<f32>,
+}
+
+impl OnnxCore {
+    /// The plan for a batch of `n`: its size and the plan.
+    fn plan(&mut self, n: usize) -> Result<(usize, Arc<TypedRunnableModel>), String> {
+        let m = &self.model;
+        let slot = self
+            .plans
+            .iter_mut()
+            .find(|(k, _)| *k >= n)
+            .ok_or_else(|| format!("a batch of {n} is beyond the run's batch"))?;
+        let size = slot.0;
+        if slot.1.is_none() {
+            slot.1 = Some(if size == m.own {
+                m.plan.clone()
+            } else {
+                plan_for(&m.bytes, &m.sidecar.batch_shape(size), &m.path)?
+            });
+        }
+        Ok((size, slot.1.clone().expect("made above")))
+    }
 }
 
 impl crate::batch::Core for OnnxCore {
@@ -105,16 +126,15 @@ impl crate::batch::Core for OnnxCore {
         Ok(())
     }
     fn run(&mut self, n: usize) -> Result<(), String> {
+        let (size, plan) = self.plan(n.max(1))?;
         let per = self.per;
-        for k in n.max(1)..self.size {
+        for k in n.max(1)..size {
             self.input.copy_within(0..per, k * per);
         }
-        let t = Tensor::from_shape(&self.shape, &self.input).map_err(|e| e.to_string())?;
-        let out = self
-            .plan
-            .run(tvec![t.into()])
-            .map_err(|e| format!("{e:#}"))?;
-        self.output = checked_output(&out[0], self.size, self.output_size)?;
+        let shape = self.model.sidecar.batch_shape(size);
+        let t = Tensor::from_shape(&shape, &self.input[..size * per]).map_err(|e| e.to_string())?;
+        let out = plan.run(tvec![t.into()]).map_err(|e| format!("{e:#}"))?;
+        self.output = checked_output(&out[0], size, self.model.output_size)?;
         Ok(())
     }
     fn take(&mut self, k: usize, out: &mut Vec<f32>) {
@@ -638,24 +658,30 @@ impl OnnxModel {
     }
 
     /// The batched network pass of a run at batch `b` (see [`OnnxModel::batch_for`]).
-    pub fn core(&self, b: usize) -> Result<OnnxCore, String> {
-        let plan = if b == self.own {
-            self.plan.clone()
-        } else {
-            plan_for(&self.bytes, &self.sidecar.batch_shape(b), &self.path)?
+    pub fn core(self: &Arc<Self>, b: usize) -> Result<OnnxCore, String> {
+        let sizes = match self.batch_dim {
+            BatchDim::Fixed(n) => vec![n],
+            _ => {
+                let mut v: Vec<usize> = std::iter::successors(Some(1usize), |k| Some(k * 2))
+                    .take_while(|&k| k < b)
+                    .collect();
+                v.push(b);
+                v
+            }
         };
         let per: usize = self.sidecar.input_shape().iter().product();
         let [h, w] = self.output_size;
-        Ok(OnnxCore {
-            plan,
-            shape: self.sidecar.batch_shape(b).to_vec(),
+        let mut core = OnnxCore {
+            model: self.clone(),
+            plans: sizes.into_iter().map(|n| (n, None)).collect(),
             per,
             map: h * w,
-            size: b,
-            output_size: self.output_size,
-            input: vec![0.0; per * b],
+            input: vec![0.0; per * b.max(self.own)],
             output: Vec::new(),
-        })
+        };
+        // The full batch's plan now, so that a model tract cannot batch fails before any flight.
+        core.plan(b)?;
+        Ok(core)
     }
 
     /// Run the model on one input tensor (the sidecar's shape, flattened); returns the output

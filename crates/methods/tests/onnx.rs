@@ -246,7 +246,7 @@ fn a_dynamic_batch_runs_stacked_frames_as_it_runs_each_alone() {
     let (b, note) = single.batch_for(Some(4)).unwrap();
     assert!(b.is_none() && note.unwrap().contains("one frame at a time"));
     assert_eq!(single.batch_for(None).unwrap(), (None, None));
-    let model = OnnxModel::load(&spec("mono_unet_batch")).unwrap();
+    let model = Arc::new(OnnxModel::load(&spec("mono_unet_batch")).unwrap());
     assert_eq!(model.batch_dim, BatchDim::Dynamic);
     assert_eq!(model.batch_for(Some(3)).unwrap(), (Some(3), None));
     let r: Reference = serde_json::from_str(
@@ -255,23 +255,26 @@ fn a_dynamic_batch_runs_stacked_frames_as_it_runs_each_alone() {
     .unwrap();
     assert_eq!(r.input_shape, [2, 3, 32, 32]);
     let per = 3 * 32 * 32;
-    let mut core = model.core(3).unwrap();
-    for k in 0..2 {
-        core.put(k, &r.input[k * per..(k + 1) * per]).unwrap();
+    // A run of batch 4 has plans for 1, 2 and 4 frames: three frames run on the plan of 4, the
+    // fourth place padding.
+    let mut core = model.core(4).unwrap();
+    for k in 0..3 {
+        let j = k % 2;
+        core.put(k, &r.input[j * per..(j + 1) * per]).unwrap();
     }
-    // Two frames in a batch of three: the third place is padding.
-    core.run(2).unwrap();
+    core.run(3).unwrap();
     let scale = r.output.iter().fold(0f32, |m, v| m.max(v.abs()));
-    for k in 0..2 {
+    for place in 0..3 {
+        let k = place % 2;
         let mut out = Vec::new();
-        core.take(k, &mut out);
+        core.take(place, &mut out);
         let want = &r.output[k * 1024..(k + 1) * 1024];
         let worst = out
             .iter()
             .zip(want)
             .fold(0f32, |m, (a, b)| m.max((a - b).abs()))
             / scale;
-        assert!(worst <= 1e-4, "frame {k}: {worst}");
+        assert!(worst <= 1e-4, "place {place}: {worst}");
         // Exactly what the frame gives alone.
         assert_eq!(out, model.infer(&r.input[k * per..(k + 1) * per]).unwrap());
     }
