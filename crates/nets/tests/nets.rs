@@ -132,21 +132,36 @@ fn attention_gradient_matches_finite_differences() {
         .into_data()
         .try_into_vec::<f32>()
         .unwrap();
-    let eps = 1e-2f32;
-    let mut checked = 0;
-    for i in (0..flow.len()).step_by(37) {
+    let central = |i: usize, eps: f32| {
         let (mut a, mut b) = (flow.clone(), flow.clone());
         a[i] += eps;
         b[i] -= eps;
-        let num = (f(&a) - f(&b)) / (2.0 * eps as f64);
+        (f(&a) - f(&b)) / (2.0 * eps as f64)
+    };
+    let close = |x: f64, y: f64| (x - y).abs() <= 2e-3 + 3e-2 * x.abs().max(y.abs());
+    // Where a ReLU switches within eps of the input, the central difference straddles the kink
+    // and autodiff takes one side: such an element is skipped, told by two step sizes disagreeing.
+    // (Which elements lie near a kink depends on the random weights, which burn's global RNG gives
+    // this test differently when other tests draw from it at the same time.)
+    let (mut checked, mut kinks) = (0, 0);
+    for i in (0..flow.len()).step_by(37) {
+        let (num, fine) = (central(i, 1e-2), central(i, 2.5e-3));
+        if !close(num, fine) {
+            kinks += 1;
+            continue;
+        }
         let ana = g[i] as f64;
         assert!(
-            (num - ana).abs() <= 2e-3 + 3e-2 * num.abs().max(ana.abs()),
+            close(num, ana),
             "element {i}: finite difference {num}, autodiff {ana}"
         );
         checked += 1;
     }
-    assert!(checked > 10);
+    eprintln!("attention gradient: {checked} elements checked, {kinks} at kinks");
+    assert!(
+        checked > 10 && kinks * 4 <= checked,
+        "{checked} checked, {kinks} at kinks"
+    );
     assert!(
         g.iter().any(|v| v.abs() > 1e-4),
         "the gradient is not all zero"
