@@ -190,6 +190,21 @@ pub struct Batched {
     pub slots: Arc<dyn Slots>,
 }
 
+impl Batched {
+    /// The batched method over `core` in batches of `size`: `make` builds one flight's method
+    /// around the shared lockstep.
+    pub fn over<C: Core + 'static>(
+        core: C,
+        size: usize,
+        make: impl Fn(Arc<Lockstep<C>>) -> Box<dyn crate::DepthMethod> + Send + Sync + 'static,
+    ) -> Batched {
+        let ls = Lockstep::new(core, size);
+        let shared = ls.clone();
+        let factory: crate::Factory = Arc::new(move || Ok(make(shared.clone())));
+        Batched { factory, slots: ls }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -123,16 +123,14 @@ pub fn construct_batched(
             message: e,
         }
     })?;
-    let ls = crate::batch::Lockstep::new(core, b);
     let units = setup.units;
-    let shared = ls.clone();
-    let factory: crate::Factory = Arc::new(move || {
+    let batched = crate::batch::Batched::over(core, b, move |ls| {
         let mut m = model.method_in(units);
-        m.batch = Some(shared.clone());
-        Ok(Box::new(m) as Box<dyn crate::DepthMethod>)
+        m.batch = Some(ls);
+        Box::new(m)
     });
     Ok(crate::Batching {
-        batched: Some(crate::batch::Batched { factory, slots: ls }),
+        batched: Some(batched),
         note: None,
     })
 }
