@@ -14,7 +14,8 @@
 //!   planner's chosen section) and [`top_down_map`] (a world seen from above with flown paths, starts,
 //!   goals and collisions), written as PNG;
 //! - **plots**: [`rate_plot`], collision rate per map and method with 95 % interval bars, as SVG and PNG
-//!   (text drawn with an embedded DejaVu Sans, so no system fonts are needed).
+//!   (text drawn with an embedded DejaVu Sans, so no system fonts are needed), and [`scatter_plot`],
+//!   labelled rates against a quantity in side-by-side panels with one series drawn as a curve.
 //!
 //! It reads worlds, camera frames and poses, planner decisions and drone states, but must not know the
 //! physics internals, the harness (it takes a flight's outcome as `serde_json::Value`) or the command
@@ -30,6 +31,7 @@ mod inspect;
 mod pictures;
 mod plot;
 mod recorder;
+mod scatter;
 mod schemas;
 
 pub use colormap::{depth_to_rgb, turbo};
@@ -40,6 +42,7 @@ pub use pictures::{
 };
 pub use plot::{PlotText, RateRow, rate_plot, rate_plot_with};
 pub use recorder::{Compression, FlightRecorder, FlowImage, RecordOptions, topics};
+pub use scatter::{Panel, ScatterPoint, scatter_plot};
 
 use std::path::{Path, PathBuf};
 

@@ -140,10 +140,52 @@ pub struct Protocol {
     pub points: Vec<(String, f64, f64, Vec<f64>)>,
 }
 
+/// A flown cell's outcomes, maps pooled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Counts {
+    pub flights: usize,
+    pub failed: usize,
+    pub collided: usize,
+}
+
+impl Counts {
+    fn of(flights: &[(bool, bool)]) -> Counts {
+        Counts {
+            flights: flights.len(),
+            failed: flights.iter().filter(|f| f.0).count(),
+            collided: flights.iter().filter(|f| f.1).count(),
+        }
+    }
+
+    /// A rate in % with its 95 % Wilson interval, as a table cell.
+    fn cell(k: usize, n: usize) -> String {
+        let (lo, hi) = simrun_harness::stats::wilson(k, n);
+        format!(
+            "{:.1} [{:.1}, {:.1}]",
+            100.0 * k as f64 / n.max(1) as f64,
+            100.0 * lo,
+            100.0 * hi
+        )
+    }
+}
+
+/// One estimator of the population: its open-loop summary (if measured) and, per protocol (in
+/// [`Analysis::protocols`]' order), its flown cell's outcomes (if finished).
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub label: String,
+    pub openloop: Option<Summary>,
+    pub counts: Vec<Option<Counts>>,
+}
+
 /// The whole analysis.
 #[derive(Clone, Debug)]
 pub struct Analysis {
     pub protocols: Vec<Protocol>,
+    /// Every estimator of the grid, in its order.
+    pub rows: Vec<Row>,
+    /// The ladder's estimators (labels), in the order of their sigmas: drawn as a curve.
+    pub ladder: Vec<String>,
     /// Cells finished, of all the grid's cells.
     pub cells: (usize, usize),
     /// Learned estimators' noise-equivalent sigma under the protocol that has a ladder curve
@@ -186,10 +228,22 @@ pub fn analyse(grid: &Grid, openloop: &[Evaluated], resamples: usize) -> Result<
     let (mut done, mut total) = (0, 0);
     let mut protocols = Vec::new();
     let mut sigmas = Vec::new();
-    for d in &designs {
+    let mut rows: Vec<Row> = grid
+        .methods
+        .iter()
+        .map(|m| {
+            let label = label_of(m);
+            Row {
+                openloop: by_label.get(label.as_str()).map(|e| e.summary.clone()),
+                label,
+                counts: vec![None; designs.len()],
+            }
+        })
+        .collect();
+    for (di, d) in designs.iter().enumerate() {
         let mut members = Vec::new();
         let mut rates = BTreeMap::new();
-        for m in &grid.methods {
+        for (mi, m) in grid.methods.iter().enumerate() {
             total += 1;
             let Some(f) = finished_cell(grid, d, m)? else {
                 continue;
@@ -197,6 +251,7 @@ pub fn analyse(grid: &Grid, openloop: &[Evaluated], resamples: usize) -> Result<
             done += 1;
             let label = label_of(m);
             let flights = pooled(&f);
+            rows[mi].counts[di] = Some(Counts::of(&flights));
             let all: Vec<usize> = (0..flights.len()).collect();
             rates.insert(label.clone(), rate(&flights, &all, |f| f.0));
             if let Some(e) = by_label.get(label.as_str()) {
@@ -244,8 +299,15 @@ pub fn analyse(grid: &Grid, openloop: &[Evaluated], resamples: usize) -> Result<
             }
         }
     }
+    let ladder = grid
+        .ladder
+        .as_ref()
+        .map(|l| l.methods.iter().map(|m| label_of(m)).collect())
+        .unwrap_or_default();
     Ok(Analysis {
         protocols,
+        rows,
+        ladder,
         cells: (done, total),
         sigmas,
         resamples,
@@ -338,8 +400,153 @@ fn protocol(label: &str, members: &[Member], resamples: usize) -> Protocol {
     }
 }
 
-/// The report's Markdown.
-pub fn markdown(a: &Analysis, grid_path: &Path, openloop_path: &Path) -> String {
+/// The index in [`METRICS`] of the best-predicting metric for `p`'s plot, and whether it is the
+/// pre-registered one (largest rho against the failure rate under the `measuring` protocol) or,
+/// while that protocol has no rho yet, `p`'s own largest.
+pub fn best_metric(a: &Analysis, p: &Protocol) -> Option<(usize, bool)> {
+    let largest = |p: &Protocol| {
+        p.rho
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (f, _))| f.rho.map(|r| (k, r)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(k, _)| k)
+    };
+    let measuring = a.protocols.iter().find(|p| p.label == "measuring");
+    match measuring.and_then(largest) {
+        Some(k) => Some((k, true)),
+        None => largest(p).map(|k| (k, false)),
+    }
+}
+
+/// A label as the plots print it: the ladder's `depth255:` prefix dropped.
+fn short(label: &str) -> &str {
+    label.strip_prefix("depth255:").unwrap_or(label)
+}
+
+/// The scatter plots: per protocol with rho, failure rate against the best-predicting metric and
+/// against RMSE, each point with its 95 % Wilson interval, the ladder joined as a curve. Written
+/// beside `out` as `<stem>-<protocol>.svg` and `.png`; returns (protocol, SVG file name, PNG file
+/// name) of each.
+pub fn plots(a: &Analysis, out: &Path) -> Result<Vec<(String, String, String)>> {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "depth-vs-crashes".into());
+    let dir = out.parent().unwrap_or(Path::new(""));
+    let mut written = Vec::new();
+    for p in a.protocols.iter().filter(|p| p.points.len() >= 3) {
+        let Some((best, _)) = best_metric(a, p) else {
+            continue;
+        };
+        let n = a
+            .rows
+            .iter()
+            .find_map(|r| r.counts.iter().flatten().next().map(|c| c.flights))
+            .unwrap_or(0);
+        let panel = |k: usize| {
+            let mut points: Vec<simrun_record::ScatterPoint> = p
+                .points
+                .iter()
+                .map(|(label, fail, _, m)| {
+                    let failed = (fail * n as f64).round() as usize;
+                    let (lo, hi) = simrun_harness::stats::wilson(failed, n);
+                    simrun_record::ScatterPoint {
+                        label: short(label).into(),
+                        x: m[k],
+                        rate: *fail,
+                        lo,
+                        hi,
+                        curve: a.ladder.contains(label),
+                    }
+                })
+                .collect();
+            // The curve in the ladder's order, then the rest in the grid's.
+            points.sort_by_key(|q| {
+                a.ladder
+                    .iter()
+                    .position(|l| short(l) == q.label)
+                    .unwrap_or(usize::MAX)
+            });
+            simrun_record::Panel {
+                x: METRICS[k].0.to_string(),
+                points,
+            }
+        };
+        let mut panels = vec![panel(best)];
+        if best != 0 {
+            panels.push(panel(0));
+        }
+        let svg = format!("{stem}-{}.svg", p.label);
+        let png = format!("{stem}-{}.png", p.label);
+        simrun_record::scatter_plot(
+            &dir.join(&svg),
+            &dir.join(&png),
+            &format!(
+                "Protocol `{}`: failure rate against open-loop error ({} estimators, {n} flights each)",
+                p.label,
+                p.points.len()
+            ),
+            "failure rate, % (95 % Wilson interval)",
+            "noise ladder (sigma 0 to 2)",
+            &panels,
+        )?;
+        written.push((p.label.clone(), svg, png));
+    }
+    Ok(written)
+}
+
+/// The population's tables: each estimator's open-loop metrics, then its rates under each
+/// protocol with 95 % Wilson intervals.
+fn population(s: &mut String, a: &Analysis) {
+    s.push_str("## The population: open-loop metrics\n\nOn the test split (each metric as an error, as in the rho tables; `-`: not measured).\n\n| estimator |");
+    for (n, _) in METRICS {
+        s.push_str(&format!(" {n} |"));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(METRICS.len()));
+    s.push('\n');
+    for r in &a.rows {
+        s.push_str(&format!("| {} |", r.label));
+        for (_, f) in METRICS {
+            match &r.openloop {
+                Some(sm) => s.push_str(&format!(" {:.4} |", f(sm))),
+                None => s.push_str(" - |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push_str("\n## The population: flights\n\nFailure (collision or timeout) and collision rates in %, maps pooled, with 95 % Wilson intervals (`-`: cell not flown yet).\n\n| estimator |");
+    for p in &a.protocols {
+        s.push_str(&format!(" `{0}` failure | `{0}` collision |", p.label));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|---|".repeat(a.protocols.len()));
+    s.push('\n');
+    for r in &a.rows {
+        s.push_str(&format!("| {} |", r.label));
+        for c in &r.counts {
+            match c {
+                Some(c) => s.push_str(&format!(
+                    " {} | {} |",
+                    Counts::cell(c.failed, c.flights),
+                    Counts::cell(c.collided, c.flights)
+                )),
+                None => s.push_str(" - | - |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push('\n');
+}
+
+/// The report's Markdown; `plots` are [`plots`]' files.
+pub fn markdown(
+    a: &Analysis,
+    grid_path: &Path,
+    openloop_path: &Path,
+    plots: &[(String, String, String)],
+) -> String {
     let mut s = String::from("# Does better depth mean fewer crashes? (issue 34)\n\n");
     s.push_str(&format!(
         "Made by `simrun study {} --openloop {}` from the grid's finished cells and the open-loop file; the analysis is the one pre-registered in the grid file's header. Spearman's rho over the estimators between each open-loop metric (entered as an error: larger is worse) and the failure rate (collision or timeout, maps pooled) or the collision rate, with a 95 % percentile bootstrap interval over {} resamples (seed {SEED}) that draw flights (paired across estimators) and test samples (the same for every estimator).\n\n",
@@ -395,6 +602,25 @@ pub fn markdown(a: &Analysis, grid_path: &Path, openloop_path: &Path) -> String 
             ));
         }
     }
+    for (label, svg, png) in plots {
+        let Some(p) = a.protocols.iter().find(|p| &p.label == label) else {
+            continue;
+        };
+        let which = match best_metric(a, p) {
+            Some((k, true)) => format!(
+                "{} (the best predictor: largest rho against failure under `measuring`)",
+                METRICS[k].0
+            ),
+            Some((k, false)) => format!(
+                "{} (this protocol's largest rho; the pre-registered best predictor, `measuring`'s, is not known yet)",
+                METRICS[k].0
+            ),
+            None => "-".into(),
+        };
+        s.push_str(&format!(
+            "## Protocol `{label}`: the scatter plot\n\nFailure rate against {which}, and against RMSE; each point labelled, the noise ladder joined as a curve, x logarithmic (0 drawn at the left end). [PNG]({png})\n\n![failure rate against open-loop error, protocol {label}]({svg})\n\n"
+        ));
+    }
     if !a.sigmas.is_empty() {
         s.push_str("## Noise-equivalent sigma of the learned estimators\n\n| protocol | estimator | sigma |\n|---|---|---|\n");
         for (p, l, sg) in &a.sigmas {
@@ -402,23 +628,7 @@ pub fn markdown(a: &Analysis, grid_path: &Path, openloop_path: &Path) -> String 
         }
         s.push('\n');
     }
-    for p in a.protocols.iter().filter(|p| !p.points.is_empty()) {
-        s.push_str(&format!(
-            "## Protocol `{}`: each estimator\n\n| estimator | failure % | collision % | RMSE | 1 - delta1 | section error (m) |\n|---|---|---|---|---|---|\n",
-            p.label
-        ));
-        for (l, f, c, m) in &p.points {
-            s.push_str(&format!(
-                "| {l} | {:.2} | {:.2} | {:.3} | {:.4} | {:.3} |\n",
-                100.0 * f,
-                100.0 * c,
-                m[0],
-                m[2],
-                m[18]
-            ));
-        }
-        s.push('\n');
-    }
+    population(&mut s, a);
     s
 }
 
@@ -434,7 +644,8 @@ pub fn write(grid_path: &Path, openloop_path: &Path, out: &Path) -> Result<Strin
         )
     })?;
     let a = analyse(&grid, &rows, RESAMPLES)?;
-    let md = markdown(&a, grid_path, openloop_path);
+    let plots = plots(&a, out)?;
+    let md = markdown(&a, grid_path, openloop_path, &plots);
     std::fs::write(out, &md).with_context(|| format!("cannot write {}", out.display()))?;
     Ok(md)
 }
@@ -505,5 +716,54 @@ mod tests {
         assert!(f.above_zero());
         assert_eq!(p.points.len(), 4);
         assert!((p.points[2].1 - 0.4).abs() < 1e-12);
+
+        // The report of that protocol: both population tables, with each cell's rates and
+        // Wilson intervals, and the scatter plot beside the report, the ladder as its curve.
+        let rows: Vec<Row> = members
+            .iter()
+            .map(|m| Row {
+                label: m.label.clone(),
+                openloop: Some(m.openloop.summary.clone()),
+                counts: vec![Some(Counts::of(&m.flights))],
+            })
+            .collect();
+        let a = Analysis {
+            protocols: vec![p],
+            rows,
+            ladder: vec!["e0".into(), "e1".into()],
+            cells: (4, 4),
+            sigmas: vec![],
+            resamples: 200,
+        };
+        let dir = std::env::temp_dir().join(format!("simrun-dvc-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("study.md");
+        let plots = plots(&a, &out).unwrap();
+        assert_eq!(
+            plots,
+            vec![(
+                "measuring".to_string(),
+                "study-measuring.svg".to_string(),
+                "study-measuring.png".to_string()
+            )]
+        );
+        let svg = std::fs::read_to_string(dir.join("study-measuring.svg")).unwrap();
+        assert!(svg.contains("e3") && svg.contains("noise ladder"));
+        assert!(dir.join("study-measuring.png").is_file());
+        let md = markdown(&a, Path::new("g.toml"), Path::new("o.json"), &plots);
+        // e2 fails on 20 of 50 flights (40 %, Wilson [27.6, 53.8]) and collides on 10.
+        let (lo, hi) = simrun_harness::stats::wilson(20, 50);
+        let cell = format!(
+            "| e2 | 40.0 [{:.1}, {:.1}] | 20.0 [",
+            100.0 * lo,
+            100.0 * hi
+        );
+        assert!(md.contains(&cell), "{cell} not in\n{md}");
+        assert!(md.contains("## The population: open-loop metrics"));
+        assert!(md.contains(
+            "![failure rate against open-loop error, protocol measuring](study-measuring.svg)"
+        ));
+        assert!(md.contains("largest rho against failure under `measuring`"));
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -5,7 +5,8 @@
 //!   `ours` against each other method), `results/<runs>.md` and the README's compact copy, and the
 //!   report of Tables 1 and 5 from weights files.
 //! - [`depth_vs_crashes`]: issue 34's analysis, Spearman's rho of each open-loop metric against the
-//!   failure rate per protocol with paired bootstrap intervals, `results/depth-vs-crashes.md`.
+//!   failure rate per protocol with paired bootstrap intervals, the population's tables and the
+//!   scatter plots, `results/depth-vs-crashes.md` and `-<protocol>.svg`/`.png` beside it.
 //!
 //! It reads result files through `simrun_experiment::results` and evaluates weights through
 //! `simrun_learning`; it must not fly, train or know command lines.
