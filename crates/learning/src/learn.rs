@@ -771,13 +771,16 @@ pub fn write_markdown(path: &Path, kind: Option<TableKind>, ev: &Evaluation) -> 
 
 /// The paper's table `kind` (or bare rows) in Markdown, with the paper's numbers beside ours.
 /// Row `i`'s label: the method's name, with its epochs (from the header's `epochs_done`) when
-/// another row has the same method (e.g. the 2-epoch weights beside longer-trained ones).
+/// another row has the same method (e.g. the 2-epoch weights beside longer-trained ones), and its
+/// width first when those rows differ in width (CycleGAN at ngf 8 and at ngf 16).
 fn row_label(ev: &Evaluation, i: usize) -> String {
     let (cfg, _, _, meta, _) = &ev.rows[i];
     let name = cfg.kind.name();
-    let twins = ev.rows.iter().filter(|r| r.0.kind == cfg.kind).count();
+    let twins: Vec<_> = ev.rows.iter().filter(|r| r.0.kind == cfg.kind).collect();
+    let widths = twins.iter().any(|r| r.0.ngf != cfg.ngf);
     match meta["epochs_done"].as_u64() {
-        Some(e) if twins > 1 => format!("{name} ({e} epochs)"),
+        Some(e) if widths => format!("{name} (ngf {}, {e} epochs)", cfg.ngf),
+        Some(e) if twins.len() > 1 => format!("{name} ({e} epochs)"),
         _ => name.to_string(),
     }
 }
@@ -908,15 +911,16 @@ mod tests {
 
     #[test]
     fn rows_of_one_method_are_told_apart_by_their_epochs() {
-        let row = |kind, epochs: u64| {
+        let row_ngf = |kind, epochs: u64, ngf| {
             (
-                NetConfig::new(kind, 128, 16),
+                NetConfig::new(kind, 128, ngf),
                 std::path::PathBuf::from("w.bin"),
                 0,
                 serde_json::json!({ "epochs_done": epochs }),
                 DepthMetrics::default(),
             )
         };
+        let row = |kind, epochs: u64| row_ngf(kind, epochs, 16);
         let ev = Evaluation {
             split: Split::Test,
             samples: 1,
@@ -924,6 +928,8 @@ mod tests {
                 row(ModelKind::Ours, 2),
                 row(ModelKind::Ours, 14),
                 row(ModelKind::Pix2pix, 2),
+                row_ngf(ModelKind::Cyclegan, 1, 8),
+                row_ngf(ModelKind::Cyclegan, 7, 16),
             ],
             constant: DepthMetrics::default(),
             median: 13.6,
@@ -932,6 +938,8 @@ mod tests {
         assert!(t.contains("| ours (2 epochs) | 0.000"), "{t}");
         assert!(t.contains("| ours (14 epochs) | 0.000"), "{t}");
         assert!(t.contains("| pix2pix | 0.000"), "{t}");
+        assert!(t.contains("| cyclegan (ngf 8, 1 epochs) | 0.000"), "{t}");
+        assert!(t.contains("| cyclegan (ngf 16, 7 epochs) | 0.000"), "{t}");
         let plain = table_markdown(None, &ev);
         assert!(plain.starts_with("| ours (2 epochs) |"), "{plain}");
     }

@@ -635,7 +635,9 @@ pub fn write_paper(
 }
 
 /// Table 1's weights: each method's `<models>/<m>.bin`, after its earlier weights
-/// `<models>/epoch2/<m>.bin` where those are kept (the 2-epoch row beside the longer-trained one).
+/// `<models>/epoch2/<m>.bin` where those are kept (the 2-epoch row beside the longer-trained one)
+/// and before its other widths `<models>/<m>-ngf<N>.bin` (CycleGAN retrained at ngf 16), in
+/// order of N.
 fn table1_files(models: &Path, methods: &[&str]) -> Vec<PathBuf> {
     let mut files = Vec::new();
     for m in methods {
@@ -644,6 +646,18 @@ fn table1_files(models: &Path, methods: &[&str]) -> Vec<PathBuf> {
             files.push(earlier);
         }
         files.push(models.join(format!("{m}.bin")));
+        let prefix = format!("{m}-ngf");
+        let mut widths: Vec<(usize, PathBuf)> = std::fs::read_dir(models)
+            .into_iter()
+            .flatten()
+            .filter_map(|e| {
+                let name = e.ok()?.file_name().into_string().ok()?;
+                let n = name.strip_prefix(&prefix)?.strip_suffix(".bin")?;
+                Some((n.parse().ok()?, models.join(&name)))
+            })
+            .collect();
+        widths.sort();
+        files.extend(widths.into_iter().map(|(_, p)| p));
     }
     files
 }
@@ -657,12 +671,23 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("simrun-table1-{}", std::process::id()));
         std::fs::create_dir_all(dir.join("epoch2")).unwrap();
         std::fs::write(dir.join("epoch2").join("ours.bin"), b"x").unwrap();
-        let files = table1_files(&dir, &["pix2pix", "ours"]);
+        for f in [
+            "cyclegan-ngf16.bin",
+            "cyclegan-ngf4.bin",
+            "cyclegan-ngfx.bin",
+            "pix2pix-flow.bin",
+        ] {
+            std::fs::write(dir.join(f), b"x").unwrap();
+        }
+        let files = table1_files(&dir, &["pix2pix", "cyclegan", "ours"]);
         let _ = std::fs::remove_dir_all(&dir);
         assert_eq!(
             files,
             vec![
                 dir.join("pix2pix.bin"),
+                dir.join("cyclegan.bin"),
+                dir.join("cyclegan-ngf4.bin"),
+                dir.join("cyclegan-ngf16.bin"),
                 dir.join("epoch2").join("ours.bin"),
                 dir.join("ours.bin"),
             ]
