@@ -4,8 +4,8 @@
     python3 results/models/curves.py
 
 Reads `results/models/runs/<network>/log.jsonl` (written by `simrun train`, one line per epoch; a warm
-start's first line holds its starting weights' metrics) for `ours`, `pix2pix` and `pix2pix-flow`,
-whichever exist, and writes beside this script
+start's first line holds its starting weights' metrics) for `ours`, `pix2pix`, `pix2pix-flow` and
+`cyclegan-ngf16` (CycleGAN retrained at ngf 16, issue 34), whichever exist, and writes beside this script
 - `curves-rmse.svg` and `curves-delta1.svg`: validation RMSE (m) and delta1 against epoch;
 - `curves.md`: the same numbers as a table, and where each run stands.
 
@@ -20,8 +20,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "scenarios"))
 from chart import line_chart  # noqa: E402
 
-NETWORKS = ["ours", "pix2pix", "pix2pix-flow"]
-COLOURS = {"ours": "#000", "pix2pix": "#d95f02", "pix2pix-flow": "#7570b3"}
+NETWORKS = ["ours", "pix2pix", "pix2pix-flow", "cyclegan-ngf16"]
+COLOURS = {"ours": "#000", "pix2pix": "#d95f02", "pix2pix-flow": "#7570b3", "cyclegan-ngf16": "#1b9e77"}
 
 
 def read_log(path):
@@ -50,8 +50,12 @@ def main():
     last = max(r["epoch"] for rows in runs.values() for r in rows)
     xmax = max(24, last)
     xticks = [e for e in range(0, xmax + 1, 2)]
+    # The RMSE axis reaches the largest validation RMSE (at least 16 m), in steps of 2 m (4 m past 20).
+    top = max(16, max(r["val"]["rmse"] for rows in runs.values() for r in rows))
+    step = 2 if top <= 20 else 4
+    rmax = step * -(-int(top + 0.999) // step)
     for metric, label, ymax, yticks, name in (
-        ("rmse", "Validation RMSE (m)", 16, range(0, 17, 2), "curves-rmse.svg"),
+        ("rmse", "Validation RMSE (m)", rmax, range(0, rmax + 1, step), "curves-rmse.svg"),
         ("delta1", "Validation delta1 x 100", 100, range(0, 101, 10), "curves-delta1.svg"),
     ):
         scale = 100 if metric == "delta1" else 1
