@@ -439,18 +439,27 @@ pub fn plots(a: &Analysis, out: &Path) -> Result<Vec<(String, String, String)>> 
         let Some((best, _)) = best_metric(a, p) else {
             continue;
         };
-        let n = a
-            .rows
-            .iter()
-            .find_map(|r| r.counts.iter().flatten().next().map(|c| c.flights))
-            .unwrap_or(0);
+        let pi = a.protocols.iter().position(|q| q.label == p.label);
+        // Each point's own counts (every member of a protocol has a finished cell).
+        let counts = |label: &str| {
+            a.rows
+                .iter()
+                .find(|r| r.label == label)
+                .and_then(|r| pi.and_then(|i| r.counts.get(i).copied().flatten()))
+        };
+        let n = p
+            .points
+            .first()
+            .and_then(|(l, ..)| counts(l))
+            .map_or(0, |c| c.flights);
         let panel = |k: usize| {
             let mut points: Vec<simrun_record::ScatterPoint> = p
                 .points
                 .iter()
                 .map(|(label, fail, _, m)| {
-                    let failed = (fail * n as f64).round() as usize;
-                    let (lo, hi) = simrun_harness::stats::wilson(failed, n);
+                    let (lo, hi) = counts(label).map_or((0.0, 1.0), |c| {
+                        simrun_harness::stats::wilson(c.failed, c.flights)
+                    });
                     simrun_record::ScatterPoint {
                         label: short(label).into(),
                         x: m[k],
