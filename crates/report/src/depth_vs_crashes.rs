@@ -453,9 +453,12 @@ pub fn plots(a: &Analysis, out: &Path) -> Result<Vec<(String, String, String)>> 
             .and_then(|(l, ..)| counts(l))
             .map_or(0, |c| c.flights);
         let panel = |k: usize| {
-            let mut points: Vec<simrun_record::ScatterPoint> = p
-                .points
-                .iter()
+            // The curve in the ladder's order, then the rest in the grid's.
+            let rung = |label: &str| a.ladder.iter().position(|l| l == label);
+            let mut order: Vec<&(String, f64, f64, Vec<f64>)> = p.points.iter().collect();
+            order.sort_by_key(|(label, ..)| rung(label).unwrap_or(usize::MAX));
+            let points: Vec<simrun_record::ScatterPoint> = order
+                .into_iter()
                 .map(|(label, fail, _, m)| {
                     let (lo, hi) = counts(label).map_or((0.0, 1.0), |c| {
                         simrun_harness::stats::wilson(c.failed, c.flights)
@@ -466,17 +469,10 @@ pub fn plots(a: &Analysis, out: &Path) -> Result<Vec<(String, String, String)>> 
                         rate: *fail,
                         lo,
                         hi,
-                        curve: a.ladder.contains(label),
+                        curve: rung(label).is_some(),
                     }
                 })
                 .collect();
-            // The curve in the ladder's order, then the rest in the grid's.
-            points.sort_by_key(|q| {
-                a.ladder
-                    .iter()
-                    .position(|l| short(l) == q.label)
-                    .unwrap_or(usize::MAX)
-            });
             simrun_record::Panel {
                 x: METRICS[k].0.to_string(),
                 points,
