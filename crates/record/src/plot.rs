@@ -89,7 +89,6 @@ pub fn rate_plot_with(
             ));
         }
     }
-    ensure_font();
     let groups = first_seen(rows.iter().map(|r| r.map.as_str())).len() as u32;
     let series = first_seen(rows.iter().map(|r| r.method.as_str())).len() as u32;
     let upright = groups > 6;
@@ -98,18 +97,65 @@ pub fn rate_plot_with(
     } else {
         SIZE
     };
+    let rates = Rates {
+        rows,
+        text,
+        upright,
+    };
+    write_svg_and_png(svg, png, size, &rates)
+}
+
+/// A figure that draws itself on any plotters backend, so that it is written as SVG and as PNG
+/// by one [`write_svg_and_png`].
+pub(crate) trait Figure {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error + 'static>>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draw `figure` at `size` (pixels) once to `svg` and once, on white, to `png`, with the embedded
+/// font. A drawing error names the file it was drawing.
+pub(crate) fn write_svg_and_png(
+    svg: &Path,
+    png: &Path,
+    size: (u32, u32),
+    figure: &impl Figure,
+) -> Result<(), RecordError> {
+    ensure_font();
     {
         let root = SVGBackend::new(svg, size).into_drawing_area();
-        draw_rates(&root, rows, text, upright).map_err(|e| RecordError::draw(svg, e))?;
+        figure.draw(&root).map_err(|e| RecordError::draw(svg, e))?;
         root.present().map_err(|e| RecordError::draw(svg, e))?;
     }
     let mut buf = vec![255u8; (size.0 * size.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        draw_rates(&root, rows, text, upright).map_err(|e| RecordError::draw(png, e))?;
+        figure.draw(&root).map_err(|e| RecordError::draw(png, e))?;
         root.present().map_err(|e| RecordError::draw(png, e))?;
     }
     write_png_rgb(png, size.0 as usize, size.1 as usize, &buf)
+}
+
+/// The grouped bar chart's inputs, as [`rate_plot_with`] got them.
+struct Rates<'a> {
+    rows: &'a [RateRow],
+    text: &'a PlotText<'a>,
+    upright: bool,
+}
+
+impl Figure for Rates<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error + 'static>>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_rates(root, self.rows, self.text, self.upright)
+    }
 }
 
 fn first_seen<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {

@@ -2,8 +2,8 @@
 //! side by side in panels that share the y axis, one named series of each drawn as a connected
 //! curve, as SVG and PNG.
 
-use crate::plot::{PALETTE, ensure_font};
-use crate::{RecordError, write_png_rgb};
+use crate::RecordError;
+use crate::plot::{Figure, PALETTE, write_svg_and_png};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -52,20 +52,34 @@ pub fn scatter_plot(
             ));
         }
     }
-    ensure_font();
     let size = (PANEL.0 * panels.len() as u32, PANEL.1 + 40);
+    let figure = Scatter {
+        title,
+        y,
+        curve,
+        panels,
+    };
+    write_svg_and_png(svg, png, size, &figure)
+}
+
+/// The figure's inputs, as [`scatter_plot`] got them.
+struct Scatter<'a> {
+    title: &'a str,
+    y: &'a str,
+    curve: &'a str,
+    panels: &'a [Panel],
+}
+
+impl Figure for Scatter<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error + 'static>>
+    where
+        DB::ErrorType: 'static,
     {
-        let root = SVGBackend::new(svg, size).into_drawing_area();
-        draw(&root, title, y, curve, panels).map_err(|e| RecordError::draw(svg, e))?;
-        root.present().map_err(|e| RecordError::draw(svg, e))?;
+        draw(root, self.title, self.y, self.curve, self.panels)
     }
-    let mut buf = vec![255u8; (size.0 * size.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        draw(&root, title, y, curve, panels).map_err(|e| RecordError::draw(png, e))?;
-        root.present().map_err(|e| RecordError::draw(png, e))?;
-    }
-    write_png_rgb(png, size.0 as usize, size.1 as usize, &buf)
 }
 
 /// The x axis's range: from half the smallest positive x (where zeros are drawn) to a little past
