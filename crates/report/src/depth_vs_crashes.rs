@@ -136,8 +136,24 @@ pub struct Protocol {
     pub estimators: Vec<String>,
     /// Per metric of [`METRICS`]: rho against the failure rate and against the collision rate.
     pub rho: Vec<(Rho, Rho)>,
-    /// Per estimator: failure rate, collision rate and each metric's value.
-    pub points: Vec<(String, f64, f64, Vec<f64>)>,
+    /// Per estimator: its cell's outcomes and each metric's value.
+    pub points: Vec<Point>,
+}
+
+/// One estimator of a protocol: its label, its flown cell's outcomes (maps pooled) and each of
+/// [`METRICS`]' values.
+#[derive(Clone, Debug)]
+pub struct Point {
+    pub label: String,
+    pub counts: Counts,
+    pub metrics: Vec<f64>,
+}
+
+impl Point {
+    /// The failure rate (a fraction).
+    pub fn failure(&self) -> f64 {
+        self.counts.failed as f64 / self.counts.flights.max(1) as f64
+    }
 }
 
 /// A flown cell's outcomes, maps pooled.
@@ -383,13 +399,10 @@ fn protocol(label: &str, members: &[Member], resamples: usize) -> Protocol {
     let points = members
         .iter()
         .enumerate()
-        .map(|(i, m)| {
-            (
-                m.label.clone(),
-                fail[i],
-                coll[i],
-                metrics.iter().map(|v| v[i]).collect(),
-            )
+        .map(|(i, m)| Point {
+            label: m.label.clone(),
+            counts: Counts::of(&m.flights),
+            metrics: metrics.iter().map(|v| v[i]).collect(),
         })
         .collect();
     Protocol {
@@ -439,37 +452,23 @@ pub fn plots(a: &Analysis, out: &Path) -> Result<Vec<(String, String, String)>> 
         let Some((best, _)) = best_metric(a, p) else {
             continue;
         };
-        let pi = a.protocols.iter().position(|q| q.label == p.label);
-        // Each point's own counts (every member of a protocol has a finished cell).
-        let counts = |label: &str| {
-            a.rows
-                .iter()
-                .find(|r| r.label == label)
-                .and_then(|r| pi.and_then(|i| r.counts.get(i).copied().flatten()))
-        };
-        let n = p
-            .points
-            .first()
-            .and_then(|(l, ..)| counts(l))
-            .map_or(0, |c| c.flights);
+        let n = p.points.first().map_or(0, |q| q.counts.flights);
         let panel = |k: usize| {
             // The curve in the ladder's order, then the rest in the grid's.
             let rung = |label: &str| a.ladder.iter().position(|l| l == label);
-            let mut order: Vec<&(String, f64, f64, Vec<f64>)> = p.points.iter().collect();
-            order.sort_by_key(|(label, ..)| rung(label).unwrap_or(usize::MAX));
+            let mut order: Vec<&Point> = p.points.iter().collect();
+            order.sort_by_key(|q| rung(&q.label).unwrap_or(usize::MAX));
             let points: Vec<simrun_record::ScatterPoint> = order
                 .into_iter()
-                .map(|(label, fail, _, m)| {
-                    let (lo, hi) = counts(label).map_or((0.0, 1.0), |c| {
-                        simrun_harness::stats::wilson(c.failed, c.flights)
-                    });
+                .map(|q| {
+                    let (lo, hi) = simrun_harness::stats::wilson(q.counts.failed, q.counts.flights);
                     simrun_record::ScatterPoint {
-                        label: short(label).into(),
-                        x: m[k],
-                        rate: *fail,
+                        label: short(&q.label).into(),
+                        x: q.metrics[k],
+                        rate: q.failure(),
                         lo,
                         hi,
-                        curve: rung(label).is_some(),
+                        curve: rung(&q.label).is_some(),
                     }
                 })
                 .collect();
@@ -720,7 +719,15 @@ mod tests {
         assert!(lo > 0.0 && hi <= 1.0 + 1e-12, "{lo} {hi}");
         assert!(f.above_zero());
         assert_eq!(p.points.len(), 4);
-        assert!((p.points[2].1 - 0.4).abs() < 1e-12);
+        assert!((p.points[2].failure() - 0.4).abs() < 1e-12);
+        assert_eq!(
+            p.points[2].counts,
+            Counts {
+                flights: 50,
+                failed: 20,
+                collided: 10
+            }
+        );
 
         // The report of that protocol: both population tables, with each cell's rates and
         // Wilson intervals, and the scatter plot beside the report, the ladder as its curve.
