@@ -146,18 +146,6 @@ struct Rates<'a> {
     upright: bool,
 }
 
-impl Figure for Rates<'_> {
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-    ) -> Result<(), Box<dyn std::error::Error + 'static>>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_rates(root, self.rows, self.text, self.upright)
-    }
-}
-
 fn first_seen<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
     let mut out: Vec<&str> = Vec::new();
     for s in it {
@@ -168,104 +156,107 @@ fn first_seen<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
     out
 }
 
-fn draw_rates<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    rows: &[RateRow],
-    text: &PlotText,
-    upright: bool,
-) -> Result<(), Box<dyn std::error::Error + 'static>>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE)?;
-    let maps = first_seen(rows.iter().map(|r| r.map.as_str()));
-    let methods = first_seen(rows.iter().map(|r| r.method.as_str()));
-    let ymax = rows
-        .iter()
-        .map(|r| r.hi.max(r.rate))
-        .fold(0.0f64, f64::max)
-        .clamp(0.0, 1.0);
-    let ymax = (ymax * 100.0 * 1.15).clamp(5.0, 105.0);
-    let n = maps.len() as f64;
-    let mut chart = ChartBuilder::on(root)
-        .caption(text.title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(if upright { 164 } else { 44 })
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..n, 0.0..ymax)?;
-    let map_names = maps.clone();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(maps.len().max(1) * 2 + 1)
-        .x_label_formatter(&move |x: &f64| {
-            // Label only at group centres.
-            let i = x.floor();
-            if (x - i - 0.5).abs() < 1e-6 && i >= 0.0 && (i as usize) < map_names.len() {
-                map_names[i as usize].to_string()
-            } else {
-                String::new()
-            }
-        })
-        .x_desc(text.x)
-        .y_desc(text.y)
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(("sans-serif", 15))
-        .x_label_style(if upright {
-            ("sans-serif", 14)
-                .into_font()
-                .transform(FontTransform::Rotate90)
-        } else {
-            ("sans-serif", 15).into_font()
-        })
-        .axis_desc_style(("sans-serif", 17))
-        .draw()?;
-    let m = methods.len() as f64;
-    let group = 0.8;
-    let bar = group / m;
-    for (j, method) in methods.iter().enumerate() {
-        let colour = PALETTE[j % PALETTE.len()];
-        let bars: Vec<_> = rows
+impl Figure for Rates<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error + 'static>>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (rows, text, upright) = (self.rows, self.text, self.upright);
+        root.fill(&WHITE)?;
+        let maps = first_seen(rows.iter().map(|r| r.map.as_str()));
+        let methods = first_seen(rows.iter().map(|r| r.method.as_str()));
+        let ymax = rows
             .iter()
-            .filter(|r| r.method == *method)
-            .filter_map(|r| {
-                let i = maps.iter().position(|m| *m == r.map)? as f64;
-                let x0 = i + 0.5 - group / 2.0 + j as f64 * bar;
-                Some((x0, r))
-            })
-            .collect();
+            .map(|r| r.hi.max(r.rate))
+            .fold(0.0f64, f64::max)
+            .clamp(0.0, 1.0);
+        let ymax = (ymax * 100.0 * 1.15).clamp(5.0, 105.0);
+        let n = maps.len() as f64;
+        let mut chart = ChartBuilder::on(root)
+            .caption(text.title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(if upright { 164 } else { 44 })
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..n, 0.0..ymax)?;
+        let map_names = maps.clone();
         chart
-            .draw_series(bars.iter().map(|(x0, r)| {
-                Rectangle::new(
-                    [
-                        (x0 + bar * 0.08, 0.0),
-                        (x0 + bar * 0.92, r.rate.clamp(0.0, 1.0) * 100.0),
-                    ],
-                    colour.filled(),
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(maps.len().max(1) * 2 + 1)
+            .x_label_formatter(&move |x: &f64| {
+                // Label only at group centres.
+                let i = x.floor();
+                if (x - i - 0.5).abs() < 1e-6 && i >= 0.0 && (i as usize) < map_names.len() {
+                    map_names[i as usize].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc(text.x)
+            .y_desc(text.y)
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .label_style(("sans-serif", 15))
+            .x_label_style(if upright {
+                ("sans-serif", 14)
+                    .into_font()
+                    .transform(FontTransform::Rotate90)
+            } else {
+                ("sans-serif", 15).into_font()
+            })
+            .axis_desc_style(("sans-serif", 17))
+            .draw()?;
+        let m = methods.len() as f64;
+        let group = 0.8;
+        let bar = group / m;
+        for (j, method) in methods.iter().enumerate() {
+            let colour = PALETTE[j % PALETTE.len()];
+            let bars: Vec<_> = rows
+                .iter()
+                .filter(|r| r.method == *method)
+                .filter_map(|r| {
+                    let i = maps.iter().position(|m| *m == r.map)? as f64;
+                    let x0 = i + 0.5 - group / 2.0 + j as f64 * bar;
+                    Some((x0, r))
+                })
+                .collect();
+            chart
+                .draw_series(bars.iter().map(|(x0, r)| {
+                    Rectangle::new(
+                        [
+                            (x0 + bar * 0.08, 0.0),
+                            (x0 + bar * 0.92, r.rate.clamp(0.0, 1.0) * 100.0),
+                        ],
+                        colour.filled(),
+                    )
+                }))?
+                .label(*method)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 14, y + 6)], colour.filled())
+                });
+            chart.draw_series(bars.iter().map(|(x0, r)| {
+                let xc = x0 + bar / 2.0;
+                let lo = r.lo.clamp(0.0, 1.0) * 100.0;
+                let hi = r.hi.clamp(0.0, 1.0) * 100.0;
+                ErrorBar::new_vertical(
+                    xc,
+                    lo,
+                    r.rate.clamp(0.0, 1.0) * 100.0,
+                    hi,
+                    BLACK.stroke_width(2),
+                    8,
                 )
-            }))?
-            .label(*method)
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], colour.filled()));
-        chart.draw_series(bars.iter().map(|(x0, r)| {
-            let xc = x0 + bar / 2.0;
-            let lo = r.lo.clamp(0.0, 1.0) * 100.0;
-            let hi = r.hi.clamp(0.0, 1.0) * 100.0;
-            ErrorBar::new_vertical(
-                xc,
-                lo,
-                r.rate.clamp(0.0, 1.0) * 100.0,
-                hi,
-                BLACK.stroke_width(2),
-                8,
-            )
-        }))?;
+            }))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()?;
+        Ok(())
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()?;
-    Ok(())
 }

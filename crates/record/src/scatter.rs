@@ -70,18 +70,6 @@ struct Scatter<'a> {
     panels: &'a [Panel],
 }
 
-impl Figure for Scatter<'_> {
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-    ) -> Result<(), Box<dyn std::error::Error + 'static>>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw(root, self.title, self.y, self.curve, self.panels)
-    }
-}
-
 /// The x axis's range: from half the smallest positive x (where zeros are drawn) to a little past
 /// the largest.
 fn x_range(points: &[ScatterPoint]) -> (f64, f64) {
@@ -95,108 +83,108 @@ fn x_range(points: &[ScatterPoint]) -> (f64, f64) {
     (floor, (max * 1.6).max(floor * 4.0))
 }
 
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    y: &str,
-    curve: &str,
-    panels: &[Panel],
-) -> Result<(), Box<dyn std::error::Error + 'static>>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 22))?;
-    let areas = root.split_evenly((1, panels.len()));
-    let ymax = panels
-        .iter()
-        .flat_map(|p| &p.points)
-        .map(|p| p.hi.max(p.rate))
-        .fold(0.0f64, f64::max)
-        .clamp(0.0, 1.0);
-    let ymax = (ymax * 100.0 * 1.1).clamp(5.0, 105.0);
-    for (area, panel) in areas.iter().zip(panels) {
-        let (floor, top) = x_range(&panel.points);
-        let mut chart = ChartBuilder::on(area)
-            .margin(14)
-            .x_label_area_size(48)
-            .y_label_area_size(60)
-            .build_cartesian_2d((floor..top).log_scale(), 0.0..ymax)?;
-        chart
-            .configure_mesh()
-            .x_desc(panel.x.as_str())
-            .y_desc(y)
-            .x_label_formatter(&move |x: &f64| {
-                if *x <= floor * 1.0001 {
-                    "0".into()
-                } else {
-                    format!("{x}")
-                }
-            })
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .draw()?;
-        let at = |p: &ScatterPoint| (p.x.max(floor), p.rate.clamp(0.0, 1.0) * 100.0);
-        let line: Vec<(f64, f64)> = panel.points.iter().filter(|p| p.curve).map(at).collect();
-        let (c_curve, c_point) = (PALETTE[0], PALETTE[5]);
-        if !line.is_empty() {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    line,
-                    c_curve.stroke_width(2),
-                )))?
-                .label(curve)
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 18, y)], c_curve.stroke_width(2))
-                });
-        }
-        chart.draw_series(panel.points.iter().map(|p| {
-            let (x, r) = at(p);
-            ErrorBar::new_vertical(
-                x,
-                p.lo.clamp(0.0, 1.0) * 100.0,
-                r,
-                p.hi.clamp(0.0, 1.0) * 100.0,
-                BLACK.mix(0.5).stroke_width(1),
-                6,
-            )
-        }))?;
-        // Labels of points that nearly coincide are stacked upwards, one line each.
-        let (lf, lt) = (floor.ln(), top.ln());
-        let norm = |p: &ScatterPoint| {
-            let (x, r) = at(p);
-            ((x.ln() - lf) / (lt - lf), r / ymax)
-        };
-        let mut placed: Vec<(f64, f64)> = Vec::new();
-        let lines: Vec<i32> = panel
-            .points
+impl Figure for Scatter<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), Box<dyn std::error::Error + 'static>>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (title, y, curve, panels) = (self.title, self.y, self.curve, self.panels);
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 22))?;
+        let areas = root.split_evenly((1, panels.len()));
+        let ymax = panels
             .iter()
-            .map(|p| {
-                let (u, v) = norm(p);
-                let k = placed
-                    .iter()
-                    .filter(|(a, b)| (u - a).abs() < 0.06 && (v - b).abs() < 0.03)
-                    .count();
-                placed.push((u, v));
-                k as i32
-            })
-            .collect();
-        chart.draw_series(panel.points.iter().zip(&lines).map(|(p, k)| {
-            let colour = if p.curve { c_curve } else { c_point };
-            EmptyElement::at(at(p))
-                + Circle::new((0, 0), 4, colour.filled())
-                + Text::new(p.label.clone(), (6, -14 - 13 * k), ("sans-serif", 12))
-        }))?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
+            .flat_map(|p| &p.points)
+            .map(|p| p.hi.max(p.rate))
+            .fold(0.0f64, f64::max)
+            .clamp(0.0, 1.0);
+        let ymax = (ymax * 100.0 * 1.1).clamp(5.0, 105.0);
+        for (area, panel) in areas.iter().zip(panels) {
+            let (floor, top) = x_range(&panel.points);
+            let mut chart = ChartBuilder::on(area)
+                .margin(14)
+                .x_label_area_size(48)
+                .y_label_area_size(60)
+                .build_cartesian_2d((floor..top).log_scale(), 0.0..ymax)?;
+            chart
+                .configure_mesh()
+                .x_desc(panel.x.as_str())
+                .y_desc(y)
+                .x_label_formatter(&move |x: &f64| {
+                    if *x <= floor * 1.0001 {
+                        "0".into()
+                    } else {
+                        format!("{x}")
+                    }
+                })
+                .y_label_formatter(&|y| format!("{y:.0}"))
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
+                .draw()?;
+            let at = |p: &ScatterPoint| (p.x.max(floor), p.rate.clamp(0.0, 1.0) * 100.0);
+            let line: Vec<(f64, f64)> = panel.points.iter().filter(|p| p.curve).map(at).collect();
+            let (c_curve, c_point) = (PALETTE[0], PALETTE[5]);
+            if !line.is_empty() {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        line,
+                        c_curve.stroke_width(2),
+                    )))?
+                    .label(curve)
+                    .legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 18, y)], c_curve.stroke_width(2))
+                    });
+            }
+            chart.draw_series(panel.points.iter().map(|p| {
+                let (x, r) = at(p);
+                ErrorBar::new_vertical(
+                    x,
+                    p.lo.clamp(0.0, 1.0) * 100.0,
+                    r,
+                    p.hi.clamp(0.0, 1.0) * 100.0,
+                    BLACK.mix(0.5).stroke_width(1),
+                    6,
+                )
+            }))?;
+            // Labels of points that nearly coincide are stacked upwards, one line each.
+            let (lf, lt) = (floor.ln(), top.ln());
+            let norm = |p: &ScatterPoint| {
+                let (x, r) = at(p);
+                ((x.ln() - lf) / (lt - lf), r / ymax)
+            };
+            let mut placed: Vec<(f64, f64)> = Vec::new();
+            let lines: Vec<i32> = panel
+                .points
+                .iter()
+                .map(|p| {
+                    let (u, v) = norm(p);
+                    let k = placed
+                        .iter()
+                        .filter(|(a, b)| (u - a).abs() < 0.06 && (v - b).abs() < 0.03)
+                        .count();
+                    placed.push((u, v));
+                    k as i32
+                })
+                .collect();
+            chart.draw_series(panel.points.iter().zip(&lines).map(|(p, k)| {
+                let colour = if p.curve { c_curve } else { c_point };
+                EmptyElement::at(at(p))
+                    + Circle::new((0, 0), 4, colour.filled())
+                    + Text::new(p.label.clone(), (6, -14 - 13 * k), ("sans-serif", 12))
+            }))?;
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()?;
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 #[cfg(test)]
