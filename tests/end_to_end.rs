@@ -1902,7 +1902,7 @@ suite = "ci"
 flights = 2
 out = "{}"
 report = "{}"
-methods = ["depth255", "depth255:noise=0.5", "constant"]
+methods = ["depth255", "depth255:noise=0.5", "constant", "flat=constant"]
 reference = "depth255"
 also_against = ["constant"]
 per_map = true
@@ -1930,7 +1930,7 @@ methods = ["depth255", "depth255:noise=0.5"]
     let g = grid.to_str().unwrap();
     let o = simrun(&["sweep", g, "--threads", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("6 cells flown"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("8 cells flown"), "{}", stderr(&o));
     // Each cell is the run the command line flies with the same settings.
     let cell = cells.join("clearance/depth255_noise_0.5.json");
     let v = json(&cell);
@@ -1968,7 +1968,11 @@ methods = ["depth255", "depth255:noise=0.5"]
         assert_eq!(a["flights"], b["flights"]);
     }
     let md = std::fs::read_to_string(&report).unwrap();
-    assert!(md.contains("6 of 6 cells"), "{md}");
+    assert!(md.contains("8 of 8 cells"), "{md}");
+    // A labelled estimator's cell is named by its label, not by its method, in every table.
+    assert!(cells.join("clearance/flat.json").exists());
+    assert!(md.contains("| clearance | `flat` | 8 |"), "{md}");
+    assert!(md.contains("| maxsum | `flat` | blocks |"), "{md}");
     assert!(
         md.contains("| clearance") && md.contains("| maxsum"),
         "{md}"
@@ -1988,7 +1992,7 @@ methods = ["depth255", "depth255:noise=0.5"]
     assert!(o.status.success(), "{}", stderr(&o));
     let partial = std::fs::read_to_string(&report).unwrap();
     assert!(
-        partial.contains("5 of 6 cells") && partial.contains("not flown"),
+        partial.contains("7 of 8 cells") && partial.contains("not flown"),
         "{partial}"
     );
     assert!(partial.contains("waits until every cell"), "{partial}");

@@ -515,12 +515,13 @@ impl Grid {
         }
     }
 
-    /// Whether cell `design / method` is what the others are paired with: the reference design's
-    /// cells under `reference_design`, else the reference method's.
-    pub fn is_reference(&self, design: &Design, method: &str) -> bool {
+    /// Whether cell `design / label` (a cell named by its entry's label) is what the others are
+    /// paired with: the reference design's cells under `reference_design`, else the reference
+    /// method's.
+    pub fn is_reference(&self, design: &Design, label: &str) -> bool {
         match &self.reference_design {
             Some(r) => design.label == *r,
-            None => method == self.reference,
+            None => label == label_of(&self.reference),
         }
     }
 
@@ -669,7 +670,9 @@ pub fn run(
 /// One method's outcomes in one design.
 #[derive(Clone, Debug)]
 pub struct CellStats {
-    pub method: String,
+    /// The grid entry's label (`LABEL` of `LABEL=METHOD@WEIGHTS`, else the entry itself): what the
+    /// report names the cell by, so that two estimators of one method stay apart.
+    pub label: String,
     pub maps: Vec<(String, Summary)>,
     pub pooled: Summary,
     /// Failures paired with the reference, maps pooled: flights only the reference fails, only
@@ -804,7 +807,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
                 })
                 .collect::<Result<Vec<_>>>()?;
             cells.push(Some(CellStats {
-                method: f.method.clone(),
+                label: label_of(&grid.methods[mi]),
                 maps: f
                     .runs
                     .iter()
@@ -1095,7 +1098,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
                 continue;
             };
             let p = &c.pooled;
-            let one_sided = if grid.is_reference(&d.design, &c.method) {
+            let one_sided = if grid.is_reference(&d.design, &c.label) {
                 String::new()
             } else {
                 format!(
@@ -1106,7 +1109,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             md += &format!(
                 "| {} | `{}` | {} | {} | {} | {} | {} | {} | {} | {one_sided} |\n",
                 d.design.label,
-                label_of(&c.method),
+                c.label,
                 p.flights,
                 pct_ci(p.success_rate(), p.success_ci95()),
                 pct_ci(p.collision_rate, p.collision_rate_ci95),
@@ -1141,7 +1144,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         for d in &designs {
             for c in d.cells.iter().flatten() {
                 for ((map, s), (b, k)) in c.maps.iter().zip(&c.map_pairs) {
-                    let test = if grid.is_reference(&d.design, &c.method) {
+                    let test = if grid.is_reference(&d.design, &c.label) {
                         " | ".to_string()
                     } else {
                         format!("{b} / {k} | {:.2e}", stats::mcnemar_exact_one_sided(*b, *k))
@@ -1149,7 +1152,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
                     md += &format!(
                         "| {} | `{}` | {} | {} | {} | {} | {} | {test} |\n",
                         d.design.label,
-                        c.method,
+                        c.label,
                         map,
                         s.flights,
                         pct_ci(s.success_rate(), s.success_ci95()),
@@ -1241,7 +1244,7 @@ fn closest_section(grid: &Grid, c: &Closest, designs: &[DesignStats]) -> String 
                     }
                     rates.push(rate);
                 }
-                rows.push((cell.method.clone(), rates));
+                rows.push((cell.label.clone(), rates));
             }
             let worse_everywhere = cells.iter().skip(1).all(|cell| {
                 cell.map_pairs
@@ -1375,7 +1378,7 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
                 let pairs = |f: &dyn Fn(&CellStats, &CellStats) -> bool| -> Vec<String> {
                     c.windows(2)
                         .filter(|w| !f(w[0], w[1]))
-                        .map(|w| format!("`{}` -> `{}`", w[0].method, w[1].method))
+                        .map(|w| format!("`{}` -> `{}`", w[0].label, w[1].label))
                         .collect()
                 };
                 md += &format!(
@@ -1718,7 +1721,7 @@ tie = "depth255:noise=0.25"
     ) -> DesignStats {
         let cell = |method: &str, maps: [usize; 2], b: usize, c: usize| {
             Some(CellStats {
-                method: method.into(),
+                label: method.into(),
                 maps: vec![
                     ("a".into(), summary(10, maps[0])),
                     ("b".into(), summary(10, maps[1])),
@@ -1857,7 +1860,7 @@ rows = [
                 .map(|(n, c)| (n.to_string(), summary(100, 100 - c)))
                 .collect();
             Some(CellStats {
-                method: m.into(),
+                label: m.into(),
                 pooled: summary(400, 400 - coll.iter().sum::<usize>()),
                 maps,
                 only_ref: 0,
