@@ -139,6 +139,23 @@ pub(crate) fn write_svg_and_png(
     write_png_rgb(png, size.0 as usize, size.1 as usize, &buf)
 }
 
+/// Draw `chart`'s series legend at `position` in the figures' one style (a white, slightly
+/// see-through box with a black border, labels at `font_px`), so that every figure's legend looks
+/// alike.
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_px: u32,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_px))
+        .draw()
+}
+
 /// The grouped bar chart's inputs, as [`rate_plot_with`] got them.
 struct Rates<'a> {
     rows: &'a [RateRow],
@@ -250,13 +267,7 @@ impl Figure for Rates<'_> {
                 )
             }))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 15)?;
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 //! curve, as SVG and PNG.
 
 use crate::RecordError;
-use crate::plot::{Figure, PALETTE, write_svg_and_png};
+use crate::plot::{Figure, PALETTE, legend, write_svg_and_png};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -175,13 +175,7 @@ impl Figure for Scatter<'_> {
                     + Circle::new((0, 0), 4, colour.filled())
                     + Text::new(p.label.clone(), (6, -14 - 13 * k), ("sans-serif", 12))
             }))?;
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
         }
         Ok(())
     }
