@@ -2542,7 +2542,7 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
         .collect();
     assert_eq!(lines.len(), 2);
     let mut altered = lines.clone();
-    altered[1]["evaluated"]["summary"]["section_error_m"] = serde_json::json!(123.0);
+    altered[1]["summary"]["section_error_m"] = serde_json::json!(123.0);
     let text: Vec<String> = altered.iter().map(|v| v.to_string()).collect();
     std::fs::write(&journal, text.join("\n") + "\n").unwrap();
     let o = openloop(&with_weights, &["--resume"]);
@@ -2550,6 +2550,30 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     let v = json(&out2);
     assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
     assert_eq!(v[2]["summary"], rows[2]["summary"]);
+    assert!(!journal.exists());
+    // A finished run (no journal) extended by one estimator takes the others from its file: the
+    // altered value comes through again, the new row is computed, and the file keeps the order given.
+    let o = simrun(&[
+        "openloop",
+        "--data",
+        d,
+        "--estimators",
+        "depth255",
+        "noisy=depth255:noise=2",
+        &with_weights,
+        "half=depth255:noise=0.5",
+        "--out",
+        out2.to_str().unwrap(),
+        "--resume",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&out2);
+    assert_eq!(v.as_array().unwrap().len(), 4);
+    assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
+    assert_eq!(v[2]["summary"], rows[2]["summary"]);
+    assert_eq!(v[3]["estimator"]["label"], "half");
+    assert!(f(&v[3]["summary"]["all"]["rmse"]) > 0.0);
     assert!(!journal.exists());
     std::fs::write(&journal, text.join("\n") + "\n").unwrap();
     let o = openloop(&with_weights, &["--resume", "--cruise-speed", "4"]);

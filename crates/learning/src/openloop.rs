@@ -118,10 +118,10 @@ pub fn journal_path(out: &Path) -> PathBuf {
     PathBuf::from(p)
 }
 
-/// What an estimator's scores depend on besides the estimator and its model file: a journalled
-/// estimator is reused only under the same.
+/// What an estimator's scores depend on besides the estimator and its model file: a journalled or
+/// written estimator is reused only under the same.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Conditions {
+pub struct Conditions {
     data: PathBuf,
     /// FNV-1a of the stems of the samples scored, in order.
     samples: u64,
@@ -131,15 +131,9 @@ struct Conditions {
     threat_distance: f32,
 }
 
-/// One journal line: a finished estimator under its context.
-#[derive(Debug, Serialize, Deserialize)]
-struct Line {
-    context: Conditions,
-    evaluated: Evaluated,
-}
-
-/// The journal's lines that parse (a line torn by a kill is dropped, and counted).
-fn read_journal(path: &Path) -> Result<(Vec<Line>, usize)> {
+/// The journal's lines that parse, one finished estimator each (a line torn by a kill is dropped,
+/// and counted).
+fn read_journal(path: &Path) -> Result<(Vec<Evaluated>, usize)> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((vec![], 0)),
@@ -147,12 +141,23 @@ fn read_journal(path: &Path) -> Result<(Vec<Line>, usize)> {
     };
     let (mut lines, mut torn) = (Vec::new(), 0);
     for l in text.lines().filter(|l| !l.trim().is_empty()) {
-        match serde_json::from_str::<Line>(l) {
+        match serde_json::from_str::<Evaluated>(l) {
             Ok(line) => lines.push(line),
             Err(_) => torn += 1,
         }
     }
     Ok((lines, torn))
+}
+
+/// The rows of a finished run's OUT; none when it does not exist yet.
+fn read_out(path: &Path) -> Result<Vec<Evaluated>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(vec![]),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    serde_json::from_str(&text)
+        .with_context(|| format!("{} is not an open-loop result file", path.display()))
 }
 
 /// One sample's values of the fixed list (see the module doc).
@@ -230,6 +235,10 @@ pub struct Evaluated {
     pub summary: Summary,
     /// Per sample, in the split's order.
     pub scores: Vec<Score>,
+    /// What the scores were computed under, so that `--resume` can reuse the row (absent in files
+    /// written before it was recorded: such rows are computed again).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conditions: Option<Conditions>,
 }
 
 /// A method's two instances: its native units (the paper's protocol) and metres.
@@ -352,6 +361,13 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
                 ));
             }
             kept = lines;
+            // A finished run's rows are in OUT, not in the journal: an added estimator extends it.
+            if let Some(out) = spec.out.as_deref() {
+                match read_out(out) {
+                    Ok(rows) => kept.extend(rows),
+                    Err(e) => progress.note(&format!("{e:#}; its rows are computed again")),
+                }
+            }
         } else {
             std::fs::write(j, "").with_context(|| format!("cannot write {}", j.display()))?;
         }
@@ -381,7 +397,7 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
     for e in estimators {
         let mut pair = instances(e)?;
         if let Some(k) = kept.iter().position(|l| {
-            l.context == context && l.evaluated.estimator == *e && l.evaluated.model == pair.model
+            l.conditions.as_ref() == Some(&context) && l.estimator == *e && l.model == pair.model
         }) {
             progress.note(&format!(
                 "{}: taken from the journal, not estimated again",
@@ -390,7 +406,7 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
             for _ in &infos {
                 progress.advance(None);
             }
-            rows.push(kept.swap_remove(k).evaluated);
+            rows.push(kept.swap_remove(k));
             continue;
         }
         let mut scores = Vec::with_capacity(infos.len());
@@ -440,21 +456,19 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
             model: pair.model.take(),
             summary: Summary::of(&scores, None),
             scores,
+            conditions: Some(context.clone()),
         };
         if let Some(j) = &journal {
             use std::io::Write;
-            let line = serde_json::to_string(&Line {
-                context: context.clone(),
-                evaluated,
-            })?;
+            let line = serde_json::to_string(&evaluated)?;
             std::fs::OpenOptions::new()
                 .append(true)
                 .create(true)
                 .open(j)
                 .and_then(|mut f| writeln!(f, "{line}"))
                 .with_context(|| format!("cannot append to {}", j.display()))?;
-            let back: Line = serde_json::from_str(&line)?;
-            rows.push(back.evaluated);
+            let back: Evaluated = serde_json::from_str(&line)?;
+            rows.push(back);
         } else {
             rows.push(evaluated);
         }

@@ -699,6 +699,7 @@ mod tests {
                 model: None,
                 summary: Summary::of(&[score(k as f32)], None),
                 scores: (0..20).map(|i| score(k as f32 + 0.01 * i as f32)).collect(),
+                conditions: None,
             })
             .collect();
         let members: Vec<Member> = evals
