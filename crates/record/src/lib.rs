@@ -15,7 +15,8 @@
 //!   goals and collisions), written as PNG;
 //! - **plots**: [`rate_plot`], collision rate per map and method with 95 % interval bars, as SVG and PNG
 //!   (text drawn with an embedded DejaVu Sans, so no system fonts are needed), and [`scatter_plot`],
-//!   labelled rates against a quantity in side-by-side panels with one series drawn as a curve.
+//!   labelled rates against a quantity in side-by-side panels with one series drawn as a curve, and
+//!   [`line_plot`], named series of points joined as lines (the learning curves).
 //!
 //! It reads worlds, camera frames and poses, planner decisions and drone states, but must not know the
 //! physics internals, the harness (it takes a flight's outcome as `serde_json::Value`) or the command
@@ -28,6 +29,7 @@
 
 mod colormap;
 mod inspect;
+mod lines;
 mod pictures;
 mod plot;
 mod recorder;
@@ -36,6 +38,7 @@ mod schemas;
 
 pub use colormap::{depth_to_rgb, turbo};
 pub use inspect::{RecordingSummary, TopicSummary, inspect};
+pub use lines::{LineChart, Series, line_plot};
 pub use pictures::{
     MAP_SIDE, MapPath, SHEET_COLUMNS, SheetTick, contact_sheet, contact_sheet_size, kind_colour,
     top_down_map, top_down_map_size,

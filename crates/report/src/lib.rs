@@ -7,10 +7,14 @@
 //! - [`depth_vs_crashes`]: issue 34's analysis, Spearman's rho of each open-loop metric against the
 //!   failure rate per protocol with paired bootstrap intervals, the population's tables and the
 //!   scatter plots, `results/depth-vs-crashes.md` and `-<protocol>.svg`/`.png` beside it.
+//! - [`curves`]: the learned methods' learning curves from their training logs,
+//!   `results/models/curves.md` and its plots.
 //!
 //! It reads result files through `simrun_experiment::results` and evaluates weights through
-//! `simrun_learning`; it must not fly, train or know command lines.
+//! `simrun_learning`, and reads training logs as `simrun train` wrote them; it must not fly, train
+//! or know command lines.
 
+pub mod curves;
 pub mod depth_vs_crashes;
 pub mod table6;
 

@@ -10,8 +10,8 @@ mod cmd;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    bench_nets, compare, dataset, estimate, flow, gate, kitti, learn, merge, openloop, power,
-    rerun, restamp, run, slurm, study, sweep, table,
+    bench_nets, compare, curves, dataset, estimate, flow, gate, kitti, learn, merge, openloop,
+    power, rerun, restamp, run, slurm, study, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -77,6 +77,8 @@ enum Cmd {
     Openloop(openloop::OpenloopArgs),
     /// The depth-vs-crashes analysis: Spearman's rho of every open-loop metric against the failure rate, per protocol, with bootstrap intervals; writes results/depth-vs-crashes.md.
     Study(study::StudyArgs),
+    /// Learning curves of the training runs (validation RMSE and delta1 by epoch from each run's log.jsonl); writes results/models/curves.md and its plots.
+    Curves(curves::CurvesArgs),
     /// Table 2: weights files on KITTI's raw data (Eigen split, Garg crop, 80 m cap); writes results/table2.md.
     EvalKitti(kitti::EvalKittiArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
@@ -108,6 +110,7 @@ fn main() {
         Some(Cmd::Eval(a)) => learn::eval(a),
         Some(Cmd::Openloop(a)) => openloop::run(a),
         Some(Cmd::Study(a)) => study::run(a),
+        Some(Cmd::Curves(a)) => curves::run(a),
         Some(Cmd::EvalKitti(a)) => kitti::run(a),
         Some(Cmd::Table(a)) => table::run(a),
     };

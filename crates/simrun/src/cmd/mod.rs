@@ -3,6 +3,7 @@
 
 pub mod bench_nets;
 pub mod compare;
+pub mod curves;
 pub mod dataset;
 pub mod estimate;
 pub mod flow;
