@@ -544,6 +544,125 @@ fn population(s: &mut String, a: &Analysis) {
     s.push('\n');
 }
 
+/// The pre-registered primary hypothesis, as the grid's header words it.
+pub const HYPOTHESIS: &str = "under the measuring protocol rho(RMSE, failure) > 0 with the CI excluding 0; under the paper protocol it does not";
+
+/// The primary hypothesis judged on `a`: whether it holds, and rho(RMSE, failure) under the
+/// measuring and the paper protocol; `None` while either protocol lacks it.
+pub fn hypothesis(a: &Analysis) -> Option<(bool, Rho, Rho)> {
+    let rmse = |label: &str| {
+        a.protocols
+            .iter()
+            .find(|p| p.label == label)
+            .filter(|p| p.estimators.len() >= 3)
+            .map(|p| p.rho[0].0)
+    };
+    let (m, p) = (rmse("measuring")?, rmse("paper")?);
+    let holds = m.rho.is_some_and(|r| r > 0.0) && m.above_zero() && !p.above_zero();
+    Some((holds, m, p))
+}
+
+fn verdict(holds: bool) -> &'static str {
+    if holds { "supported" } else { "not supported" }
+}
+
+/// The README's block of the study: while cells remain, how many are flown; once every cell is,
+/// what the study found in three sentences (which open-loop number to look at before flying, the
+/// paper's protocol and the hypothesis, what the intervals cover) and one plot (the measuring
+/// protocol's). `plots` are [`plots`]' files and `report` the report's file name, both in `dir` as
+/// the README links it.
+pub fn readme_block(
+    a: &Analysis,
+    plots: &[(String, String, String)],
+    dir: &str,
+    report: &str,
+) -> String {
+    let (done, total) = a.cells;
+    let find = |label: &str| a.protocols.iter().find(|p| p.label == label);
+    let measuring = find("measuring").filter(|p| p.estimators.len() >= 3);
+    let best = measuring.and_then(|m| best_metric(a, m).map(|(k, _)| (m, k)));
+    let plot = |label: &str| {
+        plots
+            .iter()
+            .find(|(l, _, _)| l == label)
+            .map(|(_, _, png)| {
+                format!("![failure rate against open-loop error, protocol {label}]({dir}/{png})\n")
+            })
+    };
+    let (Some((m, k)), Some((holds, _, rmse_paper)), true) = (best, hypothesis(a), done == total)
+    else {
+        let mut s = format!(
+            "The study is being flown: {done} of {total} cells so far. `simrun study` writes its answer here, in three sentences and the measuring protocol's plot, once every cell is flown; until then `{dir}/{report}` has the interim numbers, which cover only the estimators flown so far.\n"
+        );
+        if let Some(p) = plot("measuring").or_else(|| plot("paper")) {
+            s.push('\n');
+            s.push_str(&p);
+        }
+        return s;
+    };
+    let n = m.points.first().map_or(0, |q| q.counts.flights);
+    let (b, rmse) = (m.rho[k].0, m.rho[0].0);
+    let name = METRICS[k].0;
+    let against = if k == 0 {
+        "; RMSE itself is the best of them".to_string()
+    } else {
+        let overlap = match (b.ci95, rmse.ci95) {
+            (Some([lo, _]), Some([_, hi])) => lo <= hi,
+            _ => true,
+        };
+        format!(
+            ", against {} for RMSE{}",
+            rmse.cell(),
+            if overlap {
+                " (the two intervals overlap: the data do not rank them apart)"
+            } else {
+                " (RMSE's interval lies below it)"
+            }
+        )
+    };
+    let first = if b.above_zero() {
+        format!(
+            "**Before flying, look at {name}.** Under the measuring protocol ({} estimators, the same {n} flights each), it has the largest Spearman's rho against the failure rate of the {} open-loop metrics, {}{against}.",
+            m.estimators.len(),
+            METRICS.len(),
+            b.cell()
+        )
+    } else {
+        format!(
+            "**No open-loop number predicted the failure rate.** Under the measuring protocol ({} estimators, the same {n} flights each), the largest rho of the {} open-loop metrics, {name}'s, is {}, an interval that reaches 0{against}: fly the estimator.",
+            m.estimators.len(),
+            METRICS.len(),
+            b.cell()
+        )
+    };
+    let paper_best = find("paper")
+        .and_then(|p| {
+            p.rho
+                .iter()
+                .enumerate()
+                .filter_map(|(j, (f, _))| f.rho.map(|r| (j, r)))
+                .max_by(|x, y| x.1.total_cmp(&y.1))
+        })
+        .map_or(String::new(), |(j, r)| {
+            format!(" (its largest: {}, {r:+.3})", METRICS[j].0)
+        });
+    let second = format!(
+        "Under the paper's protocol rho(RMSE, failure) is {}{paper_best}, so the pre-registered hypothesis ({HYPOTHESIS}) is **{}**.",
+        rmse_paper.cell(),
+        verdict(holds)
+    );
+    let third = format!(
+        "The intervals resample flights and test samples, not estimators: they say how precisely this population of {} estimators (the learned networks and their ablations, the ladder's degradations) is ranked, not how far the ranking carries to other estimators; every table is in `{dir}/{report}`.",
+        a.rows.len()
+    );
+    let mut s = format!("{first} {second} {third}\n");
+    if let Some(p) = plot("measuring") {
+        s.push('\n');
+        s.push_str(&p);
+    }
+    s
+}
+
 /// The report's Markdown; `plots` are [`plots`]' files.
 pub fn markdown(
     a: &Analysis,
@@ -589,22 +708,15 @@ pub fn markdown(
             ));
         }
     }
-    if done == total {
-        let rmse = |label: &str| {
-            a.protocols
-                .iter()
-                .find(|p| p.label == label)
-                .map(|p| p.rho[0].0)
-        };
-        if let (Some(m), Some(p)) = (rmse("measuring"), rmse("paper")) {
-            let holds = m.rho.is_some_and(|r| r > 0.0) && m.above_zero() && !p.above_zero();
-            s.push_str(&format!(
-                "**Primary hypothesis** (under the measuring protocol rho(RMSE, failure) > 0 with the CI excluding 0; under the paper protocol it does not): **{}** (measuring {}, paper {}).\n\n",
-                if holds { "supported" } else { "not supported" },
-                m.cell(),
-                p.cell()
-            ));
-        }
+    if done == total
+        && let Some((holds, m, p)) = hypothesis(a)
+    {
+        s.push_str(&format!(
+            "**Primary hypothesis** ({HYPOTHESIS}): **{}** (measuring {}, paper {}).\n\n",
+            verdict(holds),
+            m.cell(),
+            p.cell()
+        ));
     }
     for (label, svg, png) in plots {
         let Some(p) = a.protocols.iter().find(|p| &p.label == label) else {
@@ -636,8 +748,18 @@ pub fn markdown(
     s
 }
 
-/// Analyse and write the report to `out`.
-pub fn write(grid_path: &Path, openloop_path: &Path, out: &Path) -> Result<String> {
+/// The README block's name and the command that writes it.
+pub const README_BLOCK: &str = "depth-vs-crashes";
+pub const README_BY: &str = "simrun study";
+
+/// Analyse and write the report to `out`, and the study's block of `readme` when given (a README
+/// without the block's markers is left alone).
+pub fn write(
+    grid_path: &Path,
+    openloop_path: &Path,
+    out: &Path,
+    readme: Option<&Path>,
+) -> Result<String> {
     let grid = Grid::load(grid_path)?;
     let text = std::fs::read_to_string(openloop_path)
         .with_context(|| format!("cannot read {}", openloop_path.display()))?;
@@ -651,6 +773,18 @@ pub fn write(grid_path: &Path, openloop_path: &Path, out: &Path) -> Result<Strin
     let plots = plots(&a, out)?;
     let md = markdown(&a, grid_path, openloop_path, &plots);
     std::fs::write(out, &md).with_context(|| format!("cannot write {}", out.display()))?;
+    if let Some(readme) = readme {
+        // Links relative to the README's folder.
+        let dir = out.parent().unwrap_or(Path::new(""));
+        let base = readme.parent().unwrap_or(Path::new(""));
+        let rel = dir.strip_prefix(base).unwrap_or(dir).to_string_lossy();
+        let rel = if rel.is_empty() { "." } else { &rel };
+        let report = out
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let block = readme_block(&a, &plots, rel, &report);
+        crate::readme::update(readme, README_BLOCK, README_BY, &block)?;
+    }
     Ok(md)
 }
 
@@ -777,6 +911,49 @@ mod tests {
             "![failure rate against open-loop error, protocol measuring](study-measuring.svg)"
         ));
         assert!(md.contains("largest rho against failure under `measuring`"));
+
+        // The README's block: once every cell is flown, three sentences and the measuring
+        // protocol's plot. Under this paper protocol the better estimators fail more (rho -1),
+        // so the hypothesis holds.
+        let paper_members: Vec<Member> = evals
+            .iter()
+            .enumerate()
+            .map(|(k, e)| Member {
+                label: e.estimator.label.clone(),
+                flights: (0..50).map(|i| (i < 10 * (3 - k), false)).collect(),
+                openloop: e,
+            })
+            .collect();
+        let paper = protocol("paper", &paper_members, 200);
+        assert!(!paper.rho[0].0.above_zero());
+        let mut both = Analysis {
+            protocols: vec![a.protocols[0].clone(), paper],
+            rows: a.rows.clone(),
+            ladder: a.ladder.clone(),
+            cells: (8, 8),
+            sigmas: vec![],
+            resamples: 200,
+        };
+        let block = readme_block(&both, &plots, "results", "study.md");
+        assert!(block.starts_with("**Before flying, look at "), "{block}");
+        assert!(
+            block.contains("(4 estimators, the same 50 flights each)"),
+            "{block}"
+        );
+        assert!(block.contains("is **supported**"), "{block}");
+        assert!(block.contains("population of 4 estimators"), "{block}");
+        assert!(block.ends_with(
+            "![failure rate against open-loop error, protocol measuring](results/study-measuring.png)\n"
+        ));
+        assert_eq!(hypothesis(&both).map(|h| h.0), Some(true));
+        // While cells remain, only how many are flown, and the plot so far.
+        both.cells = (7, 8);
+        let block = readme_block(&both, &plots, "results", "study.md");
+        assert!(
+            block.starts_with("The study is being flown: 7 of 8 cells so far."),
+            "{block}"
+        );
+        assert!(!block.contains("look at"), "{block}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

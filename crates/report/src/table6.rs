@@ -185,13 +185,8 @@ impl Cells {
     }
 }
 
-/// The README's block of Table 6 `name` sits between these two lines.
-pub fn readme_markers(name: &str) -> (String, String) {
-    (
-        format!("<!-- {name} begin: written by `simrun table --paper`, do not edit -->"),
-        format!("<!-- {name} end -->"),
-    )
-}
+/// The command that writes the README's Table 6 blocks.
+pub const BY: &str = "simrun table --paper";
 
 /// The compact Table 6 of the README: our rates per map and method, and one row of the paper's.
 pub fn readme_table6(cells: &Cells) -> String {
@@ -238,24 +233,6 @@ pub fn readme_table6(cells: &Cells) -> String {
     }
     md.push('\n');
     md
-}
-
-/// `text` with the lines between the README markers of `name` replaced by `block`; `None` without
-/// markers.
-pub fn replace_block(text: &str, name: &str, block: &str) -> Result<Option<String>> {
-    let (begin, end) = readme_markers(name);
-    let Some(b) = text.find(&begin) else {
-        return Ok(None);
-    };
-    let start = b + begin.len();
-    let Some(e) = text[start..].find(&end) else {
-        bail!("`{begin}` has no `{end}` after it");
-    };
-    Ok(Some(format!(
-        "{}\n\n{block}\n{}",
-        &text[..start],
-        &text[start + e..]
-    )))
 }
 
 /// The eight ablation variants of Table 5, in the paper's row order.
@@ -597,16 +574,8 @@ pub fn write_paper(
     let readme = results
         .parent()
         .map_or_else(|| PathBuf::from("README.md"), |p| p.join("README.md"));
-    if let Ok(text) = std::fs::read_to_string(&readme) {
-        match replace_block(&text, name, &readme_table6(&cells)) {
-            Ok(Some(new)) if new != text => {
-                std::fs::write(&readme, new)
-                    .with_context(|| format!("cannot write {}", readme.display()))?;
-                report.push(format!("{}: `{name}` block updated", readme.display()));
-            }
-            Ok(_) => {}
-            Err(e) => bail!("{}: {e}", readme.display()),
-        }
+    if crate::readme::update(&readme, name, BY, &readme_table6(&cells))? {
+        report.push(format!("{}: `{name}` block updated", readme.display()));
     }
     let Some(data) = data else {
         report.push("tables 1 and 5 not rewritten: they need the dataset (--data DIR)".into());
@@ -716,34 +685,6 @@ mod tests {
         }
         // The paper's City row, in column order (10 m, 255 m, pix2pix, pix2pix-flow, CycleGAN, ours).
         assert_eq!(paper_table6()[1].2, [73.5, 26.0, 34.75, 34.0, 36.5, 26.5]);
-    }
-
-    #[test]
-    pub fn readme_block_is_replaced_between_markers_only() {
-        let (begin, end) = readme_markers("table6");
-        let text = format!("intro\n{begin}\nold table\n{end}\nafter\n");
-        let new = replace_block(&text, "table6", "| new |\n")
-            .unwrap()
-            .unwrap();
-        assert_eq!(new, format!("intro\n{begin}\n\n| new |\n\n{end}\nafter\n"));
-        // Idempotent: a second pass changes nothing.
-        assert_eq!(
-            replace_block(&new, "table6", "| new |\n").unwrap().unwrap(),
-            new
-        );
-        assert!(
-            replace_block("no markers here", "table6", "x")
-                .unwrap()
-                .is_none()
-        );
-        // Another table's block is another pair of markers.
-        assert!(
-            replace_block(&text, "table6-ceiling", "x")
-                .unwrap()
-                .is_none()
-        );
-        let err = replace_block(&format!("{begin}\nno end"), "table6", "x").unwrap_err();
-        assert!(err.to_string().contains(&end), "{err}");
     }
 
     #[test]
