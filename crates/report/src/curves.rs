@@ -156,6 +156,7 @@ pub fn markdown(runs: &[Run]) -> String {
 /// `curves-delta1.{svg,png}` to `out`; returns the Markdown.
 pub fn write(runs: &Path, out: &Path) -> Result<String> {
     let runs = read_runs(runs)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let last = runs
         .iter()
         .flat_map(|r| r.epochs.iter().map(|e| e.epoch))

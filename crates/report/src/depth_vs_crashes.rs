@@ -770,6 +770,9 @@ pub fn write(
         )
     })?;
     let a = analyse(&grid, &rows, RESAMPLES)?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     let plots = plots(&a, out)?;
     let md = markdown(&a, grid_path, openloop_path, &plots);
     std::fs::write(out, &md).with_context(|| format!("cannot write {}", out.display()))?;
