@@ -614,9 +614,9 @@ pub fn readme_block(
             ", against {} for RMSE{}",
             rmse.cell(),
             if overlap {
-                " (the two intervals overlap: the data do not rank them apart)"
+                " (the two intervals overlap)"
             } else {
-                " (RMSE's interval lies below it)"
+                " (RMSE's interval lies wholly below it)"
             }
         )
     };
