@@ -74,8 +74,9 @@ pub struct Spec {
     /// journalled to OUT.jsonl as it finishes, so that an interrupted run resumes (`--resume`).
     #[cfg_attr(feature = "cli", arg(long))]
     pub out: Option<PathBuf>,
-    /// Continue an interrupted run: estimators journalled in OUT.jsonl with the same data, split,
-    /// limit, planner settings and model file are taken from it, not estimated again.
+    /// Continue an interrupted run, or extend a finished one: estimators journalled in OUT.jsonl
+    /// or written in OUT with the same data, split, limit, planner settings and model file are
+    /// taken from there, not estimated again.
     #[cfg_attr(feature = "cli", arg(long, requires = "out"))]
     pub resume: bool,
     /// Write the summary table here (Markdown).
@@ -400,7 +401,7 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
             l.conditions.as_ref() == Some(&context) && l.estimator == *e && l.model == pair.model
         }) {
             progress.note(&format!(
-                "{}: taken from the journal, not estimated again",
+                "{}: taken from the journal or the output file, not estimated again",
                 e.label
             ));
             for _ in &infos {
