@@ -417,19 +417,20 @@ fn protocol(label: &str, members: &[Member], resamples: usize) -> Protocol {
 /// pre-registered one (largest rho against the failure rate under the `measuring` protocol) or,
 /// while that protocol has no rho yet, `p`'s own largest.
 pub fn best_metric(a: &Analysis, p: &Protocol) -> Option<(usize, bool)> {
-    let largest = |p: &Protocol| {
-        p.rho
-            .iter()
-            .enumerate()
-            .filter_map(|(k, (f, _))| f.rho.map(|r| (k, r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(k, _)| k)
-    };
     let measuring = a.protocols.iter().find(|p| p.label == "measuring");
-    match measuring.and_then(largest) {
-        Some(k) => Some((k, true)),
-        None => largest(p).map(|k| (k, false)),
+    match measuring.and_then(largest_rho) {
+        Some((k, _)) => Some((k, true)),
+        None => largest_rho(p).map(|(k, _)| (k, false)),
     }
+}
+
+/// The index in [`METRICS`] and the value of `p`'s largest rho against the failure rate.
+pub fn largest_rho(p: &Protocol) -> Option<(usize, f64)> {
+    p.rho
+        .iter()
+        .enumerate()
+        .filter_map(|(k, (f, _))| f.rho.map(|r| (k, r)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// A label as the plots print it: the ladder's `depth255:` prefix dropped.
@@ -636,13 +637,7 @@ pub fn readme_block(
         )
     };
     let paper_best = find("paper")
-        .and_then(|p| {
-            p.rho
-                .iter()
-                .enumerate()
-                .filter_map(|(j, (f, _))| f.rho.map(|r| (j, r)))
-                .max_by(|x, y| x.1.total_cmp(&y.1))
-        })
+        .and_then(largest_rho)
         .map_or(String::new(), |(j, r)| {
             format!(" (its largest: {}, {r:+.3})", METRICS[j].0)
         });
@@ -697,14 +692,10 @@ pub fn markdown(
         for ((name, _), (f, c)) in METRICS.iter().zip(&p.rho) {
             s.push_str(&format!("| {name} | {} | {} |\n", f.cell(), c.cell()));
         }
-        let best = METRICS
-            .iter()
-            .zip(&p.rho)
-            .filter_map(|((n, _), (f, _))| f.rho.map(|r| (*n, r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((n, r)) = best {
+        if let Some((k, r)) = largest_rho(p) {
             s.push_str(&format!(
-                "\nLargest rho against the failure rate: {n} ({r:+.3}).\n\n"
+                "\nLargest rho against the failure rate: {} ({r:+.3}).\n\n",
+                METRICS[k].0
             ));
         }
     }
