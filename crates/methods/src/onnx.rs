@@ -184,7 +184,7 @@ pub enum OutputKind {
 #[serde(deny_unknown_fields)]
 pub struct InputSpec {
     /// `[height, width]` of the model's input.
-    #[serde(deserialize_with = "exactly")]
+    #[serde(deserialize_with = "simrun_world::strict::exactly")]
     pub size: [usize; 2],
     #[serde(default = "nchw")]
     pub layout: Layout,
@@ -192,9 +192,9 @@ pub struct InputSpec {
     pub channels: Channels,
     #[serde(default = "unit")]
     pub scale: PixelScale,
-    #[serde(default, deserialize_with = "exactly")]
+    #[serde(default, deserialize_with = "simrun_world::strict::exactly")]
     pub mean: [f32; 3],
-    #[serde(default = "ones", deserialize_with = "exactly")]
+    #[serde(default = "ones", deserialize_with = "simrun_world::strict::exactly")]
     pub std: [f32; 3],
     /// The channel groups, in order along the channel axis.
     #[serde(default = "image_only")]
@@ -221,19 +221,6 @@ pub struct Sidecar {
     pub batch: Option<usize>,
     pub input: InputSpec,
     pub output: OutputSpec,
-}
-
-/// A fixed-length array read strictly: exactly `N` values (serde's arrays take the first `N` of a
-/// longer list and drop the rest silently).
-fn exactly<'de, D, T, const N: usize>(d: D) -> Result<[T; N], D::Error>
-where
-    D: serde::Deserializer<'de>,
-    T: Deserialize<'de>,
-{
-    let v: Vec<T> = Vec::deserialize(d)?;
-    let n = v.len();
-    v.try_into()
-        .map_err(|_| serde::de::Error::custom(format!("expected {N} values, got {n}")))
 }
 
 fn nchw() -> Layout {

@@ -1,6 +1,6 @@
-//! Fixed-length arrays read strictly from world and suite files: `[min, max]` must have exactly two
-//! values. serde's arrays take the first `N` values of a longer list and drop the rest silently, so
-//! `altitude = [2, 6, 40]` would read as `[2, 6]`.
+//! Fixed-length arrays read strictly from world and suite files and ONNX sidecars: `[min, max]`
+//! must have exactly two values. serde's arrays take the first `N` values of a longer list and drop
+//! the rest silently, so `altitude = [2, 6, 40]` would read as `[2, 6]`.
 
 use serde::Deserialize;
 
