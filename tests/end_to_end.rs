@@ -2450,18 +2450,16 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     let out = root.join("openloop.json");
     let weights = repo("results/models/ours.bin");
     let with_weights = format!("ours@{weights}");
-    let o = simrun(&[
-        "openloop",
-        "--data",
-        d,
-        "--estimators",
-        "depth255",
-        "noisy=depth255:noise=2",
-        &with_weights,
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    // `simrun openloop` on the dataset: the ideal camera, the noisy rung, then `more`.
+    let openloop = |out: &Path, more: &[&str], extra: &[&str]| {
+        let mut a = vec!["openloop", "--data", d, "--estimators"];
+        a.extend_from_slice(&["depth255", "noisy=depth255:noise=2"]);
+        a.extend_from_slice(more);
+        a.extend_from_slice(&["--out", out.to_str().unwrap(), "-q"]);
+        a.extend_from_slice(extra);
+        simrun(&a)
+    };
+    let o = openloop(&out, &[&with_weights], &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let table = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(
@@ -2511,29 +2509,13 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     // through), unless the planner settings differ.
     let out2 = root.join("resumed.json");
     let journal = root.join("resumed.json.jsonl");
-    let openloop = |third: &str, extra: &[&str]| {
-        let mut a = vec![
-            "openloop",
-            "--data",
-            d,
-            "--estimators",
-            "depth255",
-            "noisy=depth255:noise=2",
-            third,
-            "--out",
-            out2.to_str().unwrap(),
-            "-q",
-        ];
-        a.extend_from_slice(extra);
-        simrun(&a)
-    };
-    let o = openloop("ours@/nonexistent/ours.bin", &[]);
+    let o = openloop(&out2, &["ours@/nonexistent/ours.bin"], &[]);
     assert!(!o.status.success() && stderr(&o).contains("/nonexistent/ours.bin does not exist"));
     assert_eq!(std::fs::read_to_string(&journal).unwrap_or_default(), "");
     let torn = root.join("torn.bin");
     let bytes = std::fs::read(&weights).unwrap();
     std::fs::write(&torn, &bytes[..bytes.len() / 2]).unwrap();
-    let o = openloop(&format!("ours@{}", torn.display()), &[]);
+    let o = openloop(&out2, &[&format!("ours@{}", torn.display())], &[]);
     assert!(!o.status.success() && stderr(&o).contains("torn.bin"));
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(&journal)
         .unwrap()
@@ -2545,7 +2527,7 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     altered[1]["summary"]["section_error_m"] = serde_json::json!(123.0);
     let text: Vec<String> = altered.iter().map(|v| v.to_string()).collect();
     std::fs::write(&journal, text.join("\n") + "\n").unwrap();
-    let o = openloop(&with_weights, &["--resume"]);
+    let o = openloop(&out2, &[&with_weights], &["--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v = json(&out2);
     assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
@@ -2553,20 +2535,11 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     assert!(!journal.exists());
     // A finished run (no journal) extended by one estimator takes the others from its file: the
     // altered value comes through again, the new row is computed, and the file keeps the order given.
-    let o = simrun(&[
-        "openloop",
-        "--data",
-        d,
-        "--estimators",
-        "depth255",
-        "noisy=depth255:noise=2",
-        &with_weights,
-        "half=depth255:noise=0.5",
-        "--out",
-        out2.to_str().unwrap(),
-        "--resume",
-        "-q",
-    ]);
+    let o = openloop(
+        &out2,
+        &[&with_weights, "half=depth255:noise=0.5"],
+        &["--resume"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v = json(&out2);
     assert_eq!(v.as_array().unwrap().len(), 4);
@@ -2576,7 +2549,11 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     assert!(f(&v[3]["summary"]["all"]["rmse"]) > 0.0);
     assert!(!journal.exists());
     std::fs::write(&journal, text.join("\n") + "\n").unwrap();
-    let o = openloop(&with_weights, &["--resume", "--cruise-speed", "4"]);
+    let o = openloop(
+        &out2,
+        &[&with_weights],
+        &["--resume", "--cruise-speed", "4"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert_ne!(f(&json(&out2)[1]["summary"]["section_error_m"]), 123.0);
     std::fs::remove_dir_all(&root).unwrap();
