@@ -2533,20 +2533,27 @@ fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval()
     assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
     assert_eq!(v[2]["summary"], rows[2]["summary"]);
     assert!(!journal.exists());
-    // A finished run (no journal) extended by one estimator takes the others from its file: the
-    // altered value comes through again, the new row is computed, and the file keeps the order given.
+    // A finished run (no journal) extended by two estimators, a ladder rung and an ONNX model
+    // (any model passed on the command line joins the population), takes the others from its
+    // file: the altered value comes through again, the new rows are computed, and the file keeps
+    // the order given.
+    let mono = format!("mono=onnx:{}", repo("tests/onnx/mono_unet.onnx"));
     let o = openloop(
         &out2,
-        &[&with_weights, "half=depth255:noise=0.5"],
+        &[&with_weights, "half=depth255:noise=0.5", &mono],
         &["--resume"],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let v = json(&out2);
-    assert_eq!(v.as_array().unwrap().len(), 4);
+    assert_eq!(v.as_array().unwrap().len(), 5);
     assert_eq!(f(&v[1]["summary"]["section_error_m"]), 123.0);
     assert_eq!(v[2]["summary"], rows[2]["summary"]);
-    assert_eq!(v[3]["estimator"]["label"], "half");
-    assert!(f(&v[3]["summary"]["all"]["rmse"]) > 0.0);
+    for (i, label) in [(3, "half"), (4, "mono")] {
+        assert_eq!(v[i]["estimator"]["label"], label);
+        assert_eq!(v[i]["summary"]["samples"], 6);
+        let rmse = f(&v[i]["summary"]["all"]["rmse"]);
+        assert!(rmse.is_finite() && rmse > 0.0, "{label}: {rmse}");
+    }
     assert!(!journal.exists());
     std::fs::write(&journal, text.join("\n") + "\n").unwrap();
     let o = openloop(
