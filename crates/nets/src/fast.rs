@@ -242,21 +242,79 @@ impl Conv {
         // SAFETY: the three buffers are row-major with the strides given and hold m*k, k*n and m*n
         // values; they do not overlap.
         unsafe {
-            gemm::gemm(
-                self.cout,
-                np,
-                kk,
-                out.data.as_mut_ptr(),
-                1,
-                np as isize,
-                true,
-                self.w.as_ptr(),
-                1,
-                kk as isize,
-                col.as_ptr(),
-                1,
-                np as isize,
+            gemm_fixed_depth(
+                [self.cout, np, kk],
+                (out.data.as_mut_ptr(), np, true),
+                (self.w.as_ptr(), kk),
+                (col.as_ptr(), np),
                 1.0,
+            );
+        }
+    }
+}
+
+/// The longest stretch of the reduction (depth) dimension one `gemm` call is given.
+///
+/// `gemm` splits a large product's depth into blocks whose size it derives from the L1 cache it
+/// reads with cpuid (at least 512, more on a core with a larger or more associative L1), and the
+/// partial sums of the blocks are added in turn: the same product rounds differently on another
+/// CPU, and a learned method's flights with it. Handing `gemm` at most this much depth at a time,
+/// in the balanced stretches it would cut itself on a core whose blocks are 512 deep (AVX2 EPYCs,
+/// where the committed runs were flown), makes every block the whole call on any CPU, so the
+/// arithmetic no longer depends on the cache. Products `gemm` does not block by the cache (both
+/// sides at most 64, or a matrix-vector product) are passed through whole.
+pub const GEMM_DEPTH: usize = 512;
+
+/// How much depth [`gemm_fixed_depth`] hands `gemm` at a time: the whole of it unless `gemm` would
+/// block it by the cache (a product with a side over 64 that is not a matrix-vector product, deeper
+/// than [`GEMM_DEPTH`]), and then the balanced stretches of at most [`GEMM_DEPTH`] that `gemm` cuts
+/// on a core whose blocks are 512 deep.
+fn depth_stretch(m: usize, n: usize, k: usize) -> usize {
+    let by_cache = (m > 64 || n > 64) && m > 1 && n > 1;
+    if by_cache && k > GEMM_DEPTH {
+        k.div_ceil(k.div_ceil(GEMM_DEPTH))
+    } else {
+        k.max(1)
+    }
+}
+
+/// `dst = alpha * dst + lhs * rhs` for row-major `m x k` `lhs`, `k x n` `rhs` and `m x n` `dst`
+/// (each given with its row stride; `read_dst` false: `dst` is not read), the depth cut into
+/// stretches of at most [`GEMM_DEPTH`] where `gemm` would cut it by the cache.
+///
+/// # Safety
+/// The three buffers hold `m * k`, `k * n` and `m * n` values at the strides given and do not
+/// overlap.
+unsafe fn gemm_fixed_depth(
+    [m, n, k]: [usize; 3],
+    (dst, dst_rs, read_dst): (*mut f32, usize, bool),
+    (lhs, lhs_rs): (*const f32, usize),
+    (rhs, rhs_rs): (*const f32, usize),
+    alpha: f32,
+) {
+    let stretch = depth_stretch(m, n, k);
+    let mut depth = 0;
+    while depth < k {
+        let kb = stretch.min(k - depth);
+        let first = depth == 0;
+        // SAFETY: the caller's buffers; the stretch's columns of `lhs` start `depth` values into
+        // each row, its rows of `rhs` `depth` rows down.
+        unsafe {
+            gemm::gemm(
+                m,
+                n,
+                kb,
+                dst,
+                1,
+                dst_rs as isize,
+                read_dst || !first,
+                lhs.add(depth),
+                1,
+                lhs_rs as isize,
+                rhs.add(depth * rhs_rs),
+                1,
+                rhs_rs as isize,
+                if first { alpha } else { 1.0 },
                 1.0,
                 false,
                 false,
@@ -264,6 +322,7 @@ impl Conv {
                 gemm::Parallelism::None,
             );
         }
+        depth += kb;
     }
 }
 
@@ -334,26 +393,12 @@ impl ConvT {
         }
         // SAFETY: as in `Conv::forward`.
         unsafe {
-            gemm::gemm(
-                m,
-                hw,
-                self.cin,
-                cols.as_mut_ptr(),
-                1,
-                hw as isize,
-                false,
-                self.wt.as_ptr(),
-                1,
-                self.cin as isize,
-                input.as_ptr(),
-                1,
-                hw as isize,
+            gemm_fixed_depth(
+                [m, hw, self.cin],
+                (cols.as_mut_ptr(), hw, false),
+                (self.wt.as_ptr(), self.cin),
+                (input.as_ptr(), hw),
                 0.0,
-                1.0,
-                false,
-                false,
-                false,
-                gemm::Parallelism::None,
             );
         }
         out.shape(self.cout, oh, ow);
@@ -717,6 +762,71 @@ mod tests {
                 "{:?}: a near-constant output tests nothing",
                 cfg.kind
             );
+        }
+    }
+
+    #[test]
+    fn depth_is_cut_only_where_gemm_would_cut_it_by_the_cache() {
+        // Blocked by the cache: balanced stretches of at most 512.
+        assert_eq!(depth_stretch(70, 100, 1300), 434);
+        assert_eq!(depth_stretch(16, 4096, 1024), 512);
+        assert_eq!(depth_stretch(128, 65, 513), 257);
+        assert_eq!(depth_stretch(70, 100, 512), 512);
+        assert_eq!(depth_stretch(70, 100, 300), 300);
+        // Not blocked by the cache: whole.
+        assert_eq!(depth_stretch(64, 64, 4096), 4096);
+        assert_eq!(depth_stretch(256, 1, 4096), 4096);
+        assert_eq!(depth_stretch(1, 256, 4096), 4096);
+        assert_eq!(depth_stretch(70, 100, 0), 1);
+    }
+
+    #[test]
+    fn fixed_depth_gemm_is_the_product() {
+        for (m, n, k) in [
+            (70, 100, 1300),
+            (32, 40, 1300),
+            (70, 1, 1300),
+            (1, 90, 700),
+            (80, 70, 9),
+        ] {
+            let lhs: Vec<f32> = (0..m * k)
+                .map(|i| ((i * 31 % 97) as f32 / 48.0) - 1.0)
+                .collect();
+            let rhs: Vec<f32> = (0..k * n)
+                .map(|i| ((i * 17 % 89) as f32 / 44.0) - 1.0)
+                .collect();
+            let start: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32 - 3.0).collect();
+            for read in [true, false] {
+                // Without read_dst the destination must not be read: NaN there would show.
+                let mut dst = if read {
+                    start.clone()
+                } else {
+                    vec![f32::NAN; m * n]
+                };
+                // SAFETY: the buffers hold m*k, k*n and m*n values, row-major, and are distinct.
+                unsafe {
+                    gemm_fixed_depth(
+                        [m, n, k],
+                        (dst.as_mut_ptr(), n, read),
+                        (lhs.as_ptr(), k),
+                        (rhs.as_ptr(), n),
+                        if read { 1.0 } else { 0.0 },
+                    );
+                }
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut want = if read { start[i * n + j] as f64 } else { 0.0 };
+                        for p in 0..k {
+                            want += lhs[i * k + p] as f64 * rhs[p * n + j] as f64;
+                        }
+                        let got = dst[i * n + j] as f64;
+                        assert!(
+                            (got - want).abs() <= 1e-4 * (1.0 + want.abs()),
+                            "{m}x{n}x{k} read_dst {read}: [{i}][{j}] {got} against {want}"
+                        );
+                    }
+                }
+            }
         }
     }
 
