@@ -6,43 +6,91 @@
 //!   for a learned method.
 //! - `depth255-rel:KEY=VALUE,...`: the same with degradations, applied in this order to the true depth
 //!   in metres (clipped to 255 m; sky reads 255):
-//!   1. `lowres=N` (integer >= 1): each `N x N` block of pixels reads its mean (down-sampling, then
+//!   1. `lag=T` (integer ticks >= 0): the true frame of `T` control ticks ago (a per-flight ring
+//!      buffer; until `T` frames have passed, the flight's first frame): an estimator that answers
+//!      late. Every later step works on this frame, its sky included.
+//!   2. `erase=D` (metres, 0 to 255): obstacles erased. Every pixel nearer than `D` m (the frame has
+//!      no object ids, so the near ground is an obstacle too) reads `erase_fill`: `far` (the
+//!      default) 255 m, or `behind` what lies behind it, approximated by the larger depth of the
+//!      nearest kept pixel to its left and to its right on its row (the background beside an upright
+//!      obstacle), failing that of the nearest above and below on its column, failing that 255 m.
+//!      `erase_frac=F` (0 to 1, default 1) erases only a fraction of the obstacles: each 4-connected
+//!      region of pixels nearer than `D` m is erased with probability `F`. The coin is held across
+//!      ticks: a region that overlaps a region of the previous tick (pixel for pixel, the most
+//!      overlapping one, ties to the earlier in raster order) inherits its coin, and only a region
+//!      that overlaps none flips a new one. So an obstacle stays missed, or seen, tick after tick, as
+//!      a real network misreads the same obstacle; the tracking is by image overlap alone, so an
+//!      obstacle that jumps by more than its own width in one tick (a fast turn, a far thin pole)
+//!      flips again, and regions that merge keep the coin of the larger share.
+//!   3. `fatten=R` (integer pixels >= 0): a min filter over a `(2R+1) x (2R+1)` square: near objects
+//!      grow by `R` pixels on every side (an estimator's edges bleeding outwards). Then `thin=R`:
+//!      the max filter, near objects shrink by `R` pixels a side and ones narrower than `2R+1`
+//!      vanish. Both are separable and O(pixels) whatever `R` (van Herk/Gil-Werman); the window is
+//!      clipped at the image edges.
+//!   4. `lowres=N` (integer >= 1): each `N x N` block of pixels reads its mean (down-sampling, then
 //!      nearest-neighbour up-sampling).
-//!   2. `blur=R` (integer pixels >= 0): a box blur of radius `R` (window `2R+1`), edges clamped.
-//!   3. `noise=S` (>= 0): multiplicative log-normal noise, depth times `exp(S z)` with `z` standard
+//!   5. `blur=R` (integer pixels >= 0): a box blur of radius `R` (window `2R+1`), edges clamped.
+//!   6. `pnoise=S` (>= 0): persistent multiplicative log-normal noise, depth times `exp(S z)` with
+//!      one `z` per `cell x cell` block as for `noise`, but `z` lasts: held for the whole flight
+//!      (the default), held for `hold=K` ticks (integer >= 1) and then drawn afresh, or evolving as
+//!      an AR(1) process over ticks with `ar=RHO` (0 <= RHO < 1), `z_t = RHO z_(t-1) + sqrt(1 -
+//!      RHO^2) e_t` from a standard normal `z_0`, so every tick's `z` is standard normal (marginal
+//!      sigma `S`) and the lag-1 correlation is `RHO`. I.i.d. per-tick noise averages out over the
+//!      ticks an approach takes; this does not. `hold` and `ar` exclude each other.
+//!   7. `noise=S` (>= 0): multiplicative log-normal noise, depth times `exp(S z)` with `z` standard
 //!      normal. Estimator errors are spatially correlated, and independent pixel noise would average
 //!      out in the planner's 11,000-pixel sections, so one `z` covers a `cell x cell` block.
-//!   4. `holes=F` (0 to 1): each `cell x cell` block is a hole with probability `F`, and in a hole every
+//!   8. `holes=F` (0 to 1): each `cell x cell` block is a hole with probability `F`, and in a hole every
 //!      pixel that is not sky reads far (255 m): near obstacles put far away, the failure the paper
 //!      names.
-//!   5. the per-frame relative 0-255 normalisation;
-//!   6. `scale=K` (> 0): the relative map times `K`, capped at 255 (`K > 1` saturates the far part of
-//!      the frame; a global scale before the normalisation would have no effect).
+//!   9. the per-frame relative 0-255 normalisation;
+//!   10. `scale=K` (> 0): the relative map times `K`, capped at 255 (`K > 1` saturates the far part
+//!       of the frame; a global scale before the normalisation would have no effect).
 //!
 //!   `cell=C` (integer pixels >= 1, default 16: a 16 x 16 grid on the 256 x 256 camera) sets the block
-//!   of `noise` and `holes`; `cell=1` makes them independent per pixel. Noise and holes are drawn
-//!   afresh every control tick from a stream seeded by the flight ([`crate::DepthMethod::begin_flight`]),
-//!   so they are deterministic and every method sees the same flights.
+//!   of `noise`, `holes` and `pnoise`; `cell=1` makes them independent per pixel. Noise and holes are
+//!   drawn afresh every control tick from a stream seeded by the flight
+//!   ([`crate::DepthMethod::begin_flight`]), so they are deterministic and every method sees the same
+//!   flights. `pnoise` and the `erase_frac` coins draw from streams of their own, also seeded by the
+//!   flight, so adding them leaves the `noise` and `holes` draws of a spec as they were. Every
+//!   per-flight state (the lag buffer, the held field, the coins) starts afresh at `begin_flight`: a
+//!   flight never depends on the flight before it. A modifier (`erase_frac`, `erase_fill`, `hold`,
+//!   `ar`) without its key in the spec is an error.
 //! - `depth255:KEY=VALUE,...`: the metric ladder, the same degradations of the ideal camera (steps
-//!   1-4 as above, then `scale=K` multiplies the metres, clipped to 255 m) without the normalisation:
+//!   1-8 as above, then `scale=K` multiplies the metres, clipped to 255 m) without the normalisation:
 //!   what a planner that reads metres gets from an estimator with errors of known size. Noise of
 //!   sigma `S` multiplies each block's depth by `exp(S z)`, so a typical error is a factor `exp(S)`
-//!   either way (`noise=0.25`: +-28 %).
+//!   either way (`noise=0.25`: +-28 %). Here `scale=K` is the global scale bias of a monocular
+//!   estimator: `K < 1` reads everything too near (sky included: `scale=0.5` puts it at 127.5 m),
+//!   `K > 1` too far (anything beyond `255/K` m reads 255 m).
 //! - `constant`: every pixel equal, so the planner sees no obstacle (with max-sum it picks the centre
 //!   section: straight at the goal).
 //! - `straight`: ignores the image and flies at the goal ([`crate::DepthMethod::flies_straight`]).
 //!
-//! A method's name is its canonical spec: keys in the order above, defaults left out, numbers in
-//! their shortest form (`depth255-rel:noise=0.5,holes=0.3`).
+//! A method's name is its canonical spec: keys in the order `noise, blur, scale, lowres, holes, cell,
+//! lag, erase, erase_frac, erase_fill, fatten, thin, pnoise, hold, ar` (the first six in the order
+//! they had before the others existed, so that no existing name changes), defaults left out,
+//! modifiers left out where their key is off, numbers in their shortest form
+//! (`depth255-rel:noise=0.5,holes=0.3`, `depth255:cell=8,lag=2,pnoise=0.3,ar=0.9`).
 
 use crate::{DepthMethod, MethodError, learned::relative_0_255};
 use simrun_camera::Frame;
+use std::collections::VecDeque;
 
 /// The base name of the ladder's oracle.
 pub const REL: &str = "depth255-rel";
 
 /// The base name of the metric ladder (the ideal camera's own name).
 pub const METRIC: &str = "depth255";
+
+/// What `erase` puts where an obstacle was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fill {
+    /// 255 m.
+    Far,
+    /// The depth beside it (the nearest kept pixels on its row, else its column).
+    Behind,
+}
 
 /// Degradations of `depth255-rel` (all off by default).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -53,6 +101,23 @@ pub struct Degrade {
     pub holes: f32,
     pub scale: f32,
     pub cell: usize,
+    /// The true frame of `lag` ticks ago.
+    pub lag: usize,
+    /// Obstacles nearer than `erase` m are erased (0: off).
+    pub erase: f32,
+    /// The fraction of near regions erased (1: all).
+    pub erase_frac: f32,
+    pub erase_fill: Fill,
+    /// Min filter radius (pixels).
+    pub fatten: usize,
+    /// Max filter radius (pixels).
+    pub thin: usize,
+    /// Sigma of the persistent log-normal noise.
+    pub pnoise: f32,
+    /// Ticks the persistent field is held (0: the whole flight).
+    pub hold: usize,
+    /// The AR(1) coefficient of the persistent field over ticks (`None`: held).
+    pub ar: Option<f32>,
 }
 
 impl Default for Degrade {
@@ -64,11 +129,23 @@ impl Default for Degrade {
             holes: 0.0,
             scale: 1.0,
             cell: 16,
+            lag: 0,
+            erase: 0.0,
+            erase_frac: 1.0,
+            erase_fill: Fill::Far,
+            fatten: 0,
+            thin: 0,
+            pnoise: 0.0,
+            hold: 0,
+            ar: None,
         }
     }
 }
 
-const KEYS: &str = "noise, blur, scale, lowres, holes, cell";
+const KEYS: &str = "noise, blur, scale, lowres, holes, cell, lag, erase, erase_frac, erase_fill, fatten, thin, pnoise, hold, ar";
+
+/// The keys after `depth255[-rel]:` as the parse errors show them.
+const GRAMMAR: &str = "noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C],lag=T,erase=D[,erase_frac=F,erase_fill=far|behind],fatten=R,thin=R,pnoise=S[,hold=K|ar=RHO]";
 
 impl Degrade {
     /// Parse the part after `depth255-rel:` (`noise=0.5,blur=2`). Errors name the key or value.
@@ -100,19 +177,27 @@ impl Degrade {
                 }
             };
             match key {
-                "noise" => {
+                "noise" | "pnoise" => {
                     let v = num()?;
                     if !(0.0..=10.0).contains(&v) {
-                        return Err(format!("`noise={value}`: must be from 0 to 10"));
+                        return Err(format!("`{key}={value}`: must be from 0 to 10"));
                     }
-                    d.noise = v as f32;
+                    if key == "noise" {
+                        d.noise = v as f32;
+                    } else {
+                        d.pnoise = v as f32;
+                    }
                 }
-                "holes" => {
+                "holes" | "erase_frac" => {
                     let v = num()?;
                     if !(0.0..=1.0).contains(&v) {
-                        return Err(format!("`holes={value}`: must be a fraction from 0 to 1"));
+                        return Err(format!("`{key}={value}`: must be a fraction from 0 to 1"));
                     }
-                    d.holes = v as f32;
+                    if key == "holes" {
+                        d.holes = v as f32;
+                    } else {
+                        d.erase_frac = v as f32;
+                    }
                 }
                 "scale" => {
                     let v = num()?;
@@ -121,11 +206,57 @@ impl Degrade {
                     }
                     d.scale = v as f32;
                 }
+                "erase" => {
+                    let v = num()?;
+                    if !(0.0..=255.0).contains(&v) {
+                        return Err(format!(
+                            "`erase={value}`: must be a distance from 0 to 255 m"
+                        ));
+                    }
+                    d.erase = v as f32;
+                }
+                "erase_fill" => {
+                    d.erase_fill = match value {
+                        "far" => Fill::Far,
+                        "behind" => Fill::Behind,
+                        _ => {
+                            return Err(format!("`erase_fill={value}`: must be `far` or `behind`"));
+                        }
+                    }
+                }
+                "ar" => {
+                    let v = num()?;
+                    if !(0.0..1.0).contains(&v) {
+                        return Err(format!(
+                            "`ar={value}`: must be from 0 to below 1 (an AR(1) coefficient)"
+                        ));
+                    }
+                    d.ar = Some(v as f32);
+                }
                 "blur" => d.blur = int(0, 256)?,
                 "lowres" => d.lowres = int(1, 256)?,
                 "cell" => d.cell = int(1, 256)?,
+                "lag" => d.lag = int(0, 1000)?,
+                "fatten" => d.fatten = int(0, 256)?,
+                "thin" => d.thin = int(0, 256)?,
+                "hold" => d.hold = int(1, 1_000_000)?,
                 _ => return Err(format!("unknown key `{key}` (keys: {KEYS})")),
             }
+        }
+        for (modifier, of) in [
+            ("erase_frac", "erase"),
+            ("erase_fill", "erase"),
+            ("hold", "pnoise"),
+            ("ar", "pnoise"),
+        ] {
+            if seen.contains(&modifier) && !seen.contains(&of) {
+                return Err(format!("`{modifier}` needs `{of}` in the same spec"));
+            }
+        }
+        if seen.contains(&"hold") && seen.contains(&"ar") {
+            return Err(
+                "`hold` and `ar` exclude each other: a persistent field is held or evolves".into(),
+            );
         }
         Ok(d)
     }
@@ -158,8 +289,35 @@ impl Degrade {
         if self.holes != def.holes {
             parts.push(format!("holes={}", self.holes));
         }
-        if self.cell != def.cell && (self.noise > 0.0 || self.holes > 0.0) {
+        if self.cell != def.cell && (self.noise > 0.0 || self.holes > 0.0 || self.pnoise > 0.0) {
             parts.push(format!("cell={}", self.cell));
+        }
+        if self.lag != def.lag {
+            parts.push(format!("lag={}", self.lag));
+        }
+        if self.erase > 0.0 {
+            parts.push(format!("erase={}", self.erase));
+            if self.erase_frac != def.erase_frac {
+                parts.push(format!("erase_frac={}", self.erase_frac));
+            }
+            if self.erase_fill == Fill::Behind {
+                parts.push("erase_fill=behind".into());
+            }
+        }
+        if self.fatten != def.fatten {
+            parts.push(format!("fatten={}", self.fatten));
+        }
+        if self.thin != def.thin {
+            parts.push(format!("thin={}", self.thin));
+        }
+        if self.pnoise > 0.0 {
+            parts.push(format!("pnoise={}", self.pnoise));
+            if self.hold != def.hold {
+                parts.push(format!("hold={}", self.hold));
+            }
+            if let Some(rho) = self.ar {
+                parts.push(format!("ar={rho}"));
+            }
         }
         if parts.is_empty() {
             base.to_string()
@@ -178,9 +336,7 @@ pub fn parse(name: &str) -> Option<Result<Degrade, MethodError>> {
     let spec = rest.strip_prefix(':')?;
     Some(Degrade::parse(spec).map_err(|message| MethodError::Failed {
         method: name.into(),
-        message: format!(
-            "{message}; the grammar is depth255-rel:noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C]"
-        ),
+        message: format!("{message}; the grammar is {REL}:{GRAMMAR}"),
     }))
 }
 
@@ -190,9 +346,7 @@ pub fn parse_metric(name: &str) -> Option<Result<Degrade, MethodError>> {
     let spec = name.strip_prefix(METRIC)?.strip_prefix(':')?;
     Some(Degrade::parse(spec).map_err(|message| MethodError::Failed {
         method: name.into(),
-        message: format!(
-            "{message}; the grammar is depth255:noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C]"
-        ),
+        message: format!("{message}; the grammar is {METRIC}:{GRAMMAR}"),
     }))
 }
 
@@ -215,6 +369,7 @@ pub fn metric(name: &str, _units: crate::DepthUnits) -> Result<Box<dyn DepthMeth
 }
 
 /// SplitMix64 stream of uniform and normal numbers.
+#[derive(Default)]
 struct Stream(u64);
 
 impl Stream {
@@ -236,6 +391,290 @@ impl Stream {
     }
 }
 
+impl Stream {
+    /// A stream of its own for flight `seed`: `tag` 1 the persistent noise, 2 the erase coins (the
+    /// flight's first stream, `Stream(seed)`, is the noise and holes one).
+    fn derived(seed: u64, tag: u64) -> Stream {
+        Stream(Stream(seed ^ tag.wrapping_mul(0xd1b5_4a32_d192_ed03)).next())
+    }
+}
+
+/// The persistent noise field: one standard normal `z` per block, kept across ticks.
+#[derive(Default)]
+struct Persist {
+    stream: Stream,
+    z: Vec<f64>,
+    /// Ticks of this flight so far.
+    tick: u64,
+    gain: Vec<f32>,
+}
+
+impl Persist {
+    /// This tick's gains `exp(S z)` for `blocks` blocks.
+    fn advance(&mut self, blocks: usize, d: &Degrade) -> &[f32] {
+        if self.z.len() != blocks {
+            let s = &mut self.stream;
+            self.z = (0..blocks).map(|_| s.normal()).collect();
+        } else if let Some(rho) = d.ar {
+            let (rho, e) = (rho as f64, (1.0 - (rho as f64).powi(2)).sqrt());
+            for z in self.z.iter_mut() {
+                *z = rho * *z + e * self.stream.normal();
+            }
+        } else if d.hold > 0 && self.tick.is_multiple_of(d.hold as u64) {
+            for z in self.z.iter_mut() {
+                *z = self.stream.normal();
+            }
+        }
+        self.tick += 1;
+        self.gain.clear();
+        let s = d.pnoise as f64;
+        self.gain
+            .extend(self.z.iter().map(|&z| (s * z).exp() as f32));
+        &self.gain
+    }
+}
+
+/// The state of `erase`: the previous tick's near regions and their coins, and buffers.
+#[derive(Default)]
+struct Eraser {
+    stream: Stream,
+    /// Per pixel, its region's label (0: not near), and per label - 1 whether it is erased.
+    labels: Vec<u32>,
+    erased: Vec<bool>,
+    prev_labels: Vec<u32>,
+    prev_erased: Vec<bool>,
+    gone: Vec<bool>,
+    stack: Vec<usize>,
+    members: Vec<usize>,
+    counts: Vec<u32>,
+    touched: Vec<u32>,
+    fill: Vec<f32>,
+    col: Vec<f32>,
+}
+
+impl Eraser {
+    fn apply(&mut self, img: &mut [f32], w: usize, h: usize, d: &Degrade) {
+        let n = w * h;
+        let near = |v: f32| v < d.erase;
+        self.gone.clear();
+        if d.erase_frac >= 1.0 {
+            self.gone.extend(img.iter().map(|&v| near(v)));
+        } else {
+            self.label(img, w, h, d);
+            let erased = &self.erased;
+            self.gone.extend(
+                self.labels
+                    .iter()
+                    .map(|&l| l != 0 && erased[l as usize - 1]),
+            );
+            std::mem::swap(&mut self.labels, &mut self.prev_labels);
+            std::mem::swap(&mut self.erased, &mut self.prev_erased);
+        }
+        match d.erase_fill {
+            Fill::Far => {
+                for (v, &g) in img.iter_mut().zip(&self.gone) {
+                    if g {
+                        *v = 255.0;
+                    }
+                }
+            }
+            Fill::Behind => {
+                let (gone, row, col) = (&self.gone, &mut self.fill, &mut self.col);
+                row.clear();
+                row.resize(n, f32::NEG_INFINITY);
+                col.clear();
+                col.resize(n, f32::NEG_INFINITY);
+                // The nearest kept pixel to the left and to the right on the row, the larger;
+                // where the row has none, the nearest above and below on the column.
+                nearest_kept(img, gone, row, w, h, |l, k| l * w + k);
+                nearest_kept(img, gone, col, h, w, |l, k| k * w + l);
+                for i in 0..n {
+                    if gone[i] {
+                        let v = if row[i] > f32::NEG_INFINITY {
+                            row[i]
+                        } else {
+                            col[i]
+                        };
+                        img[i] = if v > f32::NEG_INFINITY { v } else { 255.0 };
+                    }
+                }
+            }
+        }
+    }
+
+    /// Label the 4-connected near regions in raster order and give each its coin: the coin of
+    /// the previous tick's region it overlaps most, or a new one.
+    fn label(&mut self, img: &[f32], w: usize, h: usize, d: &Degrade) {
+        let n = w * h;
+        let near = |i: usize| img[i] < d.erase;
+        self.labels.clear();
+        self.labels.resize(n, 0);
+        self.erased.clear();
+        let tracked = self.prev_labels.len() == n;
+        self.counts.clear();
+        self.counts.resize(self.prev_erased.len() + 1, 0);
+        for start in 0..n {
+            if !near(start) || self.labels[start] != 0 {
+                continue;
+            }
+            let label = self.erased.len() as u32 + 1;
+            self.labels[start] = label;
+            self.stack.push(start);
+            self.members.clear();
+            while let Some(i) = self.stack.pop() {
+                self.members.push(i);
+                let (x, y) = (i % w, i / w);
+                let mut visit = |j: usize| {
+                    if near(j) && self.labels[j] == 0 {
+                        self.labels[j] = label;
+                        self.stack.push(j);
+                    }
+                };
+                if x > 0 {
+                    visit(i - 1);
+                }
+                if x + 1 < w {
+                    visit(i + 1);
+                }
+                if y > 0 {
+                    visit(i - w);
+                }
+                if y + 1 < h {
+                    visit(i + w);
+                }
+            }
+            let mut best = (0u32, 0u32);
+            if tracked {
+                for &i in &self.members {
+                    let p = self.prev_labels[i];
+                    if p != 0 {
+                        let c = &mut self.counts[p as usize];
+                        if *c == 0 {
+                            self.touched.push(p);
+                        }
+                        *c += 1;
+                    }
+                }
+                for &p in &self.touched {
+                    let c = self.counts[p as usize];
+                    if c > best.0 || (c == best.0 && p < best.1) {
+                        best = (c, p);
+                    }
+                    self.counts[p as usize] = 0;
+                }
+                self.touched.clear();
+            }
+            let erased = if best.0 > 0 {
+                self.prev_erased[best.1 as usize - 1]
+            } else {
+                self.stream.unit() <= d.erase_frac as f64
+            };
+            self.erased.push(erased);
+        }
+    }
+}
+
+/// Along each of `lines` lines of `n` pixels (`at(line, k)` the index), for every pixel that is
+/// `gone`, the larger of the values of the nearest kept pixels before and after it (none: -inf).
+fn nearest_kept(
+    img: &[f32],
+    gone: &[bool],
+    out: &mut [f32],
+    n: usize,
+    lines: usize,
+    at: impl Fn(usize, usize) -> usize,
+) {
+    for l in 0..lines {
+        let mut last = f32::NEG_INFINITY;
+        for k in 0..n {
+            let i = at(l, k);
+            if gone[i] {
+                out[i] = last;
+            } else {
+                last = img[i];
+            }
+        }
+        let mut last = f32::NEG_INFINITY;
+        for k in (0..n).rev() {
+            let i = at(l, k);
+            if gone[i] {
+                out[i] = out[i].max(last);
+            } else {
+                last = img[i];
+            }
+        }
+    }
+}
+
+/// Buffers of the separable min and max filters.
+#[derive(Default)]
+struct Morph {
+    line: Vec<f32>,
+    g: Vec<f32>,
+    h: Vec<f32>,
+}
+
+impl Morph {
+    /// A `(2r+1) x (2r+1)` min (`max == false`) or max filter, the window clipped at the edges.
+    fn filter(&mut self, img: &mut [f32], w: usize, h: usize, r: usize, max: bool) {
+        let (op, id): (fn(f32, f32) -> f32, f32) = if max {
+            (f32::max, f32::NEG_INFINITY)
+        } else {
+            (f32::min, f32::INFINITY)
+        };
+        self.pass(img, w, h, r, op, id, |l, k| l * w + k);
+        self.pass(img, h, w, r, op, id, |l, k| k * w + l);
+    }
+
+    /// The 1-D running `op` over windows of `2r+1` along each line (van Herk/Gil-Werman: per
+    /// pixel, three `op`s whatever `r`).
+    #[allow(clippy::too_many_arguments)]
+    fn pass(
+        &mut self,
+        img: &mut [f32],
+        n: usize,
+        lines: usize,
+        r: usize,
+        op: fn(f32, f32) -> f32,
+        id: f32,
+        at: impl Fn(usize, usize) -> usize,
+    ) {
+        let k = 2 * r + 1;
+        let len = n + 2 * r;
+        for l in 0..lines {
+            // The line padded with the identity `r` each side.
+            self.line.clear();
+            self.line.resize(len, id);
+            for j in 0..n {
+                self.line[r + j] = img[at(l, j)];
+            }
+            let (p, g, hh) = (&self.line, &mut self.g, &mut self.h);
+            g.clear();
+            g.resize(len, id);
+            hh.clear();
+            hh.resize(len, id);
+            for i in 0..len {
+                g[i] = if i.is_multiple_of(k) {
+                    p[i]
+                } else {
+                    op(g[i - 1], p[i])
+                };
+            }
+            for i in (0..len).rev() {
+                hh[i] = if (i + 1).is_multiple_of(k) || i + 1 == len {
+                    p[i]
+                } else {
+                    op(hh[i + 1], p[i])
+                };
+            }
+            // The window of pixel j is padded positions j..=j+2r.
+            for j in 0..n {
+                img[at(l, j)] = op(hh[j], g[j + 2 * r]);
+            }
+        }
+    }
+}
+
 /// `depth255-rel` with its degradations, or the metric ladder `depth255:...` (no normalisation).
 pub struct RelCamera {
     name: String,
@@ -243,27 +682,34 @@ pub struct RelCamera {
     metric: bool,
     stream: Stream,
     scratch: Vec<f32>,
+    /// The last `lag + 1` true frames, oldest first.
+    history: VecDeque<Vec<f32>>,
+    persist: Persist,
+    eraser: Eraser,
+    morph: Morph,
 }
 
 impl RelCamera {
     pub fn new(d: Degrade) -> Self {
-        RelCamera {
-            name: d.name(),
-            d,
-            metric: false,
-            stream: Stream(0),
-            scratch: Vec::new(),
-        }
+        Self::with(d, d.name(), false)
     }
 
     /// The metric ladder's camera: the degradations in metres, no normalisation.
     pub fn metric(d: Degrade) -> Self {
+        Self::with(d, d.metric_name(), true)
+    }
+
+    fn with(d: Degrade, name: String, metric: bool) -> Self {
         RelCamera {
-            name: d.metric_name(),
+            name,
             d,
-            metric: true,
+            metric,
             stream: Stream(0),
             scratch: Vec::new(),
+            history: VecDeque::new(),
+            persist: Persist::default(),
+            eraser: Eraser::default(),
+            morph: Morph::default(),
         }
     }
 }
@@ -280,26 +726,66 @@ impl DepthMethod for RelCamera {
     }
     fn begin_flight(&mut self, seed: u64) {
         self.stream = Stream(seed);
+        self.history.clear();
+        self.persist = Persist {
+            stream: Stream::derived(seed, 1),
+            ..Persist::default()
+        };
+        self.eraser = Eraser {
+            stream: Stream::derived(seed, 2),
+            ..Eraser::default()
+        };
     }
     fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
         let (w, h) = (frame.width, frame.height);
         let d = self.d;
+        // The true frame this tick reads: this one, or the one of `lag` ticks ago.
+        let truth: &[f32] = if d.lag > 0 {
+            let mut buf = if self.history.len() > d.lag {
+                self.history.pop_front().unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            buf.clear();
+            buf.extend_from_slice(&frame.depth);
+            self.history.push_back(buf);
+            &self.history[0]
+        } else {
+            &frame.depth
+        };
         out.clear();
         out.extend(
-            frame
-                .depth
+            truth
                 .iter()
                 .map(|&z| if z.is_nan() { 0.0 } else { z.clamp(0.0, 255.0) }),
         );
+        if d.erase > 0.0 {
+            self.eraser.apply(out, w, h, &d);
+        }
+        if d.fatten > 0 {
+            self.morph.filter(out, w, h, d.fatten, false);
+        }
+        if d.thin > 0 {
+            self.morph.filter(out, w, h, d.thin, true);
+        }
         if d.lowres > 1 {
             block_mean(out, w, h, d.lowres);
         }
         if d.blur > 0 {
             box_blur(out, w, h, d.blur, &mut self.scratch);
         }
+        let c = d.cell;
+        let (cw, ch) = (w.div_ceil(c), h.div_ceil(c));
+        if d.pnoise > 0.0 {
+            let gain = self.persist.advance(cw * ch, &d);
+            for y in 0..h {
+                let row = &gain[(y / c) * cw..];
+                for (x, v) in out[y * w..(y + 1) * w].iter_mut().enumerate() {
+                    *v *= row[x / c];
+                }
+            }
+        }
         if d.noise > 0.0 || d.holes > 0.0 {
-            let c = d.cell;
-            let (cw, ch) = (w.div_ceil(c), h.div_ceil(c));
             // One draw per block, in a fixed order: first the noise field, then the holes.
             let gain: Vec<f32> = (0..cw * ch)
                 .map(|_| {
@@ -317,7 +803,7 @@ impl DepthMethod for RelCamera {
                 for x in 0..w {
                     let b = (y / c) * cw + x / c;
                     let i = y * w + x;
-                    let sky = frame.depth[i] >= 255.0;
+                    let sky = truth[i] >= 255.0;
                     out[i] = if hole[b] && !sky {
                         255.0
                     } else {
@@ -585,5 +1071,404 @@ mod tests {
         Floor::constant().estimate(&fr, &mut out).unwrap();
         assert!(out.iter().all(|&v| v == 255.0) && out.len() == 16);
         assert!(Floor::straight().flies_straight() && !Floor::constant().flies_straight());
+    }
+
+    /// A metric ladder camera on `spec` (after `depth255:`) for flight `seed`, run on `frames`.
+    fn ticks(spec: &str, seed: u64, frames: impl IntoIterator<Item = Frame>) -> Vec<Vec<f32>> {
+        let mut m = RelCamera::metric(Degrade::parse(spec).unwrap());
+        m.begin_flight(seed);
+        frames
+            .into_iter()
+            .map(|fr| {
+                let mut out = Vec::new();
+                m.estimate(&fr, &mut out).unwrap();
+                out
+            })
+            .collect()
+    }
+
+    #[test]
+    fn scale_biases_metres_both_ways() {
+        let fr = frame(3, 1, |x, _| [4.0, 100.0, f32::INFINITY][x]);
+        // Too near: everything, sky included, reads nearer.
+        assert_eq!(
+            ticks("scale=0.5", 1, [fr.clone()])[0],
+            vec![2.0, 50.0, 127.5]
+        );
+        // Too far: beyond 255/K m everything reads 255 m.
+        assert_eq!(
+            ticks("scale=2", 1, [fr.clone()])[0],
+            vec![8.0, 200.0, 255.0]
+        );
+        assert_eq!(ticks("scale=3", 1, [fr])[0], vec![12.0, 255.0, 255.0]);
+    }
+
+    #[test]
+    fn lag_returns_the_frame_lag_ticks_ago_and_restarts_with_the_flight() {
+        let flat = |t: usize| frame(8, 4, move |x, _| 1.0 + t as f32 + 0.01 * x as f32);
+        let mut m = RelCamera::metric(Degrade::parse("lag=3").unwrap());
+        assert_eq!(m.name(), "depth255:lag=3");
+        for flight in 0..2 {
+            m.begin_flight(flight);
+            let mut out = Vec::new();
+            for t in 0..10 {
+                // A new flight's frames are 100 m further, so a leftover frame would show.
+                let fr = flat(t + 100 * flight as usize);
+                m.estimate(&fr, &mut out).unwrap();
+                let want = flat(t.saturating_sub(3) + 100 * flight as usize);
+                assert_eq!(out, want.depth, "flight {flight} tick {t}");
+            }
+        }
+        // The sky a later step sees is the lagged frame's: a hole reads exactly 255 m, a sky pixel
+        // 255 m times its noise.
+        let wall = frame(16, 1, |_, _| 5.0);
+        let sky = frame(16, 1, |_, _| f32::INFINITY);
+        let out = ticks("noise=1,holes=1,cell=1,lag=1", 1, [wall, sky.clone()]);
+        assert_eq!(out[1], vec![255.0; 16], "tick 1 reads the wall: all holes");
+        let out = ticks("noise=1,holes=1,cell=1,lag=1", 1, [sky.clone(), sky]);
+        assert!(
+            out[1].iter().any(|&v| v < 255.0),
+            "tick 1 reads the sky: noise"
+        );
+    }
+
+    /// A 64 x 64 frame: a 20 m wall, a 3 m box at x 10..20, y 10..30, and an 8 m post at x 40..44.
+    fn boxes() -> Frame {
+        frame(64, 64, |x, y| {
+            if (10..20).contains(&x) && (10..30).contains(&y) {
+                3.0
+            } else if (40..44).contains(&x) {
+                8.0
+            } else {
+                20.0
+            }
+        })
+    }
+
+    #[test]
+    fn erase_leaves_nothing_nearer_than_its_distance() {
+        let fr = boxes();
+        let far = &ticks("erase=5", 1, [fr.clone()])[0];
+        assert!(far.iter().all(|&v| v >= 5.0));
+        assert_eq!(far[15 * 64 + 15], 255.0);
+        assert_eq!(far[15 * 64 + 41], 8.0, "the 8 m post is kept");
+        assert_eq!(far[40 * 64 + 15], 20.0);
+        // Behind: the wall beside the box.
+        let behind = &ticks("erase=5,erase_fill=behind", 1, [fr.clone()])[0];
+        assert!(behind.iter().all(|&v| v >= 5.0));
+        assert_eq!(behind[15 * 64 + 15], 20.0);
+        // Erasing the post too: the box's row neighbours are the wall and the erased post's fill.
+        let both = &ticks("erase=10,erase_fill=behind", 1, [fr])[0];
+        assert!(both.iter().all(|&v| v == 20.0), "{both:?}");
+        // A row all erased falls back to the column; a frame all erased reads far.
+        let strip = frame(8, 8, |_, y| if y < 4 { 2.0 } else { 30.0 });
+        let out = &ticks("erase=5,erase_fill=behind", 1, [strip])[0];
+        assert!(out.iter().all(|&v| v == 30.0), "{out:?}");
+        let near = frame(8, 8, |_, _| 1.0);
+        let out = &ticks("erase=5,erase_fill=behind", 1, [near])[0];
+        assert!(out.iter().all(|&v| v == 255.0));
+    }
+
+    /// 8 x 8 = 64 separate 2 x 2 obstacles at 3 m on a 20 m wall, shifted `dx` pixels right.
+    fn posts(dx: usize) -> Frame {
+        frame(64, 32, move |x, y| {
+            if x >= dx && (x - dx) % 8 < 2 && y % 4 < 2 {
+                3.0
+            } else {
+                20.0
+            }
+        })
+    }
+
+    #[test]
+    fn erase_frac_erases_a_fraction_of_regions_and_keeps_its_coin_over_ticks() {
+        // Region by region: each 2 x 2 obstacle is all erased or all kept.
+        let erased = |img: &[f32], dx: usize| -> Vec<bool> {
+            (0..64)
+                .map(|k| {
+                    let (x, y) = (dx + (k % 8) * 8, (k / 8) * 4);
+                    let px = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                        .map(|(a, b)| img[(y + b) * 64 + x + a] == 255.0);
+                    assert!(px.iter().all(|&p| p == px[0]), "a region split");
+                    px[0]
+                })
+                .collect()
+        };
+        let mut total = 0;
+        let flights = 20;
+        for seed in 0..flights {
+            let out = ticks("erase=5,erase_frac=0.3", seed, (0..6).map(posts));
+            let first = erased(&out[0], 0);
+            for (t, img) in out.iter().enumerate() {
+                assert_eq!(
+                    erased(img, t),
+                    first,
+                    "seed {seed} tick {t}: the coins flickered"
+                );
+            }
+            total += first.iter().filter(|&&e| e).count();
+        }
+        let frac = total as f64 / (64 * flights) as f64;
+        assert!((frac - 0.3).abs() < 0.05, "{frac}");
+        // A region that overlaps none of the last tick's flips a new coin: posts that jump.
+        let dx = |t: usize| 4 * (t % 2);
+        let jumps = ticks("erase=5,erase_frac=0.5", 3, (0..6).map(|t| posts(dx(t))));
+        let coins: Vec<Vec<bool>> = (0..6).map(|t| erased(&jumps[t], dx(t))).collect();
+        assert!(
+            coins.windows(2).all(|p| p[0] != p[1]),
+            "new coins every tick"
+        );
+        // The same seed, the same flight.
+        assert_eq!(
+            ticks("erase=5,erase_frac=0.3", 9, (0..4).map(posts)),
+            ticks("erase=5,erase_frac=0.3", 9, (0..4).map(posts))
+        );
+    }
+
+    /// The bounding box of pixels nearer than 15 m: (x0, x1, y0, y1), ends exclusive.
+    fn near_box(img: &[f32], w: usize) -> (usize, usize, usize, usize) {
+        let near: Vec<usize> = (0..img.len()).filter(|&i| img[i] < 15.0).collect();
+        let xs = near.iter().map(|i| i % w);
+        let ys = near.iter().map(|i| i / w);
+        (
+            xs.clone().min().unwrap(),
+            xs.max().unwrap() + 1,
+            ys.clone().min().unwrap(),
+            ys.max().unwrap() + 1,
+        )
+    }
+
+    #[test]
+    fn fatten_grows_and_thin_shrinks_a_square_by_r_pixels() {
+        let fr = frame(64, 64, |x, y| {
+            if (20..32).contains(&x) && (24..36).contains(&y) {
+                10.0
+            } else {
+                50.0
+            }
+        });
+        for r in [1, 2, 5] {
+            let fat = &ticks(&format!("fatten={r}"), 1, [fr.clone()])[0];
+            assert_eq!(near_box(fat, 64), (20 - r, 32 + r, 24 - r, 36 + r));
+            // A square: every pixel in the box is near.
+            assert_eq!(
+                fat.iter().filter(|&&v| v == 10.0).count(),
+                (12 + 2 * r) * (12 + 2 * r)
+            );
+            let thin = &ticks(&format!("thin={r}"), 1, [fr.clone()])[0];
+            assert_eq!(near_box(thin, 64), (20 + r, 32 - r, 24 + r, 36 - r));
+            assert_eq!(
+                thin.iter().filter(|&&v| v == 10.0).count(),
+                (12 - 2 * r) * (12 - 2 * r)
+            );
+        }
+        // Thinner than 2R+1: gone.
+        let gone = &ticks("thin=6", 1, [fr])[0];
+        assert!(gone.iter().all(|&v| v == 50.0));
+    }
+
+    #[test]
+    fn min_and_max_filters_match_brute_force() {
+        let mut s = Stream(5);
+        let (w, h) = (23, 17);
+        let img: Vec<f32> = (0..w * h).map(|_| (s.unit() * 100.0) as f32).collect();
+        let img = &img[..];
+        let mut morph = Morph::default();
+        for r in [1, 2, 3, 7, 30] {
+            for max in [false, true] {
+                let mut fast = img.to_vec();
+                morph.filter(&mut fast, w, h, r, max);
+                for y in 0..h {
+                    for x in 0..w {
+                        let win = (y.saturating_sub(r)..(y + r + 1).min(h)).flat_map(|yy| {
+                            (x.saturating_sub(r)..(x + r + 1).min(w))
+                                .map(move |xx| img[yy * w + xx])
+                        });
+                        let want = if max {
+                            win.fold(f32::NEG_INFINITY, f32::max)
+                        } else {
+                            win.fold(f32::INFINITY, f32::min)
+                        };
+                        assert_eq!(fast[y * w + x], want, "r {r} max {max} at {x},{y}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The per-pixel log-gains of a persistent-noise spec on a flat 20 m wall, tick by tick.
+    fn log_fields(spec: &str, seed: u64, n: usize, size: usize) -> Vec<Vec<f64>> {
+        let wall = frame(size, size, |_, _| 20.0);
+        ticks(spec, seed, (0..n).map(|_| wall.clone()))
+            .into_iter()
+            .map(|img| img.iter().map(|&v| (v as f64 / 20.0).ln()).collect())
+            .collect()
+    }
+
+    #[test]
+    fn pnoise_holds_its_field_for_hold_ticks_then_draws_a_new_one() {
+        let f = log_fields("pnoise=0.3,hold=3", 4, 9, 64);
+        for t in 0..9 {
+            if t % 3 == 0 {
+                if t > 0 {
+                    assert_ne!(f[t], f[t - 1], "tick {t}: a new field");
+                }
+            } else {
+                assert_eq!(f[t], f[t - 1], "tick {t}: the same field");
+            }
+        }
+        // One value per 16 x 16 block, by default.
+        assert_eq!(f[0][0], f[0][15 * 64 + 15]);
+        assert_ne!(f[0][0], f[0][16]);
+        // Without hold or ar: one field for the whole flight; each flight its own.
+        let whole = log_fields("pnoise=0.3", 4, 12, 64);
+        assert!(whole.iter().all(|g| *g == whole[0]));
+        assert_ne!(whole[0], log_fields("pnoise=0.3", 5, 1, 64)[0]);
+        // The same seed, the same fields.
+        assert_eq!(f, log_fields("pnoise=0.3,hold=3", 4, 9, 64));
+    }
+
+    #[test]
+    fn pnoise_ar_has_lag_one_correlation_rho_and_marginal_sigma_s() {
+        let (s, rho) = (0.3, 0.8);
+        let f = log_fields("pnoise=0.3,ar=0.8,cell=1", 11, 200, 32);
+        let all: Vec<f64> = f.iter().flatten().copied().collect();
+        let n = all.len() as f64;
+        let mean = all.iter().sum::<f64>() / n;
+        let var = all.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        let cov = f
+            .windows(2)
+            .flat_map(|p| p[0].iter().zip(&p[1]).map(|(a, b)| (a - mean) * (b - mean)))
+            .sum::<f64>()
+            / (n - f[0].len() as f64);
+        let (sd, r1) = (var.sqrt(), cov / var);
+        assert!((sd - s).abs() < 0.01, "sigma {sd}");
+        assert!((r1 - rho).abs() < 0.02, "lag-1 correlation {r1}");
+        assert!(mean.abs() < 0.02, "mean {mean}");
+        // ar=0: a fresh field every tick.
+        let f = log_fields("pnoise=0.3,ar=0", 11, 3, 32);
+        assert!(f[0] != f[1] && f[1] != f[2]);
+    }
+
+    #[test]
+    fn a_flight_does_not_depend_on_the_one_before() {
+        let spec = "noise=0.2,lag=2,erase=5,erase_frac=0.5,fatten=1,pnoise=0.2,ar=0.9,cell=8";
+        let frames = |k: usize| (0..6).map(move |t| posts((t + k) % 3));
+        let mut m = RelCamera::metric(Degrade::parse(spec).unwrap());
+        let mut out = Vec::new();
+        m.begin_flight(1);
+        for fr in frames(1) {
+            m.estimate(&fr, &mut out).unwrap();
+        }
+        m.begin_flight(2);
+        let after: Vec<Vec<f32>> = frames(0)
+            .map(|fr| {
+                m.estimate(&fr, &mut out).unwrap();
+                out.clone()
+            })
+            .collect();
+        assert_eq!(after, ticks(spec, 2, frames(0)));
+    }
+
+    #[test]
+    fn new_keys_are_canonical_and_bad_values_name_the_problem() {
+        for (spec, name) in [
+            (
+                "ar=0.90,pnoise=0.30,cell=8,lag=2",
+                "depth255:cell=8,lag=2,pnoise=0.3,ar=0.9",
+            ),
+            ("pnoise=0.5,hold=4", "depth255:pnoise=0.5,hold=4"),
+            ("pnoise=0,hold=4", "depth255"),
+            (
+                "erase_fill=behind,erase_frac=0.50,erase=5",
+                "depth255:erase=5,erase_frac=0.5,erase_fill=behind",
+            ),
+            ("erase=5,erase_frac=1,erase_fill=far", "depth255:erase=5"),
+            ("erase=0,erase_frac=0.5", "depth255"),
+            (
+                "thin=2,fatten=1,noise=0.25",
+                "depth255:noise=0.25,fatten=1,thin=2",
+            ),
+            ("lag=0,fatten=0,cell=4", "depth255"),
+            ("scale=0.8", "depth255:scale=0.8"),
+        ] {
+            let d = Degrade::parse(spec).unwrap();
+            assert_eq!(d.metric_name(), name, "{spec}");
+            // The name parses back to itself.
+            let again = parse_metric(name).map_or(Degrade::default(), |r| r.unwrap());
+            assert_eq!(again.metric_name(), name);
+        }
+        assert_eq!(
+            Degrade::parse("lag=1,erase=3").unwrap().name(),
+            "depth255-rel:lag=1,erase=3"
+        );
+        for (spec, needle) in [
+            ("depth255:lag=-1", "`lag=-1`: must be a whole number"),
+            ("depth255:lag=1.5", "`lag=1.5`: must be a whole number"),
+            ("depth255:erase=-2", "`erase=-2`: must be a distance"),
+            ("depth255:erase=NaN", "`erase=NaN`: not a finite number"),
+            ("depth255:erase=300", "`erase=300`"),
+            (
+                "depth255:erase=5,erase_frac=1.5",
+                "`erase_frac=1.5`: must be a fraction",
+            ),
+            (
+                "depth255:erase=5,erase_fill=under",
+                "`erase_fill=under`: must be `far` or `behind`",
+            ),
+            ("depth255:erase_frac=0.5", "`erase_frac` needs `erase`"),
+            ("depth255:erase_fill=behind", "`erase_fill` needs `erase`"),
+            ("depth255:fatten=-1", "`fatten=-1`: must be a whole number"),
+            ("depth255:thin=x", "`thin=x`: must be a whole number"),
+            (
+                "depth255:pnoise=-0.1",
+                "`pnoise=-0.1`: must be from 0 to 10",
+            ),
+            ("depth255:pnoise=inf", "`pnoise=inf`: not a finite number"),
+            (
+                "depth255:pnoise=0.3,hold=0",
+                "`hold=0`: must be a whole number from 1",
+            ),
+            ("depth255:pnoise=0.3,hold=2.5", "`hold=2.5`"),
+            (
+                "depth255:pnoise=0.3,ar=1",
+                "`ar=1`: must be from 0 to below 1",
+            ),
+            ("depth255:pnoise=0.3,ar=-0.2", "`ar=-0.2`"),
+            (
+                "depth255:pnoise=0.3,ar=NaN",
+                "`ar=NaN`: not a finite number",
+            ),
+            ("depth255:hold=3", "`hold` needs `pnoise`"),
+            ("depth255:ar=0.5", "`ar` needs `pnoise`"),
+            ("depth255:pnoise=0.3,hold=3,ar=0.5", "exclude each other"),
+            ("depth255:lag=1,lag=2", "twice"),
+        ] {
+            let e = parse_metric(spec).unwrap().unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains(spec), "{spec}: {e}");
+            assert!(e.contains("pnoise=S[,hold=K|ar=RHO]"), "{e}");
+        }
+        let e = parse("depth255-rel:lag=x")
+            .unwrap()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`lag=x`") && e.contains("depth255-rel:noise=S"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn every_new_key_also_degrades_the_relative_ladder() {
+        let fr = boxes();
+        let plain = run("depth255-rel", &fr, 1);
+        for spec in [
+            "depth255-rel:erase=5",
+            "depth255-rel:fatten=2",
+            "depth255-rel:thin=1",
+            "depth255-rel:pnoise=0.3",
+        ] {
+            assert_ne!(run(spec, &fr, 1), plain, "{spec}");
+        }
     }
 }

@@ -18,7 +18,8 @@
 //! - Estimators outside simrun ([`external`]): a Python callable or a closure, read as metric or
 //!   relative depth.
 //! - The metric ladder (`depth255:noise=S,...`, [`ladder`]): the same degradations of the ideal
-//!   camera, left in metres.
+//!   camera, left in metres, and the errors estimators make: a scale bias, lag, erased obstacles,
+//!   fattened or thinned edges, noise that persists over ticks.
 //!
 //! Batched runs ([`batch`], `--batch B`): a batchable method (the learned networks, ONNX models, a
 //! Python callable) splits into its per-flight part (resizing, flow, the previous frame), which

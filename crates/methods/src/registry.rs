@@ -252,7 +252,7 @@ pub const METHODS: &[MethodInfo] = &[
     ),
     synthetic(
         "depth255-rel",
-        "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C]",
+        "depth255-rel[:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C,lag=T,erase=D,erase_frac=F,erase_fill=far|behind,fatten=R,thin=R,pnoise=S,hold=K|ar=RHO]",
         Params::Optional,
         ladder,
         Some("255 m, relative 0-255 (extra)"),
@@ -260,7 +260,7 @@ pub const METHODS: &[MethodInfo] = &[
     ),
     synthetic(
         "depth255",
-        "depth255:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C",
+        "depth255:noise=S,blur=R,scale=K,lowres=N,holes=F,cell=C,lag=T,erase=D,erase_frac=F,erase_fill=far|behind,fatten=R,thin=R,pnoise=S,hold=K|ar=RHO",
         Params::Required,
         metric_ladder,
         None,
