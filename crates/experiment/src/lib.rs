@@ -16,12 +16,15 @@
 //! - [`gate`]: the regression gate;
 //! - [`power`]: what a paired gate of so many flights catches;
 //! - [`sweep`]: grids of runs (designs times methods), their paired report and selection rule;
+//! - [`envelope`]: the safe-speed envelope, a grid of cruise speeds flown with the ideal camera and
+//!   each method, and each method's safe speed (its report is `simrun-report`'s);
 //! - [`estimate`]: one frame through a method, outside any flight (`.npy` and PNG out);
 //! - [`record`]: recording options and the recording observer.
 //!
 //! Elsewhere: the embedded world files and the map list are `simrun-maps`'; datasets, training and
 //! KITTI are `simrun-learning`'s; Table 6 and the other tables are `simrun-report`'s.
 
+pub mod envelope;
 pub mod estimate;
 pub mod gate;
 pub mod gym;

@@ -92,7 +92,18 @@ pub struct Grid {
     /// latency sweep against 0 ms). `reference` then only names the method whose success per map
     /// the summary shows.
     pub reference_design: Option<String>,
+    /// The latency (ms) of particular methods (by `methods` entry) where the design sets none: an
+    /// ONNX model's fixed latency in every cell (its measured one would differ from run to run),
+    /// while the reference keeps its own (the safe-speed envelope, [`crate::envelope`]).
+    #[serde(default)]
+    pub method_latency_ms: std::collections::BTreeMap<String, f32>,
 }
+
+/// The prefix of a Python callable's method name (`python:NAME`, as `simrun.evaluate` names it).
+/// Its cells are flown from Python (the package's `simrun.envelope`), never by [`run`]; a finished
+/// one is checked as the package flies it: the plan of `depth255` (what the callable replaces once
+/// the plan is checked), at 0 ms latency unless the cell sets one.
+pub const PYTHON_PREFIX: &str = "python:";
 
 /// What a grid counts against its methods (see [`Grid::outcome`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
@@ -492,10 +503,14 @@ impl Grid {
     /// names the cell).
     pub fn spec(&self, design: &Design, method: &str, threads: Option<usize>) -> RunSpec {
         let o = &design.overrides;
+        let entry = method;
         let (method, weights) = match method.parse::<Estimator>() {
             Ok(e) => (e.method, e.weights),
             Err(_) => (method.to_string(), None),
         };
+        let latency_ms = o
+            .latency_ms
+            .or_else(|| self.method_latency_ms.get(entry).copied());
         RunSpec {
             map: "all".into(),
             method,
@@ -503,7 +518,7 @@ impl Grid {
             suite: self.suite.clone(),
             flights: self.flights,
             threads,
-            latency_ms: o.latency_ms,
+            latency_ms,
             planner: o.planner,
             threat_distance: o.threat_distance,
             depth_units: o.depth_units,
@@ -585,10 +600,7 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
     let Some(f) = finished(&path)? else {
         return Ok(None);
     };
-    let plan = grid
-        .spec(d, method, None)
-        .plan()
-        .with_context(|| format!("grid `{}`, design `{}`", grid.name, d.label))?;
+    let plan = cell_plan(grid, d, method, None)?;
     // The suite's name enters no flight (routes and worlds come from its seed and settings), and a
     // grid's cells may have been flown under a suite file of another name.
     let mut want = plan.identity();
@@ -608,6 +620,30 @@ pub fn finished_cell(grid: &Grid, d: &Design, method: &str) -> Result<Option<Res
         );
     }
     Ok(Some(f))
+}
+
+/// The plan of a cell (a Python callable's: the plan its package flies, see [`PYTHON_PREFIX`]).
+pub fn cell_plan(
+    grid: &Grid,
+    d: &Design,
+    method: &str,
+    threads: Option<usize>,
+) -> Result<crate::run::Plan> {
+    let spec = grid.spec(d, method, threads);
+    let context = || format!("grid `{}`, design `{}`", grid.name, d.label);
+    if spec.method.starts_with(PYTHON_PREFIX) {
+        let name = spec.method.clone();
+        let plan = RunSpec {
+            method: "depth255".into(),
+            latency_ms: spec.latency_ms.or(Some(0.0)),
+            ..spec
+        }
+        .plan()
+        .with_context(context)?;
+        let factory = plan.factory.clone();
+        return Ok(plan.with_method(&name, factory));
+    }
+    spec.plan().with_context(context)
 }
 
 /// Fly every cell not yet finished, in the grid's order (designs, then methods), resuming cells
@@ -649,11 +685,15 @@ pub fn run(
             if !(only.is_empty() || picked(m)) || finished_cell(grid, d, m)?.is_some() {
                 continue;
             }
+            if grid.spec(d, m, threads).method.starts_with(PYTHON_PREFIX) {
+                bail!(
+                    "cell {} / {m} is not flown: a Python callable's cells are flown from Python (simrun.envelope), not by the command line; expected {}",
+                    d.label,
+                    out.display()
+                );
+            }
             progress.note(&format!("cell {k}/{total}: {} / {}", d.label, label_of(m)));
-            let plan = grid
-                .spec(d, m, threads)
-                .plan()
-                .with_context(|| format!("grid `{}`, design `{}`", grid.name, d.label))?;
+            let plan = cell_plan(grid, d, m, threads)?;
             plan.execute(
                 Some(&out),
                 true,

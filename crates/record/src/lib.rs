@@ -38,7 +38,7 @@ mod schemas;
 
 pub use colormap::{depth_to_rgb, turbo};
 pub use inspect::{RecordingSummary, TopicSummary, inspect};
-pub use lines::{LineChart, Series, line_plot};
+pub use lines::{LineChart, Series, line_plot, line_plot_with_reference};
 pub use pictures::{
     MAP_SIDE, MapPath, SHEET_COLUMNS, SheetTick, contact_sheet, contact_sheet_size, kind_colour,
     top_down_map, top_down_map_size,

@@ -10,6 +10,9 @@
 //! - [`readme`]: the README's blocks that reports write between marker lines.
 //! - [`curves`]: the learned methods' learning curves from their training logs,
 //!   `results/models/curves.md` and its plots.
+//! - [`envelope`]: the safe-speed envelope's report from its cells (`simrun envelope`): rates and
+//!   paired tests per method and speed, each method's safe speed and 10 % speed, and the figure of
+//!   failure rate against speed.
 //!
 //! It reads result files through `simrun_experiment::results` and evaluates weights through
 //! `simrun_learning`, and reads training logs as `simrun train` wrote them; it must not fly, train
@@ -17,6 +20,7 @@
 
 pub mod curves;
 pub mod depth_vs_crashes;
+pub mod envelope;
 pub mod readme;
 pub mod table6;
 

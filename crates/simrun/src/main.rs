@@ -10,8 +10,8 @@ mod cmd;
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
-    bench_nets, compare, curves, dataset, estimate, flow, gate, kitti, learn, merge, openloop,
-    power, rerun, restamp, run, slurm, study, sweep, table,
+    bench_nets, compare, curves, dataset, envelope, estimate, flow, gate, kitti, learn, merge,
+    openloop, power, rerun, restamp, run, slurm, study, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -56,6 +56,8 @@ enum Cmd {
     Gate(gate::GateArgs),
     /// Fly a grid of runs (designs times methods) resumably and write its paired report.
     Sweep(sweep::SweepArgs),
+    /// The safe-speed envelope: each method and the ideal camera flown at every cruise speed on the same flights, resumably; writes each method's safe speed (the fastest at which it does not fail more than depth255), its 10 % failure speed and the figure.
+    Envelope(envelope::EnvelopeArgs),
     /// Power of the paired gate: what McNemar's test catches with so many flights.
     Power(power::PowerArgs),
     /// Summarise an MCAP recording: topics, message counts, duration, outcome.
@@ -99,6 +101,7 @@ fn main() {
         Some(Cmd::Slurm(a)) => slurm::run(a),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
+        Some(Cmd::Envelope(a)) => envelope::run(a),
         Some(Cmd::Power(a)) => power::run(a),
         Some(Cmd::Replay { file }) => simrun_record::inspect(&file)
             .map(|s| print!("{s}"))

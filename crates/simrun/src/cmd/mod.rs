@@ -5,6 +5,7 @@ pub mod bench_nets;
 pub mod compare;
 pub mod curves;
 pub mod dataset;
+pub mod envelope;
 pub mod estimate;
 pub mod flow;
 pub mod gate;
