@@ -223,6 +223,7 @@ pub fn rule_inputs(threat_distance: f32, settings: &Settings) -> RuleInputs {
     RuleInputs {
         threat_distance,
         clearance: simrun_harness::step::clearance_constants(settings),
+        primitives: simrun_harness::step::primitives_constants(settings),
     }
 }
 

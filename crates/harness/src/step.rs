@@ -19,7 +19,7 @@ use glam::{Vec2, Vec3};
 use simrun_camera::{CameraPose, Frame, Intrinsics, Renderer, Scene};
 use simrun_methods::DepthMethod;
 use simrun_physics::{Command, ControllerGains, DroneState, FlightSim, QuadParams};
-use simrun_planner::{Clearance, Decision, Planner};
+use simrun_planner::{Clearance, Decision, Motion, Planner, Primitives};
 use simrun_world::World;
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -351,6 +351,44 @@ pub fn clearance_constants(settings: &Settings) -> Clearance {
     }
 }
 
+/// The primitives rule's constants for a flight with these settings, from the physics crate's
+/// quadrotor and controller, as [`clearance_constants`]' are (the same deceleration, gain,
+/// reaction time, radius and margin), and:
+/// - the vertical velocity loop's gain, a vertical acceleration of 5 m/s^2 (half of g, well inside
+///   the thrust's reach) and climbing primitives of 1 and 2 m/s (`climb` 1);
+/// - the velocity controller's speed limit;
+/// - the collider's vertical half-extent, with a vertical margin of 0.5 m;
+/// - a horizon of the clearance rule's lookahead (the time to turn 90 degrees);
+/// - a memory of 2 s of frames.
+pub fn primitives_constants(settings: &Settings) -> Primitives {
+    let c = clearance_constants(settings);
+    let p = QuadParams::default();
+    let g = ControllerGains::default();
+    Primitives {
+        deceleration: c.deceleration,
+        velocity_gain: c.velocity_gain,
+        vertical_gain: g.vel_p.z,
+        vertical_acceleration: 5.0,
+        climb: 1.0,
+        max_speed: g.max_speed,
+        reaction: c.reaction,
+        radius: c.radius,
+        half_height: p.collider_half_extents[2],
+        margin: c.margin,
+        vertical_margin: 0.5,
+        horizon: c.lookahead,
+        memory: (2.0 * settings.control_hz).round().max(1.0) as usize,
+    }
+}
+
+/// The primitives pilot leaves an obstacle's boundary after this many control ticks of flying
+/// towards the goal without stopping (or once [`LEAVE_M`] nearer the goal, as the clearance pilot).
+pub const FREE_TICKS: u32 = 10;
+
+/// The primitives rule plans no path below this height (m): the routes fly at 2 m and more, and
+/// the ground below the drone leaves the camera's view.
+pub const FLOOR_M: f32 = 1.5;
+
 /// The clearance pilot leaves an obstacle's boundary once it is this much nearer the goal
 /// (horizontally) than where the obstacle stopped it (m).
 pub const LEAVE_M: f32 = 1.0;
@@ -373,6 +411,9 @@ pub struct Pilot<'a> {
     steering: Steering,
     /// The clearance rule's memory: the obstacle boundary it follows, if any.
     follow: Option<Follow>,
+    /// The primitives rule: control ticks since it last stopped, flying with progress towards
+    /// the goal (it leaves a boundary after [`FREE_TICKS`] of them).
+    free_ticks: u32,
     /// Wall-clock cost of the method and the planner.
     pub timing: Timing,
 }
@@ -388,6 +429,8 @@ pub struct Steering {
     cruise_speed: f32,
     mode: AltitudeMode,
     clearance: Option<Clearance>,
+    /// The rule plans motion (the primitives rule): it gets the flight's [`Motion`].
+    motion: bool,
     /// The clearance rule's per-pixel rays (camera frame, planar depth 1).
     rays: Vec<[f32; 3]>,
 }
@@ -405,12 +448,14 @@ impl<'a> Pilot<'a> {
         estimate: &'a mut Vec<f32>,
     ) -> Pilot<'a> {
         method.begin_flight(splitmix64(route.world_seed ^ 0x6d65_7468_6f64));
+        planner.begin_flight();
         Pilot {
             method,
             planner,
             estimate,
             steering: Steering::new(route, settings, suite),
             follow: None,
+            free_ticks: 0,
             timing: Timing::default(),
         }
     }
@@ -431,11 +476,7 @@ impl<'a> Pilot<'a> {
         let t1 = Instant::now();
         self.method.estimate(obs.frame, self.estimate)?;
         let t2 = Instant::now();
-        let preferred = self
-            .steering
-            .clearance
-            .is_some()
-            .then(|| self.preferred(&obs));
+        let preferred = self.steering.goal_directed().then(|| self.preferred(&obs));
         let k = &self.steering.k;
         let mut d = if let Some(preferred) = preferred {
             let sections = self
@@ -445,13 +486,20 @@ impl<'a> Pilot<'a> {
                 rays: &self.steering.rays,
                 sections: &sections,
             };
-            self.planner.decide_toward(
-                self.estimate,
-                k.width,
-                k.height,
-                &view,
-                self.steering.cruise_speed,
-            )
+            let cruise = self.steering.cruise_speed;
+            if self.steering.motion {
+                let motion = self.steering.motion(&obs, preferred);
+                self.planner.decide_moving(
+                    self.estimate,
+                    k.width,
+                    k.height,
+                    (&view, cruise),
+                    &motion,
+                )
+            } else {
+                self.planner
+                    .decide_toward(self.estimate, k.width, k.height, &view, cruise)
+            }
         } else {
             self.planner.decide(self.estimate, k.width, k.height)
         };
@@ -459,12 +507,27 @@ impl<'a> Pilot<'a> {
             d.centre = true;
             d.hover = false;
             d.near = None;
+            d.velocity = None;
         }
         let t3 = Instant::now();
         self.timing.method_s += (t2 - t1).as_secs_f64();
         self.timing.planner_s += (t3 - t2).as_secs_f64();
         let mut cmd = self.command(&obs, &d);
-        if self.steering.clearance.is_some() && d.near.is_some() && d.hover {
+        if self.steering.motion {
+            // The primitives rule never stops but when nothing else is free: once it has flown
+            // freely towards the goal for a while, the boundary it followed is behind it.
+            let to_goal = (self.steering.goal - obs.state.position).truncate();
+            let toward = cmd.velocity.truncate().dot(to_goal.normalize_or_zero()) > 0.0;
+            self.free_ticks = if d.hover || !toward {
+                0
+            } else {
+                self.free_ticks + 1
+            };
+            if self.free_ticks >= FREE_TICKS {
+                self.follow = None;
+            }
+        }
+        if self.steering.goal_directed() && d.near.is_some() && d.hover {
             // Nothing open: stop and turn, always the same way while following one boundary.
             let s = &obs.state;
             let to_goal = (self.steering.goal - s.position).truncate();
@@ -529,13 +592,46 @@ impl Steering {
             cruise_speed: suite.cruise_speed,
             mode: suite.altitude_mode,
             clearance: settings.planner.rule.clearance(),
+            motion: settings.planner.rule.plans_motion(),
             rays: Vec::new(),
         }
         .with_rays()
     }
 
+    /// Whether the rule flies towards a preferred direction (the goal, or along an obstacle's
+    /// boundary; see [`Pilot::act`]): the clearance and primitives rules.
+    fn goal_directed(&self) -> bool {
+        self.clearance.is_some() || self.motion
+    }
+
+    /// The flight's motion for a rule that plans it: the camera's pose, the drone's velocity,
+    /// `preferred`, and the altitude limits of the suite's mode (under `hold` no climbing, under
+    /// `ceiling` the route's ceiling; never below [`FLOOR_M`]).
+    pub fn motion(&self, obs: &Observation, preferred: Vec3) -> Motion {
+        let q = obs.pose.rotation;
+        Motion {
+            position: obs.pose.position.to_array(),
+            rotation: [
+                (q * Vec3::X).to_array(),
+                (q * Vec3::Y).to_array(),
+                (q * Vec3::Z).to_array(),
+            ],
+            velocity: obs.state.velocity.to_array(),
+            preferred: preferred.to_array(),
+            vertical: self.mode != AltitudeMode::Hold,
+            hold_altitude: self.altitude,
+            ceiling: if self.mode == AltitudeMode::Ceiling {
+                self.ceiling
+            } else {
+                f32::INFINITY
+            },
+            floor: FLOOR_M,
+            pinhole: [self.k.fx, self.k.cx, self.k.cy],
+        }
+    }
+
     fn with_rays(mut self) -> Self {
-        if self.clearance.is_some() {
+        if self.goal_directed() {
             let (w, h) = (self.k.width, self.k.height);
             self.rays = (0..w * h)
                 .map(|i| {
@@ -598,6 +694,9 @@ impl Steering {
         let s = &obs.state;
         let horiz = (self.goal - s.position).truncate();
         let yaw_goal = horiz.y.atan2(horiz.x);
+        if let Some(v) = d.velocity {
+            return self.primitive_command(obs, d, Vec3::from_array(v));
+        }
         if let (Some(c), Some(near)) = (self.clearance, d.near) {
             return self.clearance_command(obs, d, &c, near);
         }
@@ -632,6 +731,26 @@ impl Steering {
             velocity: v,
             yaw: yaw_goal,
         }
+    }
+
+    /// The primitives rule's command: its velocity (under the ceiling under `ceiling`), facing
+    /// where it flies; stop when it stops (the pilot adds the turn).
+    fn primitive_command(&self, obs: &Observation, d: &Decision, mut v: Vec3) -> Command {
+        let s = &obs.state;
+        if d.hover {
+            return Command::hover(s.yaw());
+        }
+        if self.mode == AltitudeMode::Ceiling {
+            v.z = v.z.min(self.ceiling - s.position.z);
+        }
+        v.z = v.z.clamp(-2.0, 2.0);
+        let flat = v.truncate();
+        let yaw = if flat.length() > 0.1 {
+            flat.y.atan2(flat.x)
+        } else {
+            s.yaw()
+        };
+        Command { velocity: v, yaw }
     }
 
     /// The clearance rule's command: along the chosen section's ray (level under `hold`) at the

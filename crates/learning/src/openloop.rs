@@ -296,6 +296,7 @@ fn planners(spec: &Spec, clearance: Clearance) -> Result<[Planner; 3]> {
     let inputs = RuleInputs {
         threat_distance: spec.threat_distance,
         clearance,
+        primitives: simrun_harness::step::primitives_constants(&simrun_harness::Settings::default()),
     };
     let mut out = Vec::with_capacity(RULES.len());
     for name in RULES {

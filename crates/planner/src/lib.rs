@@ -5,7 +5,7 @@
 //! (628 x 252 px of Perez's 1280 x 720 images), with centres evenly spaced from `(w/2, h/2)` to
 //! `(W - w/2, H - h/2)`. Section sums come from one integral image per frame.
 //!
-//! Three rules pick a section ([`Rule`]), one file each in [`rules`] (which says how to add one):
+//! Four rules pick a section ([`Rule`]), one file each in [`rules`] (which says how to add one):
 //! - [`Rule::MaxSum`] (the paper's, the default): the section with the largest total pixel value, i.e. the
 //!   farthest free direction;
 //! - [`Rule::Threat`] (Perez's): the section with the smallest share of "threat" pixels (nearer than a
@@ -26,6 +26,12 @@
 //!   between the section's direction and the goal); the caller flies it at the fastest speed whose
 //!   stopping distance fits its near distance ([`Clearance::speed_for`]), so the drone slows down as
 //!   the chosen section's near distance shrinks. When no section is open it hovers (and yaws).
+//!
+//! - [`Rule::Primitives`] (for speed; it needs metric depth and the flight's [`Motion`]): short
+//!   motion primitives, each a velocity held for a moment and then a full stop, predicted with the
+//!   drone's velocity response and checked against the depth image and a memory of recent frames
+//!   and voxels; the free one of most progress to the goal is flown, so a stop known free is
+//!   always kept (the module [`rules::primitives`] says how).
 //!
 //! The clearance rule's constants ([`Clearance`]) come from the drone's physics; the harness fills
 //! them from the physics crate's parameters (`clearance_constants` in `simrun_harness::step`). With
@@ -51,7 +57,9 @@
 use serde::{Deserialize, Serialize};
 
 pub mod rules;
-pub use rules::{Clearance, Frame, MaxSum, Rule, RuleEntry, RuleInputs, SectionRule, Threat};
+pub use rules::{
+    Clearance, Frame, MaxSum, Primitives, Rule, RuleEntry, RuleInputs, SectionRule, Threat,
+};
 
 /// A section's entry in a [`View`]: its cost and the unit direction the drone would fly along it.
 pub type SectionEntry = (f32, [f32; 3]);
@@ -78,6 +86,53 @@ impl View<'_> {
                 [1.0, -(u - cx) / f, -(v - cy) / f]
             })
             .collect()
+    }
+}
+
+/// What a rule that plans motion (the primitives rule) needs of the flight at a frame, in the
+/// world frame (`z` up): where the camera is and how it is turned, how the drone moves, where it
+/// wants to go and the altitude it may use. The planner knows no physics or camera types: the
+/// caller fills it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// The camera's position (m).
+    pub position: [f32; 3],
+    /// The camera's axes in the world: `rotation[0]` its `x` (forward), `[1]` its `y` (left),
+    /// `[2]` its `z` (up), each a unit vector.
+    pub rotation: [[f32; 3]; 3],
+    /// The drone's velocity (m/s).
+    pub velocity: [f32; 3],
+    /// The unit direction the drone prefers to fly (towards the goal, or along an obstacle).
+    pub preferred: [f32; 3],
+    /// Whether the drone may climb and descend (`false`: it holds `hold_altitude`).
+    pub vertical: bool,
+    /// The route's altitude (m): held when it may not climb, returned to by the level
+    /// primitives when it may.
+    pub hold_altitude: f32,
+    /// No point of a path may be above this height (m; infinite for none)...
+    pub ceiling: f32,
+    /// ... or below this one (m), unless it is descending no lower than the camera is now.
+    pub floor: f32,
+    /// The pinhole projection of the image: focal length (px) and principal point `(cx, cy)`; a
+    /// camera-frame point `p` is at pixel `(cx - f p.y / p.x, cy - f p.z / p.x)`.
+    pub pinhole: [f32; 3],
+}
+
+impl Motion {
+    /// A drone at rest at the origin, its camera level and looking along `x`, no altitude limits,
+    /// straight ahead preferred, a 90 degree pinhole camera of `width x height` pixels.
+    pub fn resting(width: usize, height: usize) -> Motion {
+        Motion {
+            position: [0.0; 3],
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            velocity: [0.0; 3],
+            preferred: [1.0, 0.0, 0.0],
+            vertical: true,
+            hold_altitude: 0.0,
+            ceiling: f32::INFINITY,
+            floor: f32::NEG_INFINITY,
+            pinhole: [width as f32 / 2.0, width as f32 / 2.0, height as f32 / 2.0],
+        }
     }
 }
 
@@ -112,7 +167,8 @@ impl Default for PlannerConfig {
 pub struct Decision {
     pub row: usize,
     pub col: usize,
-    /// Centre of the chosen section in continuous pixel coordinates.
+    /// Centre of the chosen section in continuous pixel coordinates (the primitives rule: the
+    /// pixel its velocity points at, clamped to the image).
     pub u: f32,
     pub v: f32,
     /// The chosen section's score: its pixel sum (MaxSum) or its threat share (Threat).
@@ -121,9 +177,13 @@ pub struct Decision {
     pub centre: bool,
     /// Perez's rule found no safe section, or the clearance rule no open one: hover and yaw.
     pub hover: bool,
-    /// The clearance rule: the chosen section's near distance (m).
+    /// The clearance rule: the chosen section's near distance (m). The primitives rule: the
+    /// length of the chosen primitive's free path (m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub near: Option<f32>,
+    /// The primitives rule: the velocity command to fly (world frame, m/s; zero when it stops).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f32; 3]>,
 }
 
 /// A planner with its reusable integral-image and percentile buffers.
@@ -135,6 +195,10 @@ pub struct Planner {
     /// The clearance rule's points of one image: each pixel's point in the camera frame and its
     /// squared distance (see [`Planner::points_of`]).
     points: Vec<[f32; 4]>,
+    /// The primitives rule's memory of the flight's recent frames, newest first.
+    memory: Vec<rules::primitives::Snapshot>,
+    /// The primitives rule's occupied voxels of the flight's recent frames.
+    voxels: rules::primitives::Voxels,
 }
 
 /// Markers in a point's fourth value (a squared distance, never negative otherwise).
@@ -206,6 +270,7 @@ impl PlannerConfig {
             centre: row == self.rows / 2 && col == self.cols / 2,
             hover,
             near: None,
+            velocity: None,
         }
     }
 }
@@ -248,7 +313,37 @@ impl Planner {
             integral: Vec::new(),
             scratch: Vec::new(),
             points: Vec::new(),
+            memory: Vec::new(),
+            voxels: Default::default(),
         }
+    }
+
+    /// A new flight starts: forget the frames of the last one (the primitives rule's memory), so
+    /// that a flight never depends on the flight flown before it.
+    pub fn begin_flight(&mut self) {
+        self.memory.clear();
+        self.voxels.clear();
+    }
+
+    /// Put `image` (seen with `motion`) first in the memory, keeping at most `keep` frames (the
+    /// oldest frame's buffers are reused).
+    fn remember(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        height: usize,
+        motion: &Motion,
+        keep: usize,
+    ) {
+        let mut s = if self.memory.len() >= keep {
+            self.memory.pop().unwrap_or_default()
+        } else {
+            Default::default()
+        };
+        self.memory.truncate(keep.saturating_sub(1));
+        s.fill(image, width, height, motion);
+        self.memory.insert(0, s);
+        self.voxels.insert(image, width, height, motion);
     }
 
     /// The near distance of section `r` along unit direction `dir`: the `q` quantile of the
@@ -427,6 +522,7 @@ impl Planner {
             width,
             height,
             toward: None,
+            motion: None,
         })
     }
 
@@ -450,6 +546,29 @@ impl Planner {
             width,
             height,
             toward: Some((view, cruise)),
+            motion: None,
+        })
+    }
+
+    /// [`Planner::decide_toward`] with the flight's [`Motion`] as well, which a rule that plans
+    /// motion (the primitives rule) needs; the other rules ignore it.
+    ///
+    /// # Panics
+    /// As [`Planner::decide_toward`].
+    pub fn decide_moving(
+        &mut self,
+        image: &[f32],
+        width: usize,
+        height: usize,
+        (view, cruise): (&View, f32),
+        motion: &Motion,
+    ) -> Decision {
+        self.decide_frame(&Frame {
+            image,
+            width,
+            height,
+            toward: Some((view, cruise)),
+            motion: Some(motion),
         })
     }
 

@@ -7,16 +7,18 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Decision, Planner, View};
+use crate::{Decision, Motion, Planner, View};
 
 pub mod clearance;
 pub mod max_sum;
+pub mod primitives;
 pub mod threat;
 #[cfg(test)]
 mod toy;
 
 pub use clearance::Clearance;
 pub use max_sum::MaxSum;
+pub use primitives::Primitives;
 pub use threat::Threat;
 
 /// What a rule is built from: the settings a user picks and the constants of the drone's physics
@@ -27,6 +29,8 @@ pub struct RuleInputs {
     pub threat_distance: f32,
     /// The clearance rule's constants for the flight (its physics and the method's latency).
     pub clearance: Clearance,
+    /// The primitives rule's constants for the flight (its physics and the method's latency).
+    pub primitives: Primitives,
 }
 
 /// One frame to decide on.
@@ -39,6 +43,9 @@ pub struct Frame<'a> {
     /// The camera's view of the sections and the cruise speed (m/s), when the caller has one
     /// ([`Planner::decide_toward`]); rules that are not goal-directed ignore it.
     pub toward: Option<(&'a View<'a>, f32)>,
+    /// The flight's motion at the frame, when the caller has it ([`Planner::decide_moving`]);
+    /// only rules that plan motion read it.
+    pub motion: Option<&'a Motion>,
 }
 
 /// A way of choosing a section. A rule is plain data (its parameters), serialized into result
@@ -51,6 +58,9 @@ pub trait SectionRule: Copy + Into<Rule> {
     const SUMMARY: &'static str;
     /// Whether the rule reads metres (a run must then feed the planner metric depth).
     const METRIC: bool = false;
+    /// Whether the rule plans motion: it reads the frame's [`Motion`], remembers frames across
+    /// a flight, and its decisions carry the velocity to fly ([`Decision::velocity`]).
+    const MOTION: bool = false;
     /// The rule for a flight.
     fn new(inputs: &RuleInputs) -> Self;
     /// The rule with the inputs that follow from the flight's physics and latency taken anew
@@ -144,6 +154,13 @@ macro_rules! rules {
                 }
             }
 
+            /// [`SectionRule::MOTION`].
+            pub fn plans_motion(&self) -> bool {
+                match self {
+                    $($(#[cfg($cfg)])? Rule::$variant(_) => <$ty as SectionRule>::MOTION,)+
+                }
+            }
+
             /// [`SectionRule::clearance`].
             pub fn clearance(&self) -> Option<Clearance> {
                 match self {
@@ -163,6 +180,9 @@ rules! {
     /// The open section nearest the preferred direction; hover when none is open (needs metres):
     /// [`Clearance`].
     Clearance(Clearance),
+    /// Motion primitives checked against the depth and a memory of recent frames, the one of most
+    /// progress to the goal (needs metres): [`Primitives`].
+    Primitives(Primitives),
     /// The test's toy rule: [`toy::Leftmost`].
     #[cfg(test)]
     Leftmost(toy::Leftmost),
@@ -197,6 +217,7 @@ mod tests {
                 min_speed: 0.5,
                 lookahead: std::f32::consts::FRAC_PI_3,
             },
+            primitives: primitives::tests::constants(),
         }
     }
 

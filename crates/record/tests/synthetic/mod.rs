@@ -172,6 +172,7 @@ pub fn decision(w: usize, h: usize, i: usize) -> (Decision, SectionRect) {
             centre: row == 8 && col == 8,
             hover: i == 7,
             near: None,
+            velocity: None,
         },
         r,
     )
