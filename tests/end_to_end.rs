@@ -797,9 +797,31 @@ fn dataset_is_split_by_flight_deterministic_and_resumable() {
     assert!(full.len() == 1 + 3 * 16, "{:?}", full.keys());
     assert!(full == tree(&b), "--threads 1 and 2 differ");
 
-    // Interrupted after two batches, as if killed; the rest after --resume.
-    let o = with(&c, &["--threads", "1", "--stop-after-batches", "2"]);
-    assert!(!o.status.success());
+    // Killed (SIGKILL) once its first batch is committed; the rest after --resume. (The whole
+    // dataset takes a fraction of a second: should it finish before the kill lands, it is begun
+    // again.)
+    let mut args: Vec<&str> = recipe.to_vec();
+    args.extend_from_slice(&[c.to_str().unwrap(), "--threads", "1"]);
+    let committed = || Dataset::open_incomplete(&c).is_ok_and(|d| !d.manifest.samples.is_empty());
+    let mut killed = false;
+    for _ in 0..10 {
+        let _ = std::fs::remove_dir_all(&c);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(&args)
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        while !committed() && t0.elapsed().as_secs() < 120 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        child.kill().unwrap();
+        let status = child.wait().unwrap();
+        if !status.success() && Dataset::open_incomplete(&c).is_ok_and(|d| !d.manifest.complete) {
+            killed = true;
+            break;
+        }
+    }
+    assert!(killed, "the dataset finished before every kill");
     let part = Dataset::open_incomplete(&c).unwrap();
     assert!(!part.manifest.complete && part.manifest.samples.len() < 16);
     assert!(!part.manifest.samples.is_empty());
@@ -2286,11 +2308,16 @@ fn output_paths_and_thread_counts_are_checked_before_any_flight() {
     let o = fly(&a, &["--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
     // Nor onto another shard's file.
-    // (With one flight, shard 1/2 holds none: its file says so, and reads back.)
+    // (With one flight, shard 1/2 holds none: its file says so, and reads back; a table of it
+    // says that it holds no flights rather than showing a 0.00 % cell.)
     let s = dir.join("s.json");
     assert!(fly(&s, &["--shard", "1/2"]).status.success());
     let o = simrun(&["table", s.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("s.json: the file holds no flights"),
+        "{}",
+        stderr(&o)
+    );
     let o = fly(&s, &["--shard", "0/2", "--resume"]);
     assert!(
         !o.status.success() && stderr(&o).contains("another run"),

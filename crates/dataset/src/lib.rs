@@ -762,6 +762,14 @@ impl Writer {
         if let Some(message) = old.recipe_difference(&manifest) {
             return Err(DatasetError::Mismatch { path, message });
         }
+        // A commit killed between writing the new manifest and putting it in place leaves its
+        // temporary file; the manifest in place is the last complete one.
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        let tmp = PathBuf::from(tmp);
+        if tmp.is_file() {
+            std::fs::remove_file(&tmp).map_err(io(&tmp, "remove"))?;
+        }
         for s in &old.samples {
             for image in Image::ALL {
                 let p = s.path(dir, image);
@@ -1119,8 +1127,13 @@ mod tests {
         other.seed = 1;
         let e = Writer::resume(&dir, other).err().unwrap().to_string();
         assert!(e.contains("seed is 4242 there, 1 here"), "{e}");
+        // A commit killed before its rename left the new manifest's temporary file: resuming
+        // keeps the manifest in place and removes it.
+        let torn = dir.join(format!("{MANIFEST}.tmp"));
+        std::fs::write(&torn, "{\"torn").unwrap();
         let w = Writer::resume(&dir, recipe(7, 5)).unwrap();
         assert_eq!(w.manifest().samples.len(), 3);
+        assert!(!torn.exists());
         let gone = w.manifest().samples[2].path(&dir, Image::Prev);
         std::fs::remove_file(&gone).unwrap();
         let e = Writer::resume(&dir, recipe(7, 5))

@@ -128,9 +128,11 @@ impl Outputs {
     }
 }
 
-/// Write an estimate's files next to the stem `out` (any extension is replaced); none of them may
-/// be one of `inputs` (the frames it was estimated from).
+/// Write an estimate's files next to the stem `out` (any extension is replaced); `out` may not be a
+/// directory, and none of them may be one of `inputs` (the frames it was estimated from).
 pub fn write(e: &Estimate, out: &Path, color: bool, inputs: &[&Path]) -> Result<Outputs> {
+    // `d/` would become `d.npy` beside the directory, outside the path given.
+    crate::results::check_not_directory(out, "--out", "a file stem", "depth")?;
     let npy = out.with_extension("npy");
     let mut all = vec![npy.clone(), out.with_extension("png")];
     if color {

@@ -4,6 +4,10 @@
 //! Format (JSON Lines): a header line `{"journal": "simrun-flights/1", "run": {...}}` naming the suite,
 //! method and settings, then one line per flight `{"map": "...", "flight": {...}}` in the order flights
 //! finished.
+//!
+//! One writer per run: [`RunLock`] holds an advisory lock (`flock`) on `<out>.jsonl.lock` for the
+//! whole run, so that a second process on the same run (a second terminal, a Slurm requeue of a node
+//! presumed dead) is refused before it flies, instead of appending to the same journal at once.
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
@@ -93,6 +97,139 @@ impl Journal {
         std::fs::remove_file(&self.path)
             .with_context(|| format!("cannot remove {}", self.path.display()))
     }
+}
+
+/// The lock of one run's journal, held from before the journal is opened until the run ends: an
+/// exclusive `flock` on `<journal>.lock` (`c.jsonl.lock` for `--out c.json`), which holds the
+/// holder's `pid@host` for the message a second process prints. The kernel releases it when the
+/// holder dies, however it dies (`kill -9` included), so a lock file left behind is no obstacle; a
+/// finished or failed run removes it. On Linux, `flock` on NFS is a lock over the network (since
+/// 2.6.12), so shard tasks on other nodes see it too.
+pub struct RunLock {
+    path: PathBuf,
+    /// `None`: the file system cannot lock files, and the run goes on unguarded.
+    file: Option<File>,
+    /// Why the run is unguarded, for the caller to show.
+    pub unguarded: Option<String>,
+}
+
+impl RunLock {
+    /// The lock file of the journal at `journal`.
+    pub fn path_of(journal: &Path) -> PathBuf {
+        let mut p = journal.as_os_str().to_owned();
+        p.push(".lock");
+        PathBuf::from(p)
+    }
+
+    /// Take the lock of the run journalled at `journal`, or refuse at once: the error names the
+    /// journal and the holder's `pid@host` where the lock file says it. Where the file system cannot
+    /// lock files the lock is taken unguarded, with [`RunLock::unguarded`] saying so.
+    pub fn take(journal: &Path) -> Result<RunLock> {
+        let path = RunLock::path_of(journal);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        // A holder that finishes removes the file and then lets go of it: a lock taken on a file
+        // that is no longer the one at `path` is let go and taken again on the new file.
+        for _ in 0..100 {
+            let mut file = OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .with_context(|| format!("cannot open the run's lock file {}", path.display()))?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    let holder = holder.trim();
+                    let by = if holder.is_empty() {
+                        "another process".to_string()
+                    } else {
+                        format!("another process ({holder})")
+                    };
+                    bail!(
+                        "{} is being written by {by}, which holds the run's lock {}: a run has one writer at a time; wait for it to finish, or stop it and then --resume",
+                        journal.display(),
+                        path.display()
+                    );
+                }
+                Err(std::fs::TryLockError::Error(e)) => {
+                    drop(file);
+                    let _ = std::fs::remove_file(&path);
+                    return Ok(RunLock {
+                        path,
+                        file: None,
+                        unguarded: Some(format!(
+                            "cannot lock {} ({e}): a second process on this run would not be refused",
+                            journal.display()
+                        )),
+                    });
+                }
+            }
+            if !same_file(&file, &path) {
+                continue;
+            }
+            let me = format!("pid {}@{}\n", std::process::id(), host());
+            file.set_len(0)
+                .and_then(|()| file.write_all(me.as_bytes()))
+                .and_then(|()| file.flush())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            return Ok(RunLock {
+                path,
+                file: Some(file),
+                unguarded: None,
+            });
+        }
+        bail!(
+            "cannot lock {}: it was removed and made again each time it was locked",
+            path.display()
+        )
+    }
+}
+
+impl Drop for RunLock {
+    /// Remove the lock file, then let go of the lock (in that order: a process that opened the old
+    /// file and locks it after finds it gone, and locks a new one).
+    fn drop(&mut self) {
+        if let Some(f) = self.file.take() {
+            let _ = std::fs::remove_file(&self.path);
+            let _ = f.unlock();
+        }
+    }
+}
+
+/// Whether `file` is the file now at `path`.
+fn same_file(file: &File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => (a.dev(), a.ino()) == (b.dev(), b.ino()),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
+    }
+}
+
+/// This machine's name, for the lock's `pid@host` (`?` where it cannot be read).
+fn host() -> String {
+    ["/proc/sys/kernel/hostname", "/etc/hostname"]
+        .iter()
+        .find_map(|p| {
+            std::fs::read_to_string(p)
+                .ok()
+                .map(|s| s.trim().to_string())
+                .filter(|s| !s.is_empty())
+        })
+        .or_else(|| std::env::var("HOSTNAME").ok().filter(|s| !s.is_empty()))
+        .unwrap_or_else(|| "?".into())
 }
 
 /// Whether the file holds a beginning of `header` and nothing else (empty included): a journal whose
@@ -196,6 +333,32 @@ mod tests {
         assert!(done.is_empty());
         drop(j);
         assert_eq!(std::fs::read(&path).unwrap(), header.as_bytes());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_run_lock_has_one_holder_and_is_removed_when_let_go() {
+        let dir = std::env::temp_dir().join(format!("simrun-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let journal = dir.join("sub/run.jsonl");
+        let lock = RunLock::take(&journal).unwrap();
+        assert!(lock.unguarded.is_none());
+        let file = dir.join("sub/run.jsonl.lock");
+        let me = format!("pid {}@", std::process::id());
+        assert!(std::fs::read_to_string(&file).unwrap().starts_with(&me));
+        // A second holder, even in the same process (another open file), is refused by name.
+        let e = format!("{:#}", RunLock::take(&journal).err().unwrap());
+        assert!(
+            e.contains("run.jsonl is being written by another process (pid ") && e.contains(&me),
+            "{e}"
+        );
+        drop(lock);
+        assert!(!file.exists());
+        // A lock file left behind (its holder killed) is taken over.
+        std::fs::write(&file, "pid 1@elsewhere\n").unwrap();
+        let again = RunLock::take(&journal).unwrap();
+        assert!(std::fs::read_to_string(&file).unwrap().starts_with(&me));
+        drop(again);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -53,6 +53,51 @@ pub fn check_outputs_distinct(outputs: &[PathBuf], inputs: &[&Path]) -> Result<(
     Ok(())
 }
 
+/// Whether `path` names a directory by its spelling alone, whether or not one exists there: it ends
+/// in a path separator or in `.` or `..`, or it has no file name at all (`/`). A file stem spelled so
+/// would put its derived files (`d/` becomes `d.npy`) beside the directory, outside the path given.
+pub fn names_a_directory(path: &Path) -> bool {
+    let bytes = path.as_os_str().as_encoded_bytes();
+    let sep = |b: u8| b == b'/' || (cfg!(windows) && b == b'\\');
+    let last = bytes.rsplit(|&b| sep(b)).next().unwrap_or_default();
+    bytes.last().is_some_and(|&b| sep(b))
+        || last == b"."
+        || last == b".."
+        || path.file_name().is_none()
+}
+
+/// The check on an output path that commands derive file names from (a stem such as `estimate
+/// --out DEPTH`, or a file with derived files beside it such as `table --markdown F`): not an
+/// existing directory, and not spelled as one ([`names_a_directory`]). `flag` names the argument,
+/// `what` what to give instead and `example` a file name for the example inside the directory. The
+/// error names the path: nothing is written outside the path the user gave.
+pub fn check_not_directory(path: &Path, flag: &str, what: &str, example: &str) -> Result<()> {
+    let inside = path.join(example);
+    if path.is_dir() {
+        bail!(
+            "{flag} {}: is a directory; give {what} inside it (e.g. {})",
+            path.display(),
+            inside.display()
+        );
+    }
+    if names_a_directory(path) {
+        let bytes = path.as_os_str().as_encoded_bytes();
+        let why = if bytes.is_empty() {
+            bail!("{flag} is empty; give {what}");
+        } else if bytes.ends_with(b".") {
+            "it ends in `.` or `..`"
+        } else {
+            "it ends in a slash"
+        };
+        bail!(
+            "{flag} {}: names a directory ({why}); give {what} inside it (e.g. {})",
+            path.display(),
+            inside.display()
+        );
+    }
+    Ok(())
+}
+
 /// What defines a suite's flights: the world, scenario and physics sources this binary was built from,
 /// and the suite.
 pub fn fingerprint_of(suite: &Suite) -> String {

@@ -249,17 +249,13 @@ impl Plan {
     /// same run's (suite, method, weights, settings, maps), or resuming would replace another run's
     /// results.
     pub fn check_output(&self, out: &Path, resume: bool) -> Result<()> {
+        check_output_path(out)?;
+        self.check_resume_onto(out, resume)
+    }
+
+    /// With `resume`, a finished result file already at `out` must be this same run's.
+    fn check_resume_onto(&self, out: &Path, resume: bool) -> Result<()> {
         let shown = out.display();
-        if out.is_dir() {
-            bail!(
-                "output path {shown} is a directory; give the result file's path (e.g. {shown}/run.json)"
-            );
-        }
-        if let Some(ext @ ("jsonl" | "svg" | "png")) = out.extension().and_then(|e| e.to_str()) {
-            bail!(
-                "output path {shown}: the run writes its journal (.jsonl) and its rate plot (.svg, .png) beside the result file, so the result cannot be a .{ext}; give a .json path"
-            );
-        }
         if resume && out.is_file() && !out.with_extension("jsonl").exists() {
             let f = read_results(out).with_context(|| {
                 format!("--resume onto {shown}, which is not this run's result")
@@ -303,9 +299,20 @@ impl Plan {
         rec: &crate::record::RecordOpts,
         progress: &dyn Progress,
     ) -> Result<ResultFile> {
-        if let Some(out) = out {
-            self.check_output(out, resume)?;
-        }
+        // One writer per run: the run's lock is taken before its journal is read and held until
+        // the run ends (dropped on return, after the journal is removed).
+        let _lock = match out {
+            Some(out) => {
+                check_output_path(out)?;
+                let lock = crate::journal::RunLock::take(&out.with_extension("jsonl"))?;
+                if let Some(why) = &lock.unguarded {
+                    progress.note(why);
+                }
+                self.check_resume_onto(out, resume)?;
+                Some(lock)
+            }
+            None => None,
+        };
         let mut file = ResultFile {
             simrun_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: crate::GIT_REVISION.into(),
@@ -458,6 +465,32 @@ impl Plan {
         }
         Ok(file)
     }
+}
+
+/// The checks on a run's output path alone: not a directory (one that exists, or a path ending in a
+/// slash), and not a path the run derives from it (its journal `<out>.jsonl`, its rate plot
+/// `<out>.svg` and `.png`).
+fn check_output_path(out: &Path) -> Result<()> {
+    let shown = out.display();
+    let example = out.join("run.json");
+    if out.is_dir() {
+        bail!(
+            "output path {shown} is a directory; give the result file's path (e.g. {})",
+            example.display()
+        );
+    }
+    if crate::results::names_a_directory(out) {
+        bail!(
+            "output path {shown} names a directory, not a file; give the result file's path (e.g. {})",
+            example.display()
+        );
+    }
+    if let Some(ext @ ("jsonl" | "svg" | "png")) = out.extension().and_then(|e| e.to_str()) {
+        bail!(
+            "output path {shown}: the run writes its journal (.jsonl) and its rate plot (.svg, .png) beside the result file, so the result cannot be a .{ext}; give a .json path"
+        );
+    }
+    Ok(())
 }
 
 /// Whether the suite's routes can be flown in a world at all (the world file's own limits, its size

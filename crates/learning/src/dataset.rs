@@ -67,9 +67,6 @@ pub struct Recipe {
     /// Continue an interrupted dataset in --out.
     #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
-    /// Test knob: stop with an error after this many committed batches, as if killed.
-    #[cfg_attr(feature = "cli", arg(long, hide = true))]
-    pub stop_after_batches: Option<usize>,
 }
 
 /// How dataset generation shows its progress (the command line draws a bar).
@@ -350,7 +347,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
     let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
         Ok(Box::new(CpuRenderer::new()))
     };
-    let (mut batches, mut flown) = (0usize, 0usize);
+    let mut flown = 0usize;
     for (mi, (map, cfg)) in maps.iter().enumerate() {
         let present = writer
             .manifest()
@@ -485,14 +482,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
             writer.set_flights_decided(map, decided);
             writer.commit()?;
             next = decided;
-            batches += 1;
             progress.position(writer.manifest().samples.len());
-            if a.stop_after_batches == Some(batches) {
-                progress.finish(false);
-                bail!(
-                    "stopped after {batches} batches (--stop-after-batches); continue with --resume"
-                );
-            }
         }
         writer.set_flights_decided(map, next);
     }

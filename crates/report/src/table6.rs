@@ -97,6 +97,25 @@ pub struct Cells {
     pub files: Vec<(PathBuf, ResultFile)>,
 }
 
+/// Why the file at `p` holds no flights: a table cell of it would show a 0.00 % rate as if flown.
+fn no_flights(p: &Path, f: &ResultFile) -> String {
+    let why = match &f.shard {
+        Some(s) if s.flights(f.suite.flights).is_empty() => format!(
+            "it is shard {} of {} of a run of {} flights per map, and none of them falls to this shard; tabulate the merged run (simrun merge) instead",
+            s.index, s.count, f.suite.flights
+        ),
+        Some(s) => format!(
+            "it is shard {} of {}, interrupted before its first map was done; finish it with --resume",
+            s.index, s.count
+        ),
+        None => "it is no finished run".into(),
+    };
+    format!(
+        "{}: the file holds no flights, so there is nothing to tabulate: {why}",
+        p.display()
+    )
+}
+
 impl Cells {
     pub fn read(paths: &[PathBuf]) -> Result<Cells> {
         let mut cells = Cells {
@@ -105,6 +124,9 @@ impl Cells {
         };
         for p in paths {
             let file = simrun_experiment::results::read_results(p)?;
+            if file.runs.iter().all(|r| r.flights.is_empty()) {
+                bail!("{}", no_flights(p, &file));
+            }
             for r in file.runs.clone() {
                 let key = (r.map.clone(), r.method.clone());
                 if let Some((_, other)) = cells.runs.get(&key) {
@@ -432,6 +454,13 @@ fn map_table(md: &mut String, cells: &Cells, methods: &[String], cell: fn(&MapRu
 /// (`out` with `.svg` and `.png`; none of the three may be one of the inputs).
 pub fn write_results_table(files: &[PathBuf], out: Option<&Path>) -> Result<String> {
     if let Some(md) = out {
+        // The plot goes beside it: `d/` would put `d.svg` outside the directory.
+        simrun_experiment::results::check_not_directory(
+            md,
+            "--markdown",
+            "the Markdown file's path",
+            "table.md",
+        )?;
         let inputs: Vec<&Path> = files.iter().map(|p| p.as_path()).collect();
         let outputs = [
             md.to_path_buf(),

@@ -72,6 +72,15 @@ pub fn run(a: EnvelopeArgs) -> Result<()> {
     if a.common.worlds.is_some() {
         bail!("--worlds: an envelope flies the embedded worlds (its cells must stay paired)");
     }
+    if let Some(report) = &a.report {
+        // Its figure goes beside it (`.svg`, `.png`).
+        simrun_experiment::results::check_not_directory(
+            report,
+            "--report",
+            "the report's path",
+            "envelope.md",
+        )?;
+    }
     let e = Envelope {
         suite: a.suite,
         flights: a.flights,

@@ -27,6 +27,8 @@ pub struct EstimateArgs {
 
 pub fn run(a: EstimateArgs) -> Result<()> {
     use simrun_experiment::estimate;
+    // Before the model loads: a stem that is a directory is refused at once.
+    simrun_experiment::results::check_not_directory(&a.out, "--out", "a file stem", "depth")?;
     let e = estimate::estimate(&a.method, a.weights.as_deref(), &a.prev, &a.rgb)?;
     let files = estimate::write(&e, &a.out, a.png, &[&a.prev, &a.rgb])?;
     print!("{}", files.report(&e));

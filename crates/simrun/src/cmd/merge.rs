@@ -19,6 +19,12 @@ pub struct MergeArgs {
 }
 
 pub fn run(a: MergeArgs) -> Result<()> {
+    simrun_experiment::results::check_not_directory(
+        &a.out,
+        "--out",
+        "the merged result file's path",
+        "run.json",
+    )?;
     if let Some(p) = a.shards.iter().find(|p| **p == a.out) {
         bail!(
             "--out {} is one of the shard files; write the merged run elsewhere",

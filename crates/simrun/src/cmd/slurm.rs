@@ -22,6 +22,13 @@ pub fn run(a: SlurmArgs) -> Result<()> {
     let Some(out) = r.out.clone() else {
         bail!("simrun slurm needs --out RUN.json: the merged result file");
     };
+    // The shards go to RUN.shards/ beside it: a directory would put them outside the path given.
+    simrun_experiment::results::check_not_directory(
+        &out,
+        "--out",
+        "the merged result file's path",
+        "run.json",
+    )?;
     if r.shard.is_some() || r.resume || r.common.threads.is_some() {
         bail!(
             "--shard, --resume and --threads are set per task by simrun slurm (threads: --cpus-per-task)"

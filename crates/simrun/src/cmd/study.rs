@@ -25,6 +25,13 @@ pub struct StudyArgs {
 }
 
 pub fn run(a: StudyArgs) -> anyhow::Result<()> {
+    // Its plots go beside it (`<stem>-<protocol>.svg`).
+    simrun_experiment::results::check_not_directory(
+        &a.out,
+        "--out",
+        "the report's path",
+        "study.md",
+    )?;
     let readme = a
         .readme
         .or_else(|| (a.out == Path::new(DEFAULT_OUT)).then(|| PathBuf::from("README.md")));
