@@ -2,49 +2,20 @@
 //! a dead end, and a goal boxed in (route completion of a flight that cannot arrive).
 
 mod common;
+mod metric;
 
-use glam::{Quat, Vec3};
-use simrun_camera::{CpuRenderer, Scene};
-use simrun_harness::flight::{Tools, fly};
+use metric::wall;
+
+use glam::Vec3;
 use simrun_harness::step::clearance_constants;
-use simrun_harness::{AltitudeMode, FlightRecord, Outcome, Route, Settings, Suite};
-use simrun_methods::DepthUnits;
+use simrun_harness::{AltitudeMode, FlightRecord, Outcome, Route, Settings};
 use simrun_planner::Rule;
-use simrun_world::{Kind, Material, Obstacle, Shape, World};
-
-fn wall(centre: Vec3, half: Vec3) -> Obstacle {
-    Obstacle {
-        kind: Kind::Building,
-        shape: Shape::Cuboid { half_extents: half },
-        position: centre,
-        rotation: Quat::IDENTITY,
-        material: Material::plain([150, 120, 100]),
-    }
-}
+use simrun_world::World;
 
 fn fly_clearance(world: &World, route: &Route, mode: AltitudeMode, cruise: f32) -> FlightRecord {
-    let mut settings = Settings {
-        depth_units: DepthUnits::Metric,
-        ..Default::default()
-    };
-    settings.planner.rule = Rule::Clearance(clearance_constants(&settings));
-    let suite = Suite {
-        altitude_mode: mode,
-        cruise_speed: cruise,
-        ..Suite::paper()
-    };
-    let scene = Scene::from_world(world);
-    let mut tools = Tools::new(
-        Box::new(CpuRenderer::new()),
-        (simrun_methods::factory_in("depth255", None, DepthUnits::Metric)
-            .unwrap()
-            .0)()
-        .unwrap(),
-        settings.planner,
-    );
-    fly(world, &scene, route, &settings, &suite, &mut tools, None)
-        .unwrap()
-        .0
+    metric::fly_metric(world, route, mode, cruise, |s| {
+        Rule::Clearance(clearance_constants(s))
+    })
 }
 
 #[test]
