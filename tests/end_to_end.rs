@@ -1,28 +1,11 @@
 //! End-to-end: the `simrun` binary on small suites.
 
+mod common;
+
+use common::{journal_lines, json, simrun, stderr, tmp, without_perf};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn simrun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_simrun"))
-        .args(args)
-        .output()
-        .expect("run simrun")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("simrun-e2e-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Command;
 
 #[test]
 fn small_run_writes_every_flight_and_a_summary() {
@@ -390,12 +373,6 @@ fn a_world_directory_with_an_obj_mesh_flies() {
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("arch.obj"), "{}", stderr(&o));
-}
-
-fn journal_lines(p: &Path) -> usize {
-    std::fs::read_to_string(p)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
 }
 
 #[test]
@@ -1376,13 +1353,6 @@ fn arguments_outside_their_limits_are_one_clear_error_before_any_flight() {
         assert!(stderr(&r).contains(want), "{extra:?}: {}", stderr(&r));
         assert!(!out.exists(), "{extra:?} wrote a result");
     }
-}
-
-fn without_perf(mut v: serde_json::Value) -> serde_json::Value {
-    for r in v["runs"].as_array_mut().unwrap() {
-        r.as_object_mut().unwrap().remove("perf");
-    }
-    v
 }
 
 #[test]

@@ -1,22 +1,10 @@
 //! End-to-end: `simrun envelope` on a tiny suite (two maps, two flights a map, two speeds).
 
+mod common;
+
+use common::{json, simrun, stderr};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn simrun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_simrun"))
-        .args(args)
-        .output()
-        .expect("run simrun")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// The result files under `dir`, relative to it, sorted.
 fn cells(dir: &Path) -> Vec<String> {

@@ -1,41 +1,17 @@
 //! End-to-end: faults a cluster and a tired user produce (issue 52): two writers on one run, a lock
 //! left by a killed process, output stems that are directories, a shard that holds no flights.
 
+mod common;
+
+use common::{journal_lines, json, simrun, stderr, tmp, without_perf};
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
-
-fn simrun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_simrun"))
-        .args(args)
-        .output()
-        .expect("run simrun")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("simrun-faults-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// A result file without `perf` (wall times differ from run to run).
 fn flights_of(path: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    for r in v["runs"].as_array_mut().unwrap() {
-        r.as_object_mut().unwrap().remove("perf");
-    }
-    v
-}
-
-fn journal_lines(p: &Path) -> usize {
-    std::fs::read_to_string(p)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
+    without_perf(json(path))
 }
 
 /// A small run: 40 flights of the ideal camera over coastline on one thread (a few seconds).
