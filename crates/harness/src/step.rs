@@ -381,9 +381,13 @@ pub fn primitives_constants(settings: &Settings) -> Primitives {
     }
 }
 
-/// The primitives pilot leaves an obstacle's boundary after this many control ticks of flying
-/// towards the goal without stopping (or once [`LEAVE_M`] nearer the goal, as the clearance pilot).
-pub const FREE_TICKS: u32 = 10;
+/// The primitives pilot's yaw command when it turns stopped (rad ahead of the present yaw); flying,
+/// its yaw command is at most twice this ahead of the present yaw. A larger one saturates the
+/// rotors' mix, which costs thrust, and the drone sinks.
+pub const MOTION_TURN: f32 = 0.25;
+
+/// The primitives pilot, stopped, turns only below this horizontal speed (m/s).
+pub const TURN_BELOW: f32 = 1.0;
 
 /// The primitives rule plans no path below this height (m): the routes fly at 2 m and more, and
 /// the ground below the drone leaves the camera's view.
@@ -411,9 +415,6 @@ pub struct Pilot<'a> {
     steering: Steering,
     /// The clearance rule's memory: the obstacle boundary it follows, if any.
     follow: Option<Follow>,
-    /// The primitives rule: control ticks since it last stopped, flying with progress towards
-    /// the goal (it leaves a boundary after [`FREE_TICKS`] of them).
-    free_ticks: u32,
     /// Wall-clock cost of the method and the planner.
     pub timing: Timing,
 }
@@ -455,7 +456,6 @@ impl<'a> Pilot<'a> {
             estimate,
             steering: Steering::new(route, settings, suite),
             follow: None,
-            free_ticks: 0,
             timing: Timing::default(),
         }
     }
@@ -476,7 +476,14 @@ impl<'a> Pilot<'a> {
         let t1 = Instant::now();
         self.method.estimate(obs.frame, self.estimate)?;
         let t2 = Instant::now();
-        let preferred = self.steering.goal_directed().then(|| self.preferred(&obs));
+        let preferred = self.steering.goal_directed().then(|| {
+            if self.steering.motion {
+                // The primitives rule finds its own way to the goal (its guide).
+                (self.steering.goal - obs.state.position).normalize_or(Vec3::X)
+            } else {
+                self.preferred(&obs)
+            }
+        });
         let k = &self.steering.k;
         let mut d = if let Some(preferred) = preferred {
             let sections = self
@@ -513,26 +520,30 @@ impl<'a> Pilot<'a> {
         self.timing.method_s += (t2 - t1).as_secs_f64();
         self.timing.planner_s += (t3 - t2).as_secs_f64();
         let mut cmd = self.command(&obs, &d);
-        if self.steering.motion {
-            // The primitives rule never stops but when nothing else is free: once it has flown
-            // freely towards the goal for a while, the boundary it followed is behind it.
-            let to_goal = (self.steering.goal - obs.state.position).truncate();
-            let toward = cmd.velocity.truncate().dot(to_goal.normalize_or_zero()) > 0.0;
-            self.free_ticks = if d.hover || !toward {
-                0
-            } else {
-                self.free_ticks + 1
-            };
-            if self.free_ticks >= FREE_TICKS {
-                self.follow = None;
-            }
+        if self.steering.motion && !d.hover {
+            // The primitives rule turns towards its guide's way when it stops, the same way
+            // for as long as it stays stopped.
+            self.follow = None;
         }
         if self.steering.goal_directed() && d.near.is_some() && d.hover {
             // Nothing open: stop and turn, always the same way while following one boundary.
             let s = &obs.state;
             let to_goal = (self.steering.goal - s.position).truncate();
+            // The primitives rule turns gentler, and only once it has about stopped: a hard yaw
+            // while braking saturates the rotors' mix, and the drone sinks.
+            let turn = if !self.steering.motion {
+                0.5
+            } else if s.velocity.truncate().length() > TURN_BELOW {
+                0.0
+            } else {
+                MOTION_TURN
+            };
+            let toward = match self.planner.guided() {
+                Some(g) if self.steering.motion => Vec2::new(g[0], g[1]),
+                _ => to_goal,
+            };
             let follow = *self.follow.get_or_insert_with(|| Follow {
-                side: if wrap(to_goal.y.atan2(to_goal.x) - s.yaw()) >= 0.0 {
+                side: if wrap(toward.y.atan2(toward.x) - s.yaw()) >= 0.0 {
                     1.0
                 } else {
                     -1.0
@@ -541,7 +552,7 @@ impl<'a> Pilot<'a> {
             });
             cmd = Command {
                 velocity: Vec3::ZERO,
-                yaw: s.yaw() + 0.5 * follow.side,
+                yaw: s.yaw() + turn * follow.side,
             };
         }
         Ok((cmd, d))
@@ -618,6 +629,7 @@ impl Steering {
             ],
             velocity: obs.state.velocity.to_array(),
             preferred: preferred.to_array(),
+            goal: Some(self.goal.to_array()),
             vertical: self.mode != AltitudeMode::Hold,
             hold_altitude: self.altitude,
             ceiling: if self.mode == AltitudeMode::Ceiling {
@@ -746,7 +758,8 @@ impl Steering {
         v.z = v.z.clamp(-2.0, 2.0);
         let flat = v.truncate();
         let yaw = if flat.length() > 0.1 {
-            flat.y.atan2(flat.x)
+            s.yaw()
+                + wrap(flat.y.atan2(flat.x) - s.yaw()).clamp(-2.0 * MOTION_TURN, 2.0 * MOTION_TURN)
         } else {
             s.yaw()
         };

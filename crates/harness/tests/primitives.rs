@@ -1,6 +1,6 @@
 //! The primitives rule flown end to end in crafted worlds at the speeds the clearance rule could
 //! not keep: open ground, a wall across the route, a dead end, a row of thin poles, and a wall
-//! lower than the ceiling (touched at no speed; flying over it is not asserted).
+//! lower than the ceiling; each touched at no speed and passed at every speed the test flies.
 
 mod common;
 mod metric;
@@ -84,14 +84,13 @@ fn nothing_is_touched_in_any_crafted_world_at_any_speed() {
     }
 }
 
-/// A wall across the route, 20 m wide and higher than the ceiling, is flown around at 8 and
-/// 10 m/s. (At 3 and 5 m/s the rule times out in front of it: a known limit of this first
-/// version, reported in issue 51.)
+/// A wall across the route, 20 m wide and higher than the ceiling, is flown around at every
+/// speed.
 #[test]
-fn a_wall_across_the_route_is_flown_around_at_8_and_10_m_s() {
+fn a_wall_across_the_route_is_flown_around_at_every_speed() {
     let (_, world, route) = worlds().remove(0);
     for mode in [AltitudeMode::Hold, AltitudeMode::Ceiling] {
-        for cruise in [8.0, 10.0] {
+        for cruise in [3.0, 5.0, 8.0, 10.0] {
             let r = fly_primitives(&world, &route, mode, cruise);
             assert_eq!(r.outcome, Outcome::Reached, "{mode:?} {cruise} m/s: {r:?}");
             assert!(r.min_clearance > 0.3, "{mode:?} {cruise} m/s: {r:?}");
@@ -103,10 +102,22 @@ fn a_wall_across_the_route_is_flown_around_at_8_and_10_m_s() {
 #[test]
 fn a_dead_end_is_left_at_speed() {
     let (_, world, route) = worlds().remove(1);
-    for (mode, cruise) in [(AltitudeMode::Ceiling, 10.0), (AltitudeMode::Hold, 8.0)] {
-        let r = fly_primitives(&world, &route, mode, cruise);
-        assert_eq!(r.outcome, Outcome::Reached, "{mode:?} {cruise} m/s: {r:?}");
-        assert!(r.min_clearance > 0.3, "{mode:?} {cruise} m/s: {r:?}");
+    for mode in [AltitudeMode::Hold, AltitudeMode::Ceiling] {
+        for cruise in [3.0, 5.0, 8.0, 10.0] {
+            let r = fly_primitives(&world, &route, mode, cruise);
+            assert_eq!(r.outcome, Outcome::Reached, "{mode:?} {cruise} m/s: {r:?}");
+            assert!(r.min_clearance > 0.3, "{mode:?} {cruise} m/s: {r:?}");
+        }
+    }
+}
+
+/// The wall below the ceiling is flown over or around, at every speed.
+#[test]
+fn a_low_wall_is_passed_at_every_speed() {
+    let (_, world, route) = worlds().remove(3);
+    for cruise in [3.0, 5.0, 8.0, 10.0] {
+        let r = fly_primitives(&world, &route, AltitudeMode::Ceiling, cruise);
+        assert_eq!(r.outcome, Outcome::Reached, "{cruise} m/s: {r:?}");
     }
 }
 
@@ -121,8 +132,7 @@ fn thin_poles_are_flown_between_or_around() {
 
 /// The crafted worlds: a wall across the route (20 m wide, 15 m high, 25 m ahead), a dead end
 /// (a pocket opening towards the start), a row of thin poles, and a wall 40 m wide and 6.5 m
-/// high (the route flies at 5 m, its ceiling at 8 m). Flying over the last is not asserted: the
-/// rule's foresight looks level, and at 5 m/s it times out in front of it (issue 51).
+/// high (the route flies at 5 m, its ceiling at 8 m).
 fn worlds() -> Vec<(&'static str, World, Route)> {
     let (empty, route) = common::empty_world_and_route();
     let with = |obstacles: Vec<Obstacle>| {

@@ -104,6 +104,9 @@ pub struct Motion {
     pub velocity: [f32; 3],
     /// The unit direction the drone prefers to fly (towards the goal, or along an obstacle).
     pub preferred: [f32; 3],
+    /// The goal, where the flight has one: the primitives rule then prefers the way its guide
+    /// finds to it ([`rules::guide`]) over `preferred`.
+    pub goal: Option<[f32; 3]>,
     /// Whether the drone may climb and descend (`false`: it holds `hold_altitude`).
     pub vertical: bool,
     /// The route's altitude (m): held when it may not climb, returned to by the level
@@ -127,6 +130,7 @@ impl Motion {
             rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             velocity: [0.0; 3],
             preferred: [1.0, 0.0, 0.0],
+            goal: None,
             vertical: true,
             hold_altitude: 0.0,
             ceiling: f32::INFINITY,
@@ -199,6 +203,10 @@ pub struct Planner {
     memory: Vec<rules::primitives::Snapshot>,
     /// The primitives rule's occupied voxels of the flight's recent frames.
     voxels: rules::primitives::Voxels,
+    /// The primitives rule's map of the flight and its way to the goal.
+    guide: rules::guide::Guide,
+    /// The heading the primitives rule flew at its last decision (rad), if it flew.
+    kept: Option<f32>,
 }
 
 /// Markers in a point's fourth value (a squared distance, never negative otherwise).
@@ -315,6 +323,8 @@ impl Planner {
             points: Vec::new(),
             memory: Vec::new(),
             voxels: Default::default(),
+            guide: Default::default(),
+            kept: None,
         }
     }
 
@@ -323,6 +333,14 @@ impl Planner {
     pub fn begin_flight(&mut self) {
         self.memory.clear();
         self.voxels.clear();
+        self.guide.clear();
+        self.kept = None;
+    }
+
+    /// The direction the primitives rule's guide preferred at its last decision (a unit
+    /// horizontal vector), if it knew a way to the goal ([`rules::guide`]).
+    pub fn guided(&self) -> Option<[f32; 3]> {
+        self.guide.last()
     }
 
     /// Put `image` (seen with `motion`) first in the memory, keeping at most `keep` frames (the

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::{Decision, Motion, Planner, View};
 
 pub mod clearance;
+pub mod guide;
 pub mod max_sum;
 pub mod primitives;
 pub mod threat;

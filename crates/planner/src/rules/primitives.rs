@@ -33,13 +33,22 @@
 //! centre (the window clipped), else it is unknown, and blocked. Points above the ceiling are
 //! blocked, and so are points below the floor that are lower than the camera is now.
 //!
+//! A hard change of the horizontal velocity costs the drone height (its attitude flips, the
+//! rotors' mix saturates and lift is lost), so each path's boxes reach [`SINK_PER_MS`] lower per
+//! m/s of the change its command makes (to the command, then to the stop).
+//!
 //! Among the free primitives the one that makes the most progress along the preferred direction
 //! (horizontally: the goal is reached horizontally, and climbing is a way round) wins: the
-//! predicted displacement at the end of the hold, dotted with it, and weighed by the share of a
-//! lookahead ([`LOOK_M`]) that its heading is free (level), so that it steers early towards open
-//! ways. (So it climbs over an obstacle below the ceiling only when nothing level is better.) With none free (or none making
-//! progress) and the stop where it is free, the rule stops (hover), and the caller turns the drone
-//! along the obstacle, as for the clearance rule. Where even the stop breaks the margins (the drone
+//! predicted displacement at the end of the hold, dotted with it (within the lookahead of the
+//! goal: how much nearer the goal the hold ends, so that it does not overshoot and circle it),
+//! and weighed by the share of a lookahead ([`LOOK_M`]) that its heading is free (level), so
+//! that it steers early towards open ways. (So it climbs over an obstacle below the ceiling only
+//! when nothing level is better.) The heading flown at the last frame scores [`KEEP`] more, so
+//! that the drone does not switch between two headings of about the same score frame after
+//! frame. With a goal ([`Motion::goal`]) the preferred direction is the way to it that the
+//! [`guide`](super::guide) finds on its map of the flight, round the obstacles seen so far.
+//! With none free (or none making progress) and the stop where it is free, the rule stops
+//! (hover), and the caller turns the drone (towards the guide's way). Where even the stop breaks the margins (the drone
 //! is already inside them), it looks for a way out creeping ([`CREEP`] speeds) with half, then
 //! 30 %, of the margins ([`MARGIN_SHARES`]), so that it does not stay there for ever.
 //!
@@ -69,6 +78,16 @@ pub const LOOK_M: f32 = 8.0;
 
 /// The spacing of the foresight's checks (m).
 pub const LOOK_STEP_M: f32 = 0.5;
+
+/// How far the drone may sink below its path (m) per m/s of change of its horizontal velocity:
+/// a hard stop or turn flips its attitude, the rotors' mix saturates and lift is lost (about
+/// 1.1 m for a stop from 7 m/s in the physics crate's quadrotor).
+pub const SINK_PER_MS: f32 = 0.15;
+
+/// The candidates of the heading flown at the last frame score this share more: the drone keeps
+/// its heading unless another is clearly better, rather than switching between two of about the
+/// same score frame after frame (each switch flips its attitude, which costs lift).
+pub const KEEP: f32 = 0.15;
 
 /// The voxels' edge (m).
 pub const VOXEL_M: f32 = 0.4;
@@ -495,7 +514,14 @@ impl Primitives {
     /// The candidates of a frame, best first: headings within the view, level and climbing, at
     /// each speed (the creeping ones marked), by horizontal progress along the preferred direction
     /// (ties: the goal's heading, then straighter, then level, then faster, in the lists' order).
-    fn candidates(&self, seen: (&[Snapshot], &Voxels), m: &Motion, cruise: f32) -> Vec<Candidate> {
+    /// `kept`: the heading flown at the last frame, whose candidates win ties by [`KEEP`].
+    fn candidates(
+        &self,
+        seen: (&[Snapshot], &Voxels),
+        m: &Motion,
+        cruise: f32,
+        kept: Option<f32>,
+    ) -> Vec<Candidate> {
         let fwd = [m.rotation[0][0], m.rotation[0][1]];
         let heading = fwd[1].atan2(fwd[0]);
         // Progress is horizontal: the goal is reached horizontally, and climbing is a way round.
@@ -506,15 +532,20 @@ impl Primitives {
             fwd_unit(fwd)
         };
         let goal_heading = pref[1].atan2(pref[0]);
-        let mut headings: Vec<(f32, bool)> = Vec::new();
+        let mut headings: Vec<(f32, bool, bool)> = Vec::new();
         if ph > 1e-6 && wrap(goal_heading - heading).abs() <= 40f32.to_radians() {
-            headings.push((goal_heading, true));
+            headings.push((goal_heading, true, false));
         }
         headings.extend(
             HEADINGS_DEG
                 .iter()
-                .map(|d| (heading + d.to_radians(), false)),
+                .map(|d| (heading + d.to_radians(), false, false)),
         );
+        if let Some(k) = kept
+            && wrap(k - heading).abs() <= 40f32.to_radians()
+        {
+            headings.push((k, false, true));
+        }
         let climbs: &[f32] = if m.vertical { &CLIMBS } else { &[0.0] };
         let top = cruise.min(self.max_speed).max(0.0);
         let slowest = top * SPEEDS[SPEEDS.len() - 1];
@@ -526,13 +557,19 @@ impl Primitives {
             .collect();
         // Foresight: how far each heading is free, level from here, up to the lookahead.
         let look = (top * (self.reaction + self.horizon) + self.stop_distance(top)).max(LOOK_M);
+        // The goal (relative, horizontal) and its distance, when it is within the lookahead.
+        let near_goal = m.goal.and_then(|g| {
+            let d = [g[0] - m.position[0], g[1] - m.position[1]];
+            let d0 = d[0].hypot(d[1]);
+            (d0 < look).then_some((d, d0))
+        });
         let mut out = Vec::new();
-        for (hi, &(psi, at_goal)) in headings.iter().enumerate() {
+        for (hi, &(psi, at_goal, keep)) in headings.iter().enumerate() {
             let dir = [psi.cos(), psi.sin(), 0.0];
             let mut ahead = look;
             let mut d = LOOK_STEP_M;
             while d <= look {
-                if !self.free(seen, m, add(m.position, scale(dir, d))) {
+                if !self.free(seen, m, add(m.position, scale(dir, d)), 0.0) {
                     ahead = d - LOOK_STEP_M;
                     break;
                 }
@@ -550,11 +587,22 @@ impl Primitives {
                     };
                     let velocity = [s * psi.cos(), s * psi.sin(), vz];
                     let (_, held) = self.path(m.velocity, velocity);
-                    let progress = held[0] * pref[0] + held[1] * pref[1] + held[2] * pref[2];
+                    let progress = match near_goal {
+                        // Near the goal, how much nearer it the hold ends: no overshooting it
+                        // (at speed the drone would circle it).
+                        Some((g, d0)) => d0 - (g[0] - held[0]).hypot(g[1] - held[1]),
+                        None => held[0] * pref[0] + held[1] * pref[1] + held[2] * pref[2],
+                    };
                     out.push(Candidate {
                         velocity,
                         progress,
-                        score: progress * foresight,
+                        score: progress
+                            * foresight
+                            * if keep && progress > 0.0 {
+                                1.0 + KEEP
+                            } else {
+                                1.0
+                            },
                         order: (hi * climbs.len() + ci) * speeds.len() + si,
                         straight: at_goal && climb == 0.0 && si == 0,
                         creep: si >= SPEEDS.len(),
@@ -567,15 +615,23 @@ impl Primitives {
     }
 
     /// Whether world point `p` is free in the planner's memory (newest frame first).
-    fn free(&self, (memory, voxels): (&[Snapshot], &Voxels), m: &Motion, p: [f32; 3]) -> bool {
+    /// `sink`: the box reaches that much lower (the drone may sink so far below its path).
+    fn free(
+        &self,
+        (memory, voxels): (&[Snapshot], &Voxels),
+        m: &Motion,
+        p: [f32; 3],
+        sink: f32,
+    ) -> bool {
         // Below the floor only where it descends (a drone that sank below it may climb back).
         if p[2] > m.ceiling || (p[2] < m.floor && p[2] < m.position[2] - 0.05) {
             return false;
         }
         let (hx, hz) = (
             self.radius + self.margin,
-            self.half_height + self.vertical_margin,
+            self.half_height + self.vertical_margin + 0.5 * sink,
         );
+        let p = [p[0], p[1], p[2] - 0.5 * sink];
         for s in memory {
             if let Some(free) = s.check(p, (hx, hz), true) {
                 return free;
@@ -600,6 +656,11 @@ impl Primitives {
     /// Whether the path of `command` from the present state is free, and its length (m).
     fn feasible(&self, seen: (&[Snapshot], &Voxels), m: &Motion, command: [f32; 3]) -> Option<f32> {
         let (path, _) = self.path(m.velocity, command);
+        // A hard change of the horizontal velocity (to the command, then to the stop) costs
+        // height: the attitude's flip saturates the rotors.
+        let h = |v: [f32; 3]| v[0].hypot(v[1]);
+        let change = h(sub(command, m.velocity)).max(h(command));
+        let sink = SINK_PER_MS * change;
         let mut length = 0.0;
         let mut last = [0.0f32; 3];
         for d in &path {
@@ -608,7 +669,7 @@ impl Primitives {
                 m.position[1] + d[1],
                 m.position[2] + d[2],
             ];
-            if !self.free(seen, m, p) {
+            if !self.free(seen, m, p, sink) {
                 return None;
             }
             length +=
@@ -647,9 +708,23 @@ impl SectionRule for Primitives {
         };
         let cruise = f.toward.map_or(self.max_speed, |(_, c)| c);
         planner.remember(f.image, f.width, f.height, m, self.memory.max(1));
+        // With a goal, the way the guide knows to it is preferred.
+        let guided;
+        let m = match m.goal {
+            Some(goal) => {
+                planner.guide.insert(f.image, f.width, f.height, m, goal);
+                guided = Motion {
+                    preferred: planner.guide.direction(m).unwrap_or(m.preferred),
+                    ..*m
+                };
+                &guided
+            }
+            None => m,
+        };
         let seen = (&planner.memory[..], &planner.voxels);
         let cfg = planner.config;
-        let candidates = self.candidates(seen, m, cruise);
+        let candidates = self.candidates(seen, m, cruise, planner.kept);
+        planner.kept = None;
         let stop = [0.0, 0.0, 0.0];
         // The margins are kept whole while stopping here keeps them; a drone already inside
         // them (it stops only inside them) looks for a way out with less, else it would never
@@ -669,6 +744,9 @@ impl SectionRule for Primitives {
                 .filter(slow)
             {
                 if let Some(length) = r.feasible(seen, m, c.velocity) {
+                    if !c.creep {
+                        planner.kept = Some(c.velocity[1].atan2(c.velocity[0]));
+                    }
                     return primitive_decision(cfg, m, f, c.velocity, length, c.straight, false);
                 }
             }
@@ -1043,5 +1121,87 @@ pub(crate) mod tests {
             "{kept:?} {d:?}"
         );
         assert_ne!(kept, d);
+    }
+
+    /// The guide's direction after the frames `views` (each a camera yaw, seen from `position`)
+    /// of `boxes`, on a flight to `goal`.
+    fn guided(position: [f32; 3], views: &[f32], boxes: &[Aabb], goal: [f32; 3]) -> [f32; 3] {
+        let mut p = planner(20);
+        let mut d = None;
+        for &yaw in views {
+            let m = Motion {
+                goal: Some(goal),
+                ..motion(position, yaw, [0.0; 3], 0.0)
+            };
+            decide(&mut p, &m, &render(&m, boxes), 3.0);
+            d = p.guided();
+        }
+        d.expect("a way is known")
+    }
+
+    /// Whether `d` is the direction along `x`, but for the grid's cells (the way runs through
+    /// cell centres, up to half a cell's diagonal off the drone's line at the pursuit point).
+    fn straight(d: [f32; 3]) -> bool {
+        use super::super::guide::{CELL_M, PURSUIT_M};
+        d[0] > 0.0 && d[1].abs() < 0.75 * CELL_M / PURSUIT_M
+    }
+
+    /// With nothing seen, the guide's way is the straight line: its direction is the goal's.
+    #[test]
+    fn the_guide_flies_straight_at_the_goal_in_the_open() {
+        let d = guided([0.0, 0.0, 3.0], &[0.0], &[], [30.0, 0.0, 3.0]);
+        assert!(straight(d), "{d:?}");
+    }
+
+    /// A wall across the way, reaching far to the left out of the view and ending 3 m to the
+    /// right: the way goes round its right end, so the guide prefers the right before the
+    /// primitives meet the wall.
+    #[test]
+    fn the_guide_goes_round_the_seen_end_of_a_wall() {
+        let wall = ([8.0, -3.0, 0.0], [8.5, 40.0, 10.0]);
+        let d = guided([0.0, 0.0, 3.0], &[0.0], &[wall], [30.0, 0.0, 3.0]);
+        assert!(d[1] < -0.3, "round the right end: {d:?}");
+        // Mirrored, it goes round the left end.
+        let wall = ([8.0, -40.0, 0.0], [8.5, 3.0, 10.0]);
+        let d = guided([0.0, 0.0, 3.0], &[0.0], &[wall], [30.0, 0.0, 3.0]);
+        assert!(d[1] > 0.3, "round the left end: {d:?}");
+    }
+
+    /// In a dead end (walls ahead, left and right, each seen once as the drone looked round),
+    /// the way to a goal beyond its end wall leads back out of its open side: what left the view
+    /// still counts.
+    #[test]
+    fn the_guide_leads_out_of_a_dead_end() {
+        let end = ([6.0, -6.0, 0.0], [6.5, 6.0, 10.0]);
+        let left = ([-30.0, 6.0, 0.0], [6.5, 6.5, 10.0]);
+        let right = ([-30.0, -6.5, 0.0], [6.5, -6.0, 10.0]);
+        let half = std::f32::consts::FRAC_PI_2;
+        let d = guided(
+            [0.0, 0.0, 3.0],
+            &[0.0, half, -half, 0.0],
+            &[end, left, right],
+            [30.0, 0.0, 3.0],
+        );
+        assert!(d[0] < -0.5, "back out: {d:?}");
+    }
+
+    /// A stray obstacle of one frame (a noisy estimate's) is forgotten once later frames see
+    /// through where it was: the way planned next is straight again.
+    #[test]
+    fn the_guide_forgets_what_later_frames_see_through() {
+        let mut p = planner(20);
+        let m = Motion {
+            goal: Some([30.0, 0.0, 3.0]),
+            ..motion([0.0, 0.0, 3.0], 0.0, [0.0; 3], 0.0)
+        };
+        let blob = ([5.0, -1.0, 2.0], [5.5, 1.0, 4.0]);
+        decide(&mut p, &m, &render(&m, &[blob]), 3.0);
+        let dodged = p.guided().unwrap();
+        assert!(!straight(dodged), "the blob is avoided: {dodged:?}");
+        for _ in 0..super::super::guide::REPLAN_TICKS {
+            decide(&mut p, &m, &render(&m, &[]), 3.0);
+        }
+        let d = p.guided().unwrap();
+        assert!(straight(d), "straight again: {d:?}");
     }
 }
