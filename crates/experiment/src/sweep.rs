@@ -21,8 +21,10 @@
 //! admissible when the reference succeeds on at least `min_success` of each map's flights and the
 //! floor method fails on at least `min_floor_failure` of all flights; among admissible designs the
 //! one with the largest pooled z of the target method wins, ties broken by the tie method's z, then
-//! by the grid's order. With no admissible design the rule says so and chooses among the designs
-//! admissible at `fallback_min_success`.
+//! by the grid's order; or, with `targets` and `alpha` instead of `target` and `tie`, the one that
+//! detects the most of the targets (one-sided paired p below `alpha`), ties broken by their summed
+//! z. With no admissible design the rule says so and chooses among the designs admissible at
+//! `fallback_min_success`.
 //!
 //! Beside it a grid may say what it counts (`outcome`: failures, or collisions as the paper does),
 //! pair each cell with the same method in a reference design instead of with the reference method
@@ -323,10 +325,45 @@ pub struct Select {
     /// A method that must fail often: its least failure rate, maps pooled.
     pub floor: String,
     pub min_floor_failure: f64,
-    /// The method whose pooled paired z against the reference is maximised.
-    pub target: String,
-    /// The method whose z breaks ties.
-    pub tie: String,
+    /// The method whose pooled paired z against the reference is maximised...
+    #[serde(default)]
+    pub target: Option<String>,
+    /// ... and the method whose z breaks ties.
+    #[serde(default)]
+    pub tie: Option<String>,
+    /// Instead of one target: the methods a design should detect. The design that detects the
+    /// most of them wins (a method is detected when McNemar's exact one-sided p that it fails
+    /// more than the reference, maps pooled, is below `alpha`), ties broken by the sum of their
+    /// z, then by the grid's order.
+    #[serde(default)]
+    pub targets: Vec<String>,
+    #[serde(default)]
+    pub alpha: Option<f64>,
+}
+
+impl Select {
+    /// Every method the rule names.
+    fn methods(&self) -> impl Iterator<Item = &String> {
+        std::iter::once(&self.floor)
+            .chain(self.target.iter())
+            .chain(self.tie.iter())
+            .chain(self.targets.iter())
+    }
+
+    /// Whether the rule is of one kind: `target` and `tie`, or `targets` and `alpha`.
+    fn check(&self) -> Result<(), String> {
+        match (&self.target, &self.tie, self.targets.is_empty(), self.alpha) {
+            (Some(_), Some(_), true, None) => Ok(()),
+            (None, None, false, Some(a)) if a > 0.0 && a < 1.0 => Ok(()),
+            (None, None, false, Some(a)) => {
+                Err(format!("[select] alpha must lie between 0 and 1, not {a}"))
+            }
+            _ => Err(
+                "[select] takes either `target` and `tie`, or `targets` and `alpha`, not a mix"
+                    .into(),
+            ),
+        }
+    }
 }
 
 /// One design: its label and overrides.
@@ -442,7 +479,8 @@ impl Grid {
             }
         }
         if let Some(s) = &self.select {
-            for m in [&s.floor, &s.target, &s.tie] {
+            s.check()?;
+            for m in s.methods() {
                 if !self.methods.contains(m) {
                     return Err(format!(
                         "[select] names `{m}`, which is not one of `methods`"
@@ -747,6 +785,11 @@ impl CellStats {
     pub fn p(&self) -> f64 {
         stats::mcnemar_exact(self.only_ref, self.only_this)
     }
+
+    /// McNemar's exact one-sided p that this method fails more than the reference.
+    pub fn p_one_sided(&self) -> f64 {
+        stats::mcnemar_exact_one_sided(self.only_ref, self.only_this)
+    }
 }
 
 /// A design's cells, read from their result files (`None`: not finished).
@@ -878,12 +921,12 @@ pub struct Selection {
 /// Apply a selection rule to complete designs (`None` while any cell is missing).
 pub fn select(grid: &Grid, sel: &Select, designs: &[DesignStats]) -> Option<Selection> {
     let idx = |name: &str| grid.methods.iter().position(|m| m == name);
-    let (ri, fi, ti, ki) = (
-        idx(&grid.reference)?,
-        idx(&sel.floor)?,
-        idx(&sel.target)?,
-        idx(&sel.tie)?,
-    );
+    let (ri, fi) = (idx(&grid.reference)?, idx(&sel.floor)?);
+    let targets: Vec<usize> = sel.targets.iter().map(|t| idx(t)).collect::<Option<_>>()?;
+    let single = match (&sel.target, &sel.tie) {
+        (Some(t), Some(k)) => Some((idx(t)?, idx(k)?)),
+        _ => None,
+    };
     if designs.iter().any(|d| d.cells.iter().any(Option::is_none)) {
         return None;
     }
@@ -908,14 +951,26 @@ pub fn select(grid: &Grid, sel: &Select, designs: &[DesignStats]) -> Option<Sele
     } else {
         (admissible.clone(), false)
     };
+    let alpha = sel.alpha.unwrap_or(0.05);
+    // A design's key, larger better: the target's z and the tie's, or the number of targets
+    // detected and their summed z.
+    let key = |d: &DesignStats| match single {
+        Some((ti, ki)) => (cell(d, ti).z(), cell(d, ki).z()),
+        None => (
+            targets
+                .iter()
+                .filter(|&&t| cell(d, t).p_one_sided() < alpha)
+                .count() as f64,
+            targets.iter().map(|&t| cell(d, t).z()).sum(),
+        ),
+    };
     let mut chosen: Option<usize> = None;
     for i in pool {
         let better = match chosen {
             None => true,
             Some(j) => {
-                let (a, b) = (&designs[i], &designs[j]);
-                let (za, zb) = (cell(a, ti).z(), cell(b, ti).z());
-                za > zb || (za == zb && cell(a, ki).z() > cell(b, ki).z())
+                let ((a0, a1), (b0, b1)) = (key(&designs[i]), key(&designs[j]));
+                a0 > b0 || (a0 == b0 && a1 > b1)
             }
         };
         if better {
@@ -965,18 +1020,32 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     );
     let selection = grid.select.as_ref().map(|s| (s, select(grid, s, &designs)));
     if let Some((s, sel)) = &selection {
+        let wins = match (&s.target, &s.tie) {
+            (Some(t), Some(k)) => {
+                format!("the largest z of `{t}` wins, ties broken by the z of `{k}`")
+            }
+            _ => format!(
+                "the design that detects the most of {} wins (detected: McNemar's exact one-sided \
+                 p that it fails more than `{}`, maps pooled, below {}), ties broken by the sum of \
+                 their z",
+                s.targets
+                    .iter()
+                    .map(|t| format!("`{}`", label_of(t)))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                grid.reference,
+                s.alpha.unwrap_or(0.05),
+            ),
+        };
         md += &format!(
             "Selection rule (fixed in the grid file before any flight): a design is admissible when \
              `{}` succeeds on at least {} % of each map's flights and `{}` fails on at least {} % \
-             of all flights; among admissible designs the largest z of `{}` wins, ties broken by \
-             the z of `{}`. With none admissible, the same among designs where `{}` succeeds on at \
-             least {} % of each map's flights.\n\n",
+             of all flights; among admissible designs {wins}. With none admissible, the same among \
+             designs where `{}` succeeds on at least {} % of each map's flights.\n\n",
             grid.reference,
             pct(s.min_success),
             s.floor,
             pct(s.min_floor_failure),
-            s.target,
-            s.tie,
             grid.reference,
             pct(s.fallback_min_success),
         );
@@ -1812,6 +1881,53 @@ tie = "depth255:noise=0.25"
         partial[0].cells[2] = None;
         assert!(select(&g, &s, &partial).is_none());
         assert!((designs[0].cells[1].as_ref().unwrap().z() - 3.0).abs() < 1e-12);
+    }
+
+    /// The detection rule: most targets detected (one-sided p below alpha) wins, ties by their
+    /// summed z; a rule mixing both kinds, or an alpha outside (0, 1), is refused.
+    #[test]
+    fn the_detection_rule_counts_the_targets_detected_then_sums_their_z() {
+        let detect = GRID.replace(
+            "target = \"depth255:noise=0.25\"\ntie = \"depth255:noise=0.25\"",
+            "targets = [\"depth255:noise=0.25\", \"constant\"]\nalpha = 0.05",
+        );
+        let g = grid(&detect).unwrap();
+        let s = g.select.clone().unwrap();
+        let with_floor = |mut d: DesignStats, (b, c): (usize, usize)| {
+            let f = d.cells[2].as_mut().unwrap();
+            (f.only_ref, f.only_this) = (b, c);
+            d
+        };
+        // a: noise detected (0 vs 9, p 0.002), constant not (2 vs 4); z sum 3 + 0.82.
+        // b: both detected (0 vs 5, p 0.03; 0 vs 6), z sum 2.24 + 2.45 = 4.69.
+        // c: both detected with a larger z sum (0 vs 7; 0 vs 7): wins.
+        let designs = vec![
+            with_floor(design("a", [10, 10], (0, 9), 2), (2, 4)),
+            with_floor(design("b", [10, 10], (0, 5), 2), (0, 6)),
+            with_floor(design("c", [10, 10], (0, 7), 2), (0, 7)),
+        ];
+        let sel = select(&g, &s, &designs).unwrap();
+        assert_eq!(sel.chosen, Some(2));
+        // Without c, b detects two where a detects one, though a's noise z is larger.
+        let sel = select(&g, &s, &designs[..2]).unwrap();
+        assert_eq!(sel.chosen, Some(1));
+        for (edit, needle) in [
+            (
+                detect.replace("alpha = 0.05", "alpha = 1.5"),
+                "alpha must lie between 0 and 1",
+            ),
+            (
+                detect.replace("alpha = 0.05", "alpha = 0.05\ntie = \"constant\""),
+                "not a mix",
+            ),
+            (
+                detect.replace("\"constant\"]\nalpha", "\"ours\"]\nalpha"),
+                "[select] names `ours`",
+            ),
+        ] {
+            let e = grid(&edit).unwrap_err();
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
     }
 
     #[test]
