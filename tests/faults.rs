@@ -1,12 +1,15 @@
 //! End-to-end: faults a cluster and a tired user produce (issue 52): two writers on one run, a lock
-//! left by a killed process, output stems that are directories, a shard that holds no flights.
+//! left by a killed process, output stems that are directories, a shard that holds no flights, and
+//! Ctrl-C or SIGTERM (a run, a dataset) sent from the test.
 
 mod common;
 
 use common::{journal_lines, json, simrun, stderr, tmp, without_perf};
 
+use std::io::BufRead;
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A result file without `perf` (wall times differ from run to run).
@@ -245,4 +248,338 @@ fn a_table_of_a_shard_that_holds_no_flights_says_so() {
         "{}",
         stderr(&o)
     );
+}
+
+/// Send `signal` (`INT`, `TERM`) to a child process, as Ctrl-C or Slurm would.
+fn signal(child: &Child, signal: &str) {
+    let sent = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success(), "kill -{signal} failed");
+}
+
+/// The number `N` of the stop line's `N of M <unit> kept`.
+fn kept_count(stderr: &str, unit: &str) -> usize {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("simrun: stopped"))
+        .unwrap_or_else(|| panic!("no stop line: {stderr}"));
+    let (before, _) = line
+        .split_once(&format!(" {unit} kept in "))
+        .unwrap_or_else(|| panic!("{line}"));
+    let words: Vec<&str> = before.split(' ').collect();
+    assert_eq!(words[words.len() - 2], "of", "{line}");
+    words[words.len() - 3].parse().unwrap()
+}
+
+#[test]
+fn ctrl_c_lets_the_flights_in_the_air_finish_says_what_is_kept_and_resume_completes_the_run() {
+    let full = uninterrupted();
+    let out = tmp("interrupted.json");
+    let journal = out.with_extension("jsonl");
+    let child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(run_args(&out, &[]))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_journal(&out, 2);
+    signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(
+        o.status.signal(),
+        None,
+        "it exits, not killed by the signal: {e}"
+    );
+    assert_eq!(o.status.code(), Some(130), "{e}");
+    // One line: how many flights are kept, where, and the command that goes on.
+    let kept = kept_count(&e, "flights");
+    assert!(
+        e.contains(&format!(
+            "simrun: stopped by SIGINT: {kept} of 40 flights kept in {}; to go on: simrun ",
+            journal.display()
+        )) && e.trim_end().ends_with(" --resume"),
+        "{e}"
+    );
+    // The journal holds exactly those flights, fewer than the run's; no result file was written.
+    assert!((1..40).contains(&kept), "{e}");
+    assert_eq!(journal_lines(&journal), kept + 1, "{e}");
+    assert!(!out.exists(), "no result file for an interrupted map");
+    let o = simrun(
+        &run_args(&out, &["--resume"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(flights_of(&out), flights_of(&full));
+    assert!(!journal.exists());
+}
+
+#[test]
+fn a_second_sigterm_ends_a_run_at_once_keeping_the_journalled_flights() {
+    // Two long flights (the physics at 20 kHz): the second is in the air when both signals come.
+    let out = tmp("terminated.json");
+    let journal = out.with_extension("jsonl");
+    let args = |more: &[&str]| {
+        let mut a = vec![
+            "--map",
+            "coastline",
+            "--method",
+            "depth255",
+            "--flights",
+            "2",
+            "--threads",
+            "1",
+            "--physics-hz",
+            "20000",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(more);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(args(&[]))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_journal(&out, 2);
+    signal(&child, "TERM");
+    // The first is taken (it says so) before the second is sent.
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    while !seen.contains("SIGTERM: stopping") {
+        let mut l = String::new();
+        assert!(err.read_line(&mut l).unwrap() > 0, "{seen}");
+        seen.push_str(&l);
+    }
+    signal(&child, "TERM");
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    let e = seen + &rest;
+    assert_eq!(status.signal(), None, "{e}");
+    assert_eq!(status.code(), Some(143), "{e}");
+    assert!(
+        e.contains(&format!(
+            "stopped at once by a second SIGTERM (the work in progress is lost): 1 of 2 flights kept in {}",
+            journal.display()
+        )) && e.trim_end().ends_with(" --resume"),
+        "{e}"
+    );
+    assert_eq!(journal_lines(&journal), 2, "the header and flight 0");
+    let o = simrun(
+        &args(&["--resume", "-q"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        json(&out)["runs"][0]["flights"].as_array().unwrap().len(),
+        2
+    );
+    assert!(!journal.exists());
+}
+
+/// Every file under `dir` and its bytes.
+fn tree(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    listing(dir)
+        .into_iter()
+        .filter(|p| dir.join(p).is_file())
+        .map(|p| {
+            let bytes = std::fs::read(dir.join(&p)).unwrap();
+            (p, bytes)
+        })
+        .collect()
+}
+
+#[test]
+fn sigterm_ends_a_dataset_after_its_batch_and_resume_ends_with_the_same_bytes() {
+    let root = tmp("dataset-term");
+    let _ = std::fs::remove_dir_all(&root);
+    let (whole, part) = (root.join("whole"), root.join("part"));
+    // Flights of 8 s (4 samples 20 ticks apart), a batch of 1 to 4 of them at a time on one thread.
+    let args = |out: &Path, more: &[&str]| {
+        let mut a: Vec<String> = [
+            "dataset",
+            "--train",
+            "24",
+            "--val",
+            "4",
+            "--test",
+            "4",
+            "--max-per-flight",
+            "4",
+            "--every",
+            "20",
+            "--threads",
+            "1",
+            "-q",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        a.push(out.to_str().unwrap().into());
+        a.extend(more.iter().map(|s| s.to_string()));
+        a
+    };
+    let o = simrun(
+        &args(&whole, &[])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(args(&part, &[]))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once a batch is committed.
+    let manifest = part.join("manifest.json");
+    let committed = || {
+        std::fs::read_to_string(&manifest)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|m| m["samples"].as_array().is_some_and(|s| !s.is_empty()))
+    };
+    let t0 = Instant::now();
+    while !committed() && t0.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    signal(&child, "TERM");
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.signal(), None, "{e}");
+    assert_eq!(o.status.code(), Some(143), "{e}");
+    let kept = kept_count(&e, "samples");
+    assert!(
+        e.contains(&format!(
+            "simrun: stopped by SIGTERM: {kept} of 32 samples kept in {}; to go on: simrun dataset ",
+            part.display()
+        )) && e.trim_end().ends_with(" --resume"),
+        "{e}"
+    );
+    let m = json(&manifest);
+    assert_eq!(m["complete"], false);
+    assert_eq!(m["samples"].as_array().unwrap().len(), kept);
+    assert!((1..32).contains(&kept), "{e}");
+    let o = simrun(
+        &args(&part, &["--resume"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(tree(&whole) == tree(&part), "the resumed dataset differs");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn ctrl_c_stops_training_at_a_batch_and_resume_trains_to_the_same_epoch() {
+    let root = tmp("train-int");
+    let _ = std::fs::remove_dir_all(&root);
+    let data = root.join("data");
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "16",
+        "--val",
+        "4",
+        "--test",
+        "4",
+        "--max-per-flight",
+        "1",
+        "-q",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // One epoch of 16 steps (batch 1) at 64x64: long enough to be stopped in the middle.
+    let args = |out: &Path, more: &[&str]| {
+        let mut a: Vec<String> = [
+            "train",
+            "--model",
+            "ours",
+            "--data",
+            data.to_str().unwrap(),
+            "--size",
+            "64",
+            "--ngf",
+            "8",
+            "--batch",
+            "1",
+            "--feature-epochs",
+            "1",
+            "--val-limit",
+            "4",
+            "--epochs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        a.extend(more.iter().map(|s| s.to_string()));
+        a
+    };
+    let (whole, part) = (root.join("whole"), root.join("part"));
+    let o = simrun(
+        &args(&whole, &["-q"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A progress line per step; Ctrl-C once the second step is taken.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(args(&part, &[]))
+        .env("SIMRUN_PROGRESS_SECS", "0")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    while !seen.contains("epoch 1/1: 2/16 steps") {
+        let mut l = String::new();
+        assert!(err.read_line(&mut l).unwrap() > 0, "{seen}");
+        seen.push_str(&l);
+    }
+    signal(&child, "INT");
+    std::io::Read::read_to_string(&mut err, &mut seen).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{seen}");
+    let checkpoint = part.join("checkpoint.bin");
+    assert!(
+        seen.contains("simrun: stopped by SIGINT: 0 of 1 epochs and ")
+            && seen.contains(&format!(
+                " of the 16 batches of epoch 1 kept in {}; to go on: simrun train ",
+                checkpoint.display()
+            ))
+            && seen.trim_end().ends_with(" --resume"),
+        "{seen}"
+    );
+    assert!(checkpoint.exists() && !part.join("weights.bin").exists());
+    let o = simrun(
+        &args(&part, &["--resume"])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in epoch 1, after "), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("for 1 epochs, 16 steps"));
+    // The epoch's losses and validation metrics are the uninterrupted run's (its time is not).
+    let log = |dir: &Path| {
+        let mut v = json(&dir.join("log.jsonl"));
+        v.as_object_mut().unwrap().remove("epoch_s");
+        v
+    };
+    assert_eq!(log(&part), log(&whole));
+    std::fs::remove_dir_all(&root).unwrap();
 }

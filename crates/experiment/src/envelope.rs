@@ -230,12 +230,13 @@ impl Envelope {
     /// after [`Envelope::check`]. Without `resume`, cells already begun or finished are an error
     /// naming the first. A Python callable's cells (`python:NAME`) are not flown here: a note
     /// names each one missing (the package's `simrun.envelope` flies them). Returns the number of
-    /// cells flown now.
+    /// cells flown now. A `stop` ends it as it ends a sweep ([`sweep::run`]).
     pub fn run(
         &self,
         threads: Option<usize>,
         resume: bool,
         progress: &dyn Progress,
+        stop: &simrun_harness::Stop,
     ) -> Result<usize> {
         self.check()?;
         if !resume && let Some(p) = self.existing_cells().first() {
@@ -248,7 +249,7 @@ impl Envelope {
         let grid = self.grid();
         let (python, flown): (Vec<String>, Vec<String>) =
             grid.methods.iter().cloned().partition(|m| is_python(m));
-        let n = sweep::run(&grid, &flown, threads, progress)?;
+        let n = sweep::run(&grid, &flown, threads, progress, stop)?;
         for d in grid.designs() {
             for m in &python {
                 if sweep::finished_cell(&grid, &d, m)?.is_none() {

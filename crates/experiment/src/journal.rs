@@ -17,6 +17,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 const TAG: &str = "simrun-flights/1";
 
@@ -26,6 +27,8 @@ pub type Done = HashMap<String, BTreeMap<usize, FlightRecord>>;
 pub struct Journal {
     pub path: PathBuf,
     file: Mutex<BufWriter<File>>,
+    /// Flights it holds: those read back when it was opened and those appended since.
+    flights: AtomicUsize,
 }
 
 impl Journal {
@@ -57,10 +60,12 @@ impl Journal {
             f.set_len(keep)?;
             let mut f = OpenOptions::new().append(true).open(path)?;
             f.flush()?;
+            let flights = done.values().map(BTreeMap::len).sum();
             return Ok((
                 Journal {
                     path: path.to_owned(),
                     file: Mutex::new(BufWriter::new(f)),
+                    flights: AtomicUsize::new(flights),
                 },
                 done,
             ));
@@ -78,6 +83,7 @@ impl Journal {
             Journal {
                 path: path.to_owned(),
                 file: Mutex::new(f),
+                flights: AtomicUsize::new(0),
             },
             done,
         ))
@@ -88,7 +94,13 @@ impl Journal {
         let mut f = self.file.lock().unwrap();
         writeln!(f, "{}", json!({ "map": map, "flight": flight }))?;
         f.flush()?;
+        self.flights.fetch_add(1, Ordering::Relaxed);
         Ok(())
+    }
+
+    /// The flights it holds now: those it was opened with and those appended since.
+    pub fn flights(&self) -> usize {
+        self.flights.load(Ordering::Relaxed)
     }
 
     /// The run finished and its result file is written: the journal is no longer needed.

@@ -1,12 +1,13 @@
 //! Runs: a [`Plan`] (suite, settings, method, maps) flown with [`Plan::execute`] into a
-//! [`ResultFile`], journalled flight by flight so that an interrupted run resumes; [`rerun`] flies a
+//! [`ResultFile`], journalled flight by flight so that an interrupted run resumes (a run stopped on
+//! request, [`Plan::execute_until`], ends at a point it resumes from); [`rerun`] flies a
 //! result file again and reports every flight that differs. Result files themselves (reading,
 //! checking, writing) are [`crate::results`]'.
 
 use crate::results::{file_identity, fingerprint_of, read_results, write_result};
 use anyhow::{Context, Result, bail};
 use simrun_camera::{CpuRenderer, Renderer};
-use simrun_harness::{FlightRecord, Hooks, ResultFile, Runner, Settings, Suite};
+use simrun_harness::{FlightRecord, Hooks, ResultFile, Runner, Settings, Stop, Stopped, Suite};
 use std::path::{Path, PathBuf};
 
 /// The most flights per map a run may have (each flight's record is kept in memory until its map is
@@ -299,6 +300,22 @@ impl Plan {
         rec: &crate::record::RecordOpts,
         progress: &dyn Progress,
     ) -> Result<ResultFile> {
+        self.execute_until(out, resume, rec, progress, &Stop::never())
+    }
+
+    /// [`Plan::execute`] until `stop` is asked: from then on no flight is launched, the flights in
+    /// the air finish and are journalled, and the run ends with a [`Stopped`] error counting the
+    /// flights the journal keeps. The map being flown is not written to the result file (its
+    /// flights are in the journal, and `resume` flies the rest); a stop asked after the last flight
+    /// was launched leaves a whole run.
+    pub fn execute_until(
+        &self,
+        out: Option<&Path>,
+        resume: bool,
+        rec: &crate::record::RecordOpts,
+        progress: &dyn Progress,
+        stop: &Stop,
+    ) -> Result<ResultFile> {
         // One writer per run: the run's lock is taken before its journal is read and held until
         // the run ends (dropped on return, after the journal is removed).
         let _lock = match out {
@@ -352,11 +369,22 @@ impl Plan {
         if let Some(note) = &self.note {
             progress.note(note);
         }
+        let asked = || stop.asked();
+        let total = indices.len() * self.maps.len();
+        let stopped = |journal: Option<&crate::journal::Journal>| Stopped {
+            kept: format!(
+                "{} of {total} flights",
+                journal.map_or(0, crate::journal::Journal::flights)
+            ),
+            path: journal.map(|j| j.path.clone()),
+        };
         for (map, cfg) in &self.maps {
             let label = format!("{map} / {}", self.method);
             progress.start(&label);
             let report = |done: usize, total: usize| progress.update(done, total);
             let append = |f: &simrun_harness::FlightRecord| {
+                // A process ended at once (a second Ctrl-C) waits for the line being written.
+                let _whole = stop.writing();
                 if let Some(j) = &journal
                     && let Err(e) = j.append(map, f)
                     && !failed_append.swap(true, std::sync::atomic::Ordering::Relaxed)
@@ -401,6 +429,7 @@ impl Plan {
                     on_flight: &append,
                     done: done_here,
                     observer: &chosen,
+                    stop: &asked,
                 },
                 batch: self.batch.clone(),
             };
@@ -421,11 +450,17 @@ impl Plan {
                         hooks: Hooks {
                             done: &others,
                             observer: &all,
+                            stop: &asked,
                             ..Hooks::none()
                         },
                         ..runner
                     };
-                    let r2 = again.run_flights(map, cfg, &indices).map_err(|(e, _)| e)?;
+                    let r2 = match again.run_flights(map, cfg, &indices) {
+                        Err((simrun_harness::RunError::Stopped, _)) => {
+                            return Err(stopped(journal.as_ref()).into());
+                        }
+                        r => r.map_err(|(e, _)| e)?,
+                    };
                     if r2.flights != r.flights {
                         progress.note(&format!(
                             "warning: recorded flights of {map} differ from the first run"
@@ -441,6 +476,9 @@ impl Plan {
                     if let Some(out) = out {
                         write_result(out, &file)?;
                     }
+                }
+                Err((simrun_harness::RunError::Stopped, _)) => {
+                    return Err(stopped(journal.as_ref()).into());
                 }
                 Err((e, partial)) => {
                     let kept = match &journal {

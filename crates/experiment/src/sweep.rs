@@ -39,7 +39,7 @@ use crate::run::Progress;
 use crate::spec::{PlannerChoice, RunSpec};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
-use simrun_harness::{AltitudeMode, MapRun, ResultFile, Summary, stats};
+use simrun_harness::{AltitudeMode, MapRun, ResultFile, Stop, Stopped, Summary, stats};
 use simrun_methods::DepthUnits;
 use simrun_methods::estimator::Estimator;
 use std::path::{Path, PathBuf};
@@ -686,12 +686,15 @@ pub fn cell_plan(
 
 /// Fly every cell not yet finished, in the grid's order (designs, then methods), resuming cells
 /// with a journal; with `only` given, just those methods' cells (in the same order). Returns the
-/// number of cells flown now.
+/// number of cells flown now. Once `stop` is asked the cell being flown launches no new flight
+/// ([`crate::run::Plan::execute_until`]) and no further cell begins: the error is a
+/// [`Stopped`] counting the cell's journalled flights and the finished cells.
 pub fn run(
     grid: &Grid,
     only: &[String],
     threads: Option<usize>,
     progress: &dyn Progress,
+    stop: &Stop,
 ) -> Result<usize> {
     // `--only` names a method entry or its label (`ours-2ep` for `ours-2ep=ours@...`).
     let picked = |e: &String| only.iter().any(|o| o == e || *o == label_of(e));
@@ -716,12 +719,31 @@ pub fn run(
         }
     }
     let (mut k, mut flown) = (0, 0);
+    // The cells of this command that are finished, for a stop's message.
+    let mine = designs.len()
+        * grid
+            .methods
+            .iter()
+            .filter(|m| only.is_empty() || picked(m))
+            .count();
+    let mut finished = 0;
     for d in &designs {
         for m in &grid.methods {
             k += 1;
             let out = grid.cell_path(d, m);
-            if !(only.is_empty() || picked(m)) || finished_cell(grid, d, m)?.is_some() {
+            if !(only.is_empty() || picked(m)) {
                 continue;
+            }
+            if finished_cell(grid, d, m)?.is_some() {
+                finished += 1;
+                continue;
+            }
+            if stop.asked() {
+                return Err(Stopped {
+                    kept: format!("{finished} of {mine} cells finished"),
+                    path: Some(grid.out.clone()),
+                }
+                .into());
             }
             if grid.spec(d, m, threads).method.starts_with(PYTHON_PREFIX) {
                 bail!(
@@ -732,14 +754,30 @@ pub fn run(
             }
             progress.note(&format!("cell {k}/{total}: {} / {}", d.label, label_of(m)));
             let plan = cell_plan(grid, d, m, threads)?;
-            plan.execute(
+            let done = plan.execute_until(
                 Some(&out),
                 true,
                 &crate::record::RecordOpts::default(),
                 progress,
-            )
-            .with_context(|| format!("cell {} / {m}", d.label))?;
+                stop,
+            );
+            if let Err(e) = &done
+                && let Some(s) = e.downcast_ref::<Stopped>()
+            {
+                return Err(Stopped {
+                    kept: format!(
+                        "{} of cell {} / {} ({finished} of {mine} cells finished)",
+                        s.kept,
+                        d.label,
+                        label_of(m)
+                    ),
+                    path: s.path.clone(),
+                }
+                .into());
+            }
+            done.with_context(|| format!("cell {} / {m}", d.label))?;
             flown += 1;
+            finished += 1;
         }
     }
     Ok(flown)

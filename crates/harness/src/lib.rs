@@ -11,7 +11,8 @@
 //! their estimates made in one batch a tick through the method's `simrun_methods::batch::Lockstep`,
 //! a finished flight's slot taking the next flight; the same flights and outcomes at any `B`), summarises them (every flight a success, a collision or a timeout, with Wilson intervals,
 //! and its route completion), compares methods flight by flight (McNemar's exact test on collisions
-//! and on failures, [`compare`]) and defines the JSON result files.
+//! and on failures, [`compare`]) and defines the JSON result files. A [`Stop`] asked while a run
+//! goes ([`stop`]) launches no new flight and lets those in the air finish.
 //!
 //! The paper's pilot steers with the max-sum or Perez rule; under the clearance rule (the measuring
 //! protocol's) it flies the open section nearest the goal at the speed its clearance allows, and
@@ -25,6 +26,7 @@ pub mod flight;
 pub mod run;
 pub mod stats;
 pub mod step;
+pub mod stop;
 pub mod types;
 pub use simrun_scenario as suite;
 
@@ -34,6 +36,7 @@ pub use run::{
     mean_completion, summary_table,
 };
 pub use step::{Event, Flight, Observation, Pilot, Steering};
+pub use stop::{Stop, Stopped};
 pub use suite::{AltitudeMode, MAPS, Route, Suite};
 pub use types::{FlightRecord, ObserverError, Outcome, RendererKind, Settings};
 

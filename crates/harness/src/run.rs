@@ -278,6 +278,10 @@ pub enum RunError {
     Setup(String),
     #[error("cannot build a thread pool: {0}")]
     Threads(String),
+    /// A stop was asked ([`Hooks::stop`]): the flights in the air finished, the others were not
+    /// launched.
+    #[error("stopped on request before every flight was launched")]
+    Stopped,
 }
 
 /// Makes the observer of a flight, or `None` not to observe it.
@@ -294,23 +298,31 @@ pub struct Hooks<'a> {
     pub done: &'a BTreeMap<usize, FlightRecord>,
     /// Observer for a flight (recording, pictures), or `None` not to observe it.
     pub observer: &'a ObserverFactory,
+    /// Asked before each flight is launched: `true` launches no more (a stop was asked, e.g. by
+    /// Ctrl-C). The flights in the air finish and reach `on_flight`; the run then ends with
+    /// [`RunError::Stopped`] unless every flight had already been launched.
+    pub stop: &'a (dyn Fn() -> bool + Sync),
 }
 
 fn no_progress(_: usize, _: usize) {}
 fn no_flight(_: &FlightRecord) {}
+fn never_stop() -> bool {
+    false
+}
 fn no_observer(_: &World, _: &Route) -> Option<Box<dyn Observer>> {
     None
 }
 static NOTHING_DONE: BTreeMap<usize, FlightRecord> = BTreeMap::new();
 
 impl Hooks<'static> {
-    /// No progress, no journal, nothing resumed, nothing observed.
+    /// No progress, no journal, nothing resumed, nothing observed, never stopped.
     pub fn none() -> Self {
         Hooks {
             progress: &no_progress,
             on_flight: &no_flight,
             done: &NOTHING_DONE,
             observer: &no_observer,
+            stop: &never_stop,
         }
     }
 }
@@ -333,7 +345,8 @@ impl Runner<'_> {
     /// Fly flights `0..suite.flights` of one map in parallel on `threads` threads. The result does not
     /// depend on `threads`, on the order flights finish or on how often the run was resumed: each flight
     /// is a pure function of its index. A failure ends the run: flights not yet begun are not flown, and
-    /// the flights finished so far come with the error.
+    /// the flights finished so far come with the error. So does a stop ([`Hooks::stop`]), whose
+    /// error is [`RunError::Stopped`].
     pub fn run_map(
         &self,
         map: &str,
@@ -371,6 +384,8 @@ impl Runner<'_> {
         // Set by the first flight that fails: flights not yet started are then skipped, so that an
         // error (or an interrupted method) ends the run at once rather than after every flight.
         let failed = AtomicBool::new(false);
+        // Set when a flight is not launched because a stop was asked.
+        let stopped = AtomicBool::new(false);
         let t0 = Instant::now();
         let make_tools = || {
             let method = (self.make_method)().map_err(|e| e.to_string())?;
@@ -383,6 +398,10 @@ impl Runner<'_> {
                 return Ok(Some(f.clone()));
             }
             if failed.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            if (hooks.stop)() {
+                stopped.store(true, Ordering::Relaxed);
                 return Ok(None);
             }
             let tools = tools.as_mut().map_err(|e| RunError::Setup(e.clone()))?;
@@ -472,6 +491,9 @@ impl Runner<'_> {
         }
         if let Some(e) = first_err {
             return Err((e, flights));
+        }
+        if stopped.into_inner() {
+            return Err((RunError::Stopped, flights));
         }
         let summary = Summary::of(&flights);
         let (stages, setup, flown_time) = perf.into_inner().unwrap();

@@ -1,5 +1,6 @@
 //! A run ends at its first failing flight: flights that have not started are not flown, and the
-//! flights finished before the failure still reach the journal hook.
+//! flights finished before the failure still reach the journal hook. A stop (Ctrl-C) ends a run the
+//! same way, after the flights in the air.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -71,4 +72,66 @@ fn a_run_stops_at_its_first_failing_flight() {
         finished.iter().map(|f| f.index).collect::<Vec<_>>(),
         vec![0]
     );
+}
+
+#[test]
+fn a_stop_launches_no_new_flight_and_lets_those_in_the_air_finish() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let cfg = WorldConfig::load(&repo.join("worlds/blocks.toml")).unwrap();
+    let mut suite = Suite::paper();
+    suite.flights = 12;
+    let settings = Settings::default();
+    let stop = simrun_harness::Stop::new();
+    let flown = Mutex::new(Vec::new());
+    // The stop is asked as flight 2 ends (as Ctrl-C would be while it flies).
+    let on_flight = |f: &FlightRecord| {
+        flown.lock().unwrap().push(f.index);
+        if f.index == 2 {
+            stop.ask(2);
+        }
+    };
+    let asked = || stop.asked();
+    let make_method = simrun_methods::factory("depth255", None).unwrap().0;
+    let make_renderer =
+        || Ok::<_, simrun_camera::RenderError>(Box::new(CpuRenderer::new()) as Box<dyn Renderer>);
+    let runner = Runner {
+        suite: &suite,
+        settings: &settings,
+        threads: 1,
+        make_method: &*make_method,
+        make_renderer: &make_renderer,
+        hooks: Hooks {
+            on_flight: &on_flight,
+            stop: &asked,
+            ..Hooks::none()
+        },
+        batch: None,
+    };
+    let (err, finished) = runner.run_map("blocks", &cfg).unwrap_err();
+    assert!(matches!(err, RunError::Stopped), "{err}");
+    // On one thread: flights 0 to 2 finished (each reached the journal hook), 3..12 never began.
+    assert_eq!(*flown.lock().unwrap(), vec![0, 1, 2]);
+    assert_eq!(
+        finished.iter().map(|f| f.index).collect::<Vec<_>>(),
+        vec![0, 1, 2]
+    );
+    // A stop asked as the last flight ends launches nothing more: the run is whole.
+    let late = simrun_harness::Stop::new();
+    let ask_late = |f: &FlightRecord| {
+        if f.index == 1 {
+            late.ask(2);
+        }
+    };
+    let asked_late = || late.asked();
+    let whole = Runner {
+        hooks: Hooks {
+            on_flight: &ask_late,
+            stop: &asked_late,
+            ..Hooks::none()
+        },
+        ..runner
+    };
+    let run = whole.run_flights("blocks", &cfg, &[0, 1]).unwrap();
+    assert_eq!(run.flights.len(), 2);
+    assert!(late.asked());
 }

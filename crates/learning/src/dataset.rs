@@ -13,13 +13,15 @@
 //! map is expected to need are flown ahead in parallel batches (at least one flight per thread, at most
 //! four), and only what the in-order rule takes is kept: the dataset does not depend on the thread
 //! count or the batches. The manifest is committed after every batch, which makes `--resume` continue
-//! where a killed run stopped and end with the same bytes.
+//! where a killed run stopped and end with the same bytes; a stop asked (Ctrl-C) ends the recording
+//! after the batch in flight is committed.
 
 use anyhow::{Context, Result, bail};
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Renderer};
 use simrun_dataset::{EncodedSample, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer};
 use simrun_harness::{
-    FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Suite,
+    FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Stop, Stopped,
+    Suite,
 };
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
@@ -254,8 +256,10 @@ fn plan_batch(
     batch
 }
 
-/// Record the dataset of `a` (or continue it with `resume`).
-pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated> {
+/// Record the dataset of `a` (or continue it with `resume`). Once `stop` is asked, the batch being
+/// flown finishes and is committed, and no other begins: the error is a [`Stopped`] counting the
+/// committed samples, which `resume` continues from.
+pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Result<Generated> {
     if a.every == 0 {
         bail!("--every must be at least 1");
     }
@@ -369,6 +373,19 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress) -> Result<Generated>
         // Flights flown but not decided yet (they come after a flight still to be flown).
         let mut flown_ahead: BTreeMap<usize, Vec<Captured>> = BTreeMap::new();
         while left.total() > 0 {
+            // Every batch so far is committed: a stop ends here, and --resume goes on from here.
+            if stop.asked() {
+                progress.finish(false);
+                return Err(Stopped {
+                    kept: format!(
+                        "{} of {} samples",
+                        writer.manifest().samples.len(),
+                        requested.total()
+                    ),
+                    path: Some(a.out.clone()),
+                }
+                .into());
+            }
             if seen_flights >= 200 && seen_samples == 0 {
                 bail!(
                     "map `{map}`: {seen_flights} flights gave no sample (--every {} too long for the flights?)",

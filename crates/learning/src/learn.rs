@@ -1,6 +1,7 @@
 //! Training sessions and evaluation of the learned estimators (`simrun train`, `simrun eval`): a network
-//! trained on a dataset directory with checkpoints every epoch and resume, and weights files judged on a
-//! split (paper eq. 7-9), with the paper's Tables 1 and 5 beside ours.
+//! trained on a dataset directory with checkpoints every epoch and resume (a stop asked, Ctrl-C,
+//! writes one at the next batch boundary, and resuming goes on from that batch), and weights files
+//! judged on a split (paper eq. 7-9), with the paper's Tables 1 and 5 beside ours.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -9,6 +10,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use simrun_dataset::{Dataset, SampleInfo, Split};
+use simrun_harness::{Stop, Stopped};
 use simrun_nets::burn::module::Module;
 use simrun_nets::input::{
     Encoder, NetInput, depth_target, resize_depth_min, resize_nearest, resize_rgb, stack, to_metres,
@@ -74,7 +76,8 @@ pub struct TrainSpec {
     /// `ours` ablation: without the perceptual discriminator.
     #[cfg_attr(feature = "cli", arg(long))]
     pub no_perceptual: bool,
-    /// Continue from the run directory's checkpoint.
+    /// Continue from the run directory's checkpoint (an epoch's, or the batch an interrupted
+    /// epoch stopped at).
     #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
     /// Warm start from this weights file's network (e.g. results/models/ours.bin): its generator's
@@ -89,6 +92,43 @@ pub struct TrainSpec {
     pub plateau_epochs: usize,
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.02))]
     pub plateau_min: f64,
+}
+
+impl TrainSpec {
+    /// The network asked for: the model's, with the ablation switches, checked.
+    pub fn network(&self) -> Result<NetConfig> {
+        let kind = ModelKind::from_name(&self.model).with_context(|| {
+            format!(
+                "unknown network `{}`: one of pix2pix, pix2pix-flow, cyclegan, ours",
+                self.model
+            )
+        })?;
+        let mut cfg = NetConfig::new(kind, self.size, self.ngf);
+        if self.no_attention || self.no_skips || self.no_perceptual {
+            if kind != ModelKind::Ours {
+                bail!("--no-attention, --no-skips and --no-perceptual are ablations of `ours`");
+            }
+            cfg.attention = !self.no_attention;
+            cfg.skips = !self.no_skips;
+            cfg.perceptual = !self.no_perceptual;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The run directory: `--out`, else `runs/<network>` (`runs/ours-PA` for an ablation).
+    pub fn run_dir(&self) -> Result<PathBuf> {
+        if let Some(out) = &self.out {
+            return Ok(out.clone());
+        }
+        let cfg = self.network()?;
+        let tag = if cfg.kind == ModelKind::Ours && cfg.ablation_label() != "P+A+S" {
+            format!("-{}", cfg.ablation_label().replace('+', ""))
+        } else {
+            String::new()
+        };
+        Ok(PathBuf::from(format!("runs/{}{tag}", cfg.kind.name())))
+    }
 }
 
 /// Where a run stands on the plateau rule: `history` holds (epoch, validation RMSE), in epoch
@@ -270,24 +310,36 @@ pub fn metrics_line(m: &DepthMetrics) -> String {
     )
 }
 
-/// Train the network of `a` (or continue its run with `resume`).
-pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
-    let kind = ModelKind::from_name(&a.model).with_context(|| {
-        format!(
-            "unknown network `{}`: one of pix2pix, pix2pix-flow, cyclegan, ours",
-            a.model
-        )
-    })?;
-    let mut cfg = NetConfig::new(kind, a.size, a.ngf);
-    if a.no_attention || a.no_skips || a.no_perceptual {
-        if kind != ModelKind::Ours {
-            bail!("--no-attention, --no-skips and --no-perceptual are ablations of `ours`");
+/// How far an epoch stopped part way had gone: what a checkpoint written at a batch boundary
+/// records (its meta's `partial`, beside `epoch`, the epochs finished before it).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+struct Partial {
+    /// Batches of the epoch taken.
+    batches: usize,
+    /// The epoch's loss sums over those batches, by name in the trainer's order.
+    sums: Vec<(String, f64)>,
+    /// Seconds spent on the epoch so far.
+    epoch_s: f64,
+}
+
+impl Partial {
+    /// The `partial` of a checkpoint's meta (`None`: the checkpoint is an epoch's).
+    fn of(meta: &serde_json::Value) -> Result<Option<Partial>> {
+        match meta.get("partial") {
+            None | Some(serde_json::Value::Null) => Ok(None),
+            Some(v) => Ok(Some(serde_json::from_value(v.clone())?)),
         }
-        cfg.attention = !a.no_attention;
-        cfg.skips = !a.no_skips;
-        cfg.perceptual = !a.no_perceptual;
     }
-    cfg.validate()?;
+}
+
+/// Train the network of `a` (or continue its run with `resume`). Once `stop` is asked, the step
+/// being taken finishes, a checkpoint of the batch reached is written, and the error is a
+/// [`Stopped`] naming it: `resume` then takes the epoch up at its next batch, to the same weights as
+/// an uninterrupted run (the steps are deterministic and the checkpoint holds every optimiser state
+/// and the epoch's running loss sums).
+pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result<Trained> {
+    let cfg = a.network()?;
+    let kind = cfg.kind;
     let schedule = Schedule {
         epochs: a.epochs,
         batch: a.batch,
@@ -296,14 +348,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         feature_epochs: a.feature_epochs,
         ..Schedule::default()
     };
-    let out = a.out.clone().unwrap_or_else(|| {
-        let tag = if kind == ModelKind::Ours && cfg.ablation_label() != "P+A+S" {
-            format!("-{}", cfg.ablation_label().replace('+', ""))
-        } else {
-            String::new()
-        };
-        PathBuf::from(format!("runs/{}{tag}", kind.name()))
-    });
+    let out = a.run_dir()?;
     let ckpt_path = out.join("checkpoint.bin");
     let log_path = out.join("log.jsonl");
     if ckpt_path.exists() && !a.resume {
@@ -390,6 +435,8 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
     let device = simrun_nets::cpu().autodiff();
     // `init_stamp`: the warm start's file (path, digest, epochs) the run began from, if any; a
     // resumed run keeps its checkpoint's.
+    // Where a stopped epoch stopped (a checkpoint written at a batch boundary).
+    let mut partial: Option<Partial> = None;
     let (mut trainer, start_epoch, mut step, mut wall, init_stamp) = if a.resume
         && ckpt_path.exists()
     {
@@ -435,10 +482,24 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         let epoch = file.meta["epoch"].as_u64().unwrap_or(0) as usize;
         let step = file.meta["step"].as_u64().unwrap_or(0);
         let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
-        progress.note(&format!(
-            "resuming {} after epoch {epoch}",
-            ckpt_path.display()
-        ));
+        partial = Partial::of(&file.meta).with_context(|| {
+            format!(
+                "{}: the interrupted epoch's record (`partial`) is damaged",
+                ckpt_path.display()
+            )
+        })?;
+        match &partial {
+            Some(p) => progress.note(&format!(
+                "resuming {} in epoch {}, after {} of its batches",
+                ckpt_path.display(),
+                epoch + 1,
+                p.batches
+            )),
+            None => progress.note(&format!(
+                "resuming {} after epoch {epoch}",
+                ckpt_path.display()
+            )),
+        }
         let stamp = Some(file.meta["init"].clone()).filter(|v| !v.is_null());
         (
             Trainer::resume(&file, &schedule, &ckpt_path, &device)?,
@@ -490,6 +551,14 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             }
         }
     };
+    if partial.is_some() && start_epoch >= schedule.epochs {
+        bail!(
+            "{}: the checkpoint stopped part way through epoch {}; --epochs must be at least {} to finish it",
+            ckpt_path.display(),
+            start_epoch + 1,
+            start_epoch + 1
+        );
+    }
     let mut history = val_history(&log_path)?;
     let mut epochs_done = start_epoch;
     let mut stopped = "epochs";
@@ -508,8 +577,56 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             batches.len(),
             "steps",
         );
+        // An epoch stopped part way goes on at its next batch, with its losses summed so far.
+        let Partial {
+            batches: skip,
+            sums: mut carried,
+            epoch_s: before,
+        } = partial.take().unwrap_or_default();
+        if skip > batches.len() {
+            bail!(
+                "{}: the checkpoint stopped after batch {skip} of epoch {}, which has {} batches",
+                ckpt_path.display(),
+                epoch + 1,
+                batches.len()
+            );
+        }
         let mut sums: Vec<(&'static str, f64)> = vec![];
         for (done, idx) in batches.iter().enumerate() {
+            if done < skip {
+                progress.advance(None);
+                continue;
+            }
+            if stop.asked() {
+                // A batch boundary: everything up to here goes into the checkpoint.
+                let at = Partial {
+                    batches: done,
+                    sums: if sums.is_empty() {
+                        carried
+                    } else {
+                        sums.iter().map(|(n, v)| (n.to_string(), *v)).collect()
+                    },
+                    epoch_s: before + t.elapsed().as_secs_f64(),
+                };
+                let meta = serde_json::json!({
+                    "epoch": epoch, "step": step, "schedule": schedule,
+                    "wall_s": wall + t.elapsed().as_secs_f64(),
+                    "git_revision": simrun_revision::GIT_REVISION, "init": init_stamp,
+                    "dataset": recipe, "partial": at,
+                });
+                trainer.checkpoint(meta)?.write(&ckpt_path)?;
+                progress.end_phase();
+                return Err(Stopped {
+                    kept: format!(
+                        "{epoch} of {} epochs and {done} of the {} batches of epoch {}",
+                        schedule.epochs,
+                        batches.len(),
+                        epoch + 1
+                    ),
+                    path: Some(ckpt_path),
+                }
+                .into());
+            }
             let losses = trainer.step(&set, idx, step);
             step += 1;
             if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
@@ -521,6 +638,19 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
             }
             if sums.is_empty() {
                 sums = losses.iter().map(|(n, _)| (*n, 0.0)).collect();
+                if !carried.is_empty() {
+                    let names: Vec<&str> = carried.iter().map(|(n, _)| n.as_str()).collect();
+                    if names != sums.iter().map(|(n, _)| *n).collect::<Vec<_>>() {
+                        bail!(
+                            "{}: the interrupted epoch's losses ({}) are not this network's",
+                            ckpt_path.display(),
+                            names.join(", ")
+                        );
+                    }
+                    for (s, (_, v)) in sums.iter_mut().zip(carried.drain(..)) {
+                        s.1 = v;
+                    }
+                }
             }
             for (s, (_, v)) in sums.iter_mut().zip(&losses) {
                 s.1 += v;
@@ -545,7 +675,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
         let val_m = (!val.is_empty()).then(|| evaluate(&trainer.generator(), &cfg, &val));
         wall += t.elapsed().as_secs_f64();
         let line = serde_json::json!({
-            "epoch": epoch + 1, "step": step, "losses": means, "val": val_m, "epoch_s": t.elapsed().as_secs_f64(),
+            "epoch": epoch + 1, "step": step, "losses": means, "val": val_m, "epoch_s": before + t.elapsed().as_secs_f64(),
         });
         let meta = serde_json::json!({
             "epoch": epoch + 1, "step": step, "schedule": schedule, "wall_s": wall,
@@ -577,6 +707,14 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress) -> Result<Trained> {
                 a.plateau_epochs
             ));
             stopped = "plateau";
+        }
+        if stop.asked() && epoch + 1 < schedule.epochs && stopped != "plateau" {
+            // The epoch's checkpoint is written: nothing more to keep.
+            return Err(Stopped {
+                kept: format!("{} of {} epochs", epoch + 1, schedule.epochs),
+                path: Some(ckpt_path),
+            }
+            .into());
         }
     }
     if last_val.is_none() && !val.is_empty() {

@@ -33,6 +33,7 @@ use simrun_planner::{
 use std::path::{Path, PathBuf};
 
 use crate::learn::TrainProgress;
+use simrun_harness::{Stop, Stopped};
 
 /// The truth caps of the near-pixel metrics (m).
 pub const NEAR_M: [f32; 2] = [10.0, 20.0];
@@ -91,14 +92,15 @@ impl Spec {
     }
 }
 
-/// Evaluate, write `spec.out` and `spec.markdown` when given, and return the table.
-pub fn run(spec: &Spec, progress: &dyn TrainProgress) -> Result<String> {
+/// Evaluate, write `spec.out` and `spec.markdown` when given, and return the table. A `stop`
+/// ends it as [`evaluate`] says, writing neither file.
+pub fn run(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Result<String> {
     if let (Some(o), Some(m)) = (&spec.out, &spec.markdown)
         && o == m
     {
         bail!("--out and --markdown are the same file {}", o.display());
     }
-    let rows = evaluate(spec, progress)?;
+    let rows = evaluate(spec, progress, stop)?;
     let md = markdown(&rows, spec.split, &spec.data);
     if let Some(path) = &spec.out {
         std::fs::write(path, serde_json::to_string(&rows)?)
@@ -309,8 +311,12 @@ fn planners(spec: &Spec, clearance: Clearance) -> Result<[Planner; 3]> {
     Ok(out.try_into().expect("one planner per rule"))
 }
 
-/// Evaluate the spec's estimators on its split (one progress unit a sample).
-pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluated>> {
+/// Evaluate the spec's estimators on its split (one progress unit a sample). Once `stop` is asked
+/// no estimator's evaluation begins (those journalled are still taken), and the error is a
+/// [`Stopped`]: with a journal (`spec.out`), the estimator
+/// being evaluated finishes and is journalled first, since an estimator is what `--resume` takes
+/// up; without one nothing is kept, and the evaluation ends at the next sample.
+pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Result<Vec<Evaluated>> {
     let estimators = &spec.estimators;
     let constants = spec.clearance();
     if estimators.is_empty() {
@@ -396,6 +402,17 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
         "samples",
     );
     let mut rows = Vec::with_capacity(estimators.len());
+    let stopped = |rows: &[Evaluated]| -> anyhow::Error {
+        progress.end_phase();
+        Stopped {
+            kept: match &journal {
+                Some(_) => format!("{} of {} estimators", rows.len(), estimators.len()),
+                None => "nothing (without --out no estimator is journalled)".into(),
+            },
+            path: journal.clone(),
+        }
+        .into()
+    };
     for e in estimators {
         let mut pair = instances(e)?;
         if let Some(k) = kept.iter().position(|l| {
@@ -411,8 +428,14 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
             rows.push(kept.swap_remove(k));
             continue;
         }
+        if stop.asked() {
+            return Err(stopped(&rows));
+        }
         let mut scores = Vec::with_capacity(infos.len());
         for info in &infos {
+            if journal.is_none() && stop.asked() {
+                return Err(stopped(&rows));
+            }
             let sample = data.load(info)?;
             let frame = |rgb: &[u8]| Frame {
                 width: w,
@@ -463,6 +486,8 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress) -> Result<Vec<Evaluat
         if let Some(j) = &journal {
             use std::io::Write;
             let line = serde_json::to_string(&evaluated)?;
+            // A process ended at once (a second Ctrl-C) waits for the line being written.
+            let _whole = stop.writing();
             std::fs::OpenOptions::new()
                 .append(true)
                 .create(true)

@@ -3,9 +3,11 @@
 //! The command line: `simrun --map city --method ours --flights 400` flies the suite and prints the
 //! collision rate. One module per subcommand under `cmd/` parses its arguments, calls
 //! `simrun-experiment` (runs, reruns, the gate, Table 6) and prints; `simrun-progress` draws the
-//! progress bars. Only these two crates know about terminals.
+//! progress bars. Only these two crates know about terminals, and only this one about signals
+//! (`interrupt`: Ctrl-C and SIGTERM stop a run cleanly, exit status 130 or 143).
 
 mod cmd;
+mod interrupt;
 
 use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
@@ -118,6 +120,10 @@ fn main() {
         Some(Cmd::Table(a)) => table::run(a),
     };
     if let Err(e) = result {
+        if let Some((line, status)) = interrupt::stopped_line(&e) {
+            eprintln!("{line}");
+            std::process::exit(status);
+        }
         eprintln!("simrun: error: {}", simrun_experiment::error_line(&e));
         std::process::exit(1);
     }

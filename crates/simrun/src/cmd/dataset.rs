@@ -17,7 +17,15 @@ pub struct DatasetArgs {
 
 pub fn run(a: DatasetArgs) -> Result<()> {
     let t0 = Instant::now();
-    let g = simrun_learning::dataset::generate(&a.recipe, &simrun_progress::Bar::new(a.quiet))?;
+    let bar = std::sync::Arc::new(simrun_progress::Bar::new(a.quiet));
+    let r = &a.recipe;
+    let stop = crate::interrupt::install(
+        crate::interrupt::GoOn::Resume,
+        "the batch of flights in the air finishes and is committed",
+        bar.clone(),
+        crate::interrupt::dataset_kept(r.out.clone(), r.train + r.val + r.test),
+    );
+    let g = simrun_learning::dataset::generate(&a.recipe, &*bar, &stop)?;
     print!(
         "{}",
         simrun_learning::dataset::summary(&g.manifest, &a.recipe.out, g.flown)

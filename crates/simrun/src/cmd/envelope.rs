@@ -136,8 +136,14 @@ pub fn run(a: EnvelopeArgs) -> Result<()> {
         return Ok(());
     }
     if !a.report_only {
-        let bar = simrun_progress::Bar::new(a.common.quiet);
-        let n = e.run(a.common.threads, a.resume, &bar)?;
+        let bar = std::sync::Arc::new(simrun_progress::Bar::new(a.common.quiet));
+        let stop = crate::interrupt::install(
+            crate::interrupt::GoOn::Resume,
+            "the cell being flown launches no new flight, and the flights in the air finish",
+            bar.clone(),
+            crate::interrupt::cell_journals_kept(e.out.clone()),
+        );
+        let n = e.run(a.common.threads, a.resume, &*bar, &stop)?;
         if !a.common.quiet {
             eprintln!("simrun: {n} cells flown");
         }

@@ -42,7 +42,14 @@ pub struct EvalArgs {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    let t = simrun_learning::learn::train(&a.spec, &Bar::new(a.quiet))?;
+    let bar = std::sync::Arc::new(Bar::new(a.quiet));
+    let stop = crate::interrupt::install(
+        crate::interrupt::GoOn::Resume,
+        "the training step being taken finishes, and a checkpoint is written",
+        bar.clone(),
+        crate::interrupt::checkpoint_kept(a.spec.run_dir()?.join("checkpoint.bin")),
+    );
+    let t = simrun_learning::learn::train(&a.spec, &*bar, &stop)?;
     let cfg = &t.config;
     println!(
         "trained {} ({}, {}x{}, ngf {}) for {} epochs, {} steps, {:.0} s of training: {}",

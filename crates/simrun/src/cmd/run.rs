@@ -30,7 +30,9 @@ pub struct RunArgs {
     /// Result file (JSON). Default: out/<suite>_<map>_<method>_s<seed>.json
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Continue an interrupted run from its journal (`<out>.jsonl`).
+    /// Continue an interrupted run from its journal (`<out>.jsonl`). Ctrl-C or SIGTERM stops a run
+    /// cleanly: no new flight is launched, those in the air finish and are journalled, and a line
+    /// says how many flights are kept (exit status 130 or 143; a second signal stops at once).
     #[arg(long)]
     pub resume: bool,
     #[command(flatten)]
@@ -119,7 +121,15 @@ pub fn run(a: RunArgs, bench: bool) -> Result<()> {
             plan.suite.flights - 1
         );
     }
-    let file = plan.execute(Some(&out), a.resume, rec, &Bar::new(a.common.quiet))?;
+    let bar = std::sync::Arc::new(Bar::new(a.common.quiet));
+    let total = plan.flight_indices().len() * plan.maps.len();
+    let stop = crate::interrupt::install(
+        crate::interrupt::GoOn::Resume,
+        "no new flight is launched, and the flights in the air finish",
+        bar.clone(),
+        crate::interrupt::journal_kept(out.with_extension("jsonl"), total),
+    );
+    let file = plan.execute_until(Some(&out), a.resume, rec, &*bar, &stop)?;
     print!("{}", summary_table(&file.runs));
     let rows = simrun_report::table6::rate_rows(file.runs.iter());
     if let Err(e) = simrun_record::rate_plot(

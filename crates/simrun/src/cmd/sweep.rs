@@ -26,8 +26,15 @@ pub fn run(a: SweepArgs) -> Result<()> {
     }
     let grid = simrun_experiment::sweep::Grid::load(&a.grid)?;
     if !a.report_only {
-        let bar = simrun_progress::Bar::new(a.common.quiet);
-        let n = simrun_experiment::sweep::run(&grid, &a.only, a.common.threads, &bar)?;
+        let bar = std::sync::Arc::new(simrun_progress::Bar::new(a.common.quiet));
+        // The same command again takes the unfinished cells up (a cell with a journal resumes).
+        let stop = crate::interrupt::install(
+            crate::interrupt::GoOn::Again,
+            "the cell being flown launches no new flight, and the flights in the air finish",
+            bar.clone(),
+            crate::interrupt::cell_journals_kept(grid.out.clone()),
+        );
+        let n = simrun_experiment::sweep::run(&grid, &a.only, a.common.threads, &*bar, &stop)?;
         if !a.common.quiet {
             eprintln!("simrun: {n} cells flown");
         }
