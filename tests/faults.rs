@@ -17,9 +17,18 @@ fn flights_of(path: &Path) -> serde_json::Value {
     without_perf(json(path))
 }
 
+/// `fixed`, then `--out OUT`, then `more`, as owned arguments.
+fn with_out(fixed: &[&str], out: &Path, more: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = fixed.iter().map(|s| s.to_string()).collect();
+    a.push("--out".into());
+    a.push(out.to_str().unwrap().into());
+    a.extend(more.iter().map(|s| s.to_string()));
+    a
+}
+
 /// A small run: 40 flights of the ideal camera over coastline on one thread (a few seconds).
 fn run_args(out: &Path, more: &[&str]) -> Vec<String> {
-    let mut a: Vec<String> = [
+    let fixed = [
         "--map",
         "coastline",
         "--method",
@@ -29,14 +38,8 @@ fn run_args(out: &Path, more: &[&str]) -> Vec<String> {
         "--threads",
         "1",
         "-q",
-        "--out",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    a.push(out.to_str().unwrap().into());
-    a.extend(more.iter().map(|s| s.to_string()));
-    a
+    ];
+    with_out(&fixed, out, more)
 }
 
 fn spawn_run(out: &Path) -> Child {
@@ -403,7 +406,7 @@ fn sigterm_ends_a_dataset_after_its_batch_and_resume_ends_with_the_same_bytes() 
     let (whole, part) = (root.join("whole"), root.join("part"));
     // Flights of 8 s (4 samples 20 ticks apart), a batch of 1 to 4 of them at a time on one thread.
     let args = |out: &Path, more: &[&str]| {
-        let mut a: Vec<String> = [
+        let fixed = [
             "dataset",
             "--train",
             "24",
@@ -418,14 +421,8 @@ fn sigterm_ends_a_dataset_after_its_batch_and_resume_ends_with_the_same_bytes() 
             "--threads",
             "1",
             "-q",
-            "--out",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        a.push(out.to_str().unwrap().into());
-        a.extend(more.iter().map(|s| s.to_string()));
-        a
+        ];
+        with_out(&fixed, out, more)
     };
     let o = simrun(
         &args(&whole, &[])
@@ -501,7 +498,7 @@ fn ctrl_c_stops_training_at_a_batch_and_resume_trains_to_the_same_epoch() {
     assert!(o.status.success(), "{}", stderr(&o));
     // One epoch of 16 steps (batch 1) at 64x64: long enough to be stopped in the middle.
     let args = |out: &Path, more: &[&str]| {
-        let mut a: Vec<String> = [
+        let fixed = [
             "train",
             "--model",
             "ours",
@@ -519,14 +516,8 @@ fn ctrl_c_stops_training_at_a_batch_and_resume_trains_to_the_same_epoch() {
             "4",
             "--epochs",
             "1",
-            "--out",
-            out.to_str().unwrap(),
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        a.extend(more.iter().map(|s| s.to_string()));
-        a
+        ];
+        with_out(&fixed, out, more)
     };
     let (whole, part) = (root.join("whole"), root.join("part"));
     let o = simrun(
