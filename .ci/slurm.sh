@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # CI: a real single-node Slurm cluster (Debian's slurm-wlm) runs a sharded simrun job; the merged
-# result must equal the same run made without shards, apart from perf. The cluster is torn down
-# even when a step fails.
+# result must equal the same run made without shards, apart from perf, also when one array task
+# is cancelled mid-flight (simrun slurm, and --no-wait's follow-up job, submit it again and it
+# continues from its journal). The cluster is torn down even when a step fails.
 #
 #   .ci/slurm.sh [path/to/simrun]      (default: target/release/simrun)
 set -euo pipefail
@@ -85,22 +86,63 @@ args=(--shards 4 --suite "$OLDPWD/scenarios/ci.toml" --map all --method depth255
       --out sharded.json)
 echo "== a 4-shard run of the ci suite (12 flights per map, depth255) as a job array; shard 2 made to fail"
 mkdir -p sharded.shards/shard-2.json   # a folder where shard 2 must write its file
-if "$simrun" slurm "${args[@]}" 2>&1 | tee first.log; then
+if "$simrun" slurm "${args[@]}" --retries 1 2>&1 | tee first.log; then
   echo "a failed shard was not reported as a failure"; exit 1
 fi
 grep -q "shard 2 failed with exit status 1; log: $work/sharded.shards/shard-2.log" first.log
-grep -q "1 of 4 shards did not finish" first.log
-echo "== submitted again once the cause is gone: only shard 2 flies, then all are merged"
+grep -q "submitting them again, continuing from their journals (retry 1 of 1)" first.log
+grep -q "1 of 4 shards did not finish .* after 1 retry;" first.log
 rmdir sharded.shards/shard-2.json
+echo "== simrun merge --missing names the shard"
+if "$simrun" merge --missing sharded.shards/shard-{0,1,2,3}.json | tee missing.log; then
+  echo "merge --missing found nothing missing"; exit 1
+fi
+grep -q "sharded.shards/shard-2.json: not written yet" missing.log
+echo "== submitted again once the cause is gone: only shard 2 flies, then all are merged"
 "$simrun" slurm "${args[@]}" 2>&1 | tee second.log
 grep -q "shards 2 of 4" second.log
+"$simrun" merge --missing sharded.shards/shard-{0,1,2,3}.json | grep -q "nothing is missing"
+
+# Wait until shard $2's journal in folder $1 holds a flight, then cancel that array task ($3_$2).
+cancel_mid_flight() {
+  local journal="$1/shard-$2.jsonl"
+  for _ in $(seq 2400); do
+    [ -f "$journal" ] && [ "$(wc -l <"$journal")" -ge 2 ] && break
+    sleep 0.05
+  done
+  [ -f "$1/shard-$2.json" ] && { echo "shard $2 finished before it could be cancelled"; exit 1; }
+  echo "cancelling task ${3}_$2 with $(($(wc -l <"$journal") - 1)) flights in its journal"
+  scancel "${3}_$2"
+}
+array_of() {
+  for _ in $(seq 600); do
+    id=$(sed -n 's/.*submitted job array \([0-9]*\).*/\1/p; s/^array \([0-9]*\),.*/\1/p' "$1" | head -1)
+    [ -n "$id" ] && { echo "$id"; return; }
+    sleep 0.05
+  done
+  echo "no job array id in $1" >&2; exit 1
+}
+echo "== a task cancelled mid-flight (scancel): submitted again, it continues from its journal"
+"$simrun" slurm "${args[@]/sharded.json/killed.json}" >killed.out 2>killed.log &
+waiter=$!
+id=$(array_of killed.log)
+cancel_mid_flight killed.shards 1 "$id"
+wait "$waiter"
+cat killed.log
+grep -q "1 of 4 shards did not finish (shard 1 " killed.log
+grep -q "retry 1 of 2" killed.log
 echo "== the same run without shards"
 "$simrun" --suite "$OLDPWD/scenarios/ci.toml" --map all --method depth255 --flights 12 --threads 1 \
   --out whole.json -q
-echo "== --no-wait: the merge is a job of its own that depends on the array (afterok)"
+echo "== --no-wait, one task cancelled mid-flight: the follow-up job (afterany) submits it again, then merges"
 "$simrun" slurm "${args[@]/sharded.json/nowait.json}" --no-wait | tee nowait.log
 grep -q "merge job" nowait.log
-for _ in $(seq 600); do [ -f nowait.json ] && break; sleep 0.2; done
+id=$(array_of nowait.log)
+cancel_mid_flight nowait.shards 2 "$id"
+for _ in $(seq 1200); do [ -f nowait.json ] && break; sleep 0.2; done
+cat nowait.shards/merge.log
+grep -q "submitted 1 shards again as job array" nowait.shards/merge.log
+grep -q "merged 4 shards into" nowait.shards/merge.log
 python3 - <<'EOF'
 import json
 def load(p):
@@ -110,6 +152,7 @@ def load(p):
     return v
 a, b = load("sharded.json"), load("whole.json")
 assert a == b, "the merged shards differ from the unsharded run"
+assert load("killed.json") == b, "the run with a task cancelled mid-flight differs from the unsharded run"
 assert load("nowait.json") == b, "the merge job's file differs from the unsharded run"
 n = sum(len(r["flights"]) for r in a["runs"])
 print(f"merged shards equal the unsharded run: {n} flights on {len(a['runs'])} maps")

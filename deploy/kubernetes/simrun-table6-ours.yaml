@@ -11,8 +11,11 @@
 #   kubectl wait --for=condition=complete job/simrun-ours-shards --timeout=24h
 #   kubectl apply -f deploy/kubernetes/simrun-merge.yaml            # the merge (see that file)
 #
-# A pod that fails is retried (backoffLimitPerIndex) and continues from its shard's journal
-# (`--resume`); `kubectl get pods -l job-name=simrun-ours-shards` shows which index failed.
+# A pod that fails is retried for its index alone (backoffLimitPerIndex) and continues from its
+# shard's journal on the shared volume (`--resume`: only the flights that were in the air fly again);
+# a pod lost to its node being drained or preempted (DisruptionTarget) is retried without counting
+# against that limit. `kubectl get pods -l job-name=simrun-ours-shards` shows which index failed,
+# and `simrun merge --missing` (the merge Job's first step) what each unfinished shard holds.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -22,6 +25,11 @@ spec:
   completions: 16
   parallelism: 16
   backoffLimitPerIndex: 3
+  podFailurePolicy:
+    rules:
+      - action: Ignore
+        onPodConditions:
+          - type: DisruptionTarget
   template:
     spec:
       restartPolicy: Never

@@ -320,6 +320,40 @@ fn read(path: &Path, run: &Value, done: &mut Done) -> Result<u64> {
     Ok(offset)
 }
 
+/// What a journal holds, read without checking it against a run (`simrun merge --missing`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Held {
+    /// The run's shard `(index, count)`, when it is a shard's journal.
+    pub shard: Option<(usize, usize)>,
+    /// The suite's flights per map.
+    pub per_map: Option<usize>,
+    /// Whole flight lines after the header (a torn last line is not counted).
+    pub flights: usize,
+}
+
+/// What the journal at `path` holds; `None` when there is none or it is not a simrun journal.
+pub fn held(path: &Path) -> Option<Held> {
+    let text = std::fs::read(path).ok()?;
+    let mut lines = text.split_inclusive(|&b| b == b'\n');
+    let header: Value = serde_json::from_slice(lines.next()?).ok()?;
+    if header.get("journal").and_then(Value::as_str) != Some(TAG) {
+        return None;
+    }
+    let run = &header["run"];
+    let shard = run["shard"]
+        .as_array()
+        .and_then(|v| Some((v.first()?.as_u64()? as usize, v.get(1)?.as_u64()? as usize)));
+    let per_map = run["suite"]["flights"].as_u64().map(|n| n as usize);
+    let flights = lines
+        .filter(|l| l.ends_with(b"\n") && serde_json::from_slice::<Value>(l).is_ok())
+        .count();
+    Some(Held {
+        shard,
+        per_map,
+        flights,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

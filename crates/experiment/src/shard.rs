@@ -107,6 +107,92 @@ pub fn merge(paths: &[PathBuf]) -> Result<ResultFile, MergeError> {
     merge_files(files)
 }
 
+/// What a set of shard files lacks before [`merge`] can join them (`simrun merge --missing`): one
+/// line per file that is not written yet (with what its journal holds), unreadable, not a shard's,
+/// of another shard count or incomplete, and one per shard index none of the files holds. Empty:
+/// nothing is missing (the files may still be of different runs; [`merge`] checks that).
+pub fn gaps(paths: &[PathBuf]) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut count: Option<usize> = None;
+    let mut per_map = 0;
+    let mut seen = std::collections::BTreeSet::new();
+    for p in paths {
+        let journal = p.with_extension("jsonl");
+        let held = crate::journal::held(&journal);
+        let holds = |h: &crate::journal::Held| {
+            format!(
+                "its journal {} holds {} flights (--resume continues it)",
+                journal.display(),
+                h.flights
+            )
+        };
+        let mut note_shard = |index: usize, n: usize, lines: &mut Vec<String>| {
+            match count {
+                None => count = Some(n),
+                Some(c) if c != n => lines.push(format!(
+                    "{}: shard {index} of {n}, but the files before it are of {c} shards",
+                    p.display()
+                )),
+                _ => {}
+            }
+            seen.insert(index);
+        };
+        if !p.exists() {
+            let line = match &held {
+                Some(h) => {
+                    if let Some((k, n)) = h.shard {
+                        note_shard(k, n, &mut lines);
+                        per_map = per_map.max(h.per_map.unwrap_or(0));
+                    }
+                    let which = h
+                        .shard
+                        .map_or(String::new(), |(k, n)| format!(" (shard {k} of {n})"));
+                    format!("{}{which}: not written yet; {}", p.display(), holds(h))
+                }
+                None => format!(
+                    "{}: not written yet, and no journal beside it: the shard has not started",
+                    p.display()
+                ),
+            };
+            lines.push(line);
+            continue;
+        }
+        match crate::results::read_results(p) {
+            Err(e) => lines.push(format!("{}: {e:#}", p.display())),
+            Ok(f) => match &f.shard {
+                None => lines.push(format!(
+                    "{}: not a shard file (written without --shard)",
+                    p.display()
+                )),
+                Some(s) => {
+                    note_shard(s.index, s.count, &mut lines);
+                    per_map = per_map.max(f.suite.flights);
+                    if let Some(why) = incomplete(&f) {
+                        let more = held
+                            .as_ref()
+                            .map_or(String::new(), |h| format!("; {}", holds(h)));
+                        lines.push(format!(
+                            "{} (shard {} of {}): {why}{more}",
+                            p.display(),
+                            s.index,
+                            s.count
+                        ));
+                    }
+                }
+            },
+        }
+    }
+    if let Some(n) = count {
+        for k in (0..n).filter(|k| !seen.contains(k)) {
+            lines.push(format!(
+                "shard {k} of {n}: in none of the files given (its flights: {} of each map)",
+                flights_hint(&[k], n, per_map)
+            ));
+        }
+    }
+    lines
+}
+
 /// Why `f` is not complete, or `None` when it holds every flight of its shard on every map.
 pub fn incomplete(f: &ResultFile) -> Option<String> {
     let s = f.shard.as_ref()?;

@@ -6,7 +6,12 @@
 //! `sbatch --array`; only the shards whose file is not complete are submitted, so submitting the same
 //! job again continues a failed or cancelled run from the shards' journals. [`Job::wait`] polls
 //! `squeue` until the array has left the queue, [`Job::failures`] names each failed task by index
-//! with its log, and [`Job::merge`] writes the run's file (see [`crate::shard`]). Every task flies the
+//! with its log, and [`Job::merge`] writes the run's file (see [`crate::shard`]). [`Job::run`]
+//! submits the shards that did not finish again, up to [`Job::retries`] times, before it fails:
+//! a node that died, a task killed at its time limit or cancelled with `scancel` costs only the
+//! flights that were in the air. Without waiting, a follow-up job (`--dependency=afterany`) does the
+//! same from the cluster: [`Job::next`] merges, or resubmits what is pending together with the next
+//! follow-up, reading the job back from `RUN.shards/job.json`. Every task flies the
 //! same run, the job's [`RunSpec`] written once to `RUN.shards/run.json` and read back by each task's
 //! `simrun run --spec`; besides it the caller gives only the output options tasks pass on
 //! (recording).
@@ -14,12 +19,13 @@
 use crate::run::Progress;
 use crate::spec::RunSpec;
 use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use simrun_harness::ResultFile;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// A run as a Slurm job array.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Job {
     /// The simrun binary every task runs (it must be reachable from the compute nodes).
     pub simrun: PathBuf,
@@ -38,6 +44,9 @@ pub struct Job {
     pub cpus_per_task: usize,
     /// The folder the tasks start in (relative paths in `spec` and `task_args` are relative to it).
     pub workdir: PathBuf,
+    /// How many times the shards that did not finish are submitted again before the run fails.
+    #[serde(default)]
+    pub retries: usize,
 }
 
 /// The job array's own options (with the `cli` feature, `simrun slurm`'s).
@@ -56,9 +65,14 @@ pub struct Submit {
     /// CPUs per task; each shard flies on that many threads.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
     pub cpus_per_task: usize,
-    /// Submit and return: a job that depends on the array (afterok) merges the shards.
+    /// Submit and return: a follow-up job that runs once the array has left the queue
+    /// (afterany) merges the shards, or submits those that did not finish again.
     #[cfg_attr(feature = "cli", arg(long))]
     pub no_wait: bool,
+    /// How many times the shards that did not finish (a dead node, a task cancelled or out of
+    /// time) are submitted again, continuing from their journals, before the run fails.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 2))]
+    pub retries: usize,
     /// Seconds between two looks at the queue while waiting.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 2.0))]
     pub poll: f64,
@@ -95,6 +109,7 @@ impl Submit {
             time: self.time.clone(),
             cpus_per_task: self.cpus_per_task,
             workdir: cwd,
+            retries: self.retries,
         })
     }
 }
@@ -104,9 +119,22 @@ impl Submit {
 pub enum Done {
     /// Every shard finished and was merged into the job's `out`.
     Merged(Box<ResultFile>),
-    /// Submitted without waiting: the array, and the merge job that runs once all its tasks
-    /// have succeeded.
+    /// Submitted without waiting: the array, and the follow-up job that runs once it has left
+    /// the queue (it merges, or submits the unfinished shards again with a follow-up of its own).
     Submitted { array: String, merge: String },
+}
+
+/// What a follow-up job did ([`Job::next`]).
+#[derive(Debug)]
+pub enum Next {
+    /// Every shard had finished: merged into the job's `out`.
+    Merged(Box<ResultFile>),
+    /// Some had not: they were submitted again as `array`, followed by the follow-up `next`.
+    Resubmitted {
+        failed: Vec<Failure>,
+        array: String,
+        next: String,
+    },
 }
 
 /// A shard whose task did not finish its file.
@@ -176,6 +204,25 @@ impl Job {
     pub fn log_file(&self, k: usize) -> PathBuf {
         self.dir().join(format!("shard-{k}.log"))
     }
+    /// The job itself, which a follow-up job reads back ([`Job::load`]).
+    pub fn job_file(&self) -> PathBuf {
+        self.dir().join("job.json")
+    }
+    /// The follow-up jobs' log.
+    pub fn merge_log(&self) -> PathBuf {
+        self.dir().join("merge.log")
+    }
+    /// The job a follow-up job continues, as [`Job::submit_next`] wrote it.
+    pub fn load(path: &Path) -> Result<Job> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{}: not a simrun slurm job file (RUN.shards/job.json)",
+                path.display()
+            )
+        })
+    }
     /// The run every task reads.
     pub fn spec_file(&self) -> PathBuf {
         self.dir().join("run.json")
@@ -216,6 +263,8 @@ impl Job {
         s += &format!("#SBATCH --cpus-per-task={}\n", self.cpus_per_task.max(1));
         s += &format!("#SBATCH --chdir={}\n", q(&self.workdir));
         s += &format!("#SBATCH --output={}\n", q(&dir.join("shard-%a.log")));
+        // A retried shard's log follows its earlier tries' instead of replacing them.
+        s += "#SBATCH --open-mode=append\n";
         if let Some(p) = &self.partition {
             s += &format!("#SBATCH --partition={}\n", sh_quote(p));
         }
@@ -243,41 +292,90 @@ impl Job {
     }
 
     /// The whole job: submit the pending shards (none pending: merge at once); then, with
-    /// `no_wait`, submit a merge job that depends on the array and return; else wait for the
-    /// array (polling every `poll`) and merge, or fail naming each shard that did not finish with
-    /// its log. Submitting again continues the shards from their journals.
+    /// `no_wait`, submit a follow-up job (see [`Job::next`]) and return; else wait for the array
+    /// (polling every `poll`), submit the shards that did not finish again (they continue from
+    /// their journals) up to `retries` times, and merge, or fail naming each shard that did not
+    /// finish with its log. Submitting again continues the shards from their journals.
     pub fn run(
         &self,
         no_wait: bool,
         poll: std::time::Duration,
         progress: &dyn Progress,
     ) -> Result<Done> {
-        let Some((id, submitted)) = self.submit()? else {
-            progress.note("every shard is already complete; merging");
-            return Ok(Done::Merged(Box::new(self.merge()?)));
-        };
-        progress.note(&format!(
-            "submitted job array {id}: shards {} of {}, logs in {}",
-            array_spec(&submitted),
-            self.shards,
-            self.dir().display()
-        ));
-        if no_wait {
-            let merge = self.submit_merge(&id)?;
-            return Ok(Done::Submitted { array: id, merge });
-        }
-        self.wait(&id, progress, poll)?;
-        let failed = self.failures();
-        if !failed.is_empty() {
-            let each: Vec<String> = failed.iter().map(|f| f.to_string()).collect();
-            bail!(
-                "{} of {} shards did not finish ({}); run the same command again to resubmit them (they continue from their journals)",
-                failed.len(),
+        let mut retry = 0;
+        loop {
+            let Some((id, submitted)) = self.submit()? else {
+                progress.note("every shard is already complete; merging");
+                return Ok(Done::Merged(Box::new(self.merge()?)));
+            };
+            let of = if retry > 0 {
+                format!(" (retry {retry} of {})", self.retries)
+            } else {
+                String::new()
+            };
+            progress.note(&format!(
+                "submitted job array {id}: shards {} of {}{of}, logs in {}",
+                array_spec(&submitted),
                 self.shards,
-                each.join("; ")
-            );
+                self.dir().display()
+            ));
+            if no_wait {
+                let merge = self.submit_next(&id, 1)?;
+                return Ok(Done::Submitted { array: id, merge });
+            }
+            self.wait(&id, progress, poll)?;
+            let failed = self.failures();
+            if failed.is_empty() {
+                return Ok(Done::Merged(Box::new(self.merge()?)));
+            }
+            if retry == self.retries {
+                bail!("{}", self.gave_up(&failed));
+            }
+            retry += 1;
+            progress.note(&format!(
+                "{}; submitting them again, continuing from their journals (retry {retry} of {})",
+                shards_failed(&failed, self.shards),
+                self.retries
+            ));
         }
-        Ok(Done::Merged(Box::new(self.merge()?)))
+    }
+
+    /// The error once the retries are spent.
+    fn gave_up(&self, failed: &[Failure]) -> String {
+        format!(
+            "{} after {} {}; run the same command again to resubmit them (they continue from their journals)",
+            shards_failed(failed, self.shards),
+            self.retries,
+            if self.retries == 1 {
+                "retry"
+            } else {
+                "retries"
+            }
+        )
+    }
+
+    /// A follow-up job's work, once the array it followed has left the queue (`retry`: the
+    /// retry it would submit, from 1): merge when every shard has finished; else submit the
+    /// unfinished shards again, with the next follow-up after them, while retries are left; else
+    /// fail naming them.
+    pub fn next(&self, retry: usize) -> Result<Next> {
+        let failed = self.failures();
+        if failed.is_empty() {
+            return Ok(Next::Merged(Box::new(self.merge()?)));
+        }
+        if retry > self.retries {
+            bail!("{}", self.gave_up(&failed));
+        }
+        let Some((array, _)) = self.submit()? else {
+            // Finished between the two looks.
+            return Ok(Next::Merged(Box::new(self.merge()?)));
+        };
+        let next = self.submit_next(&array, retry + 1)?;
+        Ok(Next::Resubmitted {
+            failed,
+            array,
+            next,
+        })
     }
 
     /// Write the array's script and submit the pending shards; returns the job id and the shards
@@ -303,23 +401,27 @@ impl Job {
         Ok(Some((id, pending)))
     }
 
-    /// Submit a job that merges the shards once every task of `array` has succeeded
-    /// (`--dependency=afterok`); returns its job id.
-    pub fn submit_merge(&self, array: &str) -> Result<String> {
-        let files: Vec<String> = (0..self.shards)
-            .map(|k| sh_quote(&self.shard_file(k).display().to_string()))
-            .collect();
+    /// Submit the follow-up of `array` (`--dependency=afterany`: it runs however the array's
+    /// tasks ended): `simrun slurm-next RUN.shards/job.json --retry RETRY`, which merges or
+    /// resubmits ([`Job::next`]), logging to `RUN.shards/merge.log`. Writes the job file it reads;
+    /// returns its job id.
+    pub fn submit_next(&self, array: &str, retry: usize) -> Result<String> {
+        std::fs::write(
+            self.job_file(),
+            serde_json::to_string_pretty(self).expect("a job is plain data"),
+        )
+        .with_context(|| format!("cannot write {}", self.job_file().display()))?;
         let wrap = format!(
-            "{} merge {} --out {}",
+            "{} slurm-next {} --retry {retry}",
             sh_quote(&self.simrun.display().to_string()),
-            files.join(" "),
-            sh_quote(&self.out.display().to_string())
+            sh_quote(&self.job_file().display().to_string()),
         );
         let mut args = vec![
-            format!("--dependency=afterok:{array}"),
+            format!("--dependency=afterany:{array}"),
             "--job-name=simrun-merge".into(),
             format!("--chdir={}", self.workdir.display()),
-            format!("--output={}", self.dir().join("merge.log").display()),
+            format!("--output={}", self.merge_log().display()),
+            "--open-mode=append".into(),
         ];
         if let Some(p) = &self.partition {
             args.push(format!("--partition={p}"));
@@ -381,6 +483,16 @@ impl Job {
     }
 }
 
+/// "2 of 4 shards did not finish (shard 1 ...; shard 3 ...)".
+fn shards_failed(failed: &[Failure], shards: usize) -> String {
+    let each: Vec<String> = failed.iter().map(|f| f.to_string()).collect();
+    format!(
+        "{} of {shards} shards did not finish ({})",
+        failed.len(),
+        each.join("; ")
+    )
+}
+
 /// Run `sbatch --parsable ARGS`; returns the job id.
 fn sbatch(args: &[String]) -> Result<String> {
     let out = Command::new("sbatch")
@@ -439,11 +551,13 @@ mod tests {
             time: Some("30".into()),
             cpus_per_task: 2,
             workdir: "/data".into(),
+            retries: 2,
         };
         let s = job.array_script(&[1, 3]);
         assert!(s.contains("#SBATCH --array=1,3\n"), "{s}");
         assert!(s.contains("#SBATCH --partition=cpu\n"));
         assert!(s.contains("#SBATCH --output=/data/run.shards/shard-%a.log\n"));
+        assert!(s.contains("#SBATCH --open-mode=append\n"));
         assert!(s.contains(
             "'/opt/simrun bin/simrun' run --spec /data/run.shards/run.json --record 'rec dir' --shard $k/4 --threads \"${SLURM_CPUS_PER_TASK:-1}\" --out /data/run.shards/shard-$k.json --resume -q\n"
         ), "{s}");

@@ -4,7 +4,7 @@
 use simrun_experiment::record::RecordOpts;
 use simrun_experiment::results::write_json;
 use simrun_experiment::run::{Plan, Silent};
-use simrun_experiment::shard::{MergeError, merge, merge_files, parse_spec};
+use simrun_experiment::shard::{MergeError, gaps, merge, merge_files, parse_spec};
 use simrun_harness::{Perf, ResultFile, Settings, Suite};
 use std::path::PathBuf;
 
@@ -226,6 +226,54 @@ fn every_merge_error_names_what_is_wrong() {
         "{e}"
     );
     assert!(matches!(merge(&[]), Err(MergeError::Empty)));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `simrun merge --missing`: every shard that cannot be merged yet is named with why, a shard
+/// still in the air with the flights its journal holds, and a complete set lists nothing.
+#[test]
+fn missing_lists_what_each_shard_lacks() {
+    let dir = std::env::temp_dir().join(format!("simrun-gaps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let four = || plan("depth255", 6, 2023);
+    let shards = fly_shards(four, 4);
+    let paths: Vec<PathBuf> = (0..4)
+        .map(|k| dir.join(format!("shard-{k}.json")))
+        .collect();
+    for (p, (_, f)) in paths.iter().zip(&shards) {
+        write_json(p, f).unwrap();
+    }
+    assert_eq!(gaps(&paths), Vec::<String>::new());
+    // Shard 1 has flown its first map only; shard 3 is in the air: no file yet, 1 flight in its
+    // journal (a header naming its run, then the flight); shard 2 is not given at all.
+    let mut half = shards[1].1.clone();
+    half.runs.truncate(1);
+    write_json(&paths[1], &half).unwrap();
+    std::fs::remove_file(&paths[3]).unwrap();
+    let run = four().sharded(3, 4).unwrap().identity();
+    let flight = &shards[3].1.runs[0].flights[0];
+    let journal = format!(
+        "{}\n{}\n{{\"map\": \"torn",
+        serde_json::json!({"journal": "simrun-flights/1", "run": run}),
+        serde_json::json!({"map": "coastline", "flight": flight})
+    );
+    std::fs::write(dir.join("shard-3.jsonl"), journal).unwrap();
+    let given = [paths[0].clone(), paths[1].clone(), paths[3].clone()];
+    let lines = gaps(&given);
+    let d = dir.display();
+    assert_eq!(
+        lines,
+        vec![
+            format!("{d}/shard-1.json (shard 1 of 4): no run of map blocks yet"),
+            format!(
+                "{d}/shard-3.json (shard 3 of 4): not written yet; its journal {d}/shard-3.jsonl holds 1 flights (--resume continues it)"
+            ),
+            "shard 2 of 4: in none of the files given (its flights: 2 of each map)".to_string(),
+        ]
+    );
+    // A file that is not there and has no journal: the shard has not started.
+    std::fs::remove_file(dir.join("shard-3.jsonl")).unwrap();
+    assert!(gaps(&given)[1].ends_with("no journal beside it: the shard has not started"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

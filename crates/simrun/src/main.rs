@@ -54,6 +54,9 @@ enum Cmd {
     Merge(merge::MergeArgs),
     /// Fly a run as a Slurm job array of shards, wait, and merge them into one result file.
     Slurm(slurm::SlurmArgs),
+    /// The follow-up job of `simrun slurm --no-wait`: merge, or resubmit the unfinished shards.
+    #[command(hide = true)]
+    SlurmNext(slurm::NextArgs),
     /// Regression gate: rerun a suite and fail if a method collides more than its committed baseline.
     Gate(gate::GateArgs),
     /// Fly a grid of runs (designs times methods) resumably and write its paired report.
@@ -101,6 +104,7 @@ fn main() {
         Some(Cmd::Restamp(a)) => restamp::run(a),
         Some(Cmd::Merge(a)) => merge::run(a),
         Some(Cmd::Slurm(a)) => slurm::run(a),
+        Some(Cmd::SlurmNext(a)) => slurm::next(a),
         Some(Cmd::Gate(a)) => gate::run(a),
         Some(Cmd::Sweep(a)) => sweep::run(a),
         Some(Cmd::Envelope(a)) => envelope::run(a),

@@ -64,6 +64,10 @@ pub struct EnvelopeArgs {
     /// CPUs per task; each shard flies on that many threads (with --slurm-shards).
     #[arg(long, requires = "slurm_shards", default_value_t = 1)]
     cpus_per_task: usize,
+    /// How many times each cell's follow-up job submits the shards that did not finish again,
+    /// from their journals (with --slurm-shards).
+    #[arg(long, requires = "slurm_shards", default_value_t = 2)]
+    retries: usize,
     #[command(flatten)]
     common: super::Common,
 }
@@ -109,6 +113,7 @@ pub fn run(a: EnvelopeArgs) -> Result<()> {
             partition: a.partition,
             time: a.time,
             cpus_per_task: a.cpus_per_task,
+            retries: a.retries,
             no_wait: true,
             poll: 2.0,
         };

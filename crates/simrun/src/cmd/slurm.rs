@@ -1,11 +1,13 @@
 //! `simrun slurm --shards N [run arguments] --out RUN.json`: fly a run as a Slurm job array of N
-//! shards, wait for it and merge the shards into RUN.json (or, with `--no-wait`, leave the merge to a
-//! dependent job). Submitting the same command again continues from the shards' journals.
+//! shards, wait for it, submit the shards that did not finish again (`--retries`, from their
+//! journals) and merge the shards into RUN.json (or, with `--no-wait`, leave all that to a follow-up
+//! job, the hidden `simrun slurm-next`). Submitting the same command again continues from the
+//! shards' journals.
 
 use crate::cmd::run::RunArgs;
 use anyhow::{Result, bail};
 use clap::Args;
-use simrun_experiment::slurm::{Done, Submit};
+use simrun_experiment::slurm::{Done, Job, Next, Submit};
 use simrun_harness::summary_table;
 use simrun_progress::Bar;
 
@@ -46,8 +48,47 @@ pub fn run(a: SlurmArgs) -> Result<()> {
             print!("{}", summary_table(&merged.runs));
             eprintln!("merged {} shards into {}", job.shards, job.out.display());
         }
-        Done::Submitted { array, merge } => {
-            println!("array {array}, merge job {merge} (runs when every shard has succeeded)")
+        Done::Submitted { array, merge } => println!(
+            "array {array}, merge job {merge} (once the array has left the queue it merges the shards, or submits those that did not finish again, up to {} times; its log: {})",
+            job.retries,
+            job.merge_log().display()
+        ),
+    }
+    Ok(())
+}
+
+/// `simrun slurm-next JOB.json --retry K`: the follow-up job `simrun slurm --no-wait` submits
+/// after the array; not meant to be typed.
+#[derive(Args, Debug)]
+pub struct NextArgs {
+    /// The job file, `RUN.shards/job.json`.
+    pub job: std::path::PathBuf,
+    /// The retry this follow-up would submit (from 1).
+    #[arg(long)]
+    pub retry: usize,
+}
+
+pub fn next(a: NextArgs) -> Result<()> {
+    let job = Job::load(&a.job)?;
+    match job.next(a.retry)? {
+        Next::Merged(merged) => {
+            print!("{}", summary_table(&merged.runs));
+            println!("merged {} shards into {}", job.shards, job.out.display());
+        }
+        Next::Resubmitted {
+            failed,
+            array,
+            next,
+        } => {
+            for f in &failed {
+                println!("{f}");
+            }
+            println!(
+                "submitted {} shards again as job array {array} (retry {} of {}); follow-up job {next}",
+                failed.len(),
+                a.retry,
+                job.retries
+            );
         }
     }
     Ok(())
