@@ -2039,6 +2039,54 @@ methods = ["depth255", "depth255:noise=0.5"]
     );
 }
 
+/// A detection ladder with `stop_at_first` flies no magnitude above the smallest detected, says
+/// so, and the report names the smallest detected.
+#[test]
+fn a_detection_ladder_stops_at_its_smallest_detected_magnitude() {
+    let dir = tmp("sweep-detect");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = dir.join("grid.toml");
+    let (cells, report) = (dir.join("cells"), dir.join("report.md"));
+    std::fs::write(
+        &grid,
+        format!(
+            r#"name = "detect"
+suite = "measuring-ci"
+flights = 6
+out = "{}"
+report = "{}"
+methods = ["depth255", "constant", "depth255:noise=2"]
+reference = "depth255"
+[[detection]]
+error = "blindness"
+methods = ["constant", "depth255:noise=2"]
+stop_at_first = true
+"#,
+            cells.display(),
+            report.display()
+        ),
+    )
+    .unwrap();
+    let o = simrun(&["sweep", grid.to_str().unwrap(), "--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(
+            "cell 3/3: default / depth255:noise=2 not flown: the smaller magnitude `constant` is detected (stop_at_first)"
+        ) && stderr(&o).contains("2 cells flown"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(cells.join("default/constant.json").exists());
+    assert!(!cells.join("default/depth255_noise_2.json").exists());
+    let md = std::fs::read_to_string(&report).unwrap();
+    assert!(md.contains("| blindness * | **`constant`** |"), "{md}");
+    assert!(
+        md.contains("| blindness | `depth255:noise=2` | - |"),
+        "{md}"
+    );
+}
+
 #[test]
 fn a_model_is_gated_against_a_result_file_under_its_protocol() {
     let base = tmp("against/base.json");

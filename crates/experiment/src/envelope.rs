@@ -155,6 +155,7 @@ impl Envelope {
             select: None,
             also_against: vec![],
             ladder: None,
+            detection: vec![],
             per_map: false,
             outcome: Measure::Failure,
             acceptance: None,

@@ -77,6 +77,10 @@ pub struct Grid {
     pub also_against: Vec<String>,
     /// A ladder of known noise (see [`Ladder`]): each other method's noise-equivalent sigma.
     pub ladder: Option<Ladder>,
+    /// Error types, each a ladder of magnitudes (smallest first): the report gives, per design,
+    /// the smallest magnitude the protocol detects.
+    #[serde(default)]
+    pub detection: Vec<Detection>,
     /// A table of every cell on every map (success, collision and timeout with intervals, and the
     /// paired test against the reference on that map).
     #[serde(default)]
@@ -231,6 +235,24 @@ fn one() -> f64 {
 pub struct Ladder {
     pub sigmas: Vec<f64>,
     pub methods: Vec<String>,
+}
+
+/// One error type of the ladder at several magnitudes, `methods` ordered smallest magnitude first.
+/// A rung is *detected* when it fails (or collides, by the grid's outcome) more than the
+/// reference on the same flights, maps pooled: one-sided McNemar exact p < 0.05. The report gives,
+/// per design, each rung's rate and p and the smallest magnitude detected, and says when a larger
+/// one is not.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Detection {
+    /// What the error is (`global scale, too far`).
+    pub error: String,
+    pub methods: Vec<String>,
+    /// Fly no magnitude above the smallest detected ([`run`] skips a rung once a smaller one of
+    /// its design is flown and detected): the smallest detected costs fewer cells, at the price
+    /// of not knowing whether every larger one is detected too.
+    #[serde(default)]
+    pub stop_at_first: bool,
 }
 
 /// A noise-equivalent sigma read off a ladder.
@@ -433,6 +455,25 @@ impl Grid {
                 if !self.methods.contains(m) {
                     return Err(format!(
                         "[ladder] names `{m}`, which is not one of `methods`"
+                    ));
+                }
+            }
+        }
+        for d in &self.detection {
+            if d.stop_at_first && self.reference_design.is_some() {
+                return Err(format!(
+                    "[[detection]] `{}`: stop_at_first needs the reference in each design (no reference_design)",
+                    d.error
+                ));
+            }
+            if d.methods.is_empty() {
+                return Err(format!("[[detection]] `{}` has no methods", d.error));
+            }
+            for m in &d.methods {
+                if !self.methods.contains(m) {
+                    return Err(format!(
+                        "[[detection]] `{}` names `{m}`, which is not one of `methods`",
+                        d.error
                     ));
                 }
             }
@@ -745,6 +786,14 @@ pub fn run(
                 }
                 .into());
             }
+            if let Some(smaller) = detected_below(grid, d, m)? {
+                progress.note(&format!(
+                    "cell {k}/{total}: {} / {} not flown: the smaller magnitude `{smaller}` is detected (stop_at_first)",
+                    d.label,
+                    label_of(m)
+                ));
+                continue;
+            }
             if grid.spec(d, m, threads).method.starts_with(PYTHON_PREFIX) {
                 bail!(
                     "cell {} / {m} is not flown: a Python callable's cells are flown from Python (simrun.envelope), not by the command line; expected {}",
@@ -781,6 +830,29 @@ pub fn run(
         }
     }
     Ok(flown)
+}
+
+/// With a `stop_at_first` detection ladder holding `method`, the smaller magnitude of it that is
+/// flown in design `d` and detected (one-sided McNemar exact p < 0.05 against the reference, maps
+/// pooled), if any: the cell need not be flown.
+fn detected_below(grid: &Grid, d: &Design, method: &str) -> Result<Option<String>> {
+    for e in grid.detection.iter().filter(|e| e.stop_at_first) {
+        let Some(j) = e.methods.iter().position(|m| m == method) else {
+            continue;
+        };
+        let Some(reference) = finished_cell(grid, d, &grid.reference)? else {
+            continue;
+        };
+        for smaller in &e.methods[..j] {
+            if let Some(f) = finished_cell(grid, d, smaller)? {
+                let (b, c) = paired(&reference, &f, &d.label, grid.outcome)?;
+                if stats::mcnemar_exact_one_sided(b, c) < 0.05 {
+                    return Ok(Some(smaller.clone()));
+                }
+            }
+        }
+    }
+    Ok(None)
 }
 
 /// One method's outcomes in one design.
@@ -1224,6 +1296,9 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
     if grid.ladder.is_some() || grid.acceptance.is_some() {
         md += &acceptance_section(grid, &designs);
     }
+    if !grid.detection.is_empty() {
+        md += &detection_section(grid, &designs);
+    }
     if let Some(c) = &grid.closest {
         md += &closest_section(grid, c, &designs);
     }
@@ -1491,6 +1566,97 @@ fn against_words(grid: &Grid) -> String {
         Some(d) => format!("the same method in design `{d}`"),
         None => format!("`{}`", grid.reference),
     }
+}
+
+/// The detection section: per error type of `[[detection]]` and design, the smallest magnitude
+/// detected (a table of errors by designs), then every rung's rate and p.
+fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
+    const ALPHA: f64 = 0.05;
+    let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
+    fn cell_of<'a>(grid: &Grid, d: &'a DesignStats, m: &str) -> Option<&'a CellStats> {
+        let i = grid.methods.iter().position(|x| x == m)?;
+        d.cells[i].as_ref()
+    }
+    let cell = |d, m| cell_of(grid, d, m);
+    let p = |c: &CellStats| stats::mcnemar_exact_one_sided(c.only_ref, c.only_this);
+    let mut md = format!(
+        "\n## Detection by error type\n\nThe smallest magnitude of each error type that {verb} more \
+         than {} on the same flights, maps pooled (one-sided McNemar exact, p < {ALPHA}); the \
+         magnitudes are listed smallest first in the grid file, fixed before its flights. \
+         \"larger not\" names a larger magnitude that is not detected.{}\n\n| error |",
+        against_words(grid),
+        if grid.detection.iter().any(|e| e.stop_at_first) {
+            " Error types marked * fly no magnitude above the smallest detected (`stop_at_first`): \
+             their larger magnitudes show as not flown."
+        } else {
+            ""
+        }
+    );
+    for d in designs {
+        md += &format!(" {} |", d.design.label);
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(designs.len());
+    md += "\n";
+    for e in &grid.detection {
+        md += &format!("| {}{} |", e.error, if e.stop_at_first { " *" } else { "" });
+        for d in designs {
+            let cells: Vec<Option<&CellStats>> = e.methods.iter().map(|m| cell(d, m)).collect();
+            let first = cells.iter().position(|c| c.is_some_and(|c| p(c) < ALPHA));
+            let waiting = cells.iter().filter(|c| c.is_none()).count();
+            md += &match first {
+                // A smaller magnitude still to fly may yet be detected.
+                Some(i) if cells[..i].iter().any(Option::is_none) => {
+                    format!(" `{}` so far ({waiting} to fly) |", e.methods[i])
+                }
+                Some(i) => {
+                    let larger: Vec<String> = cells[i + 1..]
+                        .iter()
+                        .zip(&e.methods[i + 1..])
+                        .filter(|(c, _)| c.is_some_and(|c| p(c) >= ALPHA))
+                        .map(|(_, m)| format!("`{m}`"))
+                        .collect();
+                    let not = if larger.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (larger not: {})", larger.join(", "))
+                    };
+                    format!(" **`{}`**{not} |", e.methods[i])
+                }
+                None if waiting == cells.len() => " waits |".into(),
+                None if waiting > 0 => format!(" none so far ({waiting} to fly) |"),
+                None => format!(" none of {} |", cells.len()),
+            };
+        }
+        md += "\n";
+    }
+    md += &format!(
+        "\nEvery rung: pooled {noun} % and its one-sided p against {}.\n\n| error | rung |",
+        against_words(grid)
+    );
+    for d in designs {
+        md += &format!(" {} |", d.design.label);
+    }
+    md += "\n|---|---|";
+    md += &"---|".repeat(designs.len());
+    md += "\n";
+    for e in &grid.detection {
+        for m in &e.methods {
+            md += &format!("| {} | `{m}` |", e.error);
+            for d in designs {
+                md += &match cell(d, m) {
+                    Some(c) => format!(
+                        " {:.1} (p {:.2e}) |",
+                        100.0 * grid.outcome.rate(&c.pooled),
+                        p(c)
+                    ),
+                    None => " - |".into(),
+                };
+            }
+            md += "\n";
+        }
+    }
+    md
 }
 
 /// The acceptance section: per design, each claim of the grid's `[acceptance]` and its `[ladder]`,
@@ -2022,6 +2188,39 @@ tie = "depth255:noise=0.25"
         let md = acceptance_section(&g, &partial);
         assert!(md.contains("wait until every rung is flown"), "{md}");
         assert!(md.contains("waits for its cell"), "{md}");
+    }
+
+    #[test]
+    fn detection_names_the_smallest_magnitude_detected_per_design() {
+        let text = format!(
+            "{GRID}\n[[detection]]\nerror = \"noise\"\nmethods = [\"depth255:noise=0.25\", \"constant\"]\n"
+        );
+        let g = grid(&text).unwrap();
+        // Design a: the noise rung fails 9 flights more (p 2^-9), `constant` none more: the smallest
+        // detected is the noise rung, and the larger magnitude is not.
+        let a = design("a", [10, 9], (0, 9), 2);
+        let mut b = design("b", [10, 9], (0, 0), 2);
+        if let Some(c) = b.cells[2].as_mut() {
+            c.only_this = 9;
+        }
+        let mut waiting = design("w", [10, 9], (0, 0), 2);
+        waiting.cells[1] = None;
+        let md = detection_section(&g, &[a, b, waiting]);
+        assert!(md.contains("| error | a | b | w |"), "{md}");
+        assert!(
+            md.contains(
+                "| noise | **`depth255:noise=0.25`** (larger not: `constant`) | **`constant`** | none so far (1 to fly) |"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("| noise | `depth255:noise=0.25` |"), "{md}");
+        // A rung the grid does not fly is an error.
+        let bad = format!("{GRID}\n[[detection]]\nerror = \"e\"\nmethods = [\"ours\"]\n");
+        assert!(
+            grid(&bad)
+                .unwrap_err()
+                .contains("[[detection]] `e` names `ours`")
+        );
     }
 
     #[test]
