@@ -86,6 +86,10 @@ pub struct Guide {
     hits: Vec<usize>,
     /// The distance to the nearest occupied cell (m), at the last planning.
     dist: Vec<f32>,
+    /// A*'s cost so far, predecessor and closed set per cell (reused between plannings).
+    cost: Vec<f32>,
+    from: Vec<usize>,
+    closed: Vec<bool>,
     /// The way (world points, from the drone's cell to the goal's) and frames since planned.
     way: Vec<[f32; 2]>,
     since: u32,
@@ -366,15 +370,23 @@ impl Guide {
         let goal = self.goal;
         let to_goal = |p: [f32; 2]| (p[0] - goal[0]).hypot(p[1] - goal[1]);
         let n = self.w * self.h;
-        let mut cost = vec![f32::INFINITY; n];
-        let mut from = vec![usize::MAX; n];
+        let (mut cost, mut from, mut closed) = (
+            std::mem::take(&mut self.cost),
+            std::mem::take(&mut self.from),
+            std::mem::take(&mut self.closed),
+        );
+        cost.clear();
+        cost.resize(n, f32::INFINITY);
+        from.clear();
+        from.resize(n, usize::MAX);
+        closed.clear();
+        closed.resize(n, false);
         let mut heap = BinaryHeap::new();
         // Costs are positive: their bits order as they do.
         let key = |f: f32| f.max(0.0).to_bits();
         cost[start] = 0.0;
         heap.push(Reverse((key((to_goal(pos) - SLACK_M).max(0.0)), start)));
         let (w, h) = (self.w as isize, self.h as isize);
-        let mut closed = vec![false; n];
         let mut expanded = 0;
         let mut end = None;
         while let Some(Reverse((_, i))) = heap.pop() {
@@ -439,5 +451,6 @@ impl Guide {
             way.reverse();
             self.way = way;
         }
+        (self.cost, self.from, self.closed) = (cost, from, closed);
     }
 }

@@ -105,8 +105,36 @@ pub const VOXEL_FRAMES: u32 = 50;
 /// so its hashing order never shows.
 #[derive(Clone, Debug, Default)]
 pub struct Voxels {
-    cells: std::collections::HashMap<(i32, i32, i32), u32>,
+    cells: std::collections::HashMap<(i32, i32, i32), u32, BuildVoxelHasher>,
     frame: u32,
+}
+
+/// The voxel map's hasher: FxHash's rotate-xor-multiply over the three coordinates, about 8x
+/// cheaper than the standard library's SipHash on these keys (a frame inserts some 5,000). The
+/// map is only looked up, never iterated for a result, so the hash shows in no decision.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct VoxelHasher(u64);
+
+type BuildVoxelHasher = std::hash::BuildHasherDefault<VoxelHasher>;
+
+impl VoxelHasher {
+    fn add(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+impl std::hash::Hasher for VoxelHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.add(u64::from(b));
+        }
+    }
+    fn write_i32(&mut self, i: i32) {
+        self.add(u64::from(i as u32));
+    }
 }
 
 impl Voxels {
@@ -121,6 +149,8 @@ impl Voxels {
         self.frame += 1;
         let [f, cx, cy] = m.pinhole;
         let r = m.rotation;
+        // Neighbouring pixels mostly fall in one voxel: marking it again changes nothing.
+        let mut last = None;
         for y in (0..height).step_by(2) {
             for x in (0..width).step_by(2) {
                 let d = image[y * width + x];
@@ -134,7 +164,11 @@ impl Voxels {
                 let w: [f32; 3] = std::array::from_fn(|k| {
                     m.position[k] + d * r[0][k] + a * r[1][k] + b * r[2][k]
                 });
-                self.cells.insert(voxel(w), self.frame);
+                let key = voxel(w);
+                if last != Some(key) {
+                    self.cells.insert(key, self.frame);
+                    last = Some(key);
+                }
             }
         }
         if self.frame.is_multiple_of(VOXEL_FRAMES) {
@@ -461,27 +495,15 @@ impl Primitives {
         }
         p = add(p, scale(v0, self.reaction));
         let mut since = reach - n as f32 * STEP_M;
-        let (eh, ez) = (
-            1.0 - (-self.velocity_gain * DT).exp(),
-            1.0 - (-self.vertical_gain * DT).exp(),
-        );
+        let gains = self.gains();
         let mut v = v0;
         let hold = (self.horizon / DT).round() as usize;
         let mut held = p;
         let stop_by = hold + (10.0 / DT) as usize;
         for i in 0..stop_by {
             let c = if i < hold { command } else { [0.0; 3] };
-            let (mut dx, mut dy) = ((c[0] - v[0]) * eh, (c[1] - v[1]) * eh);
-            let dh = dx.hypot(dy);
-            let cap = self.deceleration * DT;
-            if dh > cap {
-                (dx, dy) = (dx * cap / dh, dy * cap / dh);
-            }
-            let cz = self.vertical_acceleration * DT;
-            let dz = ((c[2] - v[2]) * ez).clamp(-cz, cz);
-            let nv = [v[0] + dx, v[1] + dy, v[2] + dz];
-            let step = scale(add(v, nv), 0.5 * DT);
-            v = nv;
+            let step;
+            (v, step) = self.advance(v, c, gains);
             p = add(p, step);
             if i + 1 == hold {
                 held = p;
@@ -497,6 +519,45 @@ impl Primitives {
             }
         }
         (out, held)
+    }
+
+    /// The displacement at the end of the hold of [`Primitives::path`], the same to the bit,
+    /// without the path's points or its stop: what the candidates are scored by.
+    fn held(&self, v0: [f32; 3], command: [f32; 3]) -> [f32; 3] {
+        let mut p = add([0.0; 3], scale(v0, self.reaction));
+        let gains = self.gains();
+        let mut v = v0;
+        for _ in 0..(self.horizon / DT).round() as usize {
+            let step;
+            (v, step) = self.advance(v, command, gains);
+            p = add(p, step);
+        }
+        p
+    }
+
+    /// The velocity loop's share of the gap closed in one step [`DT`], horizontally and
+    /// vertically.
+    fn gains(&self) -> (f32, f32) {
+        (
+            1.0 - (-self.velocity_gain * DT).exp(),
+            1.0 - (-self.vertical_gain * DT).exp(),
+        )
+    }
+
+    /// One step [`DT`] of the velocity loop from `v` towards `c`: the new velocity and the
+    /// displacement (trapezoid rule).
+    #[inline]
+    fn advance(&self, v: [f32; 3], c: [f32; 3], (eh, ez): (f32, f32)) -> ([f32; 3], [f32; 3]) {
+        let (mut dx, mut dy) = ((c[0] - v[0]) * eh, (c[1] - v[1]) * eh);
+        let dh = dx.hypot(dy);
+        let cap = self.deceleration * DT;
+        if dh > cap {
+            (dx, dy) = (dx * cap / dh, dy * cap / dh);
+        }
+        let cz = self.vertical_acceleration * DT;
+        let dz = ((c[2] - v[2]) * ez).clamp(-cz, cz);
+        let nv = [v[0] + dx, v[1] + dy, v[2] + dz];
+        (nv, scale(add(v, nv), 0.5 * DT))
     }
 
     /// The distance to stop from speed `v` once braking (m): the saturated part at the
@@ -586,7 +647,7 @@ impl Primitives {
                         (0.5 * (m.hold_altitude - m.position[2])).clamp(-2.0, 2.0)
                     };
                     let velocity = [s * psi.cos(), s * psi.sin(), vz];
-                    let (_, held) = self.path(m.velocity, velocity);
+                    let held = self.held(m.velocity, velocity);
                     let progress = match near_goal {
                         // Near the goal, how much nearer it the hold ends: no overshooting it
                         // (at speed the drone would circle it).
@@ -944,6 +1005,27 @@ pub(crate) mod tests {
     /// `1 - exp(-k t)` after the reaction time: the path's displacement at the end of the hold
     /// is the integral of that; from cruise, the stop takes the clearance rule's stopping
     /// distance beyond the hold.
+    /// The candidates' score reads the hold's end without the path: the same bits.
+    #[test]
+    fn the_held_displacement_is_the_paths_to_the_bit() {
+        let r = constants();
+        let vs = [-9.5f32, -3.0, -0.25, 0.0, 0.7, 4.9, 10.0];
+        for &a in &vs {
+            for &b in &vs {
+                for &c in &[-2.0f32, -0.0, 0.0, 1.3] {
+                    let v0 = [a, b, c * 0.5];
+                    let command = [b, -a * 0.7, c];
+                    let (_, held) = r.path(v0, command);
+                    assert_eq!(
+                        r.held(v0, command).map(f32::to_bits),
+                        held.map(f32::to_bits),
+                        "{v0:?} -> {command:?}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn a_primitive_path_follows_the_velocity_loop_and_ends_at_rest() {
         let c = constants();
