@@ -17,27 +17,38 @@ use anyhow::{Context, Result, bail};
 use simrun_harness::{ResultFile, compare, stats};
 use std::path::PathBuf;
 
-/// The suite of the measuring protocol's gate (`scenarios/measuring-gate.toml`: the protocol on the
-/// `ci` routes, sized by `simrun power`).
-pub const PROTOCOL_SUITE: &str = "measuring-gate";
-/// The methods it flies: the ideal camera and the paper's network with its committed weights.
-pub const PROTOCOL_METHODS: &[&str] = &["depth255", "ours"];
+/// The suite of the measuring protocol's gate (`scenarios/primitives-gate.toml`: the protocol at
+/// speed, the primitives rule at 5 m/s, on City's and Neighborhood's first 100 `ci` routes, sized
+/// by `simrun power`), flown with the ideal camera.
+pub const PROTOCOL_SUITE: &str = "primitives-gate";
+/// The same protocol's gate of the paper's network with its committed weights
+/// (`scenarios/primitives-gate-ours.toml`: Neighborhood's first 25 routes, sized by CI's time).
+pub const NET_SUITE: &str = "primitives-gate-ours";
+/// The gate of the 3 m/s clearance protocol the measuring protocol was before
+/// (`scenarios/measuring-gate.toml`, `depth255` and `ours`). Still flown by default: under the
+/// protocol at speed `ours` times out on every flight of [`NET_SUITE`], so only a flight that
+/// newly reaches its goal or collides would show there, while here it collides on most flights and
+/// any change of its flying shows.
+pub const SLOW_PROTOCOL_SUITE: &str = "measuring-gate";
 
-/// The methods gated on `suite` unless told otherwise: on [`PROTOCOL_SUITE`] its methods, on any
-/// other suite the registry's gated cameras.
+/// The methods gated on `suite` unless told otherwise: `depth255` on [`PROTOCOL_SUITE`], `ours`
+/// on [`NET_SUITE`], both on [`SLOW_PROTOCOL_SUITE`], and on any other suite the registry's gated
+/// cameras.
 pub fn default_methods(suite: &str) -> Vec<String> {
-    let names = if suite == PROTOCOL_SUITE {
-        PROTOCOL_METHODS.to_vec()
-    } else {
-        simrun_methods::registry::gated()
+    let names = match suite {
+        PROTOCOL_SUITE => vec!["depth255"],
+        NET_SUITE => vec!["ours"],
+        SLOW_PROTOCOL_SUITE => vec!["depth255", "ours"],
+        _ => simrun_methods::registry::gated(),
     };
     names.into_iter().map(String::from).collect()
 }
 
-/// The suites `simrun gate` flies unless told otherwise: the paper's protocol on `ci` and the
-/// measuring protocol on [`PROTOCOL_SUITE`].
+/// The suites `simrun gate` flies unless told otherwise: the paper's protocol on `ci`, the
+/// measuring protocol on [`PROTOCOL_SUITE`] and [`NET_SUITE`], and the 3 m/s clearance protocol on
+/// [`SLOW_PROTOCOL_SUITE`].
 pub fn default_suites() -> Vec<&'static str> {
-    vec!["ci", PROTOCOL_SUITE]
+    vec!["ci", PROTOCOL_SUITE, NET_SUITE, SLOW_PROTOCOL_SUITE]
 }
 
 /// The gates `simrun gate` flies: `suite` alone when given, else `ci` alone when `methods` are
@@ -384,8 +395,10 @@ mod tests {
             names(&g),
             vec![
                 ("ci".to_string(), cameras.clone()),
+                (PROTOCOL_SUITE.to_string(), vec!["depth255".into()]),
+                (NET_SUITE.to_string(), vec!["ours".into()]),
                 (
-                    PROTOCOL_SUITE.to_string(),
+                    SLOW_PROTOCOL_SUITE.to_string(),
                     vec!["depth255".into(), "ours".into()]
                 ),
             ]
@@ -399,6 +412,11 @@ mod tests {
         assert_eq!(
             names(&gates(Some("mine.toml"), &[], &t)),
             vec![("mine.toml".into(), cameras)]
+        );
+        // Each protocol suite, named alone, flies its own methods.
+        assert_eq!(
+            names(&gates(Some(NET_SUITE), &[], &t)),
+            vec![(NET_SUITE.to_string(), vec!["ours".into()])]
         );
     }
 }

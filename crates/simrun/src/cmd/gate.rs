@@ -1,7 +1,9 @@
 //! `simrun gate`: the command line of the regression gate (`simrun_experiment::gate`). Reruns a suite
 //! for each gated method and compares every flight with the committed baseline
-//! (`results/baseline/<suite>_<method>.json`). By default it gates two suites: the paper's protocol
-//! on `ci` (the depth cameras) and the measuring protocol on `measuring-gate` (`depth255` and `ours`).
+//! (`results/baseline/<suite>_<method>.json`). By default it gates four suites: the paper's
+//! protocol on `ci` (the depth cameras), the measuring protocol on `primitives-gate` (`depth255`)
+//! and `primitives-gate-ours` (`ours`), and the 3 m/s clearance protocol it replaced on
+//! `measuring-gate` (`depth255` and `ours`).
 //!
 //! It fails (exit 1, with a report) when
 //! - a method collides more than its baseline: paired one-sided McNemar exact test over all the suite's
@@ -18,11 +20,12 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct GateArgs {
-    /// Suite to gate (a name in scenarios/ or a file; default: `ci` and `measuring-gate`, or `ci`
-    /// alone when --methods is given).
+    /// Suite to gate (a name in scenarios/ or a file; default: `ci`, `primitives-gate`,
+    /// `primitives-gate-ours` and `measuring-gate`, or `ci` alone when --methods is given).
     #[arg(long)]
     pub suite: Option<String>,
-    /// Methods the gate covers (default: on `measuring-gate` depth255 and ours; on other suites the
+    /// Methods the gate covers (default: depth255 on `primitives-gate`, ours on
+    /// `primitives-gate-ours`, both on `measuring-gate`; on other suites the
     /// methods the registry marks as gated, today depth10, depth255 and depth10-clamp).
     #[arg(long, visible_alias = "method", value_delimiter = ',')]
     pub methods: Vec<String>,
