@@ -2469,6 +2469,192 @@ fn a_markdown_table_never_replaces_the_result_files_it_reads() {
     assert!(md.exists() && dir.join("r.svg").exists());
 }
 
+/// Issue 50: `simrun train --encoding log` trains on log-depth targets and says so in the weights
+/// file's header; the run cannot be resumed under another encoding; the weights' estimates decode
+/// to metres in the log encoding's range through `simrun estimate`, `eval` and `openloop`, whose
+/// report has the error-by-distance profile.
+#[test]
+fn training_with_the_log_encoding_writes_log_weights_that_decode_to_metres() {
+    let root = tmp("log-encoding");
+    let _ = std::fs::remove_dir_all(&root);
+    let data = root.join("data");
+    let d = data.to_str().unwrap();
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "4",
+        "--val",
+        "2",
+        "--test",
+        "2",
+        "--max-per-flight",
+        "2",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = root.join("run");
+    let weights = root.join("log.bin");
+    let train = |encoding: &str, more: &[&str]| {
+        let mut a = vec![
+            "train",
+            "--model",
+            "pix2pix",
+            "--data",
+            d,
+            "--out",
+            run.to_str().unwrap(),
+            "--weights",
+            weights.to_str().unwrap(),
+            "--size",
+            "32",
+            "--ngf",
+            "4",
+            "--batch",
+            "2",
+            "--val-limit",
+            "2",
+            "--encoding",
+            encoding,
+            "-q",
+        ];
+        a.extend_from_slice(more);
+        simrun(&a)
+    };
+    let o = train("log", &["--epochs", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        out.contains("(-, 32x32, ngf 4, log targets) for 1 epochs"),
+        "{out}"
+    );
+    // The header: the configuration's `encoding` is "log", in the weights and the checkpoint.
+    let header = |path: &Path| -> serde_json::Value {
+        let bytes = std::fs::read(path).unwrap();
+        let n = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        serde_json::from_slice(&bytes[16..16 + n]).unwrap()
+    };
+    assert_eq!(header(&weights)["config"]["encoding"], "log");
+    assert_eq!(
+        header(&run.join("checkpoint.bin"))["config"]["encoding"],
+        "log"
+    );
+    // Resuming under the linear encoding (the default, or named) is refused, naming the file and
+    // both encodings, before any sample is loaded; under log it goes on.
+    for asked in ["linear", "log"] {
+        let o = train(asked, &["--epochs", "2", "--resume"]);
+        if asked == "log" {
+            assert!(o.status.success(), "{}", stderr(&o));
+            continue;
+        }
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{e}");
+        assert!(
+            e.contains("checkpoint.bin") && e.contains("--encoding log, not linear"),
+            "{e}"
+        );
+    }
+    let o = train("cubic", &["--epochs", "2"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("linear or log"),
+        "{}",
+        stderr(&o)
+    );
+    // One frame pair through `simrun estimate`: the raw output (float32 .npy) is metres within
+    // [0.5, 255].
+    let frames = repo("crates/flow/tests/data");
+    let stem = root.join("depth");
+    let o = simrun(&[
+        "estimate",
+        "--method",
+        "pix2pix",
+        "--weights",
+        weights.to_str().unwrap(),
+        &format!("{frames}/affine256_camera_prev.png"),
+        &format!("{frames}/affine256_camera_next.png"),
+        "--out",
+        stem.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let npy = std::fs::read(root.join("depth.npy")).unwrap();
+    let n = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    let depth: Vec<f32> = npy[10 + n..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    assert_eq!(depth.len(), 32 * 32);
+    assert!(
+        depth.iter().all(|v| (0.5..=255.0).contains(v)),
+        "log metres out of range: {:?}",
+        depth
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)))
+    );
+    // `eval` and `openloop` decode by the header: finite metrics, and openloop's RMSE is eval's.
+    let o = simrun(&[
+        "eval",
+        "--weights",
+        weights.to_str().unwrap(),
+        "--data",
+        d,
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let eval = String::from_utf8_lossy(&o.stdout).to_string();
+    let line = eval.lines().find(|l| l.starts_with("pix2pix")).unwrap();
+    let rmse: f64 = line
+        .split_whitespace()
+        .skip_while(|w| *w != "RMSE")
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(rmse.is_finite() && rmse > 0.0, "{line}");
+    let ol = root.join("openloop.json");
+    let md = root.join("openloop.md");
+    let o = simrun(&[
+        "openloop",
+        "--data",
+        d,
+        "--estimators",
+        "depth255",
+        &format!("log=pix2pix@{}", weights.display()),
+        "--out",
+        ol.to_str().unwrap(),
+        "--markdown",
+        md.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = json(&ol);
+    let summary = &rows[1]["summary"];
+    let ours = summary["all"]["rmse"].as_f64().unwrap();
+    assert!(
+        (ours - rmse).abs() <= 1e-3 * rmse.max(1.0),
+        "openloop {ours} vs eval {rmse}"
+    );
+    let bins = summary["by_distance"].as_array().unwrap();
+    assert_eq!(bins.len(), 6);
+    let pixels: u64 = bins.iter().map(|b| b["pixels"].as_u64().unwrap()).sum();
+    assert_eq!(pixels, summary["all"]["pixels"].as_u64().unwrap());
+    for b in bins {
+        // A bin with pixels has numbers; one without has none (null), never 0 or NaN.
+        assert_eq!(b["rmse"].is_null(), b["pixels"] == 0, "{b}");
+        assert_eq!(b["abs_rel"].is_null(), b["pixels"] == 0, "{b}");
+    }
+    // The ideal camera has no error in any bin it has pixels in.
+    for b in rows[0]["summary"]["by_distance"].as_array().unwrap() {
+        assert!(b["rmse"].is_null() || b["rmse"] == 0.0, "{b}");
+    }
+    let table = std::fs::read_to_string(&md).unwrap();
+    assert!(
+        table.contains("Error by true depth") && table.contains("| AbsRel 50-255 m |"),
+        "{table}"
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 #[test]
 fn openloop_metrics_of_the_ideal_camera_are_perfect_and_a_network_matches_eval() {
     // A tiny dataset (6 test samples); the ideal camera against itself, a noisy rung, and the

@@ -18,7 +18,7 @@ use simrun_nets::input::{
 use simrun_nets::io::Container;
 use simrun_nets::model::{Generator, load_generator, save_generator};
 use simrun_nets::train::{Schedule, TrainSet, Trainer, epoch_batches, pretrain_features};
-use simrun_nets::{DepthMetrics, MetricsAcc, ModelKind, NetConfig};
+use simrun_nets::{DepthEncoding, DepthMetrics, MetricsAcc, ModelKind, NetConfig};
 
 // The feature CNN's proxy task has one class per map: a new map needs a new network head (and new
 // weights), so the build stops here rather than train a head that cannot name it.
@@ -92,6 +92,13 @@ pub struct TrainSpec {
     pub plateau_epochs: usize,
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.02))]
     pub plateau_min: f64,
+    /// Target encoding: `linear` (metres 0-255 mapped to [-1, 1], the paper's) or `log` (ln of
+    /// metres 0.5-255 mapped to [-1, 1]). Recorded in the weights file; a resumed run must keep it.
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, default_value = "linear", value_name = "linear|log")
+    )]
+    pub encoding: DepthEncoding,
 }
 
 impl TrainSpec {
@@ -112,11 +119,13 @@ impl TrainSpec {
             cfg.skips = !self.no_skips;
             cfg.perceptual = !self.no_perceptual;
         }
+        cfg.encoding = self.encoding;
         cfg.validate()?;
         Ok(cfg)
     }
 
-    /// The run directory: `--out`, else `runs/<network>` (`runs/ours-PA` for an ablation).
+    /// The run directory: `--out`, else `runs/<network>` (`runs/ours-PA` for an ablation,
+    /// `runs/ours-log` under the log encoding).
     pub fn run_dir(&self) -> Result<PathBuf> {
         if let Some(out) = &self.out {
             return Ok(out.clone());
@@ -127,7 +136,12 @@ impl TrainSpec {
         } else {
             String::new()
         };
-        Ok(PathBuf::from(format!("runs/{}{tag}", cfg.kind.name())))
+        let enc = if cfg.encoding.is_linear() {
+            String::new()
+        } else {
+            format!("-{}", cfg.encoding)
+        };
+        Ok(PathBuf::from(format!("runs/{}{tag}{enc}", cfg.kind.name())))
     }
 }
 
@@ -241,7 +255,10 @@ fn encode_samples(
                 let s = data.load(info)?;
                 let small = |rgb: &[u8]| resize_rgb(rgb, s.width, s.height, cfg.size);
                 let input = enc.encode(Some(&small(&s.prev_rgb)), &small(&s.rgb))?;
-                let target = depth_target(&resize_depth_min(&s.depth, s.width, s.height, cfg.size));
+                let target = depth_target(
+                    &resize_depth_min(&s.depth, s.width, s.height, cfg.size),
+                    cfg.encoding,
+                );
                 // The proxy task's class is the map's place in the one map list; a sample of a map
                 // simrun does not know is an error, never silently class 0.
                 let class = simrun_maps::index_of(&info.map)
@@ -290,7 +307,7 @@ fn evaluate(net: &Generator, cfg: &NetConfig, samples: &[Encoded]) -> DepthMetri
         for (k, e) in chunk.iter().enumerate() {
             let metres: Vec<f32> = out[k * s * s..(k + 1) * s * s]
                 .iter()
-                .map(|&v| to_metres(v))
+                .map(|&v| to_metres(v, cfg.encoding))
                 .collect();
             let (truth, width) = e
                 .truth
@@ -373,6 +390,15 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
             let bytes =
                 std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
             let file = Container::from_bytes(&bytes, path)?;
+            if file.config.encoding != cfg.encoding {
+                bail!(
+                    "{}: --init holds a network trained on the {} target encoding, not the {} asked for (--encoding {})",
+                    path.display(),
+                    file.config.encoding,
+                    cfg.encoding,
+                    file.config.encoding
+                );
+            }
             if file.config != cfg {
                 bail!(
                     "{}: --init holds another network ({:?}) than the one asked for ({:?})",
@@ -397,6 +423,31 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
             let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
             Some((file, stamp, epochs, steps, wall))
         }
+    };
+    // The checkpoint a resumed run continues, read (and its network checked) before any data: a
+    // network trained on one target encoding cannot go on learning another.
+    let resumed = if a.resume && ckpt_path.exists() {
+        let file = Container::read(&ckpt_path)?;
+        if file.config.encoding != cfg.encoding {
+            bail!(
+                "{}: the checkpoint was trained with --encoding {}, not {}; resume it with --encoding {}, or choose another --out",
+                ckpt_path.display(),
+                file.config.encoding,
+                cfg.encoding,
+                file.config.encoding
+            );
+        }
+        if file.config != cfg {
+            bail!(
+                "{}: the checkpoint's network ({:?}) is not the one asked for ({:?})",
+                ckpt_path.display(),
+                file.config,
+                cfg
+            );
+        }
+        Some(file)
+    } else {
+        None
     };
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let data = Dataset::open(&a.data)?;
@@ -437,18 +488,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
     // resumed run keeps its checkpoint's.
     // Where a stopped epoch stopped (a checkpoint written at a batch boundary).
     let mut partial: Option<Partial> = None;
-    let (mut trainer, start_epoch, mut step, mut wall, init_stamp) = if a.resume
-        && ckpt_path.exists()
-    {
-        let file = Container::read(&ckpt_path)?;
-        if file.config != cfg {
-            bail!(
-                "{}: the checkpoint's network ({:?}) is not the one asked for ({:?})",
-                ckpt_path.display(),
-                file.config,
-                cfg
-            );
-        }
+    let (mut trainer, start_epoch, mut step, mut wall, init_stamp) = if let Some(file) = resumed {
         let saved: Schedule = serde_json::from_value(file.meta["schedule"].clone())
             .with_context(|| format!("{}: no schedule in the checkpoint", ckpt_path.display()))?;
         if (Schedule {

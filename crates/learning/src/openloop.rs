@@ -15,6 +15,12 @@
 //! - the section-level error: the mean absolute difference of each section's corridor near
 //!   distance between the metric estimate and the ideal camera's (m).
 //!
+//! Beside the list, a profile of the error by distance ([`Summary::by_distance`]): RMSE (m) and
+//! AbsRel of the metric estimate over the valid pixels whose truth falls in each of the bins
+//! 0-3, 3-6, 6-10, 10-20, 20-50 and 50-255 m ([`DISTANCE_BINS_M`], lower ends included), so that
+//! an encoding's or a method's error can be read where the obstacles are. A bin with no pixel is
+//! empty (`null` in the JSON, `-` in the Markdown), never 0.
+//!
 //! Per-sample values are kept ([`Score`]), so that a caller can bootstrap over test samples.
 //!
 //! What it must not know: result files, suites, flights. The clearance rule's constants come from
@@ -25,7 +31,8 @@ use serde::{Deserialize, Serialize};
 use simrun_camera::Frame;
 use simrun_dataset::{Dataset, Split};
 use simrun_methods::{DepthMethod, DepthUnits};
-use simrun_nets::metrics::{DepthMetrics, MetricsAcc};
+pub use simrun_nets::metrics::DISTANCE_BINS_M;
+use simrun_nets::metrics::{ByDistanceAcc, DepthMetrics, DistanceBin, MetricsAcc};
 use simrun_planner::{
     Clearance, Planner, PlannerConfig, Rule, RuleInputs, SectionEntry, View, same_section,
     section_near_error, straight_ahead,
@@ -174,6 +181,9 @@ pub struct Score {
     pub agree: [bool; 3],
     /// The section-level error (m).
     pub section_error_m: f64,
+    /// The error-by-distance profile's sums (absent in files written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub by_distance: Option<ByDistanceAcc>,
 }
 
 /// The fixed list over a set of samples.
@@ -186,6 +196,10 @@ pub struct Summary {
     /// Share of frames in agreement, per rule of [`RULES`].
     pub agree: [f64; 3],
     pub section_error_m: f64,
+    /// RMSE and AbsRel per bin of [`DISTANCE_BINS_M`]; `None` when a sample was scored before the
+    /// profile was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub by_distance: Option<Vec<DistanceBin>>,
 }
 
 impl Summary {
@@ -206,8 +220,16 @@ impl Summary {
             MetricsAcc::near(NEAR_M[1]),
         );
         let (mut agree, mut section) = ([0usize; 3], 0.0);
+        let mut profile = Some(ByDistanceAcc::default());
         for &i in pick {
             let s = &scores[i];
+            profile = match (profile, &s.by_distance) {
+                (Some(mut p), Some(b)) => {
+                    p.merge(b);
+                    Some(p)
+                }
+                _ => None,
+            };
             all.merge(&s.all);
             n10.merge(&s.near[0]);
             n20.merge(&s.near[1]);
@@ -224,6 +246,7 @@ impl Summary {
             near20: n20.finish(),
             agree: agree.map(|a| a as f64 / n),
             section_error_m: section / n,
+            by_distance: profile.map(|p| p.finish()),
         }
     }
 }
@@ -415,8 +438,12 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
     };
     for e in estimators {
         let mut pair = instances(e)?;
+        // A row scored before the error-by-distance profile existed is scored again.
         if let Some(k) = kept.iter().position(|l| {
-            l.conditions.as_ref() == Some(&context) && l.estimator == *e && l.model == pair.model
+            l.conditions.as_ref() == Some(&context)
+                && l.estimator == *e
+                && l.model == pair.model
+                && l.summary.by_distance.is_some()
         }) {
             progress.note(&format!(
                 "{}: taken from the journal or the output file, not estimated again",
@@ -453,9 +480,13 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
             estimate(pair.metric.as_mut(), seed, frames, &mut est_m)?;
             let mut s = Score {
                 near: [MetricsAcc::near(NEAR_M[0]), MetricsAcc::near(NEAR_M[1])],
+                by_distance: Some(ByDistanceAcc::default()),
                 ..Default::default()
             };
             s.all.add(&est_m, &sample.depth);
+            if let Some(p) = &mut s.by_distance {
+                p.add(&est_m, &sample.depth);
+            }
             for acc in &mut s.near {
                 acc.add(&est_m, &sample.depth);
             }
@@ -532,6 +563,43 @@ pub fn markdown(rows: &[Evaluated], split: Split, data: &Path) -> String {
             s.section_error_m
         );
     }
+    md += &by_distance_markdown(rows);
+    md
+}
+
+/// The second table: each estimator's error-by-distance profile, RMSE then AbsRel per bin, `-`
+/// for a bin without pixels (or a row scored before the profile was recorded).
+fn by_distance_markdown(rows: &[Evaluated]) -> String {
+    let labels: Vec<String> = DISTANCE_BINS_M
+        .windows(2)
+        .map(|w| format!("{}-{}", w[0], w[1]))
+        .collect();
+    let mut md = String::from(
+        "\nError by true depth: RMSE (m) and AbsRel of the metric estimate over the valid pixels whose truth is in each bin (m, lower end included); - where no pixel of the split is in the bin.\n\n",
+    );
+    md += "| estimator |";
+    for what in ["RMSE", "AbsRel"] {
+        for l in &labels {
+            md += &format!(" {what} {l} m |");
+        }
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(2 * labels.len());
+    md += "\n";
+    for r in rows {
+        md += &format!("| {} |", r.estimator.label);
+        let bins = r.summary.by_distance.as_deref();
+        let picks: [fn(&DistanceBin) -> Option<f64>; 2] = [|b| b.rmse, |b| b.abs_rel];
+        for pick in picks {
+            for k in 0..labels.len() {
+                match bins.and_then(|b| b.get(k)).and_then(pick) {
+                    Some(v) => md += &format!(" {v:.3} |"),
+                    None => md += " - |",
+                }
+            }
+        }
+        md += "\n";
+    }
     md
 }
 
@@ -576,5 +644,128 @@ mod tests {
         assert!((twice_second.all.rmse - 2.0).abs() < 1e-9);
         assert_eq!(twice_second.agree, [0.0, 1.0, 1.0]);
         assert_eq!(twice_second.section_error_m, 4.0);
+    }
+
+    /// The error-by-distance profile of crafted samples: known errors per bin, merged over samples
+    /// and resamples, an empty bin empty (null in the JSON, `-` in the Markdown), the first table's
+    /// columns as they were, and rows scored before the profile existed shown without one.
+    #[test]
+    fn the_distance_profile_has_known_errors_per_bin_and_empty_bins_stay_empty() {
+        // Truth 1 m (bin 0-3), 8 m (6-10), 15 m (10-20), 30 m (20-50), 100 m (50-255); nothing in
+        // 3-6 m. Sample k is off by k + 1 metres at 1 m and by 10 (k + 1) % at the others.
+        let truth = [1.0f32, 8.0, 15.0, 30.0, 100.0, f32::INFINITY];
+        let score = |k: usize| {
+            let f = (k + 1) as f32;
+            let est = [
+                1.0 + f,
+                8.0 * (1.0 + 0.1 * f),
+                15.0 * (1.0 - 0.1 * f),
+                30.0 * (1.0 + 0.1 * f),
+                100.0 * (1.0 - 0.1 * f),
+                7.0,
+            ];
+            let mut s = Score {
+                near: [MetricsAcc::near(NEAR_M[0]), MetricsAcc::near(NEAR_M[1])],
+                by_distance: Some(ByDistanceAcc::default()),
+                ..Default::default()
+            };
+            s.all.add(&est, &truth);
+            for acc in &mut s.near {
+                acc.add(&est, &truth);
+            }
+            s.by_distance.as_mut().unwrap().add(&est, &truth);
+            s
+        };
+        let scores = [score(0), score(1)];
+        let sum = Summary::of(&scores, None);
+        let bins = sum.by_distance.as_ref().expect("recorded");
+        assert_eq!(bins.len(), DISTANCE_BINS_M.len() - 1);
+        let pixels: Vec<u64> = bins.iter().map(|b| b.pixels).collect();
+        assert_eq!(pixels, [2, 0, 2, 2, 2, 2]);
+        let close = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-5);
+        // 0-3 m: errors 1 and 2 m at 1 m: RMSE sqrt(5 / 2), AbsRel 1.5.
+        assert!(
+            close(bins[0].rmse, 2.5f64.sqrt()) && close(bins[0].abs_rel, 1.5),
+            "{bins:?}"
+        );
+        assert_eq!((bins[1].rmse, bins[1].abs_rel), (None, None));
+        // 6-10 m: 0.8 and 1.6 m at 8 m; AbsRel 0.15 in every bin beyond 3 m.
+        assert!(close(bins[2].rmse, ((0.64f64 + 2.56) / 2.0).sqrt()));
+        assert!(close(bins[5].rmse, ((100.0f64 + 400.0) / 2.0).sqrt()));
+        for b in &bins[2..] {
+            assert!(close(b.abs_rel, 0.15), "{b:?}");
+        }
+        // A resample of the second sample twice is that sample's profile.
+        let again = Summary::of(&scores, Some(&[1, 1]));
+        assert!(close(again.by_distance.as_ref().unwrap()[0].rmse, 2.0));
+        // JSON: the empty bin is null, not 0 or NaN.
+        let json = serde_json::to_value(&sum).unwrap();
+        assert!(json["by_distance"][1]["rmse"].is_null(), "{json}");
+        assert!(json["by_distance"][1]["abs_rel"].is_null(), "{json}");
+        assert_eq!(json["by_distance"][1]["pixels"], 0);
+        // Markdown: the first table unchanged, the profile a second one, "-" where it is empty.
+        let row = |label: &str, summary: Summary, scores: Vec<Score>| Evaluated {
+            estimator: format!("{label}=depth255").parse().unwrap(),
+            model: None,
+            summary,
+            scores,
+            conditions: None,
+        };
+        let mut old = scores[0].clone();
+        old.by_distance = None;
+        let old_sum = Summary::of(std::slice::from_ref(&old), None);
+        assert!(old_sum.by_distance.is_none());
+        // A summary mixing old and new samples has no profile either.
+        assert!(
+            Summary::of(&[old.clone(), scores[1].clone()], None)
+                .by_distance
+                .is_none()
+        );
+        let rows = [
+            row("crafted", sum.clone(), scores.to_vec()),
+            row("old", old_sum, vec![old]),
+        ];
+        let md = markdown(&rows, Split::Test, Path::new("data"));
+        let first = format!(
+            "| crafted | {:.3} | {:.3} | {:.3} |",
+            sum.all.rmse, sum.all.rel, sum.all.delta1
+        );
+        assert!(md.contains(&first), "{md}");
+        assert!(
+            md.contains("| estimator | RMSE | Rel | δ1 | RMSE <10 m |"),
+            "{md}"
+        );
+        assert!(md.contains("| RMSE 0-3 m | RMSE 3-6 m | RMSE 6-10 m | RMSE 10-20 m | RMSE 20-50 m | RMSE 50-255 m | AbsRel 0-3 m |"), "{md}");
+        let profile = md
+            .lines()
+            .find(|l| l.starts_with("| crafted |") && l.contains(" - |"))
+            .unwrap();
+        let cells: Vec<&str> = profile.split('|').map(str::trim).collect();
+        // | crafted | 6 RMSE | 6 AbsRel |: the 3-6 m bin is "-" in both halves, the others numbers.
+        assert_eq!(cells.len(), 15, "{profile}");
+        assert_eq!((cells[3], cells[9]), ("-", "-"), "{profile}");
+        assert_eq!(cells[2], format!("{:.3}", 2.5f64.sqrt()));
+        assert_eq!(cells[8], "1.500");
+        assert!(
+            !profile.contains("NaN") && !profile.contains(" 0.000 "),
+            "{profile}"
+        );
+        let old_line = md
+            .lines()
+            .filter(|l| l.starts_with("| old |"))
+            .nth(1)
+            .unwrap();
+        assert_eq!(old_line.matches(" - |").count(), 12, "{old_line}");
+        // Rows read back from a file written before the profile: no profile, no error.
+        let mut legacy = serde_json::to_value(&rows[0]).unwrap();
+        legacy["summary"]
+            .as_object_mut()
+            .unwrap()
+            .remove("by_distance");
+        for s in legacy["scores"].as_array_mut().unwrap() {
+            s.as_object_mut().unwrap().remove("by_distance");
+        }
+        let back: Evaluated = serde_json::from_value(legacy).unwrap();
+        assert!(back.summary.by_distance.is_none() && back.scores[0].by_distance.is_none());
     }
 }

@@ -6,7 +6,8 @@
 //! then gets a *relative* map: each frame's estimate is rescaled to span 0 (its nearest pixel) to 255
 //! (its farthest), and resized back to the camera's resolution (nearest neighbour). Under metric
 //! depth units ([`crate::DepthUnits::Metric`]) it gets the network's metres instead, clipped to
-//! 0-255 m and resized the same way.
+//! 0-255 m and resized the same way. The network's output becomes metres by its weights file's
+//! target encoding (`linear` or `log`, [`simrun_nets::DepthEncoding`]), in the batched pass too.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -117,7 +118,7 @@ pub fn construct_batched(
         .map(Path::to_path_buf)
         .unwrap_or_else(|| default_weights(name));
     let model = Arc::new(LearnedModel::load(name, &path)?);
-    let core = NetCore::new(model.fast.clone(), model.config.size, b, threads).map_err(|e| {
+    let core = NetCore::new(model.fast.clone(), &model.config, b, threads).map_err(|e| {
         MethodError::Failed {
             method: name.into(),
             message: e,
@@ -142,17 +143,19 @@ pub fn construct_batched(
 /// ONNX model or a Python callable.
 pub struct NetCore {
     fast: Arc<FastNet>,
-    size: usize,
+    /// The network's size and output encoding (its weights file's).
+    config: NetConfig,
     inputs: Vec<simrun_nets::input::NetInput>,
     places: Vec<(simrun_nets::fast::Workspace, Vec<f32>, Vec<f32>)>,
     pool: rayon::ThreadPool,
 }
 
 impl NetCore {
-    /// The pass of batches of up to `b` inputs of a `size x size` network, on `threads` threads.
+    /// The pass of batches of up to `b` inputs of the network `config` describes (its size and
+    /// output encoding), on `threads` threads.
     pub fn new(
         fast: Arc<FastNet>,
-        size: usize,
+        config: &NetConfig,
         b: usize,
         threads: usize,
     ) -> Result<NetCore, String> {
@@ -162,7 +165,7 @@ impl NetCore {
             .map_err(|e| format!("cannot build the network's thread pool: {e}"))?;
         Ok(NetCore {
             fast,
-            size,
+            config: config.clone(),
             inputs: vec![Default::default(); b],
             places: (0..b).map(|_| Default::default()).collect(),
             pool,
@@ -179,14 +182,14 @@ impl crate::batch::Core for NetCore {
     }
     fn run(&mut self, n: usize) -> Result<(), String> {
         use rayon::prelude::*;
-        let (fast, size) = (&self.fast, self.size);
+        let (fast, config) = (&self.fast, &self.config);
         let (places, inputs) = (&mut self.places[..n], &self.inputs[..n]);
         self.pool.install(|| {
             places
                 .par_iter_mut()
                 .zip(inputs)
                 .for_each(|((ws, raw, out), input)| {
-                    simrun_nets::estimator::metres(fast, ws, size, input, raw, out)
+                    simrun_nets::estimator::metres(fast, ws, config, input, raw, out)
                 })
         });
         Ok(())

@@ -1,4 +1,5 @@
-//! What a network is: its kind, input size, widths and ablation switches. Stored in every weights file.
+//! What a network is: its kind, input size, widths, ablation switches and the encoding of its depth
+//! targets. Stored in every weights file.
 
 use serde::{Deserialize, Serialize};
 
@@ -52,7 +53,110 @@ impl std::fmt::Display for ModelKind {
     }
 }
 
-/// Everything that fixes a network's shape and its input encoding.
+/// The largest depth either target encoding represents (m): the paper's normalisation cap.
+pub const DEPTH_MAX_M: f32 = 255.0;
+
+/// The nearest depth the `log` encoding represents (m): nearer truth is encoded as this, and the
+/// network's output never decodes below it. Half a metre is well inside the drone's collision
+/// radius plus its stopping distance, so nothing the planner needs is lost, and it keeps the log's
+/// range (ln 510, about 6.2) from spending the output's resolution on centimetres.
+pub const LOG_MIN_M: f32 = 0.5;
+
+/// How depth in metres becomes the network's target, and its output (in `[-1, 1]`) metres again.
+/// Training encodes the targets with it, and everything that reads a network's output (inference,
+/// evaluation, the closed loop) decodes by the weights file's.
+///
+/// - `linear` (the paper's, the default): `d` clamped to `[0, 255]` m (NaN reads 255),
+///   `t = d / 127.5 - 1`; back, `d = (clamp(t, -1, 1) + 1) * 127.5`. A metre of error weighs the
+///   same at 3 m as at 200 m.
+/// - `log`: `d` clamped to `[LOG_MIN_M, 255]` m (NaN reads 255),
+///   `t = 2 ln(d / LOG_MIN_M) / ln(255 / LOG_MIN_M) - 1`; back,
+///   `d = LOG_MIN_M * exp((clamp(t, -1, 1) + 1) / 2 * ln(255 / LOG_MIN_M))`, computed in f64 and
+///   clamped to `[LOG_MIN_M, 255]` against rounding. An L1 error in `t` is a relative error in
+///   metres, the same at every distance.
+///
+/// Decoding inverts encoding on the encoding's range (to f32 rounding); depth outside it comes back
+/// as the nearer end.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DepthEncoding {
+    #[default]
+    Linear,
+    Log,
+}
+
+impl DepthEncoding {
+    pub const ALL: [DepthEncoding; 2] = [DepthEncoding::Linear, DepthEncoding::Log];
+
+    /// The `--encoding` name, as the weights file's header spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            DepthEncoding::Linear => "linear",
+            DepthEncoding::Log => "log",
+        }
+    }
+
+    /// Whether this is the paper's encoding (the one a header without the field means).
+    pub fn is_linear(&self) -> bool {
+        *self == DepthEncoding::Linear
+    }
+
+    /// The depths (m) the encoding represents: `[0, 255]` or `[LOG_MIN_M, 255]`.
+    pub fn range_m(self) -> (f32, f32) {
+        match self {
+            DepthEncoding::Linear => (0.0, DEPTH_MAX_M),
+            DepthEncoding::Log => (LOG_MIN_M, DEPTH_MAX_M),
+        }
+    }
+
+    /// Depth in metres to the network's target in `[-1, 1]`.
+    pub fn encode(self, d: f32) -> f32 {
+        let (lo, hi) = self.range_m();
+        let d = if d.is_nan() { hi } else { d.clamp(lo, hi) };
+        match self {
+            DepthEncoding::Linear => d / 127.5 - 1.0,
+            DepthEncoding::Log => {
+                let u = (d as f64 / LOG_MIN_M as f64).ln() / log_span();
+                (2.0 * u - 1.0) as f32
+            }
+        }
+    }
+
+    /// The network's output back to metres, within [`DepthEncoding::range_m`] (NaN stays NaN).
+    pub fn decode(self, v: f32) -> f32 {
+        match self {
+            DepthEncoding::Linear => (v.clamp(-1.0, 1.0) + 1.0) * 127.5,
+            DepthEncoding::Log => {
+                let u = (v.clamp(-1.0, 1.0) as f64 + 1.0) / 2.0;
+                let d = (LOG_MIN_M as f64 * (u * log_span()).exp()) as f32;
+                d.clamp(LOG_MIN_M, DEPTH_MAX_M)
+            }
+        }
+    }
+}
+
+/// `ln(255 / LOG_MIN_M)`: the log encoding's span.
+fn log_span() -> f64 {
+    (DEPTH_MAX_M as f64 / LOG_MIN_M as f64).ln()
+}
+
+impl std::fmt::Display for DepthEncoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for DepthEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<DepthEncoding, String> {
+        DepthEncoding::ALL
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or_else(|| format!("unknown target encoding `{s}`: linear or log"))
+    }
+}
+
+/// Everything that fixes a network's shape, its input encoding and its depth targets' encoding.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NetConfig {
@@ -78,6 +182,12 @@ pub struct NetConfig {
     /// Flow (pixels at the network's input size) that maps to 1.0 in the network input; larger
     /// displacements are clamped. The default is `size / 16` (16 px at 256x256).
     pub flow_max_px: f32,
+    /// How depth targets are encoded and the output decoded to metres. Headers written before the
+    /// field existed have none and read `linear`; a `linear` header leaves it out too, so that
+    /// such files are byte for byte what they were (and older builds read them), while an older
+    /// build refuses a `log` file (an unknown field) rather than decode it linearly.
+    #[serde(default, skip_serializing_if = "DepthEncoding::is_linear")]
+    pub encoding: DepthEncoding,
 }
 
 impl NetConfig {
@@ -95,6 +205,7 @@ impl NetConfig {
             flow_grid: 4,
             resnet_blocks: if size >= 256 { 9 } else { 6 },
             flow_max_px: size as f32 / 16.0,
+            encoding: DepthEncoding::Linear,
         }
     }
 
@@ -160,5 +271,103 @@ impl NetConfig {
         } else {
             parts.join("+")
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Decoding inverts encoding at every depth of each encoding's range, to f32 rounding: an
+    /// absolute 2e-5 m for linear (a step of the target near 1 is 7.6e-6 m), a relative 1e-6 for
+    /// log.
+    #[test]
+    fn both_encodings_round_trip_at_many_depths() {
+        for enc in DepthEncoding::ALL {
+            let (lo, hi) = enc.range_m();
+            let from = lo.max(0.01) as f64;
+            for k in 0..=10_000 {
+                // Geometric steps, so that centimetres and hundreds of metres are both visited.
+                let d = (from * (hi as f64 / from).powf(k as f64 / 1e4)) as f32;
+                let d = d.clamp(lo, hi);
+                let t = enc.encode(d);
+                assert!((-1.0..=1.0).contains(&t), "{enc} {d} m -> {t}");
+                let back = enc.decode(t);
+                let ok = match enc {
+                    DepthEncoding::Linear => (back - d).abs() <= 2e-5,
+                    DepthEncoding::Log => (back - d).abs() <= 1e-6 * d,
+                };
+                assert!(ok, "{enc}: {d} m -> {t} -> {back} m");
+            }
+            // The targets order depth as the metres do.
+            assert!(enc.encode(3.0) < enc.encode(3.1) && enc.encode(200.0) < enc.encode(201.0));
+        }
+        // Linear is the paper's formula, exactly.
+        for d in [0.0f32, 0.37, 3.0, 17.25, 127.5, 200.0, 255.0] {
+            assert_eq!(DepthEncoding::Linear.encode(d), d / 127.5 - 1.0);
+        }
+        // Log spends as much of [-1, 1] on 0.5-11.3 m as on 11.3-255 m (the geometric mean).
+        let mid = (0.5f64 * 255.0).sqrt() as f32;
+        assert!(DepthEncoding::Log.encode(mid).abs() < 1e-6);
+    }
+
+    /// The ends clamp: nearer than the range reads its near end, farther (sky, infinity, NaN) the
+    /// far end, and outputs outside [-1, 1] decode to the ends.
+    #[test]
+    fn encodings_clamp_at_their_ends() {
+        use DepthEncoding::{Linear, Log};
+        for enc in DepthEncoding::ALL {
+            let (lo, hi) = enc.range_m();
+            assert_eq!(enc.encode(lo), -1.0, "{enc}");
+            assert_eq!(enc.encode(hi), 1.0, "{enc}");
+            for far in [255.0, 300.0, 1e9, f32::INFINITY, f32::NAN] {
+                assert_eq!(enc.encode(far), 1.0, "{enc} {far}");
+            }
+            for near in [-5.0, f32::NEG_INFINITY] {
+                assert_eq!(enc.encode(near), -1.0, "{enc} {near}");
+            }
+            assert_eq!(enc.decode(-1.0), lo, "{enc}");
+            assert_eq!(enc.decode(-3.0), lo, "{enc}");
+            assert_eq!(enc.decode(1.0), hi, "{enc}");
+            assert_eq!(enc.decode(7.0), hi, "{enc}");
+            assert!(enc.decode(f32::NAN).is_nan());
+        }
+        assert_eq!(Linear.range_m(), (0.0, 255.0));
+        assert_eq!(Log.range_m(), (LOG_MIN_M, 255.0));
+        // Under the log encoding 0.1 m and 0.5 m are the same target.
+        assert_eq!(Log.encode(0.1), Log.encode(0.5));
+        assert_eq!(Linear.decode(0.0), 127.5);
+    }
+
+    #[test]
+    fn encodings_are_named_and_default_to_linear() {
+        assert_eq!(DepthEncoding::default(), DepthEncoding::Linear);
+        assert_eq!("log".parse::<DepthEncoding>(), Ok(DepthEncoding::Log));
+        assert_eq!("linear".parse::<DepthEncoding>(), Ok(DepthEncoding::Linear));
+        let e = "cubic".parse::<DepthEncoding>().unwrap_err();
+        assert!(e.contains("cubic") && e.contains("linear or log"), "{e}");
+        assert_eq!(
+            NetConfig::new(ModelKind::Ours, 128, 16).encoding,
+            DepthEncoding::Linear
+        );
+        // A configuration's JSON: linear leaves the field out (as headers before it were), log
+        // writes it; both read back, and a header without it reads linear.
+        let mut cfg = NetConfig::new(ModelKind::Pix2pix, 32, 4);
+        let linear = serde_json::to_value(&cfg).unwrap();
+        assert!(linear.get("encoding").is_none(), "{linear}");
+        cfg.encoding = DepthEncoding::Log;
+        let log = serde_json::to_value(&cfg).unwrap();
+        assert_eq!(log["encoding"], "log");
+        assert_eq!(serde_json::from_value::<NetConfig>(log).unwrap(), cfg);
+        let mut explicit = linear.clone();
+        explicit["encoding"] = "linear".into();
+        let back: NetConfig = serde_json::from_value(explicit).unwrap();
+        assert_eq!(back.encoding, DepthEncoding::Linear);
+        assert_eq!(
+            serde_json::from_value::<NetConfig>(linear)
+                .unwrap()
+                .encoding,
+            DepthEncoding::Linear
+        );
     }
 }

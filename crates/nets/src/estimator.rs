@@ -1,4 +1,6 @@
-//! Inference: a loaded network turning camera frames into depth in metres, one frame at a time.
+//! Inference: a loaded network turning camera frames into depth in metres, one frame at a time. The
+//! output is decoded by the network's own target encoding ([`NetConfig::encoding`], from its weights
+//! file's header).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -78,7 +80,7 @@ impl Estimator {
         metres(
             &self.fast,
             &mut self.workspace,
-            self.cfg.size,
+            &self.cfg,
             input,
             &mut self.raw,
             &mut out,
@@ -101,7 +103,7 @@ impl Estimator {
             .try_into_vec::<f32>()
             .expect("f32 output")
             .into_iter()
-            .map(to_metres)
+            .map(|v| to_metres(v, self.cfg.encoding))
             .collect()
     }
 
@@ -146,18 +148,20 @@ impl Estimator {
     }
 }
 
-/// Depth in metres (`size x size`, into `out`) of one encoded input through the compiled network,
-/// with `ws` and `raw` as scratch: what [`Estimator::run`] computes, for callers that keep their own
-/// workspaces (a batched run, one per place of the batch).
+/// Depth in metres (`size x size`, into `out`) of one encoded input through the compiled network
+/// of configuration `cfg` (its size, and the encoding its output decodes by), with `ws` and `raw`
+/// as scratch: what [`Estimator::run`] computes, for callers that keep their own workspaces (a
+/// batched run, one per place of the batch).
 pub fn metres(
     fast: &FastNet,
     ws: &mut Workspace,
-    size: usize,
+    cfg: &NetConfig,
     input: &NetInput,
     raw: &mut Vec<f32>,
     out: &mut Vec<f32>,
 ) {
-    fast.forward(ws, size, &input.image, &input.flow, raw);
+    fast.forward(ws, cfg.size, &input.image, &input.flow, raw);
     out.clear();
-    out.extend(raw.iter().map(|&v| to_metres(v)));
+    let encoding = cfg.encoding;
+    out.extend(raw.iter().map(|&v| to_metres(v, encoding)));
 }

@@ -11,15 +11,17 @@
 //!   (the first tick) the flow is zero.
 //! - `pix2pix-flow`: every `flow_grid`-th pixel in x and y (starting at 0, 0) has all three channels
 //!   replaced by the flow magnitude, `min(|f| / flow_max_px, 1)` mapped to `[-1, 1]`.
-//! - Depth targets: metres clamped to `[0, 255]` (sky and no return read 255), divided by 255, mapped
-//!   to `[-1, 1]`; [`to_metres`] inverts it. Depth is resized with the minimum of each block, so thin
-//!   near obstacles survive.
+//! - Depth targets: by the configuration's [`DepthEncoding`]: `linear` (the paper's) clamps metres
+//!   to `[0, 255]` (sky and no return read 255), divides by 255 and maps to `[-1, 1]`; `log` maps
+//!   the log of metres in `[0.5, 255]` to `[-1, 1]` (formulas at [`DepthEncoding`]).
+//!   [`to_metres`] inverts either. Depth is resized with the minimum of each block, so thin near
+//!   obstacles survive.
 
 use burn::prelude::*;
 use simrun_flow::{Farneback, FarnebackParams, FlowField};
 
 use crate::NetError;
-use crate::config::{ModelKind, NetConfig};
+use crate::config::{DepthEncoding, ModelKind, NetConfig};
 
 /// Resize interleaved RGB `w x h` to `size x size`.
 pub fn resize_rgb(rgb: &[u8], w: usize, h: usize, size: usize) -> Vec<u8> {
@@ -110,24 +112,14 @@ pub fn resize_nearest_from(
     }
 }
 
-/// Depth in metres to the network's target encoding.
-pub fn depth_target(depth_m: &[f32]) -> Vec<f32> {
-    depth_m
-        .iter()
-        .map(|&d| {
-            let d = if d.is_nan() {
-                255.0
-            } else {
-                d.clamp(0.0, 255.0)
-            };
-            d / 127.5 - 1.0
-        })
-        .collect()
+/// Depth in metres to the network's targets in `encoding`.
+pub fn depth_target(depth_m: &[f32], encoding: DepthEncoding) -> Vec<f32> {
+    depth_m.iter().map(|&d| encoding.encode(d)).collect()
 }
 
-/// The network's output encoding back to metres (0..=255).
-pub fn to_metres(v: f32) -> f32 {
-    (v.clamp(-1.0, 1.0) + 1.0) * 127.5
+/// A network output in `encoding` back to metres (within the encoding's range, 0..=255 m).
+pub fn to_metres(v: f32, encoding: DepthEncoding) -> f32 {
+    encoding.decode(v)
 }
 
 fn rgb_planar(rgb: &[u8], out: &mut Vec<f32>) {

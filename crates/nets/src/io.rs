@@ -8,6 +8,10 @@
 //! blobs      bytes     each blob's bytes in header order (burn "burnpack" module/optimizer records)
 //! checksum   u64 LE    FNV-1a 64 of everything before it
 //! ```
+//! The configuration's `encoding` (the depth targets' encoding, `"log"`) is written only when it is
+//! not `linear`: a header without it (every file written before it existed) is `linear`, so old
+//! files load unchanged and linear files are written byte for byte as before.
+//!
 //! A weights file holds one blob, `generator`; a training checkpoint holds the generator, the
 //! discriminators and the optimizers' states. Files are written to a temporary name and renamed, so a
 //! killed writer never leaves a half-written file under the final name; a truncated or altered file

@@ -2,7 +2,9 @@
 //! them: the networks (Pix2Pix's U-Net, Pix2Pix with flow pixels, CycleGAN's ResNet generators, the
 //! paper's flow-attention U-Net with its ablation switches), the PatchGAN and perceptual
 //! discriminators, the losses of eq. 3-6, the training steps, the weights/checkpoint file format, the
-//! input encoding shared by training and inference, and the metrics of eq. 7-9; and, for the paper's
+//! input encoding shared by training and inference, the depth targets' encoding (`linear`, the
+//! paper's, or `log`; [`DepthEncoding`]) that training encodes by and inference decodes by, and the
+//! metrics of eq. 7-9 with an error-by-distance profile; and, for the paper's
 //! inference-time comparison (Tables 3 and 4) only, the three networks simrun does not fly (`zoo`).
 //!
 //! Built on burn with its Flex CPU backend. Model code takes a `burn::tensor::Device`, so the same code
@@ -26,7 +28,7 @@ pub mod unet;
 pub mod zoo;
 
 pub use burn;
-pub use config::{ModelKind, NetConfig};
+pub use config::{DepthEncoding, ModelKind, NetConfig};
 pub use estimator::Estimator;
 pub use metrics::{DepthMetrics, MetricsAcc};
 pub use model::Generator;

@@ -9,7 +9,7 @@ use simrun_nets::loss;
 use simrun_nets::model::{load_generator, save_generator};
 use simrun_nets::train::{Schedule, TrainSet, Trainer, pretrain_features, random_input};
 use simrun_nets::unet::FlowAttention;
-use simrun_nets::{Generator, MetricsAcc, ModelKind, NetConfig, NetError, cpu};
+use simrun_nets::{DepthEncoding, Generator, MetricsAcc, ModelKind, NetConfig, NetError, cpu};
 
 fn vec4(t: Tensor<4>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().unwrap()
@@ -263,7 +263,8 @@ fn synthetic_set(n: usize, s: usize) -> TrainSet {
             }
         }
         set.inputs.push(NetInput { image, flow });
-        set.targets.push(depth_target(&depth_m));
+        set.targets
+            .push(depth_target(&depth_m, DepthEncoding::Linear));
         set.classes.push(k % 4);
     }
     set
@@ -501,4 +502,89 @@ fn rgb_resize_is_a_box_filter_at_any_ratio() {
     );
     // The same size is a copy.
     assert_eq!(resize_rgb_to(&rgb, w, h, w, h), rgb);
+}
+
+/// The target encoding is part of the weights file's header: a `log` network's file says so (and
+/// reads back as log, and its estimates are metres in the log encoding's range), a `linear`
+/// network's header has no field, as files before it existed; an unknown encoding is an error
+/// naming the file.
+#[test]
+fn the_encoding_is_written_in_the_header_and_read_back() {
+    let dir = std::env::temp_dir().join(format!("simrun-nets-enc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let device = cpu();
+    let header = |path: &std::path::Path| -> serde_json::Value {
+        let bytes = std::fs::read(path).unwrap();
+        let n = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        serde_json::from_slice(&bytes[16..16 + n]).unwrap()
+    };
+    for kind in [ModelKind::Pix2pix, ModelKind::Ours] {
+        let mut cfg = tiny(kind);
+        device.seed(3);
+        let g = Generator::new(&cfg, &device);
+        let linear = dir.join(format!("{kind}-linear.bin"));
+        save_generator(&linear, &cfg, &g, serde_json::json!({})).unwrap();
+        assert!(header(&linear)["config"].get("encoding").is_none());
+        assert_eq!(
+            Container::read(&linear).unwrap().config.encoding,
+            DepthEncoding::Linear
+        );
+        cfg.encoding = DepthEncoding::Log;
+        let log = dir.join(format!("{kind}-log.bin"));
+        save_generator(&log, &cfg, &g, serde_json::json!({})).unwrap();
+        assert_eq!(header(&log)["config"]["encoding"], "log");
+        let (back, ..) = load_generator(&log, &device).unwrap();
+        assert_eq!(back, cfg);
+        // The same network's raw output, decoded by each file's encoding.
+        let frame: Vec<u8> = (0..64 * 48 * 3).map(|i| (i * 7 % 251) as u8).collect();
+        let mut est_lin = simrun_nets::Estimator::load(&linear, device.clone()).unwrap();
+        let mut est_log = simrun_nets::Estimator::load(&log, device.clone()).unwrap();
+        let a = est_lin.estimate(&frame, 64, 48).unwrap();
+        let b = est_log.estimate(&frame, 64, 48).unwrap();
+        assert!(
+            b.iter().all(|d| (0.5..=255.0).contains(d)),
+            "{kind}: log metres out of range"
+        );
+        let input = NetInput {
+            image: vec![0.0; 3 * 32 * 32],
+            flow: if kind == ModelKind::Ours {
+                vec![0.0; 2 * 32 * 32]
+            } else {
+                vec![]
+            },
+        };
+        let (ra, rb) = (est_lin.run(&input), est_log.run(&input));
+        for (p, q) in ra.iter().zip(&rb) {
+            let t = DepthEncoding::Linear.encode(*p);
+            let want = DepthEncoding::Log.decode(t);
+            assert!(
+                (q - want).abs() <= 1e-3 * want,
+                "{kind}: {p} m linear, {q} m log, want {want}"
+            );
+        }
+        // The reference path decodes by the header too.
+        let reference = est_log.run_reference(&input);
+        assert!(reference.iter().all(|d| (0.5..=255.0).contains(d)));
+        assert_ne!(a, b);
+    }
+    // A header naming an encoding this build does not know: an error naming the file.
+    let path = dir.join("pix2pix-log.bin");
+    let file = Container::read(&path).unwrap();
+    let bytes = file.to_bytes();
+    let n = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let json = String::from_utf8(bytes[16..16 + n].to_vec()).unwrap();
+    let cubic = json.replace("\"encoding\":\"log\"", "\"encoding\":\"cubic\"");
+    assert_ne!(cubic, json);
+    let mut forged = Vec::new();
+    forged.extend_from_slice(&bytes[..12]);
+    forged.extend_from_slice(&(cubic.len() as u32).to_le_bytes());
+    forged.extend_from_slice(cubic.as_bytes());
+    forged.extend_from_slice(&bytes[16 + n..bytes.len() - 8]);
+    let sum = simrun_hash::fnv1a64(&forged);
+    forged.extend_from_slice(&sum.to_le_bytes());
+    let bad = dir.join("cubic.bin");
+    std::fs::write(&bad, &forged).unwrap();
+    let e = Container::read(&bad).unwrap_err().to_string();
+    assert!(e.contains("cubic.bin") && e.contains("cubic"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -51,8 +51,14 @@ pub fn train(a: TrainArgs) -> Result<()> {
     );
     let t = simrun_learning::learn::train(&a.spec, &*bar, &stop)?;
     let cfg = &t.config;
+    // The paper's linear targets go unnamed, as before the encoding could be chosen.
+    let encoding = if cfg.encoding.is_linear() {
+        String::new()
+    } else {
+        format!(", {} targets", cfg.encoding)
+    };
     println!(
-        "trained {} ({}, {}x{}, ngf {}) for {} epochs, {} steps, {:.0} s of training: {}",
+        "trained {} ({}, {}x{}, ngf {}{encoding}) for {} epochs, {} steps, {:.0} s of training: {}",
         cfg.kind,
         cfg.ablation_label(),
         cfg.size,
