@@ -821,6 +821,211 @@ fn dataset_is_split_by_flight_deterministic_and_resumable() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// FNV-1a 64 of a dataset directory: every file's relative path and bytes in path order, the
+/// manifest without its `git_revision` line (the binary's revision).
+fn dataset_digest(dir: &Path) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut feed = |bytes: &[u8]| {
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for (path, mut bytes) in tree(dir) {
+        if path == Path::new("manifest.json") {
+            let text = String::from_utf8(bytes).unwrap();
+            bytes = text
+                .split_inclusive('\n')
+                .filter(|l| !l.contains("\"git_revision\""))
+                .collect::<String>()
+                .into_bytes();
+        }
+        feed(path.to_str().unwrap().as_bytes());
+        feed(&[0]);
+        feed(&bytes);
+        feed(&[0]);
+    }
+    h
+}
+
+#[test]
+fn dataset_with_todays_arguments_is_byte_identical_to_the_recording_before_run_options() {
+    // The digest of this recipe's directory as written by the binary of commit 7496a52, before
+    // `simrun dataset` took a run (samples, images and manifest but for its git revision).
+    const BEFORE: u64 = 0x052c_95d4_0a35_8246;
+    let out = tmp("dataset-default");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = simrun(&[
+        "dataset",
+        "--train",
+        "8",
+        "--val",
+        "4",
+        "--test",
+        "4",
+        "--max-per-flight",
+        "3",
+        "--threads",
+        "1",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = simrun_dataset::Dataset::open(&out).unwrap().manifest;
+    assert!(m.run.is_none() && !m.takeover && m.flight_ends.is_empty());
+    assert_eq!(dataset_digest(&out), BEFORE, "the default dataset changed");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn dataset_refuses_an_evaluation_suites_seed() {
+    let out = tmp("dataset-seed");
+    let _ = std::fs::remove_dir_all(&out);
+    for (seed, named) in [
+        ("2023", "paper"),
+        ("7", "scenarios/ci.toml"),
+        ("911", "primitives-dev"),
+    ] {
+        let o = simrun(&[
+            "dataset",
+            "--seed",
+            seed,
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("--seed {seed} is an evaluation suite's seed"))
+                && e.contains(named),
+            "{e}"
+        );
+        assert!(!out.exists(), "a refused seed wrote {}", out.display());
+    }
+}
+
+#[test]
+fn dataset_flown_by_a_bad_method_crashes_and_with_takeover_flies_on() {
+    use simrun_dataset::Dataset;
+    let root = tmp("dataset-takeover");
+    let _ = std::fs::remove_dir_all(&root);
+    let (plain, taken) = (root.join("plain"), root.join("taken"));
+    // `constant` (a uniform far image) flies the ci suite's protocol straight at the goal.
+    let recipe = |out: &Path, more: &[&str]| {
+        let mut v = vec![
+            "dataset",
+            "--suite",
+            "ci",
+            "--method",
+            "constant",
+            "--map",
+            "city",
+            "--train",
+            "24",
+            "--val",
+            "0",
+            "--test",
+            "0",
+            "--max-per-flight",
+            "24",
+            "-q",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        v.extend_from_slice(more);
+        simrun(&v)
+    };
+    let o = recipe(&plain, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p = Dataset::open(&plain).unwrap().manifest;
+    assert_eq!(
+        (p.method.as_str(), p.takeover, p.maps.clone()),
+        ("constant", false, vec!["city".to_string()])
+    );
+    assert!(p.samples.iter().all(|s| !s.taken_over));
+    let o = recipe(&taken, &["--takeover"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("with takeover"));
+    let t = Dataset::open(&taken).unwrap().manifest;
+    assert!(t.takeover);
+    assert!(t.samples.iter().any(|s| s.taken_over), "no tick taken over");
+    assert!(
+        t.samples.iter().any(|s| !s.taken_over),
+        "every tick taken over"
+    );
+    // A flight that `constant` crashed goes on past its crash under takeover, and its ticks
+    // before the first takeover are the same frames.
+    let (&crashed, end) = p.flight_ends["city"]
+        .iter()
+        .find(|(f, e)| e.outcome == "collision" && t.flight_ends["city"].contains_key(f))
+        .expect("constant crashes a flight that takeover records too");
+    let last = |m: &simrun_dataset::Manifest, f: usize| {
+        m.samples
+            .iter()
+            .filter(|s| s.flight == f)
+            .map(|s| s.time)
+            .fold(0.0, f64::max)
+    };
+    assert!(last(&p, crashed) <= end.time);
+    let te = &t.flight_ends["city"][&crashed];
+    assert!(te.taken_over_ticks > 0);
+    assert!(te.time > end.time, "{te:?} against {end:?}");
+    assert!(
+        last(&t, crashed) > end.time,
+        "no sample after the crash at {} s",
+        end.time
+    );
+    let first_taken = t
+        .samples
+        .iter()
+        .filter(|s| s.flight == crashed && s.taken_over)
+        .map(|s| s.tick)
+        .min()
+        .unwrap_or(usize::MAX);
+    for s in p
+        .samples
+        .iter()
+        .filter(|s| s.flight == crashed && s.tick < first_taken)
+    {
+        let twin = t
+            .samples
+            .iter()
+            .find(|x| x.flight == crashed && x.tick == s.tick)
+            .unwrap();
+        assert_eq!((twin.time, twin.pose), (s.time, s.pose));
+    }
+
+    // The manifest stores the run, which reads back as the run flown; resuming under another run
+    // is refused, naming the difference; the same run resumes (complete: nothing to fly).
+    let run =
+        simrun_experiment::spec::RunSpec::from_json(&t.run.clone().unwrap().to_string()).unwrap();
+    assert_eq!(
+        (
+            run.suite.as_str(),
+            run.method.as_str(),
+            run.map.as_str(),
+            run.seed
+        ),
+        ("ci", "constant", "city", Some(4242))
+    );
+    assert_eq!(serde_json::to_value(&run).unwrap(), t.run.clone().unwrap());
+    let o = recipe(&taken, &["--takeover", "--cruise-speed", "4", "--resume"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("run.cruise_speed is null there, 4.0 here"),
+        "{}",
+        stderr(&o)
+    );
+    let o = recipe(&taken, &["--resume"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("takeover"), "{}", stderr(&o));
+    let o = recipe(&taken, &["--takeover", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 #[test]
 fn learned_method_trains_evaluates_and_flies() {
     // A tiny dataset, one short epoch of `ours` at 32x32, its evaluation, and two closed-loop flights

@@ -21,7 +21,12 @@
 //!   index order: `index`, `split`, `map`, `flight` (index within the map), `tick` (control tick),
 //!   `time` (sim s), `stem`, and the camera `pose` of the frame and `prev_pose` of the previous one
 //!   (camera to world, position in m and rotation as an `[x, y, z, w]` quaternion; camera `x` forward,
-//!   `y` left, `z` up).
+//!   `y` left, `z` up), and `taken_over` (true when the ideal camera flew that tick in the method's
+//!   place; absent: false).
+//! - Optional, absent in manifests of the default recording and in those written before they
+//!   existed (which read as the default): `run` (the run the flights were flown under, opaque here,
+//!   compared key by key on resume), `takeover` (true: the ideal camera took over near obstacles)
+//!   and `flight_ends` (per map and flight, how each flight that gave samples ended).
 //! - `<stem>_prev.png`: the RGB frame of the previous control tick, `<stem>_rgb.png`: the frame itself;
 //!   both 8-bit RGB PNG, `width` x `height`, row-major.
 //! - `<stem>_depth.png`: planar depth (metres along the optical axis) as a 16-bit grayscale PNG: value
@@ -230,6 +235,11 @@ pub struct SampleInfo {
     pub pose: Pose,
     /// Camera pose of the previous frame.
     pub prev_pose: Pose,
+    /// The ideal camera flew this tick in place of the recorded run's method (a dataset recorded
+    /// with takeover; the label is the true depth either way). Absent (false) in manifests written
+    /// before takeover existed and for every tick the method flew itself.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub taken_over: bool,
 }
 
 impl SampleInfo {
@@ -287,7 +297,60 @@ pub struct Manifest {
     /// Per map: flights `0..n` have been decided (taken or passed over) in index order.
     #[serde(default)]
     pub flights_decided: BTreeMap<String, usize>,
+    /// The run the flights were flown under, as its caller states it (`simrun dataset`: the
+    /// `RunSpec`, suite, planner, units, cruise speed and the method that flies), opaque here;
+    /// compared key by key on resume. Absent: the default recording (the ideal camera under the
+    /// paper's planner on the dataset suite), as in every manifest written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<serde_json::Value>,
+    /// The ideal camera took over whenever the true clearance ahead fell below the stopping
+    /// distance (see `SampleInfo::taken_over`). Absent: false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub takeover: bool,
+    /// How each flight that gave samples ended, per map and flight index (recorded with a `run`:
+    /// a method that crashes ends its flights early). Absent: not recorded.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub flight_ends: BTreeMap<String, BTreeMap<usize, FlightEnd>>,
     pub samples: Vec<SampleInfo>,
+}
+
+/// How a recorded flight ended (see [`Manifest::flight_ends`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlightEnd {
+    /// `reached`, `collision`, `timeout`, or `stopped` (it had given its samples).
+    pub outcome: String,
+    /// Sim time at the end (s).
+    pub time: f64,
+    /// Control ticks the ideal camera flew in place of the method (takeover).
+    #[serde(default)]
+    pub taken_over_ticks: usize,
+}
+
+/// The first difference between two runs (JSON objects), named by its key: "run.method is
+/// \"ours\" there, \"constant\" here". A missing run is the default recording.
+fn run_difference(there: Option<&serde_json::Value>, here: Option<&serde_json::Value>) -> String {
+    let show = |v: Option<&serde_json::Value>| match v {
+        Some(v) => serde_json::to_string(v).unwrap_or_default(),
+        None => "absent".into(),
+    };
+    if let (Some(serde_json::Value::Object(a)), Some(serde_json::Value::Object(b))) = (there, here)
+    {
+        let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+        for k in keys {
+            if a.get(k) != b.get(k) {
+                return format!(
+                    "run.{k} is {} there, {} here",
+                    show(a.get(k)),
+                    show(b.get(k))
+                );
+            }
+        }
+    }
+    let default = |v: Option<&serde_json::Value>| match v {
+        Some(_) => show(v),
+        None => "absent (the default recording)".into(),
+    };
+    format!("run is {} there, {} here", default(there), default(here))
 }
 
 impl Manifest {
@@ -324,6 +387,9 @@ impl Manifest {
             generator: generator.into(),
             provenance,
             flights_decided: BTreeMap::new(),
+            run: None,
+            takeover: false,
+            flight_ends: BTreeMap::new(),
             samples: Vec::new(),
         }
     }
@@ -373,8 +439,13 @@ impl Manifest {
             requested,
             maps,
             method,
-            provenance
+            takeover
         );
+        // The run before the provenance (the settings it resolves to): its message names the key.
+        if self.run != other.run {
+            return Some(run_difference(self.run.as_ref(), other.run.as_ref()));
+        }
+        cmp!(provenance);
         None
     }
 
@@ -730,6 +801,7 @@ impl Writer {
             manifest: Manifest {
                 complete: false,
                 flights_decided: BTreeMap::new(),
+                flight_ends: BTreeMap::new(),
                 samples: Vec::new(),
                 ..manifest
             },
@@ -797,6 +869,15 @@ impl Writer {
 
     pub fn manifest(&self) -> &Manifest {
         &self.manifest
+    }
+
+    /// Record how flight `flight` of `map` ended (committed with the next [`Writer::commit`]).
+    pub fn set_flight_end(&mut self, map: &str, flight: usize, end: FlightEnd) {
+        self.manifest
+            .flight_ends
+            .entry(map.to_string())
+            .or_default()
+            .insert(flight, end);
     }
 
     /// Write a sample's files and add it to the manifest (committed with the next [`Writer::commit`]).
@@ -882,7 +963,44 @@ mod tests {
                 rotation: [0.0, 0.0, 0.0, 1.0],
             },
             prev_pose: Pose::default(),
+            taken_over: false,
         }
+    }
+
+    /// A manifest written before runs, takeover and flight ends existed reads with none of them
+    /// (every tick flown by the method itself); a resume under another run names the key.
+    #[test]
+    fn old_manifests_read_as_the_default_recording_and_runs_are_compared_by_key() {
+        let mut m = recipe(4, 4);
+        m.samples.push(info(Split::Train, 0, 5));
+        let text = m.to_json();
+        assert!(
+            !text.contains("taken_over") && !text.contains("\"run\""),
+            "{text}"
+        );
+        let back: Manifest = serde_json::from_str(&text).unwrap();
+        assert!(!back.samples[0].taken_over && back.run.is_none() && !back.takeover);
+        assert_eq!(back.recipe_difference(&m), None);
+        let mut flown = m.clone();
+        flown.run = Some(serde_json::json!({"method": "ours", "suite": "ci"}));
+        flown.takeover = true;
+        flown.samples[0].taken_over = true;
+        let back: Manifest = serde_json::from_str(&flown.to_json()).unwrap();
+        assert_eq!((back.run.clone(), back.takeover), (flown.run.clone(), true));
+        assert!(back.samples[0].taken_over);
+        let e = m.recipe_difference(&flown).unwrap();
+        assert!(e.contains("takeover"), "{e}");
+        let mut other = flown.clone();
+        other.run = Some(serde_json::json!({"method": "constant", "suite": "ci"}));
+        let e = other.recipe_difference(&flown).unwrap();
+        assert_eq!(e, "run.method is \"constant\" there, \"ours\" here");
+        let e = m
+            .recipe_difference(&Manifest {
+                takeover: false,
+                ..flown
+            })
+            .unwrap();
+        assert!(e.contains("absent (the default recording)"), "{e}");
     }
 
     /// A small sample with recognisable pixels.

@@ -60,6 +60,39 @@ pub fn parse_suite_protocol(path: &Path) -> Result<(Suite, Protocol)> {
     Ok((Suite::parse(&rest, &shown)?, protocol))
 }
 
+/// The seeds of the evaluation suites, each with where it is set: the built-in `paper` suite's and
+/// the top-level `seed` of every suite file in `scenarios/` (found as [`load_suite`] finds them; a
+/// grid file has none). Training flights must not use them (`simrun dataset` refuses them).
+pub fn evaluation_seeds() -> Vec<(u64, String)> {
+    let mut seeds = vec![(
+        simrun_harness::Suite::paper().seed,
+        "the built-in paper suite".into(),
+    )];
+    let Some(dir) = simrun_methods::learned::locate(Path::new("scenarios")) else {
+        return seeds;
+    };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    for f in files {
+        let Some(table) = std::fs::read_to_string(&f)
+            .ok()
+            .and_then(|t| t.parse::<toml::Table>().ok())
+        else {
+            continue;
+        };
+        if let Some(seed) = table.get("seed").and_then(toml::Value::as_integer) {
+            seeds.push((seed as u64, f.display().to_string()));
+        }
+    }
+    seeds
+}
+
 /// The renderer as a user picks it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -453,7 +486,15 @@ impl RunSpec {
 
     /// The suite and its protocol, with this spec's overrides.
     pub fn suite_protocol(&self) -> Result<(simrun_harness::Suite, Protocol)> {
-        let (mut suite, mut protocol) = load_suite_protocol(&self.suite)?;
+        self.suite_protocol_from(load_suite_protocol(&self.suite)?)
+    }
+
+    /// This spec's overrides applied to a suite and protocol the caller found itself (a command's
+    /// own built-in suite, as `simrun dataset`'s `dataset`).
+    pub fn suite_protocol_from(
+        &self,
+        (mut suite, mut protocol): (simrun_harness::Suite, Protocol),
+    ) -> Result<(simrun_harness::Suite, Protocol)> {
         if let Some(p) = self.planner {
             protocol.planner = p;
         }
@@ -498,7 +539,8 @@ impl RunSpec {
         self.settings_for(&protocol)
     }
 
-    fn settings_for(&self, protocol: &Protocol) -> Result<Settings> {
+    /// The flight settings under `protocol` (see [`RunSpec::settings`]).
+    pub fn settings_for(&self, protocol: &Protocol) -> Result<Settings> {
         let (latency_ms, latency_profile) = match (self.latency_ms, self.latency_profile) {
             (Some(_), Some(_)) => bail!("give a latency or a latency profile, not both"),
             (Some(ms), None) => (ms, None),

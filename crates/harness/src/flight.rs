@@ -53,6 +53,10 @@ pub trait Observer {
     fn finish(&mut self, record: &FlightRecord) -> Result<(), ObserverError>;
     /// The optical flow the method used this tick (flow methods only), just before [`Observer::tick`].
     fn flow(&mut self, _flow: &simrun_methods::FlowField) {}
+    /// The observation of a control tick, before the pilot acts on it (the method has not seen the
+    /// frame yet); [`Observer::tick`] follows with the same tick. For observers that steer which
+    /// method flies (a training dataset's takeover by the ideal camera).
+    fn before(&mut self, _state: &DroneState, _pose: &CameraPose, _frame: &Frame) {}
     /// Whether the observer needs colour frames even when the method does not.
     fn wants_rgb(&self) -> bool {
         false
@@ -105,6 +109,10 @@ pub fn fly(
     )?;
     let mut pilot = Pilot::new(route, settings, suite, &mut **method, planner, estimate);
     while flight.event().is_none() {
+        if let Some(o) = observer.as_deref_mut() {
+            let obs = flight.observation();
+            o.before(&obs.state, &obs.pose, obs.frame);
+        }
         let (cmd, d) = pilot.act(flight.observation())?;
         if let Some(o) = observer.as_deref_mut() {
             if let Some(flow) = pilot.method().flow() {

@@ -1,6 +1,21 @@
-//! Dataset generation (`simrun dataset`): fly the drone through all four maps with the ideal camera (`depth255`) and record
-//! training samples (previous RGB, RGB, planar depth) into a dataset directory (format: the
-//! `simrun-dataset` crate).
+//! Dataset generation (`simrun dataset`): fly the drone through the maps and record training samples
+//! (previous RGB, RGB, planar depth) into a dataset directory (format: the `simrun-dataset` crate).
+//!
+//! Who flies: by default the ideal camera (`depth255`) under the paper's max-sum planner on the
+//! dataset suite ([`dataset_suite`]), the recording the committed weights were trained on. A caller
+//! may hand [`generate`] any other run as a [`Flying`]: suite and protocol, settings, and the method
+//! that flies, resolved from its own run description (the `simrun` command line resolves a
+//! `RunSpec`: this crate knows no suites of runs, so the description stays opaque here and is only
+//! stored in the manifest and compared on resume). Whatever flies, the label of a sample is the
+//! ideal camera's true depth of that tick.
+//!
+//! Takeover ([`Flying::takeover`], see [`TakeoverRule`]): while a method other than the ideal camera
+//! flies, the ideal camera flies in its place whenever the true clearance ahead falls below the
+//! protocol's stopping distance, and hands back once it is clear again, so a bad method's flight
+//! goes on past where it would have crashed and records the views it would never have reached.
+//! It also takes over for [`STALL_SECONDS`] when the method has flown the drone nowhere for that
+//! long (a method reading everything too near hovers rather than crashes). Each sample says
+//! whether its tick was taken over.
 //!
 //! What is recorded: flight `i` of a map belongs to split `val` when `i % 10 == 8`, `test` when
 //! `i % 10 == 9`, else `train`, so no flight has frames in two splits. Each split's count is shared
@@ -17,20 +32,25 @@
 //! after the batch in flight is committed.
 
 use anyhow::{Context, Result, bail};
-use simrun_camera::{CameraPose, CpuRenderer, Frame, Renderer};
-use simrun_dataset::{EncodedSample, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer};
+use glam::Vec3;
+use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, Renderer};
+use simrun_dataset::{
+    EncodedSample, FlightEnd, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer,
+};
 use simrun_harness::{
     FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Stop, Stopped,
     Suite,
 };
+use simrun_methods::{DepthMethod, FlowField, MethodError, RawOutput};
 use simrun_physics::DroneState;
 use simrun_planner::Decision;
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
-/// The method that flies the drone while recording.
-const METHOD: &str = "depth255";
+/// The ideal camera: what flies the default recording, and what takes over.
+pub const IDEAL: &str = "depth255";
 /// Give up on a map after this many flights (a recipe that yields no samples).
 const MAX_FLIGHTS: usize = 100_000;
 
@@ -59,9 +79,9 @@ pub struct Recipe {
     /// first 20 s of each flight).
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 80))]
     pub max_per_flight: usize,
-    /// Route and world seed (not the paper suite's 2023 or the ci suite's 7: training routes must
-    /// not be the evaluation routes).
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 4242))]
+    /// Route and world seed (not an evaluation suite's: training routes must not be the evaluation
+    /// routes). The command line takes it as its run's `--seed` (default 4242).
+    #[cfg_attr(feature = "cli", arg(skip = DEFAULT_SEED))]
     pub seed: u64,
     /// Worker threads (default: all cores). The dataset does not depend on it.
     #[cfg_attr(feature = "cli", arg(long))]
@@ -69,6 +89,256 @@ pub struct Recipe {
     /// Continue an interrupted dataset in --out.
     #[cfg_attr(feature = "cli", arg(long))]
     pub resume: bool,
+}
+
+/// The routes' seed of a dataset unless told another: no evaluation suite's.
+pub const DEFAULT_SEED: u64 = 4242;
+
+/// The suite the default recording flies (the seed is the recipe's; its flight count is not used:
+/// flights are flown until the quotas are full). Its settings stay those the committed weights'
+/// dataset was recorded with (the drone under a 3 m ceiling, crowns colliding, each world's altitude
+/// range), whatever the paper suite's settings are, so the samples are the same as before those
+/// settings existed.
+pub fn dataset_suite() -> Suite {
+    Suite {
+        name: "dataset".into(),
+        seed: DEFAULT_SEED,
+        flights: 0,
+        altitude_mode: simrun_harness::AltitudeMode::Ceiling,
+        canopy: true,
+        altitude: None,
+        ..Suite::paper()
+    }
+}
+
+/// Who flies a dataset's flights, resolved by the caller from its run description: the suite (its
+/// routes use the recipe's seed), the flight settings (planner rule, depth units, latency), the
+/// maps, and the method.
+#[derive(Clone)]
+pub struct Flying {
+    pub suite: Suite,
+    pub settings: Settings,
+    pub maps: Vec<String>,
+    /// The method's name (the manifest's `method`).
+    pub method: String,
+    /// Makes the method of each worker (a learned method's weights loaded once).
+    pub factory: simrun_methods::Factory,
+    /// The run description as the caller states it, stored in the manifest (`run`) and compared on
+    /// resume; `None` for the default recording (manifests without one read as it).
+    pub run: Option<serde_json::Value>,
+    /// The ideal camera takes over near obstacles ([`TakeoverRule`]).
+    pub takeover: bool,
+}
+
+impl Flying {
+    /// The default recording: the ideal camera under the paper's max-sum planner on
+    /// [`dataset_suite`], every map, default settings.
+    pub fn ideal() -> Result<Flying> {
+        Ok(Flying {
+            suite: dataset_suite(),
+            settings: Settings::default(),
+            maps: MAPS.iter().map(|m| m.to_string()).collect(),
+            method: IDEAL.into(),
+            factory: simrun_methods::factory(IDEAL, None)?.0,
+            run: None,
+            takeover: false,
+        })
+    }
+}
+
+/// When the ideal camera takes over from the method that flies (with [`Flying::takeover`]).
+///
+/// The true clearance ahead, `ahead`, is measured each control tick before the method sees the
+/// frame, on the rendered true planar depth and the camera's pose: the nearest forward distance
+/// (along the camera's heading made level) of any pixel whose point lies in the corridor the drone
+/// sweeps flying straight ahead, a box `radius + margin` to either side and `half_height +
+/// vertical_margin` above and below the camera (the clearance and primitives rules' constants,
+/// `simrun_harness::step::{clearance_constants, primitives_constants}`; the ground is below it at
+/// the routes' altitudes). Nothing in it: infinitely far.
+///
+/// The ideal camera takes over when `ahead < engage`, with `engage` the distance the clearance rule
+/// requires to fly at the suite's cruise speed: the stopping distance at that speed (reaction time,
+/// then braking at the attitude limit) plus the radius and margin (`Clearance::required`). It hands
+/// back once `ahead >= RELEASE * engage` (hysteresis: twice the distance, so it does not hand back
+/// while the obstacle that made it take over is still in the corridor at the edge of the threshold).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TakeoverRule {
+    /// Take over below this true clearance ahead (m).
+    pub engage: f32,
+    /// Hand back at or beyond this true clearance ahead (m).
+    pub release: f32,
+    /// The corridor's half-width (m).
+    pub half_width: f32,
+    /// The corridor's half-height (m).
+    pub half_height: f32,
+}
+
+/// A method that reads everything too near flies nowhere: under the primitives rule it hovers at
+/// the start until the flight times out, never nearing an obstacle, so the clearance alone would
+/// never take over and its dataset would hold nothing but the first view. So the ideal camera also
+/// takes over when the drone, flown by the method, has moved less than [`STALL_METRES`] in the
+/// last [`STALL_SECONDS`], and flies for [`STALL_SECONDS`] before handing back (the method then
+/// meets the next view of the route, not the first one again).
+pub const STALL_SECONDS: f64 = 2.0;
+/// See [`STALL_SECONDS`].
+pub const STALL_METRES: f32 = 0.5;
+
+/// The stall half of the takeover ([`STALL_SECONDS`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stall {
+    /// Where and when the drone last was while the method flew, and has not moved away from since.
+    anchor: Option<(f64, Vec3)>,
+    /// The ideal camera flies until this sim time.
+    until: f64,
+}
+
+impl Stall {
+    /// Whether the ideal camera flies the tick at `time` with the drone at `position` because the
+    /// method stalled.
+    pub fn next(&mut self, time: f64, position: Vec3) -> bool {
+        if time < self.until {
+            return true;
+        }
+        match self.anchor {
+            Some((t0, p0)) if position.distance(p0) < STALL_METRES => {
+                if time - t0 >= STALL_SECONDS {
+                    self.until = time + STALL_SECONDS;
+                    self.anchor = None;
+                    return true;
+                }
+                false
+            }
+            _ => {
+                self.anchor = Some((time, position));
+                false
+            }
+        }
+    }
+
+    /// The method did not fly this tick for another reason (the clearance): the stall clock starts
+    /// again once it flies.
+    pub fn reset(&mut self) {
+        *self = Stall::default();
+    }
+}
+
+/// [`TakeoverRule::release`] as a multiple of [`TakeoverRule::engage`].
+pub const RELEASE: f32 = 2.0;
+
+impl TakeoverRule {
+    /// The rule of a flight with `settings` at `suite`'s cruise speed.
+    pub fn new(settings: &Settings, suite: &Suite) -> TakeoverRule {
+        let c = simrun_harness::step::clearance_constants(settings);
+        let p = simrun_harness::step::primitives_constants(settings);
+        let engage = c.required(suite.cruise_speed);
+        TakeoverRule {
+            engage,
+            release: RELEASE * engage,
+            half_width: c.radius + c.margin,
+            half_height: p.half_height + p.vertical_margin,
+        }
+    }
+
+    /// Whether the ideal camera flies next, `taken` being whether it flew the last tick.
+    pub fn next(&self, taken: bool, ahead: f32) -> bool {
+        if taken {
+            ahead < self.release
+        } else {
+            ahead < self.engage
+        }
+    }
+
+    /// The true clearance ahead of the camera at `pose` in the true planar depth `depth` (see the
+    /// type's doc), in metres; infinite when the corridor is empty.
+    pub fn ahead(&self, k: &Intrinsics, pose: &CameraPose, depth: &[f32]) -> f32 {
+        let fwd = (pose.rotation * Vec3::X)
+            .truncate()
+            .normalize_or(glam::Vec2::X);
+        let left = glam::Vec2::new(-fwd.y, fwd.x);
+        let mut best = f32::INFINITY;
+        for (i, &z) in depth.iter().enumerate() {
+            if !z.is_finite() || z <= 0.0 {
+                continue;
+            }
+            let (u, v) = ((i % k.width) as f32 + 0.5, (i / k.width) as f32 + 0.5);
+            let p = pose.rotation * (k.ray(u, v) * z);
+            let f = p.truncate().dot(fwd);
+            if f > 0.0
+                && f < best
+                && p.truncate().dot(left).abs() <= self.half_width
+                && p.z.abs() <= self.half_height
+            {
+                best = f;
+            }
+        }
+        best
+    }
+}
+
+thread_local! {
+    /// Whether the ideal camera flies this tick: set by the flight's [`Collector`] (an observer,
+    /// which sees the pose and the true depth before the pilot acts) and read by the [`Takeover`]
+    /// method of the same worker thread (a flight runs on one thread, its observer and method with
+    /// it).
+    static TAKEN: Cell<bool> = const { Cell::new(false) };
+}
+
+/// The method that flies under takeover: the run's method, replaced by the ideal camera on the ticks
+/// its flight's [`Collector`] says are taken over. The method estimates every tick all the same, so
+/// its per-flight state (a flow method's previous frame) goes on as if it had flown throughout.
+pub struct Takeover {
+    method: Box<dyn DepthMethod>,
+    ideal: Box<dyn DepthMethod>,
+    /// The ideal camera made the last estimate.
+    flew_ideal: bool,
+}
+
+impl Takeover {
+    pub fn new(method: Box<dyn DepthMethod>, ideal: Box<dyn DepthMethod>) -> Takeover {
+        Takeover {
+            method,
+            ideal,
+            flew_ideal: false,
+        }
+    }
+}
+
+impl DepthMethod for Takeover {
+    fn name(&self) -> &str {
+        self.method.name()
+    }
+    fn needs_rgb(&self) -> bool {
+        self.method.needs_rgb() || self.ideal.needs_rgb()
+    }
+    fn needs_previous(&self) -> bool {
+        self.method.needs_previous()
+    }
+    fn estimate(&mut self, frame: &Frame, out: &mut Vec<f32>) -> Result<(), MethodError> {
+        self.method.estimate(frame, out)?;
+        self.flew_ideal = TAKEN.with(Cell::get);
+        if self.flew_ideal {
+            self.ideal.estimate(frame, out)?;
+        }
+        Ok(())
+    }
+    fn flow(&self) -> Option<&FlowField> {
+        self.method.flow()
+    }
+    fn begin_flight(&mut self, seed: u64) {
+        self.method.begin_flight(seed);
+        self.ideal.begin_flight(seed);
+        self.flew_ideal = false;
+    }
+    fn flies_straight(&self) -> bool {
+        if self.flew_ideal {
+            self.ideal.flies_straight()
+        } else {
+            self.method.flies_straight()
+        }
+    }
+    fn raw_output(&self) -> Option<RawOutput<'_>> {
+        self.method.raw_output()
+    }
 }
 
 /// How dataset generation shows its progress (the command line draws a bar).
@@ -127,11 +397,12 @@ struct Captured {
     time: f64,
     pose: Pose,
     prev_pose: Pose,
+    taken_over: bool,
     files: EncodedSample,
 }
 
-/// Samples of each finished flight of a batch, by flight index.
-type Sink = Arc<Mutex<BTreeMap<usize, Result<Vec<Captured>, String>>>>;
+/// Samples of each finished flight of a batch, and how it ended, by flight index.
+type Sink = Arc<Mutex<BTreeMap<usize, Result<(Vec<Captured>, FlightEnd), String>>>>;
 
 /// Observer that keeps the frames of every `every`-th control tick with the frame before it, PNG-encoded
 /// (in the worker thread).
@@ -146,9 +417,31 @@ struct Collector {
     samples: Vec<Captured>,
     error: Option<String>,
     sink: Sink,
+    /// With takeover: its rule, the camera, and whether the ideal camera flies this tick.
+    takeover: Option<(TakeoverRule, Intrinsics)>,
+    taken: bool,
+    /// The clearance took over the last tick (its hysteresis).
+    near: bool,
+    stall: Stall,
+    taken_ticks: usize,
 }
 
 impl Observer for Collector {
+    fn before(&mut self, state: &DroneState, pose: &CameraPose, frame: &Frame) {
+        if let Some((rule, k)) = &self.takeover {
+            self.near = rule.next(self.near, rule.ahead(k, pose, &frame.depth));
+            let stalled = if self.near {
+                self.stall.reset();
+                false
+            } else {
+                self.stall.next(state.time, state.position)
+            };
+            self.taken = self.near || stalled;
+            self.taken_ticks += usize::from(self.taken);
+            TAKEN.with(|t| t.set(self.taken));
+        }
+    }
+
     fn tick(
         &mut self,
         state: &DroneState,
@@ -180,6 +473,7 @@ impl Observer for Collector {
                     time: state.time,
                     pose: p,
                     prev_pose: self.prev_pose,
+                    taken_over: self.taken,
                     files,
                 }),
                 Err(e) => {
@@ -198,10 +492,19 @@ impl Observer for Collector {
         Ok(())
     }
 
-    fn finish(&mut self, _record: &FlightRecord) -> Result<(), ObserverError> {
+    fn finish(&mut self, record: &FlightRecord) -> Result<(), ObserverError> {
+        TAKEN.with(|t| t.set(false));
+        let end = FlightEnd {
+            outcome: serde_json::to_value(record.outcome)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_else(|| format!("{:?}", record.outcome)),
+            time: record.time,
+            taken_over_ticks: self.taken_ticks,
+        };
         let result = match self.error.take() {
             Some(e) => Err(e),
-            None => Ok(std::mem::take(&mut self.samples)),
+            None => Ok((std::mem::take(&mut self.samples), end)),
         };
         self.sink.lock().unwrap().insert(self.index, result);
         Ok(())
@@ -256,10 +559,16 @@ fn plan_batch(
     batch
 }
 
-/// Record the dataset of `a` (or continue it with `resume`). Once `stop` is asked, the batch being
+/// Record the dataset of `a` flown as `flying` says (or continue it with `resume`; a dataset begun
+/// under another run is refused, naming the difference). Once `stop` is asked, the batch being
 /// flown finishes and is committed, and no other begins: the error is a [`Stopped`] counting the
 /// committed samples, which `resume` continues from.
-pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Result<Generated> {
+pub fn generate(
+    a: &Recipe,
+    flying: &Flying,
+    progress: &dyn DatasetProgress,
+    stop: &Stop,
+) -> Result<Generated> {
     if a.every == 0 {
         bail!("--every must be at least 1");
     }
@@ -277,25 +586,30 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
+    if flying.takeover && flying.method == IDEAL {
+        bail!("--takeover: the method that flies is the ideal camera ({IDEAL}) already");
+    }
     // The suite fixes routes and worlds by (seed, map, index); its flight count is not used: flights
     // are flown in batches until the quotas are full.
-    // The flying settings stay those the committed weights' dataset was recorded with (the drone
-    // under a 3 m ceiling, crowns colliding, each world's altitude range), whatever the paper suite's
-    // settings are: the samples are the same as before those settings existed.
     let suite = Suite {
-        name: "dataset".into(),
         seed: a.seed,
         flights: 0,
-        altitude_mode: simrun_harness::AltitudeMode::Ceiling,
-        canopy: true,
-        altitude: None,
-        ..Suite::paper()
+        ..flying.suite.clone()
     };
-    let settings = Settings::default();
-    let maps = MAPS
+    let settings = flying.settings.clone();
+    let maps = flying
+        .maps
         .iter()
-        .map(|m| Ok((m.to_string(), simrun_maps::load(m, None)?)))
+        .map(|m| {
+            Ok((
+                m.to_string(),
+                simrun_maps::load(m, None).with_context(|| format!("map `{m}`"))?,
+            ))
+        })
         .collect::<Result<Vec<_>>>()?;
+    if maps.is_empty() {
+        bail!("no map to fly");
+    }
     let requested = SplitCounts {
         train: a.train,
         val: a.val,
@@ -307,7 +621,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
         "splits": "flight index % 10: 8 val, 9 test, else train",
         "quotas": "per map count / 4; remainder to map m of split s (train 0, val 1, test 2) when (m + s) % 4 < count % 4",
     });
-    let recipe = Manifest::new(
+    let mut recipe = Manifest::new(
         settings.camera_width,
         settings.camera_height,
         settings.camera_hfov_deg,
@@ -316,11 +630,13 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
         a.max_per_flight,
         requested,
         maps.iter().map(|(m, _)| m.clone()).collect(),
-        METHOD,
+        &flying.method,
         simrun_revision::GIT_REVISION,
         &format!("simrun {}", env!("CARGO_PKG_VERSION")),
         provenance,
     );
+    recipe.run = flying.run.clone();
+    recipe.takeover = flying.takeover;
     let mut writer = if a.resume {
         Writer::resume(&a.out, recipe)?
     } else {
@@ -347,7 +663,26 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
         progress.note(&format!("resuming {} with {had} samples", a.out.display()));
     }
     progress.start(requested.total(), had);
-    let make_method = simrun_methods::factory(METHOD, None)?.0;
+    let make_method: simrun_methods::Factory = if flying.takeover {
+        let (method, ideal) = (
+            flying.factory.clone(),
+            simrun_methods::factory_in(IDEAL, None, settings.depth_units)?.0,
+        );
+        Arc::new(move || Ok(Box::new(Takeover::new(method()?, ideal()?)) as Box<dyn DepthMethod>))
+    } else {
+        flying.factory.clone()
+    };
+    let rule = flying
+        .takeover
+        .then(|| TakeoverRule::new(&settings, &suite));
+    let k = Intrinsics::from_hfov(
+        settings.camera_width,
+        settings.camera_height,
+        settings.camera_hfov_deg,
+    );
+    // The flights' ends are recorded for runs other than the default recording (whose manifest
+    // stays as it was before they were).
+    let record_ends = flying.run.is_some();
     let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
         Ok(Box::new(CpuRenderer::new()))
     };
@@ -371,7 +706,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
             .unwrap_or(0);
         let (mut seen_flights, mut seen_samples) = (0usize, 0usize);
         // Flights flown but not decided yet (they come after a flight still to be flown).
-        let mut flown_ahead: BTreeMap<usize, Vec<Captured>> = BTreeMap::new();
+        let mut flown_ahead: BTreeMap<usize, (Vec<Captured>, FlightEnd)> = BTreeMap::new();
         while left.total() > 0 {
             // Every batch so far is committed: a stop ends here, and --resume goes on from here.
             if stop.asked() {
@@ -399,7 +734,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
             }
             .clamp(1.0, a.max_per_flight as f64);
             let batch = plan_batch(next, &left, per_flight, threads, |i| {
-                flown_ahead.get(&i).map(|c| c.len())
+                flown_ahead.get(&i).map(|c| c.0.len())
             });
             let (Some(&first), Some(&last)) = (batch.first(), batch.last()) else {
                 bail!("map `{map}`: no flight to fly next (flight {next}; a bug)");
@@ -422,6 +757,11 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
                     samples: Vec::new(),
                     error: None,
                     sink: to_sink.clone(),
+                    takeover: rule.map(|r| (r, k)),
+                    taken: false,
+                    near: false,
+                    stall: Stall::default(),
+                    taken_ticks: 0,
                 }) as Box<dyn Observer>)
             };
             let report = |done: usize, total: usize| {
@@ -462,9 +802,9 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
                 }
             }
             for (i, caps) in got {
-                let caps = caps.unwrap_or_default();
+                let Ok(caps) = caps else { continue };
                 seen_flights += 1;
-                seen_samples += caps.len();
+                seen_samples += caps.0.len();
                 flown_ahead.insert(i, caps);
             }
 
@@ -474,10 +814,13 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
             while left.total() > 0 {
                 let split = split_of(decided);
                 if left.get(split) > 0 {
-                    let Some(caps) = flown_ahead.remove(&decided) else {
+                    let Some((caps, end)) = flown_ahead.remove(&decided) else {
                         break;
                     };
                     let take = left.get(split).min(caps.len());
+                    if record_ends && take > 0 {
+                        writer.set_flight_end(map, decided, end);
+                    }
                     for c in caps.into_iter().take(take) {
                         let info = SampleInfo {
                             index: 0,
@@ -489,6 +832,7 @@ pub fn generate(a: &Recipe, progress: &dyn DatasetProgress, stop: &Stop) -> Resu
                             stem: SampleInfo::stem_for(map, decided, c.tick),
                             pose: c.pose,
                             prev_pose: c.prev_pose,
+                            taken_over: c.taken_over,
                         };
                         writer.add(info, &c.files)?;
                     }
@@ -573,6 +917,29 @@ pub fn summary(m: &Manifest, out: &std::path::Path, flown: usize) -> String {
         bytes as f64 / 1e6,
         out.display()
     );
+    if m.takeover || m.run.is_some() {
+        let taken = m.samples.iter().filter(|s| s.taken_over).count();
+        let mut ends: BTreeMap<&str, usize> = BTreeMap::new();
+        for e in m.flight_ends.values().flat_map(|f| f.values()) {
+            *ends.entry(e.outcome.as_str()).or_default() += 1;
+        }
+        let ends: Vec<String> = ends.iter().map(|(o, n)| format!("{n} {o}")).collect();
+        let taken = if m.takeover {
+            format!(" with takeover ({taken} samples taken over by {IDEAL})")
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            t,
+            "flown by {}{taken}; flights ended: {}",
+            m.method,
+            if ends.is_empty() {
+                "-".into()
+            } else {
+                ends.join(", ")
+            }
+        );
+    }
     t
 }
 
@@ -591,6 +958,70 @@ mod tests {
                 assert!(per.iter().max().unwrap() - per.iter().min().unwrap() <= 1);
             }
         }
+    }
+
+    /// The corridor ahead sees a wall straight ahead, not the ground below nor a wall beside it, and
+    /// the ideal camera holds on until the clearance is twice the threshold.
+    #[test]
+    fn takeover_measures_the_corridor_ahead_and_hands_back_with_hysteresis() {
+        let settings = Settings::default();
+        let rule = TakeoverRule::new(&settings, &dataset_suite());
+        assert!(rule.engage > rule.half_width && rule.release == RELEASE * rule.engage);
+        let k = Intrinsics::from_hfov(64, 64, 90.0);
+        let pose = CameraPose {
+            position: Vec3::new(0.0, 0.0, 3.0),
+            rotation: glam::Quat::IDENTITY,
+        };
+        // Planar depth of a wall x = d, of the ground 3 m below, of a wall y = 5 m to the left.
+        let frame = |f: &dyn Fn(Vec3) -> f32| -> Vec<f32> {
+            (0..64 * 64)
+                .map(|i| f(k.ray((i % 64) as f32 + 0.5, (i / 64) as f32 + 0.5)))
+                .collect()
+        };
+        let wall = frame(&|_| 4.0);
+        assert!((rule.ahead(&k, &pose, &wall) - 4.0).abs() < 1e-4);
+        let ground = frame(&|r| if r.z < 0.0 { 3.0 / -r.z } else { f32::INFINITY });
+        assert_eq!(rule.ahead(&k, &pose, &ground), f32::INFINITY);
+        let beside = frame(&|r| if r.y > 0.0 { 5.0 / r.y } else { f32::INFINITY });
+        assert_eq!(rule.ahead(&k, &pose, &beside), f32::INFINITY);
+        // Turned 90 degrees left, the wall beside is ahead.
+        let turned = CameraPose {
+            rotation: glam::Quat::from_rotation_z(std::f32::consts::FRAC_PI_2),
+            ..pose
+        };
+        let ahead = rule.ahead(&k, &turned, &frame(&|_| 5.0));
+        assert!((ahead - 5.0).abs() < 1e-3, "{ahead}");
+        let (e, r) = (rule.engage, rule.release);
+        assert!(!rule.next(false, e + 0.01) && rule.next(false, e - 0.01));
+        assert!(rule.next(true, e + 0.01) && rule.next(true, r - 0.01));
+        assert!(!rule.next(true, r));
+    }
+
+    /// A hovering drone is taken over after STALL_SECONDS for STALL_SECONDS, then the method flies
+    /// again; a drone that moves is never taken over; a reset restarts the clock.
+    #[test]
+    fn a_stalled_method_is_taken_over_for_a_while_and_a_moving_one_never() {
+        let tick = 0.1;
+        let mut s = Stall::default();
+        let hover: Vec<bool> = (0..60)
+            .map(|i| s.next(i as f64 * tick, Vec3::new(0.01 * (i % 2) as f32, 0.0, 2.0)))
+            .collect();
+        let first = hover.iter().position(|&t| t).unwrap();
+        assert!(
+            (first as f64 * tick - STALL_SECONDS).abs() < 1e-9,
+            "{first}"
+        );
+        let held = hover[first..].iter().take_while(|&&t| t).count();
+        assert_eq!(held as f64 * tick, STALL_SECONDS);
+        assert!(!hover[first + held]);
+        let mut s = Stall::default();
+        assert!((0..100).all(|i| !s.next(i as f64 * tick, Vec3::new(0.5 * i as f32, 0.0, 2.0))));
+        let mut s = Stall::default();
+        for i in 0..19 {
+            assert!(!s.next(i as f64 * tick, Vec3::ZERO));
+        }
+        s.reset();
+        assert!(!s.next(1.9, Vec3::ZERO) && !s.next(2.0, Vec3::ZERO));
     }
 
     #[test]
