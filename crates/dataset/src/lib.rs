@@ -26,7 +26,8 @@
 //! - Optional, absent in manifests of the default recording and in those written before they
 //!   existed (which read as the default): `run` (the run the flights were flown under, opaque here,
 //!   compared key by key on resume), `takeover` (true: the ideal camera took over near obstacles)
-//!   and `flight_ends` (per map and flight, how each flight that gave samples ended).
+//!   and `flight_ends` (per map and flight, how each flight that gave samples ended, and when and
+//!   why each takeover began).
 //! - `<stem>_prev.png`: the RGB frame of the previous control tick, `<stem>_rgb.png`: the frame itself;
 //!   both 8-bit RGB PNG, `width` x `height`, row-major.
 //! - `<stem>_depth.png`: planar depth (metres along the optical axis) as a 16-bit grayscale PNG: value
@@ -324,6 +325,19 @@ pub struct FlightEnd {
     /// Control ticks the ideal camera flew in place of the method (takeover).
     #[serde(default)]
     pub taken_over_ticks: usize,
+    /// Each takeover's start, in order (absent in manifests written before they were recorded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub takeovers: Vec<TakeoverStart>,
+}
+
+/// When and why the ideal camera began to fly in the method's place (see [`FlightEnd::takeovers`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TakeoverStart {
+    /// Sim time of the first tick flown by the ideal camera (s).
+    pub time: f64,
+    /// `near` (the true clearance ahead fell below the stopping distance) or `stall` (the method
+    /// had moved the drone nowhere for a while).
+    pub cause: String,
 }
 
 /// The first difference between two runs (JSON objects), named by its key: "run.method is

@@ -35,7 +35,7 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use simrun_camera::{CameraPose, CpuRenderer, Frame, Intrinsics, Renderer};
 use simrun_dataset::{
-    EncodedSample, FlightEnd, Manifest, Pose, SampleInfo, Split, SplitCounts, Writer,
+    EncodedSample, FlightEnd, Manifest, Pose, SampleInfo, Split, SplitCounts, TakeoverStart, Writer,
 };
 use simrun_harness::{
     FlightRecord, Hooks, MAPS, Observer, ObserverError, Route, Runner, Settings, Stop, Stopped,
@@ -424,6 +424,8 @@ struct Collector {
     near: bool,
     stall: Stall,
     taken_ticks: usize,
+    /// Each takeover's start.
+    starts: Vec<TakeoverStart>,
 }
 
 impl Observer for Collector {
@@ -436,7 +438,14 @@ impl Observer for Collector {
             } else {
                 self.stall.next(state.time, state.position)
             };
-            self.taken = self.near || stalled;
+            let taken = self.near || stalled;
+            if taken && !self.taken {
+                self.starts.push(TakeoverStart {
+                    time: state.time,
+                    cause: if self.near { "near" } else { "stall" }.into(),
+                });
+            }
+            self.taken = taken;
             self.taken_ticks += usize::from(self.taken);
             TAKEN.with(|t| t.set(self.taken));
         }
@@ -501,6 +510,7 @@ impl Observer for Collector {
                 .unwrap_or_else(|| format!("{:?}", record.outcome)),
             time: record.time,
             taken_over_ticks: self.taken_ticks,
+            takeovers: std::mem::take(&mut self.starts),
         };
         let result = match self.error.take() {
             Some(e) => Err(e),
@@ -762,6 +772,7 @@ pub fn generate(
                     near: false,
                     stall: Stall::default(),
                     taken_ticks: 0,
+                    starts: Vec::new(),
                 }) as Box<dyn Observer>)
             };
             let report = |done: usize, total: usize| {

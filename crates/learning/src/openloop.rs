@@ -37,6 +37,7 @@ use simrun_planner::{
     Clearance, Planner, PlannerConfig, Rule, RuleInputs, SectionEntry, View, same_section,
     section_near_error, straight_ahead,
 };
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::learn::TrainProgress;
@@ -251,6 +252,42 @@ impl Summary {
     }
 }
 
+/// The window before each takeover whose frames [`Evaluated::before_takeover`] covers (s).
+pub const BEFORE_TAKEOVER_S: f64 = 2.0;
+
+/// Per takeover cause (`near`, `stall`), the positions in `infos` of the samples the method flew
+/// itself in the [`BEFORE_TAKEOVER_S`] before a takeover of that cause began (a dataset recorded
+/// with `simrun dataset --takeover`; none otherwise): the frames on which the method went wrong.
+pub fn before_takeover(
+    manifest: &simrun_dataset::Manifest,
+    infos: &[&simrun_dataset::SampleInfo],
+) -> BTreeMap<String, Vec<usize>> {
+    let mut out: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (i, s) in infos.iter().enumerate() {
+        if s.taken_over {
+            continue;
+        }
+        let Some(end) = manifest
+            .flight_ends
+            .get(&s.map)
+            .and_then(|f| f.get(&s.flight))
+        else {
+            continue;
+        };
+        let mut causes: Vec<&str> = end
+            .takeovers
+            .iter()
+            .filter(|t| s.time < t.time && t.time - s.time <= BEFORE_TAKEOVER_S + 1e-6)
+            .map(|t| t.cause.as_str())
+            .collect();
+        causes.dedup();
+        for c in causes {
+            out.entry(c.to_string()).or_default().push(i);
+        }
+    }
+    out
+}
+
 /// One estimator's scores on the split.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Evaluated {
@@ -261,6 +298,10 @@ pub struct Evaluated {
     pub summary: Summary,
     /// Per sample, in the split's order.
     pub scores: Vec<Score>,
+    /// Per takeover cause, the summary over the samples of [`before_takeover`] (empty for a
+    /// dataset recorded without takeover).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub before_takeover: BTreeMap<String, Summary>,
     /// What the scores were computed under, so that `--resume` can reuse the row (absent in files
     /// written before it was recorded: such rows are computed again).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -351,6 +392,13 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
         bail!("{}: the {} split is empty", spec.data.display(), spec.split);
     }
     let (w, h) = (data.manifest.width, data.manifest.height);
+    let picks = before_takeover(&data.manifest, &infos);
+    let summaries = |scores: &[Score]| -> BTreeMap<String, Summary> {
+        picks
+            .iter()
+            .map(|(c, p)| (c.clone(), Summary::of(scores, Some(p))))
+            .collect()
+    };
     let context = Conditions {
         data: spec.data.clone(),
         samples: simrun_hash::fnv1a64(
@@ -452,7 +500,9 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
             for _ in &infos {
                 progress.advance(None);
             }
-            rows.push(kept.swap_remove(k));
+            let mut row = kept.swap_remove(k);
+            row.before_takeover = summaries(&row.scores);
+            rows.push(row);
             continue;
         }
         if stop.asked() {
@@ -511,6 +561,7 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
             estimator: e.clone(),
             model: pair.model.take(),
             summary: Summary::of(&scores, None),
+            before_takeover: summaries(&scores),
             scores,
             conditions: Some(context.clone()),
         };
@@ -564,6 +615,55 @@ pub fn markdown(rows: &[Evaluated], split: Split, data: &Path) -> String {
         );
     }
     md += &by_distance_markdown(rows);
+    md += &before_takeover_markdown(rows);
+    md
+}
+
+/// The third table, for a dataset recorded with takeover: each estimator's metrics on the frames
+/// of the [`BEFORE_TAKEOVER_S`] before each takeover, per cause.
+fn before_takeover_markdown(rows: &[Evaluated]) -> String {
+    let causes: Vec<(&String, usize)> = rows
+        .first()
+        .map(|r| {
+            r.before_takeover
+                .iter()
+                .map(|(c, s)| (c, s.samples))
+                .collect()
+        })
+        .unwrap_or_default();
+    if causes.is_empty() {
+        return String::new();
+    }
+    let mut md = format!(
+        "\nOn the frames the recorded method flew itself in the {BEFORE_TAKEOVER_S} s before a takeover began ({}): RMSE (m), Rel, RMSE under 10 m, the clearance rule's agreement, the section error (m).\n\n",
+        causes
+            .iter()
+            .map(|(c, n)| format!("{c}: {n} samples"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    md += "| estimator |";
+    for (c, _) in &causes {
+        md += &format!(" {c}: RMSE | Rel | RMSE <10 m | agree clearance | section error m |");
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(5 * causes.len());
+    md += "\n";
+    for r in rows {
+        md += &format!("| {} |", r.estimator.label);
+        for (c, _) in &causes {
+            match r.before_takeover.get(*c) {
+                Some(s) => {
+                    md += &format!(
+                        " {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                        s.all.rmse, s.all.rel, s.near10.rmse, s.agree[2], s.section_error_m
+                    )
+                }
+                None => md += &" - |".repeat(5),
+            }
+        }
+        md += "\n";
+    }
     md
 }
 
@@ -606,6 +706,66 @@ fn by_distance_markdown(rows: &[Evaluated]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The frames before a takeover are those the method flew itself in the 2 s before it began,
+    /// per cause, and a frame the ideal camera flew is never among them.
+    #[test]
+    fn the_frames_before_a_takeover_are_the_methods_own_in_the_window() {
+        use simrun_dataset::{FlightEnd, Manifest, Pose, SampleInfo, SplitCounts, TakeoverStart};
+        let mut m = Manifest::new(
+            8,
+            8,
+            90.0,
+            1,
+            5,
+            80,
+            SplitCounts::default(),
+            vec!["city".into()],
+            "ours",
+            "-",
+            "-",
+            serde_json::Value::Null,
+        );
+        let start = |time: f64, cause: &str| TakeoverStart {
+            time,
+            cause: cause.into(),
+        };
+        m.flight_ends.entry("city".into()).or_default().insert(
+            0,
+            FlightEnd {
+                outcome: "timeout".into(),
+                time: 20.0,
+                taken_over_ticks: 40,
+                takeovers: vec![start(5.0, "near"), start(12.0, "stall")],
+            },
+        );
+        let sample = |flight: usize, time: f64, taken_over: bool| SampleInfo {
+            index: 0,
+            split: Split::Test,
+            map: "city".into(),
+            flight,
+            tick: (time * 10.0) as usize,
+            time,
+            stem: String::new(),
+            pose: Pose::default(),
+            prev_pose: Pose::default(),
+            taken_over,
+        };
+        let infos = [
+            sample(0, 2.5, false),  // 2.5 s before: outside
+            sample(0, 3.0, false),  // exactly 2 s before: inside
+            sample(0, 4.5, false),  // inside
+            sample(0, 5.0, true),   // the takeover's own tick
+            sample(0, 10.5, true),  // flown by the ideal camera, before the stall
+            sample(0, 11.5, false), // before the stall
+            sample(1, 4.5, false),  // another flight, no takeover
+        ];
+        let refs: Vec<&SampleInfo> = infos.iter().collect();
+        let picks = before_takeover(&m, &refs);
+        assert_eq!(picks["near"], vec![1, 2]);
+        assert_eq!(picks["stall"], vec![5]);
+        assert_eq!(picks.len(), 2);
+    }
 
     /// A summary merges the per-sample sums (so RMSE is over pixels, not a mean of per-sample
     /// RMSEs), counts agreement per rule, and a resample counts a sample as often as it is picked.
@@ -710,6 +870,7 @@ mod tests {
             summary,
             scores,
             conditions: None,
+            before_takeover: BTreeMap::new(),
         };
         let mut old = scores[0].clone();
         old.by_distance = None;

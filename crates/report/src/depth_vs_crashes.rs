@@ -88,7 +88,7 @@ pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
 }
 
 /// The 2.5th and 97.5th percentiles of `v` (sorted in place; NaN-free).
-fn percentile_ci(v: &mut [f64]) -> Option<[f64; 2]> {
+pub(crate) fn percentile_ci(v: &mut [f64]) -> Option<[f64; 2]> {
     if v.is_empty() {
         return None;
     }
@@ -114,7 +114,7 @@ pub struct Rho {
 }
 
 impl Rho {
-    fn cell(&self) -> String {
+    pub(crate) fn cell(&self) -> String {
         match (self.rho, self.ci95) {
             (Some(r), Some([lo, hi])) => format!("{r:+.3} [{lo:+.3}, {hi:+.3}]"),
             (Some(r), None) => format!("{r:+.3}"),
@@ -210,7 +210,7 @@ pub struct Analysis {
     pub resamples: usize,
 }
 
-fn pooled(f: &simrun_harness::ResultFile) -> Vec<(bool, bool)> {
+pub(crate) fn pooled(f: &simrun_harness::ResultFile) -> Vec<(bool, bool)> {
     let mut flights: Vec<(&str, &FlightRecord)> = f
         .runs
         .iter()
@@ -828,6 +828,7 @@ mod tests {
                 summary: Summary::of(&[score(k as f32)], None),
                 scores: (0..20).map(|i| score(k as f32 + 0.01 * i as f32)).collect(),
                 conditions: None,
+                before_takeover: Default::default(),
             })
             .collect();
         let members: Vec<Member> = evals

@@ -7,6 +7,8 @@
 //! - [`depth_vs_crashes`]: issue 34's analysis, Spearman's rho of each open-loop metric against the
 //!   failure rate per protocol with paired bootstrap intervals, the population's tables and the
 //!   scatter plots, `results/depth-vs-crashes.md` and `-<protocol>.svg`/`.png` beside it.
+//! - [`splits`]: issue 50's diagnosis, the same rho computed from several test splits' open-loop
+//!   files, each split's difference from a baseline split with its paired bootstrap interval.
 //! - [`readme`]: the README's blocks that reports write between marker lines.
 //! - [`curves`]: the learned methods' learning curves from their training logs,
 //!   `results/models/curves.md` and its plots.
@@ -22,6 +24,7 @@ pub mod curves;
 pub mod depth_vs_crashes;
 pub mod envelope;
 pub mod readme;
+pub mod splits;
 pub mod table6;
 
 #[cfg(test)]

@@ -20,6 +20,11 @@ pub struct StudyArgs {
     /// and plot; default: README.md when --out is the default report, none otherwise.
     #[arg(long)]
     readme: Option<PathBuf>,
+    /// Compare test splits instead (issue 50's diagnosis): NAME=FILE open-loop files of the same
+    /// estimators on different splits, the first the baseline; the report (--out, required, not
+    /// the study's) gives each metric's rho per split and each split's difference from the first.
+    #[arg(long, num_args = 2.., value_name = "NAME=FILE", conflicts_with_all = ["openloop", "readme"])]
+    compare: Vec<String>,
     #[arg(long, short)]
     quiet: bool,
 }
@@ -32,6 +37,29 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         "the report's path",
         "study.md",
     )?;
+    if !a.compare.is_empty() {
+        if a.out == Path::new(DEFAULT_OUT) {
+            anyhow::bail!(
+                "--compare writes its own report: give --out (not the study's {DEFAULT_OUT})"
+            );
+        }
+        let splits = a
+            .compare
+            .iter()
+            .map(|s| match s.split_once('=') {
+                Some((n, f)) if !n.is_empty() && !f.is_empty() => {
+                    Ok((n.to_string(), PathBuf::from(f)))
+                }
+                _ => anyhow::bail!("--compare {s}: expected NAME=FILE (an open-loop file)"),
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let md = simrun_report::splits::write(&a.grid, &splits, &a.out)?;
+        if !a.quiet {
+            print!("{md}");
+            eprintln!("simrun: wrote {}", a.out.display());
+        }
+        return Ok(());
+    }
     let readme = a
         .readme
         .or_else(|| (a.out == Path::new(DEFAULT_OUT)).then(|| PathBuf::from("README.md")));
