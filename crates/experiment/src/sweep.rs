@@ -44,6 +44,12 @@ use simrun_methods::DepthUnits;
 use simrun_methods::estimator::Estimator;
 use std::path::{Path, PathBuf};
 
+/// The significance level of every detection in a sweep: a rung is detected, a ladder step
+/// skipped (`stop_at_first`), a selection target met and the reports' verdicts given at one-sided
+/// McNemar exact p below it (a `[select]` may set its own `alpha`). One constant, so that the
+/// sweep's decision to skip a rung and the report's verdict cannot drift apart.
+pub const DETECT_ALPHA: f64 = 0.05;
+
 /// A grid file. Unknown keys are errors.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -846,7 +852,7 @@ fn detected_below(grid: &Grid, d: &Design, method: &str) -> Result<Option<String
         for smaller in &e.methods[..j] {
             if let Some(f) = finished_cell(grid, d, smaller)? {
                 let (b, c) = paired(&reference, &f, &d.label, grid.outcome)?;
-                if stats::mcnemar_exact_one_sided(b, c) < 0.05 {
+                if stats::mcnemar_exact_one_sided(b, c) < DETECT_ALPHA {
                     return Ok(Some(smaller.clone()));
                 }
             }
@@ -1061,7 +1067,7 @@ pub fn select(grid: &Grid, sel: &Select, designs: &[DesignStats]) -> Option<Sele
     } else {
         (admissible.clone(), false)
     };
-    let alpha = sel.alpha.unwrap_or(0.05);
+    let alpha = sel.alpha.unwrap_or(DETECT_ALPHA);
     // A design's key, larger better: the target's z and the tie's, or the number of targets
     // detected and their summed z.
     let key = |d: &DesignStats| match single {
@@ -1144,7 +1150,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
                     .collect::<Vec<_>>()
                     .join(", "),
                 grid.reference,
-                s.alpha.unwrap_or(0.05),
+                s.alpha.unwrap_or(DETECT_ALPHA),
             ),
         };
         md += &format!(
@@ -1471,7 +1477,7 @@ fn closest_section(grid: &Grid, c: &Closest, designs: &[DesignStats]) -> String 
             let worse_everywhere = cells.iter().skip(1).all(|cell| {
                 cell.map_pairs
                     .iter()
-                    .all(|(b, k)| stats::mcnemar_exact_one_sided(*b, *k) < 0.05)
+                    .all(|(b, k)| stats::mcnemar_exact_one_sided(*b, *k) < DETECT_ALPHA)
             });
             let first = &cells[0].maps;
             let extreme = |pick: fn(f64, f64) -> bool| {
@@ -1505,7 +1511,7 @@ fn closest_section(grid: &Grid, c: &Closest, designs: &[DesignStats]) -> String 
          **distance**, the mean absolute difference of the {noun} rate in percentage points over the \
          cells of the paper's Table 6 rows {}; the smallest wins, ties to the earlier configuration. \
          Rates per map in the suite's order, in %. Reported, not used: whether every row's method \
-         but the first's {verb} more than `{}` on every map (one-sided McNemar exact p < 0.05), and \
+         but the first's {verb} more than `{}` on every map (one-sided McNemar exact p < {DETECT_ALPHA}), and \
          the first row's hardest and easiest map.\n\n{} of {} configurations scored.\n\n",
         c.rows
             .iter()
@@ -1571,7 +1577,6 @@ fn against_words(grid: &Grid) -> String {
 /// The detection section: per error type of `[[detection]]` and design, the smallest magnitude
 /// detected (a table of errors by designs), then every rung's rate and p.
 fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
-    const ALPHA: f64 = 0.05;
     let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
     fn cell_of<'a>(grid: &Grid, d: &'a DesignStats, m: &str) -> Option<&'a CellStats> {
         let i = grid.methods.iter().position(|x| x == m)?;
@@ -1581,7 +1586,7 @@ fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
     let p = |c: &CellStats| stats::mcnemar_exact_one_sided(c.only_ref, c.only_this);
     let mut md = format!(
         "\n## Detection by error type\n\nThe smallest magnitude of each error type that {verb} more \
-         than {} on the same flights, maps pooled (one-sided McNemar exact, p < {ALPHA}); the \
+         than {} on the same flights, maps pooled (one-sided McNemar exact, p < {DETECT_ALPHA}); the \
          magnitudes are listed smallest first in the grid file, fixed before its flights. \
          \"larger not\" names a larger magnitude that is not detected.{}\n\n| error |",
         against_words(grid),
@@ -1602,7 +1607,9 @@ fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
         md += &format!("| {}{} |", e.error, if e.stop_at_first { " *" } else { "" });
         for d in designs {
             let cells: Vec<Option<&CellStats>> = e.methods.iter().map(|m| cell(d, m)).collect();
-            let first = cells.iter().position(|c| c.is_some_and(|c| p(c) < ALPHA));
+            let first = cells
+                .iter()
+                .position(|c| c.is_some_and(|c| p(c) < DETECT_ALPHA));
             let waiting = cells.iter().filter(|c| c.is_none()).count();
             md += &match first {
                 // A smaller magnitude still to fly may yet be detected.
@@ -1613,7 +1620,7 @@ fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
                     let larger: Vec<String> = cells[i + 1..]
                         .iter()
                         .zip(&e.methods[i + 1..])
-                        .filter(|(c, _)| c.is_some_and(|c| p(c) >= ALPHA))
+                        .filter(|(c, _)| c.is_some_and(|c| p(c) >= DETECT_ALPHA))
                         .map(|(_, m)| format!("`{m}`"))
                         .collect();
                     let not = if larger.is_empty() {
@@ -1662,7 +1669,6 @@ fn detection_section(grid: &Grid, designs: &[DesignStats]) -> String {
 /// The acceptance section: per design, each claim of the grid's `[acceptance]` and its `[ladder]`,
 /// and whether it holds.
 fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
-    const ALPHA: f64 = 0.05;
     let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
     let at = |name: &str| grid.methods.iter().position(|m| m == name);
     let verdict = |bad: Vec<String>, what: &str| {
@@ -1674,7 +1680,7 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
     };
     let mut md = format!(
         "\n## Acceptance\n\nClaims fixed in the grid file before its flights; tests one-sided \
-         McNemar exact on {noun}s against {}, p < {ALPHA}.\n",
+         McNemar exact on {noun}s against {}, p < {DETECT_ALPHA}.\n",
         against_words(grid)
     );
     for d in designs {
@@ -1705,10 +1711,9 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
                         "at"
                     )
                 );
-                let power =
-                    l.sigmas.iter().zip(&c).skip(1).find(|(_, c)| {
-                        stats::mcnemar_exact_one_sided(c.only_ref, c.only_this) < ALPHA
-                    });
+                let power = l.sigmas.iter().zip(&c).skip(1).find(|(_, c)| {
+                    stats::mcnemar_exact_one_sided(c.only_ref, c.only_this) < DETECT_ALPHA
+                });
                 md += &format!(
                     "- Resolving power (the smallest sigma whose rung {verb} more, maps pooled): {}\n",
                     match power {
@@ -1718,7 +1723,7 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
                             c.only_this,
                             stats::mcnemar_exact_one_sided(c.only_ref, c.only_this)
                         ),
-                        None => "**none**: no rung differs at p < 0.05.".into(),
+                        None => format!("**none**: no rung differs at p < {DETECT_ALPHA}."),
                     }
                 );
             }
@@ -1735,7 +1740,7 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
                         "- `{m}` {verb} more, maps pooled ({} / {}, p {p:.2e}): {}\n",
                         c.only_ref,
                         c.only_this,
-                        if p < ALPHA {
+                        if p < DETECT_ALPHA {
                             "**holds**."
                         } else {
                             "**fails**."
@@ -1757,7 +1762,7 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
                 .zip(&r.maps)
                 .filter(|((_, (b, k)), (_, rs))| {
                     grid.outcome.rate(rs) < a.unless_reference_at_least
-                        && stats::mcnemar_exact_one_sided(*b, *k) >= ALPHA
+                        && stats::mcnemar_exact_one_sided(*b, *k) >= DETECT_ALPHA
                 })
                 .map(|(((map, _), _), _)| map.clone())
                 .collect();
