@@ -41,6 +41,9 @@ struct Shown {
     unit: String,
     /// The lines' clock: when the last line went out (or the job started).
     last_line: Instant,
+    /// When and at what position the lines' average rate starts: the first update (after the
+    /// work taken over from a journal or a resumed dataset).
+    base: Option<(Instant, u64)>,
 }
 
 impl Bar {
@@ -77,6 +80,7 @@ impl Bar {
             label: label.to_string(),
             unit: unit.to_string(),
             last_line: Instant::now(),
+            base: None,
         });
     }
 
@@ -84,14 +88,17 @@ impl Bar {
     fn with(&self, f: impl FnOnce(&indicatif::ProgressBar, &Once)) {
         if let Some(s) = &mut *self.bar.lock().unwrap() {
             f(&s.bar, &s.first);
-            if let Some(every) = self.lines {
-                let now = Instant::now();
-                if now.duration_since(s.last_line) >= every {
-                    s.last_line = now;
-                    let b = &s.bar;
-                    let l = line(&s.label, &s.unit, b.position(), b.length(), &b.message());
-                    eprintln!("simrun: {l}, {}", timing(b.per_sec(), b.elapsed(), b.eta()));
-                }
+            let now = Instant::now();
+            let base = *s.base.get_or_insert((now, s.bar.position()));
+            if let Some(every) = self.lines
+                && now.duration_since(s.last_line) >= every
+            {
+                s.last_line = now;
+                let b = &s.bar;
+                let l = line(&s.label, &s.unit, b.position(), b.length(), &b.message());
+                let (per_sec, eta) = average(base, (now, b.position()), b.length())
+                    .unwrap_or((b.per_sec(), b.eta()));
+                eprintln!("simrun: {l}, {}", timing(per_sec, b.elapsed(), eta));
             }
         }
     }
@@ -130,6 +137,25 @@ fn line(label: &str, unit: &str, done: u64, total: Option<u64>, message: &str) -
         format!(" ({message})")
     };
     format!("{label}: {done}{of} {unit}{more}")
+}
+
+/// The average rate from `base` to `now` (time, position) and the time left at it to `total`;
+/// `None` before anything moved (then indicatif's own estimate is quoted). The lines quote the
+/// average, not indicatif's recent-rate estimate, because some work moves in bursts (a dataset
+/// commits a batch of flights' samples at once) and a recent rate falls to 0 between them.
+fn average(
+    base: (Instant, u64),
+    now: (Instant, u64),
+    total: Option<u64>,
+) -> Option<(f64, Duration)> {
+    let secs = now.0.duration_since(base.0).as_secs_f64();
+    let done = now.1.checked_sub(base.1).filter(|&d| d > 0)? as f64;
+    if secs <= 0.0 {
+        return None;
+    }
+    let per_sec = done / secs;
+    let left = total.map_or(0, |t| t.saturating_sub(now.1)) as f64;
+    Some((per_sec, Duration::from_secs_f64(left / per_sec)))
 }
 
 /// A progress line's second part: rate, time so far and time left.
@@ -261,6 +287,20 @@ mod tests {
         );
         let t = timing(1.25, Duration::from_secs(240), Duration::from_secs(660));
         assert_eq!(t, "1.250/s, 4m 00s so far, ETA 11m 00s");
+        // Bursts: 500 samples in 200 s since the base, 500 left, whatever the last seconds did.
+        let t0 = Instant::now();
+        let (r, eta) = average((t0, 0), (t0 + Duration::from_secs(200), 500), Some(1000)).unwrap();
+        assert!(
+            (r - 2.5).abs() < 1e-9 && eta == Duration::from_secs(200),
+            "{r} {eta:?}"
+        );
+        // Counted from the base (work taken over from a journal is not a rate).
+        let (r, _) = average((t0, 300), (t0 + Duration::from_secs(100), 500), Some(1000)).unwrap();
+        assert!((r - 2.0).abs() < 1e-9);
+        assert_eq!(
+            average((t0, 300), (t0 + Duration::from_secs(100), 300), Some(1000)),
+            None
+        );
         assert_eq!(hms(Duration::from_secs(45)), "45s");
         assert_eq!(hms(Duration::from_secs(3725)), "1h 02m");
     }
