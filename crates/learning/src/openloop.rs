@@ -21,6 +21,10 @@
 //! an encoding's or a method's error can be read where the obstacles are. A bin with no pixel is
 //! empty (`null` in the JSON, `-` in the Markdown), never 0.
 //!
+//! Beside the list too, the primitives rule's agreement ([`PrimitivesScore`]): the measuring
+//! protocol's planner since issue 51 decides on the estimate and on the truth, and the share of
+//! frames on which it decides alike, stops for a phantom obstacle, or flies into a missed one.
+//!
 //! Per-sample values are kept ([`Score`]), so that a caller can bootstrap over test samples.
 //!
 //! What it must not know: result files, suites, flights. The clearance rule's constants come from
@@ -34,8 +38,8 @@ use simrun_methods::{DepthMethod, DepthUnits};
 pub use simrun_nets::metrics::DISTANCE_BINS_M;
 use simrun_nets::metrics::{ByDistanceAcc, DepthMetrics, DistanceBin, MetricsAcc};
 use simrun_planner::{
-    Clearance, Planner, PlannerConfig, Rule, RuleInputs, SectionEntry, View, same_section,
-    section_near_error, straight_ahead,
+    Clearance, Decision, Motion, Planner, PlannerConfig, Rule, RuleInputs, SectionEntry, View,
+    same_section, section_near_error, straight_ahead,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -185,6 +189,33 @@ pub struct Score {
     /// The error-by-distance profile's sums (absent in files written before it existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub by_distance: Option<ByDistanceAcc>,
+    /// The primitives rule's decisions on the estimate and on the truth ([`PrimitivesScore`];
+    /// absent in files written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primitives: Option<PrimitivesScore>,
+}
+
+/// The primitives rule (the measuring protocol's planner since issue 51) on one sample, decided
+/// once on the metric estimate and once on the ideal camera's image, each from an empty memory,
+/// with the sample's camera pose, the velocity of its two frames, straight ahead (level)
+/// preferred, no goal and no altitude limits but the floor.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PrimitivesScore {
+    /// The same decision: both stop, or both fly the same primitive (the same velocity command).
+    pub same: bool,
+    /// It stops on the estimate where it flies on the truth (a phantom obstacle: the failure of
+    /// a net that hovers).
+    pub false_stop: bool,
+    /// It flies on the estimate where it stops on the truth (a missed obstacle).
+    pub false_go: bool,
+}
+
+/// The shares of [`PrimitivesScore`] over a set of samples.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PrimitivesSummary {
+    pub agree: f64,
+    pub false_stop: f64,
+    pub false_go: f64,
 }
 
 /// The fixed list over a set of samples.
@@ -201,6 +232,9 @@ pub struct Summary {
     /// profile was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub by_distance: Option<Vec<DistanceBin>>,
+    /// The primitives rule's agreement; `None` when a sample was scored before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primitives: Option<PrimitivesSummary>,
 }
 
 impl Summary {
@@ -222,8 +256,17 @@ impl Summary {
         );
         let (mut agree, mut section) = ([0usize; 3], 0.0);
         let mut profile = Some(ByDistanceAcc::default());
+        let mut prims = Some([0usize; 3]);
         for &i in pick {
             let s = &scores[i];
+            prims = match (prims, s.primitives) {
+                (Some([a, b, c]), Some(p)) => Some([
+                    a + p.same as usize,
+                    b + p.false_stop as usize,
+                    c + p.false_go as usize,
+                ]),
+                _ => None,
+            };
             profile = match (profile, &s.by_distance) {
                 (Some(mut p), Some(b)) => {
                     p.merge(b);
@@ -248,6 +291,13 @@ impl Summary {
             agree: agree.map(|a| a as f64 / n),
             section_error_m: section / n,
             by_distance: profile.map(|p| p.finish()),
+            primitives: prims
+                .filter(|_| !pick.is_empty())
+                .map(|[a, b, c]| PrimitivesSummary {
+                    agree: a as f64 / n,
+                    false_stop: b as f64 / n,
+                    false_go: c as f64 / n,
+                }),
         }
     }
 }
@@ -375,6 +425,83 @@ fn planners(spec: &Spec, clearance: Clearance) -> Result<[Planner; 3]> {
     Ok(out.try_into().expect("one planner per rule"))
 }
 
+/// The primitives rule as a flight builds it, with the default drone's constants.
+fn primitives_planner() -> Result<Planner> {
+    let settings = simrun_harness::Settings::default();
+    let inputs = RuleInputs {
+        threat_distance: 5.0,
+        clearance: simrun_harness::step::clearance_constants(&settings),
+        primitives: simrun_harness::step::primitives_constants(&settings),
+    };
+    let entry = Rule::entry("primitives").map_err(anyhow::Error::msg)?;
+    Ok(Planner::new(PlannerConfig {
+        rule: (entry.make)(&inputs),
+        ..Default::default()
+    }))
+}
+
+/// The flight state of a sample as the primitives rule reads it ([`PrimitivesScore`]): the
+/// camera's pose, the velocity between its two frames (`tick_s` apart), straight ahead (level)
+/// preferred, no goal, no ceiling, the flights' floor.
+fn motion_of(info: &simrun_dataset::SampleInfo, pinhole: [f32; 3], tick_s: f32) -> Motion {
+    let q = glam::Quat::from_array(info.pose.rotation);
+    let (p, before) = (
+        glam::Vec3::from_array(info.pose.position),
+        glam::Vec3::from_array(info.prev_pose.position),
+    );
+    let forward = (q * glam::Vec3::X)
+        .with_z(0.0)
+        .try_normalize()
+        .unwrap_or(glam::Vec3::X);
+    Motion {
+        position: p.to_array(),
+        rotation: [
+            (q * glam::Vec3::X).to_array(),
+            (q * glam::Vec3::Y).to_array(),
+            (q * glam::Vec3::Z).to_array(),
+        ],
+        velocity: ((p - before) / tick_s).to_array(),
+        preferred: forward.to_array(),
+        goal: None,
+        vertical: true,
+        hold_altitude: p.z,
+        ceiling: f32::INFINITY,
+        floor: simrun_harness::step::FLOOR_M,
+        pinhole,
+    }
+}
+
+/// The primitives rule's decision on the estimate against its decision on the truth, each from
+/// an empty memory.
+fn primitives_score(
+    planner: &mut Planner,
+    (estimate, truth): (&[f32], &[f32]),
+    (w, h): (usize, usize),
+    toward: (&View, f32),
+    motion: &Motion,
+) -> PrimitivesScore {
+    let mut decide = |image: &[f32]| {
+        planner.begin_flight();
+        planner.decide_moving(image, w, h, toward, motion)
+    };
+    let (e, t) = (decide(estimate), decide(truth));
+    let stops = |d: &Decision| d.hover || d.velocity.is_none_or(|v| v == [0.0; 3]);
+    let (es, ts) = (stops(&e), stops(&t));
+    let same = match (es, ts) {
+        (true, true) => true,
+        (false, false) => e
+            .velocity
+            .zip(t.velocity)
+            .is_some_and(|(a, b)| a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-4)),
+        _ => false,
+    };
+    PrimitivesScore {
+        same,
+        false_stop: es && !ts,
+        false_go: !es && ts,
+    }
+}
+
 /// Evaluate the spec's estimators on its split (one progress unit a sample). Once `stop` is asked
 /// no estimator's evaluation begins (those journalled are still taken), and the error is a
 /// [`Stopped`]: with a journal (`spec.out`), the estimator
@@ -460,6 +587,13 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
         (p.native, p.metric)
     };
     let mut planners = planners(spec, constants)?;
+    let mut primitives = primitives_planner()?;
+    let pinhole = [
+        (w as f32 / 2.0) / (data.manifest.hfov_deg.to_radians() / 2.0).tan(),
+        w as f32 / 2.0,
+        h as f32 / 2.0,
+    ];
+    let tick_s = 1.0 / simrun_harness::Settings::default().control_hz;
     let rays = View::pinhole_rays(w, h);
     let sections: Vec<SectionEntry> = straight_ahead(&PlannerConfig::default(), w, h, &rays);
     let view = View {
@@ -554,6 +688,13 @@ pub fn evaluate(spec: &Spec, progress: &dyn TrainProgress, stop: &Stop) -> Resul
             ];
             s.section_error_m =
                 section_near_error(clearance, (&est_m, &truth_m), w, h, &rays, &constants);
+            s.primitives = Some(primitives_score(
+                &mut primitives,
+                (&est_m, &truth_m),
+                (w, h),
+                (&view, spec.cruise_speed),
+                &motion_of(info, pinhole, tick_s),
+            ));
             scores.push(s);
             progress.advance(None);
         }
@@ -615,7 +756,27 @@ pub fn markdown(rows: &[Evaluated], split: Split, data: &Path) -> String {
         );
     }
     md += &by_distance_markdown(rows);
+    md += &primitives_markdown(rows);
     md += &before_takeover_markdown(rows);
+    md
+}
+
+/// The primitives rule's table (rows scored before it was recorded: `-`).
+fn primitives_markdown(rows: &[Evaluated]) -> String {
+    let mut md = String::from(
+        "\nThe primitives rule (the measuring protocol's planner), decided on the estimate and on the truth from an empty memory with the sample's pose and velocity, straight ahead preferred: the share of frames with the same decision (both stop, or the same primitive), the share where it stops on the estimate but flies on the truth (a phantom obstacle), and the reverse (a missed one).\n\n| estimator | agree primitives | false stop | false go |\n|---|---|---|---|\n",
+    );
+    for r in rows {
+        match r.summary.primitives {
+            Some(p) => {
+                md += &format!(
+                    "| {} | {:.3} | {:.3} | {:.3} |\n",
+                    r.estimator.label, p.agree, p.false_stop, p.false_go
+                )
+            }
+            None => md += &format!("| {} | - | - | - |\n", r.estimator.label),
+        }
+    }
     md
 }
 
@@ -706,6 +867,76 @@ fn by_distance_markdown(rows: &[Evaluated]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The primitives rule agrees with itself on the truth, and stops for an image of everything
+    /// at 1 m where open space lets it fly: a phantom obstacle, not a missed one.
+    #[test]
+    fn the_primitives_rule_agrees_on_the_truth_and_stops_for_a_phantom_wall() {
+        let (w, h) = (64, 64);
+        let mut p = primitives_planner().unwrap();
+        let rays = View::pinhole_rays(w, h);
+        let sections = straight_ahead(&PlannerConfig::default(), w, h, &rays);
+        let view = View {
+            rays: &rays,
+            sections: &sections,
+        };
+        let info = simrun_dataset::SampleInfo {
+            index: 0,
+            split: Split::Test,
+            map: "city".into(),
+            flight: 0,
+            tick: 10,
+            time: 1.0,
+            stem: String::new(),
+            pose: simrun_dataset::Pose {
+                position: [0.0, 0.0, 3.0],
+                rotation: [0.0, 0.0, 0.0, 1.0],
+            },
+            prev_pose: simrun_dataset::Pose {
+                position: [-0.3, 0.0, 3.0],
+                rotation: [0.0, 0.0, 0.0, 1.0],
+            },
+            taken_over: false,
+        };
+        let motion = motion_of(&info, [w as f32 / 2.0, w as f32 / 2.0, h as f32 / 2.0], 0.1);
+        assert!((motion.velocity[0] - 3.0).abs() < 1e-4);
+        let open = vec![255.0f32; w * h];
+        let wall = vec![1.0f32; w * h];
+        let same = primitives_score(&mut p, (&open, &open), (w, h), (&view, 5.0), &motion);
+        assert_eq!(
+            same,
+            PrimitivesScore {
+                same: true,
+                false_stop: false,
+                false_go: false
+            }
+        );
+        let phantom = primitives_score(&mut p, (&wall, &open), (w, h), (&view, 5.0), &motion);
+        assert_eq!(
+            phantom,
+            PrimitivesScore {
+                same: false,
+                false_stop: true,
+                false_go: false
+            }
+        );
+        let missed = primitives_score(&mut p, (&open, &wall), (w, h), (&view, 5.0), &motion);
+        assert!(missed.false_go && !missed.same && !missed.false_stop);
+        let score = |primitives| Score {
+            near: [MetricsAcc::near(NEAR_M[0]), MetricsAcc::near(NEAR_M[1])],
+            primitives,
+            ..Default::default()
+        };
+        let scores = [score(Some(same)), score(Some(phantom))];
+        let sum = Summary::of(&scores, None).primitives.unwrap();
+        assert_eq!((sum.agree, sum.false_stop, sum.false_go), (0.5, 0.5, 0.0));
+        // A sample scored before the rule was recorded leaves the share unknown.
+        assert!(
+            Summary::of(&[score(Some(same)), score(None)], None)
+                .primitives
+                .is_none()
+        );
+    }
 
     /// The frames before a takeover are those the method flew itself in the 2 s before it began,
     /// per cause, and a frame the ideal camera flew is never among them.
