@@ -198,8 +198,21 @@ fn same_flights_for_every_method_and_compare_pairs_them() {
         "# top\n<!-- table6 begin: written by `simrun table --paper`, do not edit -->\nstale\n<!-- table6 end -->\nbottom\n",
     )
     .unwrap();
+    // So does a chapter of the guide beside it (docs/src/*.md).
+    let chapter = results.parent().unwrap().join("docs/src/results.md");
+    std::fs::create_dir_all(chapter.parent().unwrap()).unwrap();
+    std::fs::write(
+        &chapter,
+        "# Results\n<!-- table6 begin: written by `simrun table --paper`, do not edit -->\nstale\n<!-- table6 end -->\n",
+    )
+    .unwrap();
     let o = simrun(&["table", "--paper", "--results", results.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let ch = std::fs::read_to_string(&chapter).unwrap();
+    assert!(
+        !ch.contains("stale") && ch.contains("| *paper (AirSim)* |"),
+        "{ch}"
+    );
     let rd = std::fs::read_to_string(&readme).unwrap();
     assert!(
         rd.starts_with("# top\n")

@@ -482,7 +482,7 @@ impl OnnxModel {
         let side = side.unwrap_or_else(|| path.with_extension("toml"));
         let text = std::fs::read_to_string(&side).map_err(|e| {
             fail(format!(
-                "cannot read the sidecar {} ({e}); it says what the model takes and gives (see the README, \"Bring your own estimator\")",
+                "cannot read the sidecar {} ({e}); it says what the model takes and gives (see the user guide, docs/src/estimators.md)",
                 side.display()
             ))
         })?;

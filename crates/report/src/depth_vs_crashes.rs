@@ -593,7 +593,7 @@ pub fn readme_block(
     let (Some((m, k)), Some((holds, _, rmse_paper)), true) = (best, hypothesis(a), done == total)
     else {
         let mut s = format!(
-            "The study is being flown: {done} of {total} cells so far. `simrun study` writes its answer here, in three sentences and the measuring protocol's plot, once every cell is flown; until then `{dir}/{report}` has the interim numbers, which cover only the estimators flown so far.\n"
+            "The study is being flown: {done} of {total} cells so far. `simrun study` writes its answer here, in three sentences and the measuring protocol's plot, once every cell is flown; until then [`{report}`]({dir}/{report}) has the interim numbers, which cover only the estimators flown so far.\n"
         );
         if let Some(p) = plot("measuring").or_else(|| plot("paper")) {
             s.push('\n');
@@ -647,7 +647,7 @@ pub fn readme_block(
         verdict(holds)
     );
     let third = format!(
-        "The intervals resample flights and test samples, not estimators: they say how precisely this population of {} estimators (the learned networks and their ablations, the ladder's degradations) is ranked, not how far the ranking carries to other estimators; every table is in `{dir}/{report}`.",
+        "The intervals resample flights and test samples, not estimators: they say how precisely this population of {} estimators (the learned networks and their ablations, the ladder's degradations) is ranked, not how far the ranking carries to other estimators; every table is in [`{report}`]({dir}/{report}).",
         a.rows.len()
     );
     let mut s = format!("{first} {second} {third}\n");
@@ -743,13 +743,14 @@ pub fn markdown(
 pub const README_BLOCK: &str = "depth-vs-crashes";
 pub const README_BY: &str = "simrun study";
 
-/// Analyse and write the report to `out`, and the study's block of `readme` when given (a README
-/// without the block's markers is left alone).
+/// Analyse and write the report to `out`, and the study's block of each document of `docs` (the
+/// README, the guide's chapters; one without the block's markers is left alone), its links
+/// relative to the document's folder.
 pub fn write(
     grid_path: &Path,
     openloop_path: &Path,
     out: &Path,
-    readme: Option<&Path>,
+    docs: &[std::path::PathBuf],
 ) -> Result<String> {
     let grid = Grid::load(grid_path)?;
     let text = std::fs::read_to_string(openloop_path)
@@ -767,17 +768,16 @@ pub fn write(
     let plots = plots(&a, out)?;
     let md = markdown(&a, grid_path, openloop_path, &plots);
     std::fs::write(out, &md).with_context(|| format!("cannot write {}", out.display()))?;
-    if let Some(readme) = readme {
-        // Links relative to the README's folder.
+    for doc in docs {
+        // Links relative to the document's folder.
         let dir = out.parent().unwrap_or(Path::new(""));
-        let base = readme.parent().unwrap_or(Path::new(""));
-        let rel = dir.strip_prefix(base).unwrap_or(dir).to_string_lossy();
-        let rel = if rel.is_empty() { "." } else { &rel };
+        let base = doc.parent().unwrap_or(Path::new(""));
+        let rel = crate::readme::relative(base, dir);
         let report = out
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-        let block = readme_block(&a, &plots, rel, &report);
-        crate::readme::update(readme, README_BLOCK, README_BY, &block)?;
+        let block = readme_block(&a, &plots, &rel, &report);
+        crate::readme::update(doc, README_BLOCK, README_BY, &block)?;
     }
     Ok(md)
 }

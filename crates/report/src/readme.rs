@@ -1,9 +1,49 @@
-//! Blocks of the README that a report writes, between a pair of marker lines, so that the README's
-//! copy of a result cannot go stale: `<!-- NAME begin: written by `COMMAND`, do not edit -->` and
-//! `<!-- NAME end -->`.
+//! Blocks of the README and of the user guide (`docs/src/*.md`) that a report writes, between a pair
+//! of marker lines, so that a copy of a result cannot go stale: `<!-- NAME begin: written by
+//! `COMMAND`, do not edit -->` and `<!-- NAME end -->`. Every document of a repository
+//! ([`documents`]) that holds a block's markers gets the block; links in a block are written
+//! relative to its document's folder ([`relative`]).
 
 use anyhow::{Context, Result, bail};
-use std::path::Path;
+use std::path::{Component, Path, PathBuf};
+
+/// The documents of the repository at `root` that may hold blocks: `README.md` and the guide's
+/// chapters, `docs/src/*.md`, in name order (those that exist).
+pub fn documents(root: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = vec![root.join("README.md")];
+    let mut chapters: Vec<PathBuf> = std::fs::read_dir(root.join("docs/src"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    chapters.sort();
+    out.extend(chapters);
+    out.retain(|p| p.is_file());
+    out
+}
+
+/// The path of `to` as a link from a document in the folder `from` (both relative to the same
+/// root, or both absolute): `results` from `docs/src` is `../../results`; `.` for the folder
+/// itself.
+pub fn relative(from: &Path, to: &Path) -> String {
+    let parts = |p: &Path| -> Vec<String> {
+        p.components()
+            .filter(|c| !matches!(c, Component::CurDir))
+            .map(|c| c.as_os_str().to_string_lossy().into_owned())
+            .collect()
+    };
+    let (f, t) = (parts(from), parts(to));
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut out: Vec<String> = vec!["..".into(); f.len() - common];
+    out.extend(t[common..].iter().cloned());
+    if out.is_empty() {
+        ".".into()
+    } else {
+        out.join("/")
+    }
+}
 
 /// The two marker lines of the block `name`, written by `by`.
 pub fn markers(name: &str, by: &str) -> (String, String) {
@@ -51,6 +91,18 @@ pub fn update(readme: &Path, name: &str, by: &str, block: &str) -> Result<bool> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn links_are_relative_to_the_document_folder() {
+        assert_eq!(relative(Path::new(""), Path::new("results")), "results");
+        assert_eq!(relative(Path::new("."), Path::new("results")), "results");
+        assert_eq!(
+            relative(Path::new("docs/src"), Path::new("results")),
+            "../../results"
+        );
+        assert_eq!(relative(Path::new("docs/src"), Path::new("docs/src")), ".");
+        assert_eq!(relative(Path::new("a/b"), Path::new("a/c/d")), "../c/d");
+    }
 
     #[test]
     fn a_block_is_replaced_between_its_markers_only() {

@@ -599,12 +599,13 @@ pub fn write_paper(
         cells.files.len(),
         dir.display()
     )];
-    // The README's copy of Table 6, between its markers, so that it cannot go stale.
-    let readme = results
-        .parent()
-        .map_or_else(|| PathBuf::from("README.md"), |p| p.join("README.md"));
-    if crate::readme::update(&readme, name, BY, &readme_table6(&cells))? {
-        report.push(format!("{}: `{name}` block updated", readme.display()));
+    // The copies of Table 6 in the README and the guide, between their markers, so that they
+    // cannot go stale.
+    let root = results.parent().unwrap_or(Path::new(""));
+    for doc in crate::readme::documents(root) {
+        if crate::readme::update(&doc, name, BY, &readme_table6(&cells))? {
+            report.push(format!("{}: `{name}` block updated", doc.display()));
+        }
     }
     let Some(data) = data else {
         report.push("tables 1 and 5 not rewritten: they need the dataset (--data DIR)".into());

@@ -16,8 +16,9 @@ pub struct StudyArgs {
     /// The report (Markdown); its plots are written beside it.
     #[arg(long, default_value = DEFAULT_OUT)]
     out: PathBuf,
-    /// The README whose `depth-vs-crashes` block (between its markers) gets the study's findings
-    /// and plot; default: README.md when --out is the default report, none otherwise.
+    /// The document whose `depth-vs-crashes` block (between its markers) gets the study's findings
+    /// and plot; default: the README and the guide's chapters (docs/src/*.md) holding the block
+    /// when --out is the default report, none otherwise.
     #[arg(long)]
     readme: Option<PathBuf>,
     /// Compare test splits instead (issue 50's diagnosis): NAME=FILE open-loop files of the same
@@ -60,11 +61,12 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let readme = a
-        .readme
-        .or_else(|| (a.out == Path::new(DEFAULT_OUT)).then(|| PathBuf::from("README.md")));
-    let md =
-        simrun_report::depth_vs_crashes::write(&a.grid, &a.openloop, &a.out, readme.as_deref())?;
+    let docs: Vec<PathBuf> = match a.readme {
+        Some(r) => vec![r],
+        None if a.out == Path::new(DEFAULT_OUT) => simrun_report::readme::documents(Path::new("")),
+        None => vec![],
+    };
+    let md = simrun_report::depth_vs_crashes::write(&a.grid, &a.openloop, &a.out, &docs)?;
     if !a.quiet {
         print!("{md}");
         eprintln!("simrun: wrote {}", a.out.display());
