@@ -144,6 +144,29 @@ impl Default for Degrade {
 
 const KEYS: &str = "noise, blur, scale, lowres, holes, cell, lag, erase, erase_frac, erase_fill, fatten, thin, pnoise, hold, ar";
 
+/// A comma-separated list of methods, as `--only` and `--methods` take it, split into its methods:
+/// a ladder spec's own `key=value` pieces (`depth255:erase=5,erase_frac=0.25`) stay with it, so
+/// only a comma before something that is not one of the spec's keys starts a new method.
+pub fn split_methods(list: &str) -> Vec<String> {
+    let keys: Vec<&str> = KEYS.split(", ").collect();
+    let mut out: Vec<String> = Vec::new();
+    for piece in list.split(',') {
+        let continues = out.last().is_some_and(|m| m.contains(':'))
+            && piece
+                .split_once('=')
+                .is_some_and(|(k, v)| keys.contains(&k) && !v.contains(['@', ':']));
+        match out.last_mut() {
+            Some(m) if continues => {
+                m.push(',');
+                m.push_str(piece);
+            }
+            _ => out.push(piece.to_string()),
+        }
+    }
+    out.retain(|m| !m.is_empty());
+    out
+}
+
 /// The keys after `depth255[-rel]:` as the parse errors show them.
 const GRAMMAR: &str = "noise=S,blur=R,scale=K,lowres=N,holes=F[,cell=C],lag=T,erase=D[,erase_frac=F,erase_fill=far|behind],fatten=R,thin=R,pnoise=S[,hold=K|ar=RHO]";
 
@@ -910,6 +933,36 @@ impl DepthMethod for Floor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_method_list_keeps_a_ladder_specs_own_keys_together() {
+        assert_eq!(
+            split_methods("depth255,depth255:erase=5,erase_frac=0.25,ours"),
+            ["depth255", "depth255:erase=5,erase_frac=0.25", "ours"]
+        );
+        assert_eq!(
+            split_methods("depth255:pnoise=0.25,ar=0.9,depth255-rel:noise=0.5,blur=4"),
+            [
+                "depth255:pnoise=0.25,ar=0.9",
+                "depth255-rel:noise=0.5,blur=4"
+            ]
+        );
+        // A label or a method after a spec starts a new one, keys or not.
+        assert_eq!(
+            split_methods("depth255:noise=1,ours-2ep=ours@results/models/epoch2/ours.bin,constant"),
+            [
+                "depth255:noise=1",
+                "ours-2ep=ours@results/models/epoch2/ours.bin",
+                "constant"
+            ]
+        );
+        assert_eq!(
+            split_methods("noise=1,depth10"),
+            ["noise=1", "depth10"],
+            "a key with no spec before it is a method of its own (and an error later)"
+        );
+        assert_eq!(split_methods(""), Vec::<String>::new());
+    }
 
     fn frame(w: usize, h: usize, f: impl Fn(usize, usize) -> f32) -> Frame {
         Frame {

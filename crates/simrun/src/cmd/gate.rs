@@ -27,7 +27,9 @@ pub struct GateArgs {
     /// Methods the gate covers (default: depth255 on `primitives-gate`, ours on
     /// `primitives-gate-ours`, both on `measuring-gate`; on other suites the
     /// methods the registry marks as gated, today depth10, depth255 and depth10-clamp).
-    #[arg(long, visible_alias = "method", value_delimiter = ',')]
+    /// (Comma-separated or repeated; a ladder spec's own keys stay with it:
+    /// `depth255:erase=5,erase_frac=0.25` is one method.)
+    #[arg(long, visible_alias = "method")]
     pub methods: Vec<String>,
     /// Directory of the committed baselines.
     #[arg(long, default_value = "results/baseline")]
@@ -49,7 +51,12 @@ pub struct GateArgs {
     pub common: super::Common,
 }
 
-pub fn run(a: GateArgs) -> Result<()> {
+pub fn run(mut a: GateArgs) -> Result<()> {
+    a.methods = a
+        .methods
+        .iter()
+        .flat_map(|m| simrun_methods::ladder::split_methods(m))
+        .collect();
     if let Some(file) = &a.against {
         let [method] = a.methods.as_slice() else {
             bail!(

@@ -12,9 +12,10 @@ pub struct SweepArgs {
     /// Write the report from the cells already finished, flying nothing.
     #[arg(long)]
     report_only: bool,
-    /// Fly only these methods' cells (comma-separated, as the grid names them); the report still
-    /// covers every finished cell.
-    #[arg(long, value_delimiter = ',', value_name = "METHOD,...")]
+    /// Fly only these methods' cells (comma-separated or repeated, as the grid names them; a
+    /// ladder spec's own keys stay with it: `depth255:erase=5,erase_frac=0.25` is one method); the
+    /// report still covers every finished cell.
+    #[arg(long, value_name = "METHOD,...")]
     only: Vec<String>,
     #[command(flatten)]
     common: super::Common,
@@ -34,7 +35,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
             bar.clone(),
             crate::interrupt::cell_journals_kept(grid.out.clone()),
         );
-        let n = simrun_experiment::sweep::run(&grid, &a.only, a.common.threads, &*bar, &stop)?;
+        let only: Vec<String> = a
+            .only
+            .iter()
+            .flat_map(|m| simrun_methods::ladder::split_methods(m))
+            .collect();
+        let n = simrun_experiment::sweep::run(&grid, &only, a.common.threads, &*bar, &stop)?;
         if !a.common.quiet {
             eprintln!("simrun: {n} cells flown");
         }
