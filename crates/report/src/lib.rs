@@ -7,6 +7,8 @@
 //! - [`depth_vs_crashes`]: issue 34's analysis, Spearman's rho of each open-loop metric against the
 //!   failure rate per protocol with paired bootstrap intervals, the population's tables and the
 //!   scatter plots, `results/depth-vs-crashes.md` and `-<protocol>.svg`/`.png` beside it.
+//! - [`sweep`]: a grid's report (`simrun sweep`): rates and paired tests per design and method, the
+//!   selection, calibration, acceptance, ladder and detection sections, and the plot.
 //! - [`splits`]: issue 50's diagnosis, the same rho computed from several test splits' open-loop
 //!   files, each split's difference from a baseline split with its paired bootstrap interval.
 //! - [`readme`]: the README's blocks that reports write between marker lines.
@@ -25,6 +27,7 @@ pub mod depth_vs_crashes;
 pub mod envelope;
 pub mod readme;
 pub mod splits;
+pub mod sweep;
 pub mod table6;
 
 #[cfg(test)]

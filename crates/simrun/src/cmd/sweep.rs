@@ -45,7 +45,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
             eprintln!("simrun: {n} cells flown");
         }
     }
-    let path = simrun_experiment::sweep::write_report(&grid, &a.grid)?;
+    let path = simrun_report::sweep::write_report(&grid, &a.grid)?;
     if !a.common.quiet {
         eprintln!("report written to {}", path.display());
     }
