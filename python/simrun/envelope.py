@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import subprocess
+import sysconfig
 from typing import Callable, Optional, Sequence, Union
 
 from . import _args
@@ -25,13 +26,27 @@ def _file_stem(method: str) -> str:
     return re.sub(r"[^A-Za-z0-9.\-]", "_", method)
 
 
+def _installed_binary() -> Optional[str]:
+    """The command line a wheel carries: installed into the environment's scripts folder (the
+    venv's ``bin``), whether or not that folder is on ``PATH``."""
+    exe = "simrun.exe" if os.name == "nt" else "simrun"
+    path = os.path.join(sysconfig.get_path("scripts"), exe)
+    return path if os.path.isfile(path) else None
+
+
 def _binary(simrun_bin) -> str:
-    path = simrun_bin or os.environ.get("SIMRUN_BIN") or shutil.which("simrun")
+    path = (
+        simrun_bin
+        or os.environ.get("SIMRUN_BIN")
+        or _installed_binary()
+        or shutil.which("simrun")
+    )
     if not path or not os.path.exists(path):
         raise FileNotFoundError(
             "simrun.envelope flies the reference and writes the report with the simrun command line: "
             "set SIMRUN_BIN (or simrun_bin=) to it, or put simrun on PATH "
-            "(cargo build --release -p simrun builds target/release/simrun)"
+            "(cargo build --release -p simrun builds target/release/simrun; the wheel of "
+            "python/build-wheel.sh carries it)"
         )
     return str(path)
 
