@@ -9,17 +9,23 @@
 # The package is staged in target/wheel-stage with the wheel's data folder added to its
 # [tool.maturin] table, so that `pip install ./python` (which has no binary to carry) is unchanged.
 # Needs cargo and maturin (`pip install maturin`; MATURIN= picks one); the installed wheel needs
-# neither.
+# neither. The carried binary has every door (`--features full`: ONNX and the wgpu renderer).
 set -eu
 cd "$(dirname "$0")/.."
 MATURIN=${MATURIN:-maturin}
-cargo build --release -p simrun
+# The command line to carry: SIMRUN_BIN when given (one built with the onnx and wgpu features, as
+# `cargo test --release --workspace` builds target/release/simrun), else built here with them.
+bin=${SIMRUN_BIN:-}
+if [ -z "$bin" ]; then
+  cargo build --release -p simrun --features full
+  bin=target/release/simrun
+fi
 stage=target/wheel-stage
 rm -rf "$stage"
 mkdir -p "$stage/simrun.data/scripts"
 cp -r python/simrun "$stage/"
 find "$stage" -name __pycache__ -prune -exec rm -rf {} +
-cp target/release/simrun "$stage/simrun.data/scripts/simrun"
+cp "$bin" "$stage/simrun.data/scripts/simrun"
 strip "$stage/simrun.data/scripts/simrun" 2>/dev/null || true
 # The manifest path from the stage, and the data folder ([tool.maturin] is the file's last table).
 sed "s|^manifest-path = .*|manifest-path = \"$PWD/crates/python/Cargo.toml\"|" python/pyproject.toml \

@@ -358,12 +358,15 @@ impl Plan {
         let make_method = move || factory();
         let use_wgpu = self.settings.renderer == simrun_harness::RendererKind::Wgpu;
         let make_renderer = || -> Result<Box<dyn Renderer>, simrun_camera::RenderError> {
+            #[cfg(feature = "wgpu")]
             if use_wgpu {
                 let opts = simrun_camera_wgpu::WgpuOptions::allow_software();
-                Ok(Box::new(simrun_camera_wgpu::WgpuRenderer::new(opts)?))
-            } else {
-                Ok(Box::new(CpuRenderer::new()))
+                return Ok(Box::new(simrun_camera_wgpu::WgpuRenderer::new(opts)?));
             }
+            // Without the feature, RendererChoice::resolve never picks wgpu.
+            #[cfg(not(feature = "wgpu"))]
+            let _ = use_wgpu;
+            Ok(Box::new(CpuRenderer::new()))
         };
         let empty = std::collections::BTreeMap::new();
         if let Some(note) = &self.note {

@@ -115,6 +115,7 @@ impl RendererChoice {
 
     /// The renderer to fly with and, for wgpu, the adapter it will run on. Asking for wgpu where
     /// there is no adapter at all is an error.
+    #[cfg(feature = "wgpu")]
     pub fn resolve(self) -> Result<(RendererKind, Option<String>)> {
         let wgpu = match self {
             RendererChoice::Cpu => false,
@@ -128,6 +129,18 @@ impl RendererChoice {
             Some(ad) => Ok((RendererKind::Wgpu, Some(ad.to_string()))),
             None => bail!(
                 "--renderer wgpu: no wgpu adapter found (install a GPU driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+            ),
+        }
+    }
+
+    /// Built without the `wgpu` feature: the CPU renderer, and `wgpu` an error saying how to
+    /// build with it.
+    #[cfg(not(feature = "wgpu"))]
+    pub fn resolve(self) -> Result<(RendererKind, Option<String>)> {
+        match self {
+            RendererChoice::Cpu | RendererChoice::Auto => Ok((RendererKind::Cpu, None)),
+            RendererChoice::Wgpu => bail!(
+                "--renderer wgpu: this simrun was built without the wgpu renderer (the `wgpu` cargo feature, off by default to keep the first build short): build it with `cargo build --release -p simrun --features wgpu` (or `--features full`)"
             ),
         }
     }

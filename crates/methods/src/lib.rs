@@ -44,6 +44,11 @@ pub mod estimator;
 pub mod external;
 pub mod ladder;
 pub mod learned;
+#[cfg(feature = "onnx")]
+pub mod onnx;
+/// Without the `onnx` feature: the `onnx:` prefix, and constructors that say how to build with it.
+#[cfg(not(feature = "onnx"))]
+#[path = "onnx_off.rs"]
 pub mod onnx;
 pub mod registry;
 
@@ -468,6 +473,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "onnx")]
     fn an_onnx_model_of_kind_relative_is_refused_under_metric_units() {
         let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
         let dir = std::env::temp_dir().join(format!("simrun-units-{}", std::process::id()));

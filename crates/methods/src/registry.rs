@@ -345,6 +345,15 @@ mod tests {
             // An ONNX entry is built from a committed test model; a family needing parameters
             // from one of its specs.
             let onnx = m.name == "onnx";
+            if onnx && cfg!(not(feature = "onnx")) {
+                // Built without tract: the entry is known, and constructing it says how to build it.
+                let e = crate::factory("onnx:m.onnx", None)
+                    .err()
+                    .unwrap()
+                    .to_string();
+                assert!(e.contains("--features onnx"), "{e}");
+                continue;
+            }
             let spec = match m.params {
                 Params::Required if onnx => {
                     format!("onnx:{}", root.join("tests/onnx/mono_unet.onnx").display())
