@@ -228,7 +228,23 @@ pub(crate) fn pooled(f: &simrun_harness::ResultFile) -> Vec<(bool, bool)> {
         .collect()
 }
 
-fn rate(flights: &[(bool, bool)], pick: &[usize], which: fn(&(bool, bool)) -> bool) -> f64 {
+/// Resample `r`'s draw of `n` indices with replacement on `stream` (1: flights, 2: test samples;
+/// `simrun_report::splits` gives each further split a stream of its own, below 16).
+pub(crate) fn resample(r: u64, n: usize, stream: u64) -> Vec<usize> {
+    (0..n as u64)
+        .map(|i| {
+            let x = simrun_harness::suite::splitmix64(SEED ^ (r << 40) ^ (stream << 36) ^ i);
+            (x % n as u64) as usize
+        })
+        .collect()
+}
+
+/// The share of the flights `pick` draws for which `which` holds.
+pub(crate) fn rate(
+    flights: &[(bool, bool)],
+    pick: &[usize],
+    which: fn(&(bool, bool)) -> bool,
+) -> f64 {
     let n = pick.len().max(1) as f64;
     pick.iter().filter(|&&i| which(&flights[i])).count() as f64 / n
 }
@@ -358,17 +374,7 @@ fn protocol(label: &str, members: &[Member], resamples: usize) -> Protocol {
     if let Some(first) = members.first() {
         let (nf, ns) = (first.flights.len(), first.openloop.scores.len());
         for r in 0..resamples as u64 {
-            let draw = |n: usize, stream: u64| -> Vec<usize> {
-                (0..n as u64)
-                    .map(|i| {
-                        let x = simrun_harness::suite::splitmix64(
-                            SEED ^ (r << 40) ^ (stream << 36) ^ i,
-                        );
-                        (x % n as u64) as usize
-                    })
-                    .collect()
-            };
-            let (fp, sp) = (draw(nf, 1), draw(ns, 2));
+            let (fp, sp) = (resample(r, nf, 1), resample(r, ns, 2));
             let (f, c, m) = values(Some(&fp), Some(&sp));
             for (k, xs) in m.iter().enumerate() {
                 if let Some(v) = spearman(xs, &f) {
@@ -782,6 +788,29 @@ pub fn write(
     Ok(md)
 }
 
+/// Test fixtures shared with the split comparison's tests (`crate::splits`).
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use simrun_learning::openloop::Score;
+    use simrun_nets::metrics::MetricsAcc;
+
+    /// One open-loop sample whose estimate is the truth plus `err` m at four depths (5, 8, 12,
+    /// 30 m), its section error `err` m.
+    pub fn score(err: f32) -> Score {
+        let mut s = Score {
+            near: [MetricsAcc::near(10.0), MetricsAcc::near(20.0)],
+            ..Default::default()
+        };
+        let truth = [5.0f32, 8.0, 12.0, 30.0];
+        let est: Vec<f32> = truth.iter().map(|t| t + err).collect();
+        s.all.add(&est, &truth);
+        s.near[0].add(&est, &truth);
+        s.near[1].add(&est, &truth);
+        s.section_error_m = err as f64;
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -806,21 +835,7 @@ mod tests {
     #[test]
     fn the_bootstrap_interval_holds_the_estimate_and_tightens_with_a_clear_relation() {
         // Three estimators whose errors order their failures, one flight outcome list each.
-        use simrun_learning::openloop::Score;
-        use simrun_nets::metrics::MetricsAcc;
-        let score = |err: f32| {
-            let mut s = Score {
-                near: [MetricsAcc::near(10.0), MetricsAcc::near(20.0)],
-                ..Default::default()
-            };
-            let truth = [5.0f32, 8.0, 12.0, 30.0];
-            let est: Vec<f32> = truth.iter().map(|t| t + err).collect();
-            s.all.add(&est, &truth);
-            s.near[0].add(&est, &truth);
-            s.near[1].add(&est, &truth);
-            s.section_error_m = err as f64;
-            s
-        };
+        let score = fixtures::score;
         let evals: Vec<Evaluated> = (0..4)
             .map(|k| Evaluated {
                 estimator: format!("e{k}=depth255").parse().unwrap(),

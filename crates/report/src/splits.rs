@@ -13,7 +13,9 @@
 //! It must not fly or compute open-loop metrics: it reads what `simrun sweep` and `simrun openloop`
 //! wrote.
 
-use crate::depth_vs_crashes::{METRICS, RESAMPLES, Rho, SEED, percentile_ci, pooled, spearman};
+use crate::depth_vs_crashes::{
+    METRICS, RESAMPLES, Rho, SEED, percentile_ci, pooled, rate, resample, spearman,
+};
 use anyhow::{Context, Result, bail};
 use simrun_experiment::sweep::{Grid, finished_cell, label_of};
 use simrun_learning::openloop::{Evaluated, Summary};
@@ -116,8 +118,8 @@ fn compare_members(
         let fail: Vec<f64> = members
             .iter()
             .map(|(_, f, _)| match fpick {
-                Some(p) => p.iter().filter(|&&i| f[i].0).count() as f64 / p.len().max(1) as f64,
-                None => f.iter().filter(|x| x.0).count() as f64 / f.len().max(1) as f64,
+                Some(p) => rate(f, p, |x| x.0),
+                None => rate(f, &(0..f.len()).collect::<Vec<_>>(), |x| x.0),
             })
             .collect();
         let rho: Vec<Vec<Option<f64>>> = (0..names.len())
@@ -143,21 +145,12 @@ fn compare_members(
     let mut boot = vec![vec![Vec::new(); METRICS.len()]; names.len()];
     let mut diffs = vec![vec![Vec::new(); METRICS.len()]; names.len() - 1];
     for r in 0..resamples as u64 {
-        let draw = |n: usize, stream: u64| -> Vec<usize> {
-            (0..n as u64)
-                .map(|i| {
-                    let x =
-                        simrun_harness::suite::splitmix64(SEED ^ (r << 40) ^ (stream << 36) ^ i);
-                    (x % n as u64) as usize
-                })
-                .collect()
-        };
-        let fp = draw(nf, 1);
+        let fp = resample(r, nf, 1);
         // The baseline's samples on the study's stream 2; the others on their own.
         let sp: Vec<Option<Vec<usize>>> = ns
             .iter()
             .enumerate()
-            .map(|(j, &n)| Some(draw(n, 2 + j as u64)))
+            .map(|(j, &n)| Some(resample(r, n, 2 + j as u64)))
             .collect();
         let v = values(Some(&fp), &sp);
         for k in 0..METRICS.len() {
@@ -277,27 +270,12 @@ pub fn write(grid_path: &Path, splits: &[(String, PathBuf)], out: &Path) -> Resu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use simrun_learning::openloop::Score;
-    use simrun_nets::metrics::MetricsAcc;
-
     /// A split whose errors order the estimators as their failure rates do predicts better than one
     /// whose errors are shuffled: its rho is 1, the difference is negative with an interval below
     /// 0; a split compared with itself differs by exactly 0.
     #[test]
     fn a_split_that_orders_the_failures_beats_a_shuffled_one_and_equals_itself() {
-        let score = |err: f32| {
-            let mut s = Score {
-                near: [MetricsAcc::near(10.0), MetricsAcc::near(20.0)],
-                ..Default::default()
-            };
-            let truth = [5.0f32, 8.0, 12.0, 30.0];
-            let est: Vec<f32> = truth.iter().map(|t| t + err).collect();
-            s.all.add(&est, &truth);
-            s.near[0].add(&est, &truth);
-            s.near[1].add(&est, &truth);
-            s.section_error_m = err as f64;
-            s
-        };
+        let score = crate::depth_vs_crashes::fixtures::score;
         let row = |k: usize, err: f32| Evaluated {
             estimator: format!("e{k}=depth255").parse().unwrap(),
             model: None,
