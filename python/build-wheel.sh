@@ -1,7 +1,8 @@
 #!/bin/sh
 # Build the Python package as an abi3 wheel (CPython 3.9 and later) that carries the simrun command
 # line, so that a Python user needs no Rust toolchain: `sh python/build-wheel.sh` from anywhere in
-# the repository writes target/wheels/simrun-<version>-cp39-abi3-<platform>.whl.
+# the repository writes target/wheel-dist/simrun-<version>-cp39-abi3-<platform>.whl (the folder
+# holds that wheel alone: `pip install ./python` leaves its own wheels in target/wheels).
 #
 # The wheel holds the native module (simrun._simrun, through maturin) and, as a wheel script,
 # the `simrun` binary (built here, stripped of its debug information): pip installs it into the
@@ -31,4 +32,7 @@ strip "$stage/simrun.data/scripts/simrun" 2>/dev/null || true
 sed "s|^manifest-path = .*|manifest-path = \"$PWD/crates/python/Cargo.toml\"|" python/pyproject.toml \
   > "$stage/pyproject.toml"
 printf 'data = "simrun.data"\n' >> "$stage/pyproject.toml"
-(cd "$stage" && "$MATURIN" build --release --out "$PWD/../wheels")
+dist=$PWD/target/wheel-dist
+rm -rf "$dist"
+(cd "$stage" && "$MATURIN" build --release --out "$dist")
+ls "$dist"/simrun-*.whl
