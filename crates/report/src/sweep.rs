@@ -110,108 +110,16 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             }
         }
     }
-    // The summary: one row per design.
-    let short = |m: &str| format!("`{}`", label_of(m));
-    md += "| design | ";
-    md += &grid
-        .methods
-        .iter()
-        .map(|m| format!("{} {} % [CI]", short(m), grid.outcome.short()))
-        .collect::<Vec<_>>()
-        .join(" | ");
-    md += &format!(" | `{}` success % per map (min) |", grid.reference);
-    // Against a reference design every method has a z of its own; against a reference method, all
-    // but that method.
-    let paired_with_self = grid.reference_design.is_some();
-    let others: Vec<&String> = grid
-        .methods
-        .iter()
-        .filter(|m| paired_with_self || **m != grid.reference)
-        .collect();
-    for m in &others {
-        md += &format!(" z {} |", short(m));
-    }
-    md += "\n|---|";
-    md += &"---|".repeat(grid.methods.len() + 1 + others.len());
-    md += "\n";
-    let ri = grid
-        .methods
-        .iter()
-        .position(|m| *m == grid.reference)
-        .unwrap_or(0);
-    for (i, d) in designs.iter().enumerate() {
-        let mark = match &selection {
-            Some((_, Some(sel))) if sel.chosen == Some(i) => " **(chosen)**",
-            Some((_, Some(sel))) if sel.admissible.contains(&i) => " (admissible)",
-            _ => "",
-        };
-        md += &format!("| {}{mark} |", d.design.label);
-        for c in &d.cells {
-            md += &match c {
-                Some(c) => format!(
-                    " {} |",
-                    pct_ci(grid.outcome.rate(&c.pooled), grid.outcome.ci95(&c.pooled))
-                ),
-                None => " not flown |".into(),
-            };
-        }
-        md += &match &d.cells[ri] {
-            Some(c) => {
-                let per: Vec<f64> = c.maps.iter().map(|(_, s)| s.success_rate()).collect();
-                let min = per.iter().cloned().fold(1.0, f64::min);
-                format!(
-                    " {} ({}) |",
-                    per.iter().map(|v| pct(*v)).collect::<Vec<_>>().join(" / "),
-                    pct(min)
-                )
-            }
-            None => " - |".into(),
-        };
-        for (j, c) in d.cells.iter().enumerate() {
-            if j == ri && !paired_with_self {
-                continue;
-            }
-            md += &match c {
-                Some(c) => format!(" {:+.2} (p {:.2e}) |", c.z(), c.p()),
-                None => " - |".into(),
-            };
-        }
-        md += "\n";
-    }
-    // Pairs against the grid's other comparison methods.
-    for (k, against) in grid.also_against.iter().enumerate() {
-        md += &format!(
-            "\nPaired with `{against}` (McNemar's exact test on {noun}s, maps pooled; z > 0: {verb} more than `{against}`):\n\n| design |"
-        );
-        let rest: Vec<(usize, &String)> = grid
-            .methods
-            .iter()
-            .enumerate()
-            .filter(|(_, m)| *m != against)
-            .collect();
-        for (_, m) in &rest {
-            md += &format!(" {} |", short(m));
-        }
-        md += "\n|---|";
-        md += &"---|".repeat(rest.len());
-        md += "\n";
-        for d in &designs {
-            md += &format!("| {} |", d.design.label);
-            for (j, _) in &rest {
-                md += &match d.cells[*j].as_ref().and_then(|c| c.also[k]) {
-                    Some((b, c)) => format!(
-                        " {:+.2} (p {:.2e}; {b} / {c}) |",
-                        z_of(b, c),
-                        stats::mcnemar_exact(b, c)
-                    ),
-                    None => " - |".into(),
-                };
-            }
-            md += "\n";
-        }
+    // The summary: one row per design, or, with a single design (no axes, no selection), one row
+    // per method (a grid of many methods reads down, not across).
+    let single = designs.len() == 1 && selection.is_none() && grid.reference_design.is_none();
+    if single {
+        md += &method_rows(grid, &designs[0]);
+    } else {
+        md += &design_rows(grid, &designs, &selection);
     }
     if let Some(l) = &grid.ladder {
-        md += &ladder_section(grid, l, &designs);
+        md += &ladder_section(grid, l, &designs, single);
     }
     if grid.ladder.is_some() || grid.acceptance.is_some() {
         md += &acceptance_section(grid, &designs);
@@ -698,10 +606,182 @@ fn acceptance_section(grid: &Grid, designs: &[DesignStats]) -> String {
     md
 }
 
-/// The ladder's section of a report: per design, the ladder's curve (pooled failure rate against
+/// The summary of a grid of designs: one row per design, a column per method's rate and per
+/// method's z against the reference; then one such table per `also_against` method.
+fn design_rows(
+    grid: &Grid,
+    designs: &[DesignStats],
+    selection: &Option<(&Select, Option<Selection>)>,
+) -> String {
+    let (noun, verb) = (grid.outcome.noun(), grid.outcome.verb());
+    let mut md = String::new();
+    let short = |m: &str| format!("`{}`", label_of(m));
+    md += "| design | ";
+    md += &grid
+        .methods
+        .iter()
+        .map(|m| format!("{} {} % [CI]", short(m), grid.outcome.short()))
+        .collect::<Vec<_>>()
+        .join(" | ");
+    md += &format!(" | `{}` success % per map (min) |", grid.reference);
+    // Against a reference design every method has a z of its own; against a reference method, all
+    // but that method.
+    let paired_with_self = grid.reference_design.is_some();
+    let others: Vec<&String> = grid
+        .methods
+        .iter()
+        .filter(|m| paired_with_self || **m != grid.reference)
+        .collect();
+    for m in &others {
+        md += &format!(" z {} |", short(m));
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(grid.methods.len() + 1 + others.len());
+    md += "\n";
+    let ri = grid
+        .methods
+        .iter()
+        .position(|m| *m == grid.reference)
+        .unwrap_or(0);
+    for (i, d) in designs.iter().enumerate() {
+        let mark = match &selection {
+            Some((_, Some(sel))) if sel.chosen == Some(i) => " **(chosen)**",
+            Some((_, Some(sel))) if sel.admissible.contains(&i) => " (admissible)",
+            _ => "",
+        };
+        md += &format!("| {}{mark} |", d.design.label);
+        for c in &d.cells {
+            md += &match c {
+                Some(c) => format!(
+                    " {} |",
+                    pct_ci(grid.outcome.rate(&c.pooled), grid.outcome.ci95(&c.pooled))
+                ),
+                None => " not flown |".into(),
+            };
+        }
+        md += &match &d.cells[ri] {
+            Some(c) => {
+                let per: Vec<f64> = c.maps.iter().map(|(_, s)| s.success_rate()).collect();
+                let min = per.iter().cloned().fold(1.0, f64::min);
+                format!(
+                    " {} ({}) |",
+                    per.iter().map(|v| pct(*v)).collect::<Vec<_>>().join(" / "),
+                    pct(min)
+                )
+            }
+            None => " - |".into(),
+        };
+        for (j, c) in d.cells.iter().enumerate() {
+            if j == ri && !paired_with_self {
+                continue;
+            }
+            md += &match c {
+                Some(c) => format!(" {:+.2} (p {:.2e}) |", c.z(), c.p()),
+                None => " - |".into(),
+            };
+        }
+        md += "\n";
+    }
+    // Pairs against the grid's other comparison methods.
+    for (k, against) in grid.also_against.iter().enumerate() {
+        md += &format!(
+            "\nPaired with `{against}` (McNemar's exact test on {noun}s, maps pooled; z > 0: {verb} more than `{against}`):\n\n| design |"
+        );
+        let rest: Vec<(usize, &String)> = grid
+            .methods
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| *m != against)
+            .collect();
+        for (_, m) in &rest {
+            md += &format!(" {} |", short(m));
+        }
+        md += "\n|---|";
+        md += &"---|".repeat(rest.len());
+        md += "\n";
+        for d in designs {
+            md += &format!("| {} |", d.design.label);
+            for (j, _) in &rest {
+                md += &match d.cells[*j].as_ref().and_then(|c| c.also[k]) {
+                    Some((b, c)) => format!(
+                        " {:+.2} (p {:.2e}; {b} / {c}) |",
+                        z_of(b, c),
+                        stats::mcnemar_exact(b, c)
+                    ),
+                    None => " - |".into(),
+                };
+            }
+            md += "\n";
+        }
+    }
+    md
+}
+
+/// The summary of a single design: one row per method, its rate, its z against the reference and
+/// against each `also_against` method; then the reference's success per map.
+fn method_rows(grid: &Grid, d: &DesignStats) -> String {
+    let out = grid.outcome.short();
+    let mut md = format!(
+        "| method | {out} % [CI] | z against `{}` (p) |",
+        grid.reference
+    );
+    for against in &grid.also_against {
+        md += &format!(
+            " z against `{against}` (p; only it / only this {}s) |",
+            grid.outcome.noun()
+        );
+    }
+    md += "\n|---|---|---|";
+    md += &"---|".repeat(grid.also_against.len());
+    md += "\n";
+    for (m, c) in grid.methods.iter().zip(&d.cells) {
+        md += &format!("| `{}` |", label_of(m));
+        let Some(c) = c else {
+            md += " not flown |";
+            md += &" |".repeat(1 + grid.also_against.len());
+            md += "\n";
+            continue;
+        };
+        md += &format!(
+            " {} |",
+            pct_ci(grid.outcome.rate(&c.pooled), grid.outcome.ci95(&c.pooled))
+        );
+        md += &if *m == grid.reference {
+            " (reference) |".into()
+        } else {
+            format!(" {:+.2} ({:.2e}) |", c.z(), c.p())
+        };
+        for (k, against) in grid.also_against.iter().enumerate() {
+            md += &match c.also[k] {
+                _ if m == against => " |".into(),
+                Some((b, c)) => format!(
+                    " {:+.2} ({:.2e}; {b} / {c}) |",
+                    z_of(b, c),
+                    stats::mcnemar_exact(b, c)
+                ),
+                None => " - |".into(),
+            };
+        }
+        md += "\n";
+    }
+    let ri = grid.methods.iter().position(|m| *m == grid.reference);
+    if let Some(c) = ri.and_then(|i| d.cells[i].as_ref()) {
+        let per: Vec<f64> = c.maps.iter().map(|(_, s)| s.success_rate()).collect();
+        md += &format!(
+            "\n`{}` success % per map: {} (least {}). z > 0: {} more than the method it is paired with.\n",
+            grid.reference,
+            per.iter().map(|v| pct(*v)).collect::<Vec<_>>().join(" / "),
+            pct(per.iter().cloned().fold(1.0, f64::min)),
+            grid.outcome.verb(),
+        );
+    }
+    md
+}
+
+/// The ladder's section of a report (one row per method when `single`): per design, the ladder's curve (pooled failure rate against
 /// sigma) and each other method's noise-equivalent sigma with its interval.
-fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
-    let at = |name: &str| grid.methods.iter().position(|m| m == name);
+fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats], single: bool) -> String {
+    let at = |name: &str| position(grid, name);
     let mut md = format!(
         "\n## Noise-equivalent sigma\n\nEach method's pooled {} rate read off the ladder's curve \
          ({}; the rung of sigma `s` multiplies each 16 x 16 block's depth by `exp(s z)`), linear in \
@@ -720,6 +800,9 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
         .iter()
         .filter(|m| !l.methods.contains(m))
         .collect();
+    if let ([d], true) = (designs, single) {
+        return md + &ladder_method_rows(grid, l, d, &others);
+    }
     md += &format!("| design | ladder {} % (by sigma) |", grid.outcome.short());
     for m in &others {
         md += &format!(" `{}` |", label_of(m));
@@ -728,17 +811,7 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
     md += &"---|".repeat(others.len());
     md += "\n";
     for d in designs {
-        let curve: Option<Vec<(f64, f64)>> = l
-            .methods
-            .iter()
-            .zip(&l.sigmas)
-            .map(|(m, s)| {
-                at(m)
-                    .and_then(|i| d.cells[i].as_ref())
-                    .map(|c| (*s, grid.outcome.rate(&c.pooled)))
-            })
-            .collect();
-        let Some(curve) = curve else {
+        let Some(curve) = ladder_curve(grid, l, d) else {
             md += &format!(
                 "| {} | not flown |{}\n",
                 d.design.label,
@@ -756,20 +829,68 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats]) -> String {
                 .join(" / ")
         );
         for m in &others {
-            md += &match at(m).and_then(|i| d.cells[i].as_ref()) {
-                Some(c) => {
-                    let [lo, hi] = grid.outcome.ci95(&c.pooled);
-                    format!(
-                        " {} [{}, {}] |",
-                        sigma_of(&curve, grid.outcome.rate(&c.pooled)),
-                        sigma_of(&curve, lo),
-                        sigma_of(&curve, hi)
-                    )
-                }
-                None => " - |".into(),
-            };
+            md += &format!(
+                " {} |",
+                equivalent(grid, &curve, at(m).and_then(|i| d.cells[i].as_ref()))
+            );
         }
         md += "\n";
+    }
+    md
+}
+
+/// The position of method `name` in the grid's list.
+fn position(grid: &Grid, name: &str) -> Option<usize> {
+    grid.methods.iter().position(|m| m == name)
+}
+
+/// The ladder's curve in design `d`: (sigma, pooled rate) per rung; `None` until every rung is
+/// flown.
+fn ladder_curve(grid: &Grid, l: &Ladder, d: &DesignStats) -> Option<Vec<(f64, f64)>> {
+    l.methods
+        .iter()
+        .zip(&l.sigmas)
+        .map(|(m, s)| {
+            position(grid, m)
+                .and_then(|i| d.cells[i].as_ref())
+                .map(|c| (*s, grid.outcome.rate(&c.pooled)))
+        })
+        .collect()
+}
+
+/// A cell's noise-equivalent sigma on `curve`, with its interval's; `-` when not flown.
+fn equivalent(grid: &Grid, curve: &[(f64, f64)], c: Option<&CellStats>) -> String {
+    match c {
+        Some(c) => {
+            let [lo, hi] = grid.outcome.ci95(&c.pooled);
+            format!(
+                "{} [{}, {}]",
+                sigma_of(curve, grid.outcome.rate(&c.pooled)),
+                sigma_of(curve, lo),
+                sigma_of(curve, hi)
+            )
+        }
+        None => "-".into(),
+    }
+}
+
+/// The ladder's section for a single design: the curve on a line, then one row per method.
+fn ladder_method_rows(grid: &Grid, l: &Ladder, d: &DesignStats, others: &[&String]) -> String {
+    let Some(curve) = ladder_curve(grid, l, d) else {
+        return "The ladder's curve waits until every rung is flown.\n".into();
+    };
+    let mut md = format!(
+        "The ladder's pooled {} % by sigma: {}.\n\n| method | noise-equivalent sigma [CI] |\n|---|---|\n",
+        grid.outcome.short(),
+        curve
+            .iter()
+            .map(|(s, f)| format!("{} at {s}", pct(*f)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for m in others {
+        let c = position(grid, m).and_then(|i| d.cells[i].as_ref());
+        md += &format!("| `{}` | {} |\n", label_of(m), equivalent(grid, &curve, c));
     }
     md
 }
@@ -840,6 +961,60 @@ mod tests {
         let md = acceptance_section(&g, &partial);
         assert!(md.contains("wait until every rung is flown"), "{md}");
         assert!(md.contains("waits for its cell"), "{md}");
+    }
+
+    /// A grid of one design reads down: a row per method (its rate, its z against the reference),
+    /// the ladder's noise-equivalent sigmas likewise; a grid of designs keeps a row per design.
+    #[test]
+    fn a_single_design_gets_a_row_per_method() {
+        let single = "name = \"t\"\nsuite = \"ci\"\nout = \"o\"\nreport = \"r.md\"\nmethods = [\"depth255\", \"depth255:noise=0.25\", \"constant\"]\nreference = \"depth255\"\n[ladder]\nsigmas = [0.0, 0.25]\nmethods = [\"depth255\", \"depth255:noise=0.25\"]\n";
+        let g = grid(single).unwrap();
+        let d = design("default", [10, 9], (0, 9), 2);
+        let md = method_rows(&g, &d);
+        let lines: Vec<&str> = md.lines().collect();
+        assert_eq!(
+            lines[0], "| method | fail % [CI] | z against `depth255` (p) |",
+            "{md}"
+        );
+        assert_eq!(
+            lines[2], "| `depth255` | 5.0 [0.9, 23.6] | (reference) |",
+            "{md}"
+        );
+        assert!(
+            lines[3].starts_with("| `depth255:noise=0.25` | ")
+                && lines[3].ends_with(" | +3.00 (3.91e-3) |"),
+            "{md}"
+        );
+        assert!(lines[4].starts_with("| `constant` | 90.0 "), "{md}");
+        assert!(
+            md.contains("`depth255` success % per map: 100.0 / 90.0 (least 90.0)."),
+            "{md}"
+        );
+        let md = ladder_section(
+            &g,
+            g.ladder.as_ref().unwrap(),
+            std::slice::from_ref(&d),
+            true,
+        );
+        assert!(
+            md.contains(
+                "| method | noise-equivalent sigma [CI] |\n|---|---|\n| `constant` | > 0.25 "
+            ),
+            "{md}"
+        );
+        // Several designs: a row each, a column per method.
+        let g = grid(GRID).unwrap();
+        let designs = vec![d.clone(), design("b", [10, 9], (0, 0), 2)];
+        let md = design_rows(&g, &designs, &None);
+        assert!(
+            md.starts_with("| design | `depth255` fail % [CI] | "),
+            "{md}"
+        );
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with("| b |")).count(),
+            1,
+            "{md}"
+        );
     }
 
     #[test]
