@@ -5,7 +5,8 @@
 //! - `depth10`: a 10 m depth camera (a cheap real sensor). Within 10 m it reads ground truth; beyond its
 //!   range a real time-of-flight or stereo sensor has no return and reports 0, and so does this one (sky
 //!   included). The max-sum planner reads 0 as "nearest", so the drone is drawn towards whatever is
-//!   within 10 m. This is our choice over clamping the range: it is what real sensors do, and only it
+//!   within 10 m; the measuring protocol's rules (clearance, primitives) read it as no return, as
+//!   they read the sky. This is our choice over clamping the range: it is what real sensors do, and only it
 //!   explains the paper's 70.5 % collisions with a 10 m camera on the nearly empty Coastline.
 //! - `depth10-clamp`: the clamping variant: ground truth clipped to 10 m, anything farther reads 10 m.
 //! - `depth255`: the ideal 255 m camera, ground truth clipped to 255 m.
@@ -104,8 +105,9 @@ impl std::str::FromStr for DepthUnits {
 }
 
 /// Turn an estimate in metres into the planner's image in `units`: the per-frame relative 0-255
-/// map ([`DepthUnits::Native`]), or metres clipped to 0-255 m with NaN read as 0, nearest
-/// ([`DepthUnits::Metric`]).
+/// map ([`DepthUnits::Native`]), or metres clipped to 0-255 m with NaN read as 0
+/// ([`DepthUnits::Metric`]). The metric rules read 0 as no return (the 10 m camera's beyond its
+/// range), so an estimate of 0 m or less, and NaN, reads as nothing there, not as nearest.
 pub fn to_planner_units(metres: &mut [f32], units: DepthUnits) {
     match units {
         DepthUnits::Native => learned::relative_0_255(metres),

@@ -266,7 +266,9 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
-    /// Fill from an image (NaN reads as 0 m, the nearest; no return as infinitely far).
+    /// Fill from an image: NaN reads as 0 m, the nearest; no return (a non-finite depth, and 0 or
+    /// less, what a range-limited camera reports beyond its range) as infinitely far, as the
+    /// clearance rule and the voxels read them.
     pub(crate) fn fill(&mut self, image: &[f32], width: usize, height: usize, m: &Motion) {
         self.position = m.position;
         self.rotation = m.rotation;
@@ -276,7 +278,15 @@ impl Snapshot {
         self.heights.clear();
         let base = &mut self.levels[0];
         base.clear();
-        base.extend(image.iter().map(|&z| if z.is_nan() { 0.0 } else { z }));
+        base.extend(image.iter().map(|&z| {
+            if z.is_nan() {
+                0.0
+            } else if z <= 0.0 {
+                f32::INFINITY
+            } else {
+                z
+            }
+        }));
         self.widths.push(width);
         self.heights.push(height);
         while self.widths.last().is_some_and(|&w| w > 1)
@@ -1107,6 +1117,43 @@ pub(crate) mod tests {
         }
         assert!(speeds[0] < 7.0, "{speeds:?}");
         assert!((speeds[1] - 8.0).abs() < 1e-4, "{speeds:?}");
+    }
+
+    /// A range-limited camera (the 10 m one) reports 0 where it has no return: the rule reads
+    /// that as nothing there, as it reads the sky, not as an obstacle at 0 m. A wall beyond the
+    /// range, and one within it with no return around it, give the decisions the same frames
+    /// with infinite depth in place of the zeros give; NaN still reads as the nearest.
+    #[test]
+    fn no_return_reads_as_far_not_as_an_obstacle() {
+        let m = motion([0.0, 0.0, 3.0], 0.0, [0.0; 3], 0.0);
+        let wall = |x: f32| ([x, -3.0, -50.0], [x + 1.0, 50.0, 50.0]);
+        for x in [30.0, 8.0] {
+            let truth = render(&m, &[wall(x)]);
+            let clip = |none: f32| -> Vec<f32> {
+                truth
+                    .iter()
+                    .map(|&z| if z <= 10.0 { z } else { none })
+                    .collect()
+            };
+            let (mut p, mut q) = (planner(20), planner(20));
+            let far = decide(&mut p, &m, &clip(f32::INFINITY), 8.0);
+            let zero = decide(&mut q, &m, &clip(0.0), 8.0);
+            assert!(!zero.hover, "wall at {x}: {zero:?}");
+            assert_eq!(format!("{zero:?}"), format!("{far:?}"), "wall at {x}");
+        }
+        let mut p = planner(20);
+        let d = decide(&mut p, &m, &vec![f32::NAN; W * H], 8.0);
+        let speed = d
+            .velocity
+            .unwrap()
+            .iter()
+            .map(|v| v * v)
+            .sum::<f32>()
+            .sqrt();
+        assert!(
+            d.hover || speed < 0.5 * 8.0,
+            "NaN everywhere is an obstacle at 0 m: at most a creep out of it, {d:?}"
+        );
     }
 
     /// The left half of the view blocked near: it turns right (negative `y`), away from it.
