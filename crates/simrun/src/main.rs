@@ -74,7 +74,7 @@ enum Cmd {
     Flow(flow::FlowArgs),
     /// One frame through a method: its raw output (.npy) and the planner's image (.png).
     Estimate(estimate::EstimateArgs),
-    /// Record a training dataset (previous RGB, RGB, depth) from depth255 flights through all maps.
+    /// Record a training dataset (previous RGB, RGB, true depth) from flights of any run: by default depth255 under the paper's max-sum planner, or any suite and method (--takeover: the ideal camera takes over near obstacles).
     Dataset(dataset::DatasetArgs),
     /// Train a learned estimator on a dataset (checkpoints every epoch, --resume).
     Train(learn::TrainArgs),
