@@ -78,7 +78,8 @@ pub struct Grid {
     #[serde(default)]
     pub axis: Vec<Axis>,
     pub select: Option<Select>,
-    /// Methods every other is also paired with, beside the reference (z and p columns of their own).
+    /// Methods every other is also paired with, beside the reference (z and p columns of their own):
+    /// each a `methods` entry or its label (`arm-A` for `arm-A=ours@FILE`).
     #[serde(default)]
     pub also_against: Vec<String>,
     /// A ladder of known noise (see [`Ladder`]): each other method's noise-equivalent sigma.
@@ -402,6 +403,14 @@ pub struct Design {
 }
 
 impl Grid {
+    /// The position in `methods` of `name`: an entry, or an entry's label.
+    pub fn method_index(&self, name: &str) -> Option<usize> {
+        self.methods
+            .iter()
+            .position(|m| m == name)
+            .or_else(|| self.methods.iter().position(|m| label_of(m) == name))
+    }
+
     /// Read and check a grid file (errors name the file).
     pub fn load(path: &Path) -> Result<Grid> {
         let text = std::fs::read_to_string(path)
@@ -441,9 +450,9 @@ impl Grid {
             }
         }
         for m in &self.also_against {
-            if !self.methods.contains(m) {
+            if self.method_index(m).is_none() {
                 return Err(format!(
-                    "also_against names `{m}`, which is not one of `methods`"
+                    "also_against names `{m}`, which is not one of `methods` (an entry or its label)"
                 ));
             }
         }
@@ -978,7 +987,7 @@ pub fn read(grid: &Grid) -> Result<Vec<DesignStats>> {
         let also: Vec<Option<ResultFile>> = grid
             .also_against
             .iter()
-            .map(|m| at(m).and_then(|i| files[i].clone()))
+            .map(|m| grid.method_index(m).and_then(|i| files[i].clone()))
             .collect();
         let mut cells = vec![];
         for (mi, f) in files.iter().enumerate() {
@@ -1276,10 +1285,30 @@ mod tests {
                 format!("{GRID}\n[acceptance]\nworse_pooled = [\"ours\"]\n"),
                 "[acceptance] names `ours`",
             ),
+            (
+                GRID.replace("[fixed]", "also_against = [\"flat\"]\n[fixed]"),
+                "also_against names `flat`",
+            ),
         ] {
             let e = grid(&edit).unwrap_err();
             assert!(e.contains(needle), "{needle}: {e}");
         }
+    }
+
+    /// `also_against` takes a method's entry or its label (`flat` for `flat=constant`).
+    #[test]
+    fn also_against_names_an_entry_or_its_label() {
+        let text = GRID
+            .replace("\"constant\"]", "\"constant\", \"flat=constant\"]")
+            .replace(
+                "[fixed]",
+                "also_against = [\"flat\", \"constant\"]\n[fixed]",
+            );
+        let g = grid(&text).unwrap();
+        assert_eq!(g.method_index("flat"), Some(3));
+        assert_eq!(g.method_index("flat=constant"), Some(3));
+        assert_eq!(g.method_index("constant"), Some(2));
+        assert_eq!(g.method_index("ours"), None);
     }
 
     #[test]

@@ -687,11 +687,12 @@ fn design_rows(
         md += &format!(
             "\nPaired with `{against}` (McNemar's exact test on {noun}s, maps pooled; z > 0: {verb} more than `{against}`):\n\n| design |"
         );
+        let own = grid.method_index(against);
         let rest: Vec<(usize, &String)> = grid
             .methods
             .iter()
             .enumerate()
-            .filter(|(_, m)| *m != against)
+            .filter(|(i, _)| Some(*i) != own)
             .collect();
         for (_, m) in &rest {
             md += &format!(" {} |", short(m));
@@ -753,7 +754,7 @@ fn method_rows(grid: &Grid, d: &DesignStats) -> String {
         };
         for (k, against) in grid.also_against.iter().enumerate() {
             md += &match c.also[k] {
-                _ if m == against => " |".into(),
+                _ if label_of(m) == label_of(against) => " |".into(),
                 Some((b, c)) => format!(
                     " {:+.2} ({:.2e}; {b} / {c}) |",
                     z_of(b, c),
