@@ -1211,6 +1211,25 @@ fn learned_method_trains_evaluates_and_flies() {
         "{}",
         stderr(&o)
     );
+    // The target encoding may change in a warm start (issue 50's log arms start from linear
+    // weights): the header's `init` records the file's.
+    let warm_log_dir = root.join("warm-log");
+    let o = train_into(
+        &warm_log_dir,
+        &root.join("warm-log.bin"),
+        &[
+            "--epochs",
+            "3",
+            "--init",
+            weights.to_str().unwrap(),
+            "--encoding",
+            "log",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let relog = lines(&warm_log_dir.join("log.jsonl"));
+    assert_eq!(relog[0]["init"]["encoding"], "linear", "{relog:?}");
+    assert_eq!(relog.last().unwrap()["epoch"], 3, "{relog:?}");
 
     let md = root.join("row.md");
     let o = simrun(&[

@@ -82,8 +82,10 @@ pub struct TrainSpec {
     pub resume: bool,
     /// Warm start from this weights file's network (e.g. results/models/ours.bin): its generator's
     /// parameters, with fresh discriminators, feature CNN and optimiser states. Epochs count on from
-    /// the file's `epochs_done`, so --epochs is the total. With --resume and a checkpoint in --out,
-    /// the checkpoint is continued; it must have been started from the same file.
+    /// the file's `epochs_done`, so --epochs is the total. Its target encoding may differ from
+    /// --encoding (recorded in the header's `init`): the network then learns the new targets. With
+    /// --resume and a checkpoint in --out, the checkpoint is continued; it must have been started
+    /// from the same file.
     #[cfg_attr(feature = "cli", arg(long, value_name = "W.bin"))]
     pub init: Option<PathBuf>,
     /// Stop early once the best validation RMSE has improved by less than --plateau-min (a
@@ -390,16 +392,12 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
             let bytes =
                 std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
             let file = Container::from_bytes(&bytes, path)?;
-            if file.config.encoding != cfg.encoding {
-                bail!(
-                    "{}: --init holds a network trained on the {} target encoding, not the {} asked for (--encoding {})",
-                    path.display(),
-                    file.config.encoding,
-                    cfg.encoding,
-                    file.config.encoding
-                );
-            }
-            if file.config != cfg {
+            // The target encoding may change (issue 50's log arms start from linear weights: the
+            // generator's parameters are the warm start, and its output learns the new targets);
+            // the init's is recorded. Everything else must be the network asked for.
+            let mut same = file.config.clone();
+            same.encoding = cfg.encoding;
+            if same != cfg {
                 bail!(
                     "{}: --init holds another network ({:?}) than the one asked for ({:?})",
                     path.display(),
@@ -415,10 +413,13 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
                     path.display()
                 );
             }
-            let stamp = serde_json::json!({
+            let mut stamp = serde_json::json!({
                 "path": path, "digest": format!("{:016x}", simrun_hash::fnv1a64(&bytes)),
                 "epochs": epochs,
             });
+            if file.config.encoding != cfg.encoding {
+                stamp["encoding"] = file.config.encoding.name().into();
+            }
             let steps = count(["steps", "step"]).unwrap_or(0);
             let wall = file.meta["wall_s"].as_f64().unwrap_or(0.0);
             Some((file, stamp, epochs, steps, wall))

@@ -423,9 +423,12 @@ impl Trainer {
 
     /// A warm start: the estimator's parameters are replaced by the `generator` blob of `file` (a
     /// weights file or a checkpoint, read from `path`, which labels errors); the discriminators, the
-    /// other CycleGAN generator and every optimiser state stay as [`Trainer::new`] made them.
+    /// other CycleGAN generator and every optimiser state stay as [`Trainer::new`] made them. The
+    /// file's target encoding may differ from the trainer's (the parameters do not depend on it).
     pub fn warm_start(&mut self, file: &Container, path: &std::path::Path) -> Result<(), NetError> {
-        if &file.config != self.config() {
+        let mut same = file.config.clone();
+        same.encoding = self.config().encoding;
+        if &same != self.config() {
             return Err(NetError::Weights {
                 path: path.to_path_buf(),
                 problem: format!(
