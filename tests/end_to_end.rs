@@ -1200,6 +1200,32 @@ fn learned_method_trains_evaluates_and_flies() {
         "{}",
         stderr(&o)
     );
+    // Another dataset's training samples join --data's with --also-data (DAgger's aggregate): 16 +
+    // 16 samples are 8 steps of 4 an epoch, and --limit spreads over both; resuming without it is
+    // training on another dataset, refused.
+    let agg = root.join("agg");
+    let also = ["--also-data", other.to_str().unwrap()];
+    let o = train_into(
+        &agg,
+        &root.join("agg.bin"),
+        &[&["--epochs", "1"][..], &also].concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("for 1 epochs, 8 steps"), "{out}");
+    let o = train_into(&agg, &root.join("agg.bin"), &["--epochs", "2", "--resume"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("another dataset"),
+        "{}",
+        stderr(&o)
+    );
+    let o = train_into(
+        &root.join("agg-limit"),
+        &root.join("agg-limit.bin"),
+        &[&["--epochs", "1", "--limit", "16"][..], &also].concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("for 1 epochs, 4 steps"));
     // --epochs is the total: a warm start must ask for more than the file has done.
     let o = train_into(
         &root.join("warm-short"),

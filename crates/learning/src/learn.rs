@@ -38,6 +38,11 @@ pub struct TrainSpec {
     /// Dataset directory written by `simrun dataset`.
     #[cfg_attr(feature = "cli", arg(long))]
     pub data: PathBuf,
+    /// More datasets whose training samples join --data's, in order (DAgger's aggregate: each
+    /// round's recording added to the data); validation stays --data's, and --limit spreads over
+    /// the whole. Repeat it for each.
+    #[cfg_attr(feature = "cli", arg(long = "also-data", value_name = "DIR"))]
+    pub also_data: Vec<PathBuf>,
     /// Run directory: checkpoint.bin (every epoch), log.jsonl, and the final weights.bin.
     #[cfg_attr(feature = "cli", arg(long))]
     pub out: Option<PathBuf>,
@@ -452,13 +457,38 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
     };
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let data = Dataset::open(&a.data)?;
+    let also = a
+        .also_data
+        .iter()
+        .map(|d| Dataset::open(d).map_err(anyhow::Error::from))
+        .collect::<Result<Vec<_>>>()?;
     let t0 = Instant::now();
-    let train_infos = take(&data, Split::Train, a.limit);
+    // The training samples of --data, then of each --also-data, spread over the whole by --limit.
+    let every: Vec<&Dataset> = std::iter::once(&data).chain(&also).collect();
+    let all: Vec<(usize, &SampleInfo)> = every
+        .iter()
+        .enumerate()
+        .flat_map(|(k, d)| d.samples(Split::Train).into_iter().map(move |i| (k, i)))
+        .collect();
+    let train_infos: Vec<(usize, &SampleInfo)> = match a.limit {
+        Some(n) if n < all.len() => (0..n).map(|i| all[i * all.len() / n]).collect(),
+        _ => all,
+    };
     if train_infos.is_empty() {
         bail!("{}: the train split is empty", a.data.display());
     }
     let val_infos = take(&data, Split::Val, Some(a.val_limit));
-    let encoded = encode_samples(&data, &train_infos, &cfg, false, progress, "train")?;
+    let mut encoded = Vec::with_capacity(train_infos.len());
+    for (k, d) in every.iter().enumerate() {
+        let mine: Vec<&SampleInfo> = train_infos
+            .iter()
+            .filter(|(j, _)| *j == k)
+            .map(|(_, i)| *i)
+            .collect();
+        if !mine.is_empty() {
+            encoded.extend(encode_samples(d, &mine, &cfg, false, progress, "train")?);
+        }
+    }
     let val = encode_samples(&data, &val_infos, &cfg, true, progress, "val")?;
     let mut set = TrainSet {
         size: cfg.size,
@@ -479,11 +509,16 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
         t0.elapsed().as_secs_f64()
     ));
     // What a resumed run must train on again (the dataset is a function of its recipe).
-    let m = &data.manifest;
-    let recipe = serde_json::json!({
-        "seed": m.seed, "every": m.every, "max_per_flight": m.max_per_flight,
-        "requested": m.requested, "maps": m.maps, "method": m.method, "camera": [m.width, m.height],
-    });
+    let recipe_of = |m: &simrun_dataset::Manifest| {
+        serde_json::json!({
+            "seed": m.seed, "every": m.every, "max_per_flight": m.max_per_flight,
+            "requested": m.requested, "maps": m.maps, "method": m.method, "camera": [m.width, m.height],
+        })
+    };
+    let mut recipe = recipe_of(&data.manifest);
+    if !also.is_empty() {
+        recipe["also"] = also.iter().map(|d| recipe_of(&d.manifest)).collect();
+    }
     let device = simrun_nets::cpu().autodiff();
     // `init_stamp`: the warm start's file (path, digest, epochs) the run began from, if any; a
     // resumed run keeps its checkpoint's.
@@ -763,11 +798,20 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
         last_val = Some(evaluate(&trainer.generator(), &cfg, &val));
     }
     let manifest = &data.manifest;
+    let mut dataset_meta = serde_json::json!({
+        "dir": a.data, "seed": manifest.seed, "train_samples_used": set.len(),
+        "counts": manifest.counts(), "camera": [manifest.width, manifest.height],
+    });
+    if !also.is_empty() {
+        dataset_meta["also"] = a
+            .also_data
+            .iter()
+            .zip(&also)
+            .map(|(dir, d)| serde_json::json!({"dir": dir, "seed": d.manifest.seed, "counts": d.manifest.counts()}))
+            .collect();
+    }
     let meta = serde_json::json!({
-        "dataset": {
-            "dir": a.data, "seed": manifest.seed, "train_samples_used": set.len(),
-            "counts": manifest.counts(), "camera": [manifest.width, manifest.height],
-        },
+        "dataset": dataset_meta,
         "schedule": schedule,
         "epochs_done": epochs_done,
         "stopped": stopped,
