@@ -287,7 +287,11 @@ fn encode_samples(
 /// The samples of `split`; with a `limit`, that many spread evenly over the split (the manifest lists
 /// samples map by map, so its first N would all be Blocks).
 pub(crate) fn take(data: &Dataset, split: Split, limit: Option<usize>) -> Vec<&SampleInfo> {
-    let v = data.samples(split);
+    spread(data.samples(split), limit)
+}
+
+/// With a `limit` below its length, that many of `v` spread evenly over it; else all of it.
+fn spread<T: Copy>(v: Vec<T>, limit: Option<usize>) -> Vec<T> {
     match limit {
         Some(n) if n < v.len() => (0..n).map(|i| v[i * v.len() / n]).collect(),
         _ => v,
@@ -470,10 +474,7 @@ pub fn train(a: &TrainSpec, progress: &dyn TrainProgress, stop: &Stop) -> Result
         .enumerate()
         .flat_map(|(k, d)| d.samples(Split::Train).into_iter().map(move |i| (k, i)))
         .collect();
-    let train_infos: Vec<(usize, &SampleInfo)> = match a.limit {
-        Some(n) if n < all.len() => (0..n).map(|i| all[i * all.len() / n]).collect(),
-        _ => all,
-    };
+    let train_infos = spread(all, a.limit);
     if train_infos.is_empty() {
         bail!("{}: the train split is empty", a.data.display());
     }

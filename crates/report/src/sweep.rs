@@ -704,11 +704,7 @@ fn design_rows(
             md += &format!("| {} |", d.design.label);
             for (j, _) in &rest {
                 md += &match d.cells[*j].as_ref().and_then(|c| c.also[k]) {
-                    Some((b, c)) => format!(
-                        " {:+.2} (p {:.2e}; {b} / {c}) |",
-                        z_of(b, c),
-                        stats::mcnemar_exact(b, c)
-                    ),
+                    Some(pair) => format!(" {} |", paired(pair, "p ")),
                     None => " - |".into(),
                 };
             }
@@ -735,7 +731,7 @@ fn method_rows(grid: &Grid, d: &DesignStats) -> String {
     md += "\n|---|---|---|";
     md += &"---|".repeat(grid.also_against.len());
     md += "\n";
-    for (m, c) in grid.methods.iter().zip(&d.cells) {
+    for (i, (m, c)) in grid.methods.iter().zip(&d.cells).enumerate() {
         md += &format!("| `{}` |", label_of(m));
         let Some(c) = c else {
             md += " not flown |";
@@ -754,19 +750,17 @@ fn method_rows(grid: &Grid, d: &DesignStats) -> String {
         };
         for (k, against) in grid.also_against.iter().enumerate() {
             md += &match c.also[k] {
-                _ if label_of(m) == label_of(against) => " |".into(),
-                Some((b, c)) => format!(
-                    " {:+.2} ({:.2e}; {b} / {c}) |",
-                    z_of(b, c),
-                    stats::mcnemar_exact(b, c)
-                ),
+                _ if grid.method_index(against) == Some(i) => " |".into(),
+                Some(pair) => format!(" {} |", paired(pair, "")),
                 None => " - |".into(),
             };
         }
         md += "\n";
     }
-    let ri = grid.methods.iter().position(|m| *m == grid.reference);
-    if let Some(c) = ri.and_then(|i| d.cells[i].as_ref()) {
+    if let Some(c) = grid
+        .method_index(&grid.reference)
+        .and_then(|i| d.cells[i].as_ref())
+    {
         let per: Vec<f64> = c.maps.iter().map(|(_, s)| s.success_rate()).collect();
         md += &format!(
             "\n`{}` success % per map: {} (least {}). z > 0: {} more than the method it is paired with.\n",
@@ -782,7 +776,7 @@ fn method_rows(grid: &Grid, d: &DesignStats) -> String {
 /// The ladder's section of a report (one row per method when `single`): per design, the ladder's curve (pooled failure rate against
 /// sigma) and each other method's noise-equivalent sigma with its interval.
 fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats], single: bool) -> String {
-    let at = |name: &str| position(grid, name);
+    let at = |name: &str| grid.method_index(name);
     let mut md = format!(
         "\n## Noise-equivalent sigma\n\nEach method's pooled {} rate read off the ladder's curve \
          ({}; the rung of sigma `s` multiplies each 16 x 16 block's depth by `exp(s z)`), linear in \
@@ -840,9 +834,14 @@ fn ladder_section(grid: &Grid, l: &Ladder, designs: &[DesignStats], single: bool
     md
 }
 
-/// The position of method `name` in the grid's list.
-fn position(grid: &Grid, name: &str) -> Option<usize> {
-    grid.methods.iter().position(|m| m == name)
+/// A pair's cell: z and McNemar's exact p of the discordant flights `(b, c)` (only the other
+/// method fails, only this one), with the p labelled `p_label`, and the pair.
+fn paired((b, c): (usize, usize), p_label: &str) -> String {
+    format!(
+        "{:+.2} ({p_label}{:.2e}; {b} / {c})",
+        z_of(b, c),
+        stats::mcnemar_exact(b, c)
+    )
 }
 
 /// The ladder's curve in design `d`: (sigma, pooled rate) per rung; `None` until every rung is
@@ -852,7 +851,7 @@ fn ladder_curve(grid: &Grid, l: &Ladder, d: &DesignStats) -> Option<Vec<(f64, f6
         .iter()
         .zip(&l.sigmas)
         .map(|(m, s)| {
-            position(grid, m)
+            grid.method_index(m)
                 .and_then(|i| d.cells[i].as_ref())
                 .map(|c| (*s, grid.outcome.rate(&c.pooled)))
         })
@@ -890,7 +889,7 @@ fn ladder_method_rows(grid: &Grid, l: &Ladder, d: &DesignStats, others: &[&Strin
             .join(", ")
     );
     for m in others {
-        let c = position(grid, m).and_then(|i| d.cells[i].as_ref());
+        let c = grid.method_index(m).and_then(|i| d.cells[i].as_ref());
         md += &format!("| `{}` | {} |\n", label_of(m), equivalent(grid, &curve, c));
     }
     md
