@@ -84,8 +84,17 @@ pub struct Guide {
     /// Each column's points of a frame (reused).
     columns: Vec<([f32; 2], [f32; 2], f32)>,
     hits: Vec<usize>,
-    /// The distance to the nearest occupied cell (m), at the last planning.
+    /// The distance to the nearest occupied cell (m), at the last planning: exact below
+    /// [`SOFT_M`], and [`SOFT_M`] or more where the exact distance is (see [`Guide::distances`]).
     dist: Vec<f32>,
+    /// Since the last planning: the cells that became occupied, and whether one stopped being
+    /// occupied (or the grid is new), which needs the whole transform again.
+    added: Vec<usize>,
+    stale: bool,
+    /// The rectangle transformed when only cells were added (reused).
+    local: Vec<f32>,
+    /// Each cell centre's distance to the goal (m), for A* (once a flight).
+    to_goal: Vec<f32>,
     /// A*'s cost so far, predecessor and closed set per cell (reused between plannings).
     cost: Vec<f32>,
     from: Vec<usize>,
@@ -106,6 +115,9 @@ impl Guide {
         self.hit_at.clear();
         self.miss_at.clear();
         self.dist.clear();
+        self.added.clear();
+        self.stale = true;
+        self.to_goal.clear();
         self.way.clear();
         self.frame = 0;
         self.since = 0;
@@ -118,8 +130,10 @@ impl Guide {
     }
 
     fn cell(&self, p: [f32; 2]) -> Option<usize> {
-        let x = ((p[0] - self.origin[0]) / CELL_M).floor();
-        let y = ((p[1] - self.origin[1]) / CELL_M).floor();
+        let x = (p[0] - self.origin[0]) / CELL_M;
+        let y = (p[1] - self.origin[1]) / CELL_M;
+        // Not negative (nor NaN): the cast truncates, which is the floor there (and needs no
+        // call to `floorf`, as the baseline x86-64 target has no rounding instruction).
         (x >= 0.0 && y >= 0.0 && (x as usize) < self.w && (y as usize) < self.h)
             .then(|| y as usize * self.w + x as usize)
     }
@@ -155,6 +169,12 @@ impl Guide {
         self.hit_at = vec![0; n];
         self.miss_at = vec![0; n];
         self.dist = vec![f32::INFINITY; n];
+        self.to_goal = (0..n)
+            .map(|i| {
+                let c = self.centre(i);
+                (c[0] - goal[0]).hypot(c[1] - goal[1])
+            })
+            .collect();
     }
 
     /// Add a frame (metric depth `image` seen with `m`) to the map of a flight to `goal`.
@@ -228,15 +248,26 @@ impl Guide {
                     && self.miss_at[c] != frame
                 {
                     self.miss_at[c] = frame;
-                    self.odds[c] = (self.odds[c] - MISS).max(LO);
+                    self.set_odds(c, (self.odds[c] - MISS).max(LO));
                 }
             }
         }
         for k in 0..self.hits.len() {
             let c = self.hits[k];
-            self.odds[c] = (self.odds[c] + HIT).min(HI);
+            self.set_odds(c, (self.odds[c] + HIT).min(HI));
         }
         self.since += 1;
+    }
+
+    /// Set cell `c`'s log-odds, noting for [`Guide::distances`] whether it became occupied or
+    /// stopped being so.
+    fn set_odds(&mut self, c: usize, odds: i8) {
+        let was = self.odds[c];
+        self.odds[c] = odds;
+        if was <= 0 && odds > 0 {
+            self.added.push(c);
+        }
+        self.stale |= was > 0 && odds <= 0;
     }
 
     /// The preferred unit direction (horizontal) from `m`'s position: towards the pursuit point
@@ -310,14 +341,215 @@ impl Guide {
     }
 
     /// The distance of every cell to the nearest occupied one (m; a two-pass chamfer transform,
-    /// 1 and sqrt 2 cells).
+    /// 1 and sqrt 2 cells), as far as planning reads it: below [`SOFT_M`] exactly (to the bit)
+    /// the whole grid's transform, elsewhere [`SOFT_M`] or more.
+    ///
+    /// The whole grid is transformed only when a cell stopped being occupied since the last
+    /// planning (or the grid is new). When cells were only added, the transform is run over the
+    /// rectangle of the added cells grown by [`GROW`] cells, and its distances lower the old
+    /// ones. A transform's value is the least of its paths' sums (each summed in path order,
+    /// and addition is monotone); every path of the rectangle is one of the whole grid's, and a
+    /// path that leaves the rectangle from a cell in the added ones' box is longer than
+    /// [`SOFT_M`]: so below [`SOFT_M`] both give the same least sum, and the old distances keep
+    /// the paths from the old cells.
     fn distances(&mut self) {
         let (w, h) = (self.w, self.h);
-        let (a, b) = (CELL_M, CELL_M * std::f32::consts::SQRT_2);
-        for (d, &o) in self.dist.iter_mut().zip(&self.odds) {
-            *d = if o > 0 { 0.0 } else { f32::INFINITY };
+        if self.stale {
+            for (d, &o) in self.dist.iter_mut().zip(&self.odds) {
+                *d = if o > 0 { 0.0 } else { f32::INFINITY };
+            }
+            chamfer(&mut self.dist, w, h);
+        } else if !self.added.is_empty() {
+            let (mut x0, mut x1, mut y0, mut y1) = (w, 0, h, 0);
+            for &c in &self.added {
+                let (x, y) = (c % w, c / w);
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            }
+            let (x0, y0) = (x0.saturating_sub(GROW), y0.saturating_sub(GROW));
+            let (x1, y1) = ((x1 + GROW).min(w - 1), (y1 + GROW).min(h - 1));
+            let (rw, rh) = (x1 - x0 + 1, y1 - y0 + 1);
+            self.local.clear();
+            for y in y0..=y1 {
+                let row = &self.odds[y * w + x0..=y * w + x1];
+                self.local
+                    .extend(row.iter().map(|&o| if o > 0 { 0.0 } else { f32::INFINITY }));
+            }
+            chamfer(&mut self.local, rw, rh);
+            for y in 0..rh {
+                let row = &mut self.dist[(y0 + y) * w + x0..=(y0 + y) * w + x1];
+                for (d, &l) in row.iter_mut().zip(&self.local[y * rw..(y + 1) * rw]) {
+                    *d = lesser(*d, l);
+                }
+            }
         }
-        let dist = &mut self.dist;
+        self.stale = false;
+        self.added.clear();
+    }
+
+    /// Plan the way from `pos` to the goal (A*, see the module doc); an empty way when none.
+    fn plan(&mut self, pos: [f32; 2]) {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        self.way.clear();
+        let Some(start) = self.cell(pos) else {
+            return;
+        };
+        self.distances();
+        let goal = self.goal;
+        let to_goal = |p: [f32; 2]| (p[0] - goal[0]).hypot(p[1] - goal[1]);
+        let n = self.w * self.h;
+        let cell_to_goal = std::mem::take(&mut self.to_goal);
+        let (mut cost, mut from, mut closed) = (
+            std::mem::take(&mut self.cost),
+            std::mem::take(&mut self.from),
+            std::mem::take(&mut self.closed),
+        );
+        cost.clear();
+        cost.resize(n, f32::INFINITY);
+        from.clear();
+        from.resize(n, usize::MAX);
+        closed.clear();
+        closed.resize(n, false);
+        let mut heap = BinaryHeap::new();
+        // Costs are positive: their bits order as they do.
+        let key = |f: f32| f.max(0.0).to_bits();
+        cost[start] = 0.0;
+        heap.push(Reverse((key((to_goal(pos) - SLACK_M).max(0.0)), start)));
+        let (w, h) = (self.w as isize, self.h as isize);
+        let mut expanded = 0;
+        let mut end = None;
+        while let Some(Reverse((_, i))) = heap.pop() {
+            if closed[i] {
+                continue;
+            }
+            closed[i] = true;
+            if cell_to_goal[i] <= SLACK_M {
+                end = Some(i);
+                break;
+            }
+            expanded += 1;
+            if expanded > MAX_EXPANDED {
+                break;
+            }
+            let (x, y) = ((i % self.w) as isize, (i / self.w) as isize);
+            for (dx, dy) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                    continue;
+                }
+                let j = ny as usize * self.w + nx as usize;
+                if closed[j] {
+                    continue;
+                }
+                let q = self.centre(j);
+                let d = self.dist[j];
+                if d < CLEAR_M
+                    && cell_to_goal[j] > SLACK_M
+                    && (q[0] - pos[0]).hypot(q[1] - pos[1]) > START_FREE_M
+                {
+                    continue;
+                }
+                let len = if dx != 0 && dy != 0 {
+                    CELL_M * std::f32::consts::SQRT_2
+                } else {
+                    CELL_M
+                };
+                let soft = ((SOFT_M - d) / SOFT_M).clamp(0.0, 1.0);
+                let g = cost[i] + len * (1.0 + PENALTY * soft);
+                if g < cost[j] {
+                    cost[j] = g;
+                    from[j] = i;
+                    heap.push(Reverse((key(g + (cell_to_goal[j] - SLACK_M).max(0.0)), j)));
+                }
+            }
+        }
+        if let Some(mut i) = end {
+            let mut way = vec![self.centre(i)];
+            while from[i] != usize::MAX {
+                i = from[i];
+                way.push(self.centre(i));
+            }
+            way.reverse();
+            self.way = way;
+        }
+        (self.cost, self.from, self.closed) = (cost, from, closed);
+        self.to_goal = cell_to_goal;
+    }
+}
+
+/// How many cells [`Guide::distances`] grows the added cells' box by: a path that leaves it is
+/// longer than [`SOFT_M`] by a cell at least.
+const GROW: usize = (SOFT_M / CELL_M) as usize + 1;
+
+/// The lesser of two distances. No NaN arises in the transform (sums of finite steps and
+/// infinity), so a comparison stands in for `f32::min` and its NaN handling.
+fn lesser(x: f32, y: f32) -> f32 {
+    if y < x { y } else { x }
+}
+
+/// The two-pass chamfer transform (steps of [`CELL_M`] and its sqrt 2 multiple) of the `w` x
+/// `h` grid `d`, in place: 0 at the occupied cells and infinity elsewhere on entry. Each row takes
+/// the row before's candidates (independent of one another), then runs its own chain along the
+/// row: the same sums and the same least of them as cell by cell.
+fn chamfer(d: &mut [f32], w: usize, h: usize) {
+    let (a, b) = (CELL_M, CELL_M * std::f32::consts::SQRT_2);
+    let from_row = |d: &mut [f32], row: usize, other: usize| {
+        for x in 0..w {
+            let o = other + x;
+            let mut v = lesser(d[row + x], d[o] + a);
+            if x > 0 {
+                v = lesser(v, d[o - 1] + b);
+            }
+            if x + 1 < w {
+                v = lesser(v, d[o + 1] + b);
+            }
+            d[row + x] = v;
+        }
+    };
+    for y in 0..h {
+        let row = y * w;
+        if y > 0 {
+            from_row(d, row, row - w);
+        }
+        let mut prev = d[row];
+        for v in &mut d[row + 1..row + w] {
+            prev = lesser(*v, prev + a);
+            *v = prev;
+        }
+    }
+    for y in (0..h).rev() {
+        let row = y * w;
+        if y + 1 < h {
+            from_row(d, row, row + w);
+        }
+        let mut prev = d[row + w - 1];
+        for v in d[row..row + w - 1].iter_mut().rev() {
+            prev = lesser(*v, prev + a);
+            *v = prev;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The transform as it was written first: the whole grid, cell by cell, with `f32::min`.
+    fn reference(odds: &[i8], w: usize, h: usize) -> Vec<f32> {
+        let (a, b) = (CELL_M, CELL_M * std::f32::consts::SQRT_2);
+        let mut dist: Vec<f32> = odds
+            .iter()
+            .map(|&o| if o > 0 { 0.0 } else { f32::INFINITY })
+            .collect();
         for y in 0..h {
             for x in 0..w {
                 let i = y * w + x;
@@ -356,101 +588,80 @@ impl Guide {
                 dist[i] = v;
             }
         }
+        dist
     }
 
-    /// Plan the way from `pos` to the goal (A*, see the module doc); an empty way when none.
-    fn plan(&mut self, pos: [f32; 2]) {
-        use std::cmp::Reverse;
-        use std::collections::BinaryHeap;
-        self.way.clear();
-        let Some(start) = self.cell(pos) else {
-            return;
-        };
-        self.distances();
-        let goal = self.goal;
-        let to_goal = |p: [f32; 2]| (p[0] - goal[0]).hypot(p[1] - goal[1]);
-        let n = self.w * self.h;
-        let (mut cost, mut from, mut closed) = (
-            std::mem::take(&mut self.cost),
-            std::mem::take(&mut self.from),
-            std::mem::take(&mut self.closed),
-        );
-        cost.clear();
-        cost.resize(n, f32::INFINITY);
-        from.clear();
-        from.resize(n, usize::MAX);
-        closed.clear();
-        closed.resize(n, false);
-        let mut heap = BinaryHeap::new();
-        // Costs are positive: their bits order as they do.
-        let key = |f: f32| f.max(0.0).to_bits();
-        cost[start] = 0.0;
-        heap.push(Reverse((key((to_goal(pos) - SLACK_M).max(0.0)), start)));
-        let (w, h) = (self.w as isize, self.h as isize);
-        let mut expanded = 0;
-        let mut end = None;
-        while let Some(Reverse((_, i))) = heap.pop() {
-            if closed[i] {
-                continue;
-            }
-            closed[i] = true;
-            let c = self.centre(i);
-            if to_goal(c) <= SLACK_M {
-                end = Some(i);
-                break;
-            }
-            expanded += 1;
-            if expanded > MAX_EXPANDED {
-                break;
-            }
-            let (x, y) = ((i % self.w) as isize, (i / self.w) as isize);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                    continue;
+    /// A small deterministic generator (the test needs no crate for it).
+    struct Lcg(u64);
+    impl Lcg {
+        fn below(&mut self, n: usize) -> usize {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((self.0 >> 33) as usize) % n
+        }
+    }
+
+    #[test]
+    fn the_kept_transform_is_the_whole_grids_to_the_bit_below_the_soft_distance() {
+        let mut g = Guide::default();
+        g.ensure([0.0, 0.0, 3.0], [20.0, 7.0, 3.0]);
+        let (w, h) = (g.w, g.h);
+        let mut rng = Lcg(7);
+        let mut wholes = 0;
+        for round in 0..300 {
+            // Mostly a few cells hit (a frame's new obstacle), now and then some cleared.
+            for _ in 0..1 + rng.below(12) {
+                let (x, y) = (rng.below(w), rng.below(h));
+                // Clusters, as walls are: a run of cells along a row or a column.
+                for k in 0..1 + rng.below(6) {
+                    let c = if round % 2 == 0 {
+                        y * w + (x + k).min(w - 1)
+                    } else {
+                        (y + k).min(h - 1) * w + x
+                    };
+                    g.set_odds(c, (g.odds[c] + HIT).min(HI));
                 }
-                let j = ny as usize * self.w + nx as usize;
-                if closed[j] {
-                    continue;
+            }
+            if rng.below(6) == 0 {
+                for _ in 0..1 + rng.below(20) {
+                    let c = rng.below(w * h);
+                    g.set_odds(c, (g.odds[c] - 4 * MISS).max(LO));
                 }
-                let q = self.centre(j);
-                let near_start = (q[0] - pos[0]).hypot(q[1] - pos[1]) <= START_FREE_M;
-                let d = self.dist[j];
-                if d < CLEAR_M && !near_start && to_goal(q) > SLACK_M {
-                    continue;
-                }
-                let len = if dx != 0 && dy != 0 {
-                    CELL_M * std::f32::consts::SQRT_2
+            }
+            wholes += usize::from(g.stale);
+            g.distances();
+            let want = reference(&g.odds, w, h);
+            for (i, (&got, &want)) in g.dist.iter().zip(&want).enumerate() {
+                if want < SOFT_M {
+                    assert_eq!(got.to_bits(), want.to_bits(), "round {round}, cell {i}");
                 } else {
-                    CELL_M
-                };
-                let soft = ((SOFT_M - d) / SOFT_M).clamp(0.0, 1.0);
-                let g = cost[i] + len * (1.0 + PENALTY * soft);
-                if g < cost[j] {
-                    cost[j] = g;
-                    from[j] = i;
-                    heap.push(Reverse((key(g + (to_goal(q) - SLACK_M).max(0.0)), j)));
+                    assert!(got >= SOFT_M, "round {round}, cell {i}: {got} for {want}");
                 }
             }
         }
-        if let Some(mut i) = end {
-            let mut way = vec![self.centre(i)];
-            while from[i] != usize::MAX {
-                i = from[i];
-                way.push(self.centre(i));
-            }
-            way.reverse();
-            self.way = way;
-        }
-        (self.cost, self.from, self.closed) = (cost, from, closed);
+        // Both ways were taken: the whole grid, and the rectangles.
+        assert!(wholes > 10 && wholes < 200, "{wholes} whole transforms");
+    }
+
+    #[test]
+    fn an_obstacles_distances_are_the_chamfer_steps() {
+        let mut g = Guide::default();
+        g.ensure([0.0, 0.0, 3.0], [10.0, 0.0, 3.0]);
+        g.distances();
+        let c = 40 * g.w + 50;
+        g.set_odds(c, HIT);
+        g.distances();
+        let sqrt2 = std::f32::consts::SQRT_2;
+        assert_eq!(g.dist[c], 0.0);
+        assert_eq!(g.dist[c + 1], CELL_M);
+        assert_eq!(g.dist[c - 2 * g.w], 2.0 * CELL_M);
+        assert_eq!(g.dist[c + g.w + 1], CELL_M * sqrt2);
+        assert_eq!(g.dist[c + g.w + 2], CELL_M + CELL_M * sqrt2);
+        // Cleared again: nothing is near any more.
+        g.set_odds(c, 0);
+        g.distances();
+        assert!(g.dist.iter().all(|d| d.is_infinite()));
     }
 }

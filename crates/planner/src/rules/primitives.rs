@@ -107,7 +107,14 @@ pub const VOXEL_FRAMES: u32 = 50;
 pub struct Voxels {
     cells: std::collections::HashMap<(i32, i32, i32), u32, BuildVoxelHasher>,
     frame: u32,
+    /// The voxels this frame marked, direct-mapped by their hash (each slot the last one that
+    /// fell in it): a pixel whose voxel is there needs no lookup of the map, as marking it again
+    /// changes nothing.
+    marked: Vec<((i32, i32, i32), u32)>,
 }
+
+/// [`Voxels::marked`]'s slots (a power of 2).
+const MARKED: usize = 1024;
 
 /// The voxel map's hasher: FxHash's rotate-xor-multiply over the three coordinates, about 8x
 /// cheaper than the standard library's SipHash on these keys (a frame inserts some 5,000). The
@@ -141,6 +148,7 @@ impl Voxels {
     /// Forget everything (a new flight).
     pub fn clear(&mut self) {
         self.cells.clear();
+        self.marked.clear();
         self.frame = 0;
     }
 
@@ -150,6 +158,9 @@ impl Voxels {
         let [f, cx, cy] = m.pinhole;
         let r = m.rotation;
         // Neighbouring pixels mostly fall in one voxel: marking it again changes nothing.
+        if self.marked.len() != MARKED {
+            self.marked = vec![((0, 0, 0), 0); MARKED];
+        }
         let mut last = None;
         for y in (0..height).step_by(2) {
             for x in (0..width).step_by(2) {
@@ -166,8 +177,16 @@ impl Voxels {
                 });
                 let key = voxel(w);
                 if last != Some(key) {
-                    self.cells.insert(key, self.frame);
                     last = Some(key);
+                    let mut h = VoxelHasher::default();
+                    for k in [key.0, key.1, key.2] {
+                        h.add(u64::from(k as u32));
+                    }
+                    let slot = &mut self.marked[(h.0 >> 54) as usize & (MARKED - 1)];
+                    if *slot != (key, self.frame) {
+                        *slot = (key, self.frame);
+                        self.cells.insert(key, self.frame);
+                    }
                 }
             }
         }
