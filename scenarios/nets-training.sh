@@ -127,3 +127,68 @@ done
 
 # The arms' flights, paired (resumable cell by cell).
 "$S" sweep scenarios/nets-arms-grid.toml
+
+# --- DAgger, final weights: added before round 1 (the commit after ba86e24), as the header said;
+# nothing above changes. Its flights are scenarios/nets-dagger-grid.toml (the rounds, beside the
+# arms' shared cells) and scenarios/nets-final-grid.toml (the final weights on the measured grid's
+# 1600 flights, beside its shared cells); results/flying-nets.md reads them all.
+#
+# The best arm, by the rule above: the lowest pooled failure on primitives-ci (the arms' cells), a
+# tie to the higher delta2 on onpolicy-val (of its chosen epoch). Prints: ARM EPOCH DATA ENCODING.
+set -- $(python3 -c '
+import json, sys
+R, cells = sys.argv[1], sys.argv[2]
+rows = {r["estimator"]["label"]: r["summary"]["all"]["delta2"] for r in json.load(open(R + "/checkpoints.json"))}
+def failed(a):
+    runs = json.load(open(cells + "/arm-" + a + ".json"))["runs"]
+    return sum(r["summary"]["flights"] - r["summary"]["reached"] for r in runs)
+best = []
+for a in "ABCD":
+    e = 16 if rows[a + "-16"] > rows[a + "-15"] else 15
+    best.append((failed(a), -rows[a + "-" + str(e)], a, e))
+f, _, a, e = min(best)
+print(a, e, {"A": "maxsum", "B": "expert", "C": "maxsum", "D": "expert"}[a],
+      {"A": "linear", "B": "linear", "C": "log", "D": "log"}[a])
+' "$R" results/flying-nets/arms/default)
+BEST=$1 BEST_EPOCH=$2 BEST_DATA=$3 ENC=$4
+echo "best arm: $BEST (epoch $BEST_EPOCH, $BEST_DATA data, $ENC encoding)"
+
+# Round r = 1, 2, 3: the weights of the round before (round 1: the best arm's) fly the protocol on
+# training seed 4242 + r with --takeover, recording 3000 training samples; training continues from
+# them for one epoch of 9000 samples spread evenly over the aggregate (the best arm's data and
+# every round's recording so far), 1125 steps, in the best arm's encoding, seed 1.
+W="$R/arm-$BEST.bin"
+ALSO=""
+for r in 1 2 3; do
+  record "dagger-$r" --suite primitives --method ours --weights "$W" --takeover \
+    --seed $((4242 + r)) --train 3000 --val 0 --test 0
+  ALSO="$ALSO --also-data $D/dagger-$r"
+  if [ ! -f "$R/round-$r.bin" ]; then
+    "$S" train --model ours --data "$D/$BEST_DATA" $ALSO --limit 9000 --encoding "$ENC" --init "$W" \
+      --epochs $((BEST_EPOCH + r)) --seed 1 --batch 8 --lr 0.0002 --out "$D/round-$r" \
+      --weights "$D/round-$r/weights.bin" --resume
+    cp "$D/round-$r/weights.bin" "$R/round-$r.bin"
+  fi
+  cp "$D/round-$r/log.jsonl" "$R/round-$r.log.jsonl"
+  W="$R/round-$r.bin"
+done
+
+# The rounds' flights, paired (resumable cell by cell; the arms' cells are shared).
+"$S" sweep scenarios/nets-dagger-grid.toml
+
+# The final weights: of the best arm and the three rounds, the lowest pooled failure on
+# primitives-ci, a tie to the later; they fly the measured grid's flights and the envelope.
+F=$(python3 -c '
+import json, sys
+cells, best = sys.argv[1], sys.argv[2]
+def failed(label):
+    runs = json.load(open(cells + "/" + label + ".json"))["runs"]
+    return sum(r["summary"]["flights"] - r["summary"]["reached"] for r in runs)
+stages = ["arm-" + best, "round-1", "round-2", "round-3"]
+print(min(reversed(stages), key=failed))
+' results/flying-nets/arms/default "$BEST")
+echo "final weights: $F"
+cp "$R/$F.bin" "$R/final.bin"
+"$S" sweep scenarios/nets-final-grid.toml
+"$S" envelope --suite primitives-ci --flights 10 --speeds 3,5,8,10 --out results/envelope-final \
+  --method "ours-final=ours@$R/final.bin" --threads 1 --resume
