@@ -951,7 +951,7 @@ fn paired_per_map(
 }
 
 /// [`paired_per_map`], maps pooled.
-fn paired(
+pub fn paired(
     a: &ResultFile,
     b: &ResultFile,
     design: &str,

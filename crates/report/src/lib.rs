@@ -18,6 +18,10 @@
 //!   paired tests per method and speed, each method's safe speed and 10 % speed, and the figure of
 //!   failure rate against speed.
 //!
+//! - [`flying_nets`]: issue 50's training experiment, `results/flying-nets.md`: its stages' rates and
+//!   paired tests, hypotheses, checkpoints and best arm, error by distance, learning curves, the
+//!   final weights' verdict and the figure of failure by round.
+//!
 //! It reads result files through `simrun_experiment::results` and evaluates weights through
 //! `simrun_learning`, and reads training logs as `simrun train` wrote them; it must not fly, train
 //! or know command lines.
@@ -25,6 +29,7 @@
 pub mod curves;
 pub mod depth_vs_crashes;
 pub mod envelope;
+pub mod flying_nets;
 pub mod readme;
 pub mod splits;
 pub mod sweep;

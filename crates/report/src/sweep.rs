@@ -846,7 +846,7 @@ fn paired((b, c): (usize, usize), p_label: &str) -> String {
 
 /// The ladder's curve in design `d`: (sigma, pooled rate) per rung; `None` until every rung is
 /// flown.
-fn ladder_curve(grid: &Grid, l: &Ladder, d: &DesignStats) -> Option<Vec<(f64, f64)>> {
+pub(crate) fn ladder_curve(grid: &Grid, l: &Ladder, d: &DesignStats) -> Option<Vec<(f64, f64)>> {
     l.methods
         .iter()
         .zip(&l.sigmas)
@@ -859,7 +859,7 @@ fn ladder_curve(grid: &Grid, l: &Ladder, d: &DesignStats) -> Option<Vec<(f64, f6
 }
 
 /// A cell's noise-equivalent sigma on `curve`, with its interval's; `-` when not flown.
-fn equivalent(grid: &Grid, curve: &[(f64, f64)], c: Option<&CellStats>) -> String {
+pub(crate) fn equivalent(grid: &Grid, curve: &[(f64, f64)], c: Option<&CellStats>) -> String {
     match c {
         Some(c) => {
             let [lo, hi] = grid.outcome.ci95(&c.pooled);

@@ -13,7 +13,7 @@ use clap::{Parser, Subcommand};
 use cmd::run::RunArgs;
 use cmd::{
     bench_nets, compare, curves, dataset, envelope, estimate, flow, gate, kitti, learn, merge,
-    openloop, power, rerun, restamp, run, slurm, study, sweep, table,
+    nets_report, openloop, power, rerun, restamp, run, slurm, study, sweep, table,
 };
 use std::path::PathBuf;
 
@@ -86,6 +86,8 @@ enum Cmd {
     Study(study::StudyArgs),
     /// Learning curves of the training runs (validation RMSE and delta1 by epoch from each run's log.jsonl); writes results/models/curves.md and its plots.
     Curves(curves::CurvesArgs),
+    /// Issue 50's training experiment report (the arms, the DAgger rounds, the final weights, checkpoints, error by distance, learning curves); writes results/flying-nets.md and its figures.
+    NetsReport(nets_report::NetsReportArgs),
     /// Table 2: weights files on KITTI's raw data (Eigen split, Garg crop, 80 m cap); writes results/table2.md.
     EvalKitti(kitti::EvalKittiArgs),
     /// Markdown tables of result files with the rate plot embedded; `--paper` writes the paper's tables.
@@ -120,6 +122,7 @@ fn main() {
         Some(Cmd::Openloop(a)) => openloop::run(a),
         Some(Cmd::Study(a)) => study::run(a),
         Some(Cmd::Curves(a)) => curves::run(a),
+        Some(Cmd::NetsReport(a)) => nets_report::run(a),
         Some(Cmd::EvalKitti(a)) => kitti::run(a),
         Some(Cmd::Table(a)) => table::run(a),
     };

@@ -12,6 +12,7 @@ pub mod gate;
 pub mod kitti;
 pub mod learn;
 pub mod merge;
+pub mod nets_report;
 pub mod openloop;
 pub mod power;
 pub mod rerun;
