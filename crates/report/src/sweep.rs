@@ -213,6 +213,7 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
             }
         }
     }
+    md += &classes_section(&designs);
     if !rows.is_empty() {
         let stem = grid
             .report
@@ -226,6 +227,59 @@ pub fn report(grid: &Grid, grid_path: &Path) -> Result<(String, Vec<simrun_recor
         md += &format!("\n![{title} per design and method]({stem}.svg)\n");
     }
     Ok((md, rows))
+}
+
+/// What each finished cell's failures were, per map: the kinds of object collided with (as the
+/// flights recorded them) and the timeouts; `-` where a map's flights all reached the goal.
+fn classes_section(designs: &[DesignStats]) -> String {
+    let Some(first) = designs.iter().flat_map(|d| d.cells.iter().flatten()).next() else {
+        return String::new();
+    };
+    let maps: Vec<&str> = first.maps.iter().map(|(m, _)| m.as_str()).collect();
+    let mut md = String::from(
+        "\n## Failures by class\n\nEach finished cell's failures per map: collisions by the kind of \
+         object hit, and timeouts.\n\n| design | method |",
+    );
+    for m in &maps {
+        md += &format!(" {m} |");
+    }
+    md += "\n|---|---|";
+    md += &"---|".repeat(maps.len());
+    md += "\n";
+    for d in designs {
+        for c in d.cells.iter().flatten() {
+            md += &format!("| {} | `{}` |", d.design.label, c.label);
+            for (_, s) in &c.maps {
+                let mut parts: Vec<String> = s
+                    .collisions_by_kind
+                    .iter()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect();
+                let unnamed = s.collisions
+                    - s.collisions_by_kind
+                        .iter()
+                        .map(|(_, n)| n)
+                        .sum::<usize>()
+                        .min(s.collisions);
+                if unnamed > 0 {
+                    parts.push(format!("other {unnamed}"));
+                }
+                if s.timeouts > 0 {
+                    parts.push(format!("timeout {}", s.timeouts));
+                }
+                md += &format!(
+                    " {} |",
+                    if parts.is_empty() {
+                        "-".into()
+                    } else {
+                        parts.join(", ")
+                    }
+                );
+            }
+            md += "\n";
+        }
+    }
+    md
 }
 
 /// One scored configuration of a [`Closest`] rule.
@@ -961,6 +1015,29 @@ mod tests {
         let md = acceptance_section(&g, &partial);
         assert!(md.contains("wait until every rung is flown"), "{md}");
         assert!(md.contains("waits for its cell"), "{md}");
+    }
+
+    /// Each finished cell's failures by class per map: the kinds hit, collisions of no recorded
+    /// kind as `other`, timeouts; `-` for a map without failures.
+    #[test]
+    fn failures_are_listed_by_class_per_map() {
+        let mut designs = vec![design("a", [10, 9], (0, 9), 2)];
+        let c = designs[0].cells[1].as_mut().unwrap();
+        c.maps[1].1.collisions_by_kind = vec![("roof".into(), 1)];
+        c.maps[0].1.timeouts = 2;
+        c.maps[0].1.collisions = 0;
+        designs[0].cells[2] = None;
+        let md = classes_section(&designs);
+        assert!(md.contains("| design | method | a | b |"), "{md}");
+        assert!(md.contains("| a | `depth255` | - | other 1 |"), "{md}");
+        assert!(
+            md.contains("| a | `depth255:noise=0.25` | timeout 2 | roof 1 |"),
+            "{md}"
+        );
+        assert!(
+            !md.contains("`constant`"),
+            "an unfinished cell has no row: {md}"
+        );
     }
 
     /// A grid of one design reads down: a row per method (its rate, its z against the reference),
