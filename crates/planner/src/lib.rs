@@ -427,7 +427,7 @@ impl Planner {
         if self.scratch.is_empty() {
             return FAR;
         }
-        let k = ((q.clamp(0.0, 1.0) * (self.scratch.len() - 1) as f32).floor() as usize)
+        let k = ((q.clamp(0.0, 1.0) * (self.scratch.len() - 1) as f32) as usize)
             .min(self.scratch.len() - 1);
         self.scratch
             .select_nth_unstable_by(k, f32::total_cmp)

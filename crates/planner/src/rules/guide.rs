@@ -240,7 +240,7 @@ impl Guide {
         for k in 0..self.columns.len() {
             let (p, dir, clear) = self.columns[k];
             let step = 0.5 * CELL_M;
-            let n = ((clear - CELL_M) / step).floor().max(0.0) as usize;
+            let n = ((clear - CELL_M) / step).max(0.0) as usize;
             for i in 0..n {
                 let s = i as f32 * step;
                 if let Some(c) = self.cell([p[0] + dir[0] * s, p[1] + dir[1] * s])

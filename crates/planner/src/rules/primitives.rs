@@ -217,8 +217,16 @@ impl Voxels {
 }
 
 fn voxel(p: [f32; 3]) -> (i32, i32, i32) {
-    let c = |x: f32| (x / VOXEL_M).floor() as i32;
+    let c = |x: f32| floor_i32(x / VOXEL_M);
     (c(p[0]), c(p[1]), c(p[2]))
+}
+
+/// `x.floor() as i32`, to the bit for every `f32` (NaN 0, saturating at the ends), without the
+/// call to libm's `floorf` (about 3 % of a grid cell's time in the voxels): truncation toward 0,
+/// one less where that rounded a negative value up.
+pub(crate) fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if t as f32 > x { t.saturating_sub(1) } else { t }
 }
 
 /// Time step of the path prediction (s).
@@ -392,10 +400,10 @@ impl Snapshot {
         (hx, hz): (f32, f32),
     ) -> bool {
         let (w, h) = (self.widths[0], self.heights[0]);
-        let x0 = (u0.floor().max(0.0) as usize).min(w - 1);
-        let x1 = (u1.floor().max(0.0) as usize).min(w - 1);
-        let y0 = (v0.floor().max(0.0) as usize).min(h - 1);
-        let y1 = (v1.floor().max(0.0) as usize).min(h - 1);
+        let x0 = (u0.max(0.0) as usize).min(w - 1);
+        let x1 = (u1.max(0.0) as usize).min(w - 1);
+        let y0 = (v0.max(0.0) as usize).min(h - 1);
+        let y1 = (v1.max(0.0) as usize).min(h - 1);
         let far = q[0] + hx;
         let [f, cx, cy] = self.pinhole;
         let mut level = 0;
@@ -448,10 +456,10 @@ impl Snapshot {
     /// lie wholly in it (`inner`: never less; infinite when none does).
     fn window_min(&self, (u0, u1, v0, v1): (f32, f32, f32, f32), inner: bool) -> f32 {
         let (w, h) = (self.widths[0], self.heights[0]);
-        let x0 = (u0.floor().max(0.0) as usize).min(w - 1);
-        let x1 = (u1.floor().max(0.0) as usize).min(w - 1);
-        let y0 = (v0.floor().max(0.0) as usize).min(h - 1);
-        let y1 = (v1.floor().max(0.0) as usize).min(h - 1);
+        let x0 = (u0.max(0.0) as usize).min(w - 1);
+        let x1 = (u1.max(0.0) as usize).min(w - 1);
+        let y0 = (v0.max(0.0) as usize).min(h - 1);
+        let y1 = (v1.max(0.0) as usize).min(h - 1);
         let side = (x1 - x0 + 1).min(y1 - y0 + 1);
         let mut level = 0;
         while level + 1 < self.levels.len() && (1usize << (level + 1)) * 4 <= side {
@@ -466,11 +474,7 @@ impl Snapshot {
             let span = |a: f32, b: f32, n: usize, px: usize| {
                 let lo = (a.max(0.0) / c).ceil() as usize;
                 let b = b.min(px as f32);
-                let hi = if b >= px as f32 {
-                    n
-                } else {
-                    (b / c).floor() as usize
-                };
+                let hi = if b >= px as f32 { n } else { (b / c) as usize };
                 (lo, hi)
             };
             let (a, b) = span(u0, u1, lw, w);
@@ -518,7 +522,7 @@ impl Primitives {
         // The reaction: straight on at v0.
         let s0 = norm(v0);
         let reach = s0 * self.reaction;
-        let n = (reach / STEP_M).floor() as usize;
+        let n = (reach / STEP_M) as usize;
         for i in 1..=n {
             out.push(scale(v0, i as f32 * STEP_M / s0));
         }
@@ -941,6 +945,36 @@ fn scale(a: [f32; 3], k: f32) -> [f32; 3] {
 pub(crate) mod tests {
     use super::*;
     use crate::{Motion, Planner, PlannerConfig, Rule, View, straight_ahead};
+
+    /// The casts that replaced `floor` give its answers to the bit: `floor_i32` for every 97th
+    /// `f32` bit pattern (all signs, magnitudes, NaNs and infinities among them) and the edges;
+    /// `max(0) as usize` for the pixel windows' non-negative floors.
+    #[test]
+    fn the_floor_casts_are_floors_to_the_bit() {
+        let edges = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            -1.0,
+            1.0 - f32::EPSILON,
+            -1e-45,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            i32::MAX as f32,
+            i32::MIN as f32,
+            -2147483904.0,
+            16777217.0,
+            -8388608.5,
+        ];
+        let patterns = (0..=u32::MAX).step_by(97).map(f32::from_bits);
+        for x in patterns.chain(edges) {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x:e} ({:#x})", x.to_bits());
+            assert_eq!(x.max(0.0) as usize, x.floor().max(0.0) as usize, "{x:e}");
+            assert_eq!(x as usize, x.floor() as usize, "{x:e}");
+        }
+    }
 
     /// The constants the harness derives from the physics crate's defaults at 10 Hz and no
     /// latency (`simrun_harness::step::primitives_constants`).
