@@ -1,8 +1,8 @@
 #!/bin/sh
 # Between sessions, for scenarios/nets-training.sh: `sh scenarios/nets-training-keep.sh save` copies
-# its training runs' small state ($DATA/arm-*, round-*: log.jsonl, each epoch's weights, and the
-# checkpoint in parts under 20 MB) into results/flying-nets/training/runs/ to be committed;
-# `... restore` puts them back under $DATA, where `sh scenarios/nets-training.sh` resumes them (its
+# its training runs' small state ($DATA/arm-*, round-*: log.jsonl, each epoch's weights, and, while
+# the run is unfinished, its checkpoint in parts under 20 MB) into results/flying-nets/training/runs/
+# to be committed; `... restore` puts them back under $DATA, where `sh scenarios/nets-training.sh` resumes them (its
 # datasets it records again, byte for byte). DATA= as the script's (default out/training). Save
 # while no `simrun train` is running, or right after an epoch ends (a stopped run writes its
 # checkpoint on SIGINT: kill -INT the train process and wait for it to exit).
@@ -19,7 +19,13 @@ save)
     for f in "$run"/log.jsonl "$run"/epoch*.bin; do
       [ -f "$f" ] && cp "$f" "$K/$n/"
     done
-    if [ -f "$run/checkpoint.bin" ]; then
+    # A finished run needs no checkpoint: an arm with both epochs' weights, a round with its own.
+    done_run=""
+    case "$n" in
+    arm-*) [ -f "$run/epoch16.bin" ] && done_run=1 ;;
+    round-*) [ -f "$run/weights.bin" ] && done_run=1 ;;
+    esac
+    if [ -f "$run/checkpoint.bin" ] && [ -z "$done_run" ]; then
       split -b 18M -d "$run/checkpoint.bin" "$K/$n/checkpoint.bin.part-"
     fi
     echo "saved $run -> $K/$n"

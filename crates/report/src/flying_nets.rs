@@ -473,7 +473,11 @@ pub fn markdown(m: &Model, figure: Option<&str>, curves: Option<&str>) -> String
         }
     }
     md += "\n## Learning curves\n\nValidation RMSE (m) and delta1 after each epoch, as each run's log has them (a warm \
-           start's first line is its starting weights).\n\n";
+           start's first line is its starting weights). Each run validates on its own `--data`'s \
+           validation split (`simrun train`'s default 200 samples): max-sum for arms A and C, the \
+           protocol's expert frames for B and D, the best arm's for the rounds; so the curves \
+           compare epochs within a run, not runs with each other (the checkpoint scores above do \
+           that, on one split).\n\n";
     if m.curves.is_empty() {
         md += "Waits for the first training log.\n";
     } else {
