@@ -3134,3 +3134,105 @@ fn batched_runs_give_the_unbatched_flights_at_any_batch_and_thread_count() {
         stderr(&o)
     );
 }
+
+/// `simrun nets-report` reads real cells: a tiny stand-in for issue 50's grids (stage labels on
+/// cheap methods, 2 flights per map), the stages paired with each other and the final weights'
+/// verdict written from the flown files; a stage not flown reads so.
+#[test]
+fn the_nets_report_pairs_the_flown_stages() {
+    let dir = tmp("nets-report");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("training")).unwrap();
+    let cells = dir.join("cells");
+    let grid = |name: &str, methods: &str| {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                "name = \"{name}\"\nsuite = \"ci\"\nflights = 2\nout = \"{}\"\nreport = \"{}\"\nmethods = [{methods}]\nreference = \"depth255\"\nalso_against = [\"ours\"]\n[ladder]\nsigmas = [0.0, 0.5]\nmethods = [\"depth255\", \"depth255:noise=0.5\"]\n",
+                cells.display(),
+                dir.join(format!("{name}.md")).display()
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let rounds = grid(
+        "rounds",
+        "\"depth255\", \"ours=constant\", \"arm-A=straight\", \"arm-B=depth255:noise=1\", \"depth255:noise=0.5\"",
+    );
+    let fin = grid(
+        "final",
+        "\"depth255\", \"ours=constant\", \"ours-final=depth255:noise=1\", \"depth255:noise=0.5\"",
+    );
+    for g in [&rounds, &fin] {
+        let o = simrun(&["sweep", g.to_str().unwrap(), "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let out = dir.join("flying-nets.md");
+    let o = simrun(&[
+        "nets-report",
+        "--grid",
+        rounds.to_str().unwrap(),
+        "--final-grid",
+        fin.to_str().unwrap(),
+        "--training",
+        dir.join("training").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(&out).unwrap();
+    // Pooled failures straight from the cells, and each arm paired with `ours`.
+    let failed = |file: &str| -> usize {
+        let v = json(&cells.join("default").join(file));
+        v["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                (r["summary"]["flights"].as_u64().unwrap()
+                    - r["summary"]["reached"].as_u64().unwrap()) as usize
+            })
+            .sum()
+    };
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| `arm-A` |"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert!(row.contains("| 8 |"), "{row}");
+    assert!(
+        row.contains(&format!(
+            "{:.1} [",
+            100.0 * failed("arm-A.json") as f64 / 8.0
+        )),
+        "{row}"
+    );
+    assert!(
+        md.contains("| `arm-C` | max-sum | log | not flown |"),
+        "{md}"
+    );
+    // H1's first test pairs arm-B with arm-A; H1's second waits for arm-C and arm-D.
+    assert!(
+        md.lines().any(
+            |l| l.starts_with("- H1, data: `arm-B` fails less than `arm-A` (")
+                && (l.contains("**holds**") || l.contains("**does not hold**"))
+        ),
+        "{md}"
+    );
+    assert!(
+        md.contains("`arm-D` fails less than `arm-C` (waits for its cells)"),
+        "{md}"
+    );
+    // The final weights: 8 flights, with today's `ours` on the same flights.
+    assert!(md.contains("- `ours-final`: 8 flights"), "{md}");
+    assert!(
+        md.contains("- today's `ours` on the same flights: failure %"),
+        "{md}"
+    );
+    assert!(
+        dir.join("flying-nets.svg").exists(),
+        "the figure is drawn once a stage is flown"
+    );
+}
