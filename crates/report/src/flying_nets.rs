@@ -188,12 +188,7 @@ pub fn read_model(spec: &Spec) -> Result<Model> {
     let grid = Grid::load(&spec.grid)?;
     let designs = read(&grid)?;
     let d = &designs[0];
-    let file = |label: &str| -> Result<Option<ResultFile>> {
-        match grid.methods.iter().find(|m| label_of(m) == label) {
-            Some(m) => finished_cell(&grid, &d.design, m),
-            None => Ok(None),
-        }
-    };
+    let files = finished_by_label(&grid, d)?;
     let curve = grid.ladder.as_ref().and_then(|l| ladder_curve(&grid, l, d));
     let cell = |label: &str| {
         grid.methods
@@ -201,24 +196,14 @@ pub fn read_model(spec: &Spec) -> Result<Model> {
             .position(|m| label_of(m) == label)
             .and_then(|i| d.cells[i].as_ref())
     };
-    let pair = |a: &Option<ResultFile>, b: &Option<ResultFile>| -> Result<Option<Pair>> {
-        match (a, b) {
-            (Some(a), Some(b)) => Ok(Some(paired(a, b, &d.design.label, Measure::Failure)?)),
-            _ => Ok(None),
-        }
-    };
+    let pair = |a: &str, b: &str| pair_of(&files, a, b, &d.design.label);
     let checkpoints = read_checkpoints(&spec.training)?;
-    let ours = file("ours")?;
     let mut stages = vec![];
     for (i, (label, data, encoding)) in STAGES.iter().enumerate() {
-        let this = file(label)?;
-        let before = match i {
-            0 => None,
-            1..=4 => Some("ours".to_string()),
-            _ => None,
-        };
+        // The arms start from today's weights; the rounds' starts are set below.
+        let before = (1..=4).contains(&i).then(|| "ours".to_string());
         let vs_before = match &before {
-            Some(b) => pair(&file(b)?, &this)?,
+            Some(b) => pair(b, label)?,
             None => None,
         };
         stages.push(Stage {
@@ -226,7 +211,7 @@ pub fn read_model(spec: &Spec) -> Result<Model> {
             data: data.to_string(),
             encoding: encoding.to_string(),
             pooled: cell(label).map(|c| c.pooled.clone()),
-            vs_ours: if i == 0 { None } else { pair(&ours, &this)? },
+            vs_ours: if i == 0 { None } else { pair("ours", label)? },
             before,
             vs_before,
             sigma: curve
@@ -247,7 +232,7 @@ pub fn read_model(spec: &Spec) -> Result<Model> {
             .collect(),
         hypotheses: HYPOTHESES
             .iter()
-            .map(|(_, better, worse)| pair(&file(worse)?, &file(better)?))
+            .map(|(_, better, worse)| pair(worse, better))
             .collect::<Result<_>>()?,
         checkpoints: checkpoints.0,
         profiles: checkpoints.1,
@@ -263,7 +248,7 @@ pub fn read_model(spec: &Spec) -> Result<Model> {
             Some(STAGES[i - 1].0.to_string())
         };
         if let Some(b) = &before {
-            model.stages[i].vs_before = pair(&file(b)?, &file(STAGES[i].0)?)?;
+            model.stages[i].vs_before = pair(b, STAGES[i].0)?;
         }
         model.stages[i].before = before;
     }
@@ -289,19 +274,13 @@ fn read_final(path: &Path) -> Result<Option<FinalStage>> {
     let Some(fc) = d.cells[fi].as_ref() else {
         return Ok(None);
     };
-    let ours = match at("ours").and_then(|i| d.cells[i].as_ref()) {
-        Some(o) => {
-            let a = finished_cell(&grid, &d.design, &grid.methods[at("ours").unwrap()])?;
-            let b = finished_cell(&grid, &d.design, &grid.methods[fi])?;
-            match (a, b) {
-                (Some(a), Some(b)) => Some((
-                    o.pooled.clone(),
-                    paired(&a, &b, &d.design.label, Measure::Failure)?,
-                )),
-                _ => None,
-            }
-        }
-        None => None,
+    let files = finished_by_label(&grid, d)?;
+    let ours = match (
+        at("ours").and_then(|i| d.cells[i].as_ref()),
+        pair_of(&files, "ours", FINAL, &d.design.label)?,
+    ) {
+        (Some(o), Some(p)) => Some((o.pooled.clone(), p)),
+        _ => None,
     };
     let sigma = grid
         .ladder
@@ -309,6 +288,30 @@ fn read_final(path: &Path) -> Result<Option<FinalStage>> {
         .and_then(|l| ladder_curve(&grid, l, d))
         .map(|c| equivalent(&grid, &c, Some(fc)));
     Ok(Some((fc.pooled.clone(), ours, sigma)))
+}
+
+/// The finished result files of design `d`'s cells, by label, each read once.
+fn finished_by_label(grid: &Grid, d: &DesignStats) -> Result<BTreeMap<String, ResultFile>> {
+    let mut out = BTreeMap::new();
+    for m in &grid.methods {
+        if let Some(f) = finished_cell(grid, &d.design, m)? {
+            out.insert(label_of(m), f);
+        }
+    }
+    Ok(out)
+}
+
+/// The failures of `a` and `b` paired on their flights (`None` while either is not flown).
+fn pair_of(
+    files: &BTreeMap<String, ResultFile>,
+    a: &str,
+    b: &str,
+    design: &str,
+) -> Result<Option<Pair>> {
+    match (files.get(a), files.get(b)) {
+        (Some(a), Some(b)) => Ok(Some(paired(a, b, design, Measure::Failure)?)),
+        _ => Ok(None),
+    }
 }
 
 /// The checkpoint rule's scores and the profiles, from `checkpoints.json` (absent: none yet).
