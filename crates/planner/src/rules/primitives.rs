@@ -178,11 +178,9 @@ impl Voxels {
                 let key = voxel(w);
                 if last != Some(key) {
                     last = Some(key);
-                    let mut h = VoxelHasher::default();
-                    for k in [key.0, key.1, key.2] {
-                        h.add(u64::from(k as u32));
-                    }
-                    let slot = &mut self.marked[(h.0 >> 54) as usize & (MARKED - 1)];
+                    // The map's own hash of the key; its top bits pick the slot.
+                    let h = std::hash::BuildHasher::hash_one(&BuildVoxelHasher::default(), key);
+                    let slot = &mut self.marked[(h >> 54) as usize & (MARKED - 1)];
                     if *slot != (key, self.frame) {
                         *slot = (key, self.frame);
                         self.cells.insert(key, self.frame);
